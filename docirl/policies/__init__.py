@@ -1,0 +1,1 @@
+"""Behaviour policies: training (``docirl.policies.train``), selection and loading."""
