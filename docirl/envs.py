@@ -9,8 +9,10 @@ Minari's 105 dims hold noisy forces; the 27 positional/velocity dims carry the d
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import gymnasium as gym
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -67,3 +69,111 @@ def normalized_score(name: str, returns):
     """D4RL normalised score 100·(R - min)/(max - min) (REFERENCES §5)."""
     spec = get_task(name)
     return 100.0 * (returns - spec.ref_min_score) / (spec.ref_max_score - spec.ref_min_score)
+
+
+# ---- termination functions for model rollouts ----------------------------------------------
+#
+# Gymnasium v5's health checks use the MuJoCo *state* (qpos, qvel); docirl observations drop the
+# root x (and y for Ant) position and, for Hopper/Walker2d, clip velocities to [-10, 10]. What each
+# rule can check from an observation (exclude_current_positions_from_observation=True):
+#
+#   hopper    obs = [qpos[1:] (5), clip(qvel, ±10) (6)];  healthy iff
+#             -100 < obs[1:] < 100  (state[2:] = qpos[2:], qvel; the velocity part is clipped to ±10
+#                                    in the observation, so a |qvel| ≥ 100 blow-up is invisible: the
+#                                    rule is applied to obs[1:] as given, as MBPO/MOPO do),
+#             0.7 < obs[0] (z) < inf,  -0.2 < obs[1] (torso angle) < 0.2.
+#   walker2d  obs = [qpos[1:] (8), clip(qvel, ±10) (9)];  healthy iff 0.8 < obs[0] < 2, -1 < obs[1] < 1
+#             (fully observable).
+#   ant       obs = [qpos[2:] (13), qvel (14)] (+ contact forces in other layouts);  healthy iff every
+#             entry is finite and 0.2 <= obs[0] (z) <= 1.0  (closed interval, as in the v5 source; the
+#             dropped x, y positions cannot be checked).
+#   halfcheetah never terminates.
+#
+# The v5 code uses strict inequalities for Hopper/Walker2d (NaN compares False, so NaN is unhealthy)
+# and a closed interval plus an explicit finiteness test for Ant.
+
+HOPPER_HEALTHY_STATE = (-100.0, 100.0)
+HOPPER_HEALTHY_Z = (0.7, float("inf"))
+HOPPER_HEALTHY_ANGLE = (-0.2, 0.2)
+WALKER_HEALTHY_Z = (0.8, 2.0)
+WALKER_HEALTHY_ANGLE = (-1.0, 1.0)
+ANT_HEALTHY_Z = (0.2, 1.0)
+
+
+def _is_torch(x) -> bool:
+    return type(x).__module__.startswith("torch")
+
+
+def _isfinite(x):
+    if _is_torch(x):
+        import torch
+
+        return torch.isfinite(x)
+    return np.isfinite(x)
+
+
+def _open(x, lo: float, hi: float):
+    """lo < x < hi elementwise (False for NaN)."""
+    return (x > lo) & (x < hi)
+
+
+def _hopper_healthy(o):
+    # o [B, 11]
+    state_ok = _open(o[:, 1:], *HOPPER_HEALTHY_STATE).all(-1)
+    return state_ok & _open(o[:, 0], *HOPPER_HEALTHY_Z) & _open(o[:, 1], *HOPPER_HEALTHY_ANGLE)
+
+
+def _walker_healthy(o):
+    # o [B, 17]
+    return _open(o[:, 0], *WALKER_HEALTHY_Z) & _open(o[:, 1], *WALKER_HEALTHY_ANGLE)
+
+
+def _ant_healthy(o):
+    # o [B, 27 | 105 | 111]
+    lo, hi = ANT_HEALTHY_Z
+    return _isfinite(o).all(-1) & (o[:, 0] >= lo) & (o[:, 0] <= hi)
+
+
+def _halfcheetah_healthy(o):
+    # o [B, 17] -> all True: HalfCheetah never terminates
+    if _is_torch(o):
+        import torch
+
+        return torch.ones(o.shape[0], dtype=torch.bool, device=o.device)
+    return np.ones(o.shape[0], dtype=bool)
+
+
+_HEALTHY = {
+    "hopper": _hopper_healthy,
+    "walker2d": _walker_healthy,
+    "ant": _ant_healthy,
+    "halfcheetah": _halfcheetah_healthy,
+}
+
+TerminationFn = Callable[[Any, Any, Any], Any]
+
+
+def termination_fn(name: str) -> TerminationFn:
+    """Vectorised ``done(obs, act, next_obs)`` for model rollouts of task ``name``.
+
+    Inputs are numpy arrays or torch tensors ``[B, obs_dim]`` / ``[B, act_dim]`` (or single 1-D
+    vectors); the result is a bool array/tensor ``[B]`` (0-d for 1-D input) of the same library (and
+    device), True where Gymnasium v5 would report ``terminated`` after reaching ``next_obs``.
+    Only ``next_obs`` matters; ``obs`` and ``act`` are accepted for a uniform signature.
+    """
+    spec = get_task(name)
+    healthy = _HEALTHY[spec.name]
+
+    def done(obs, act, next_obs):
+        single = next_obs.ndim == 1
+        o = next_obs[None] if single else next_obs
+        if o.ndim != 2 or o.shape[-1] not in spec.accepted_obs_dims:
+            raise ValueError(
+                f"termination_fn({spec.name!r}): next_obs must be [B, d] or [d] with d in "
+                f"{spec.accepted_obs_dims}, got shape {tuple(next_obs.shape)}"
+            )
+        out = ~healthy(o)  # [B]
+        return out[0] if single else out
+
+    done.__doc__ = f"Termination rule of {spec.gym_id} on observations (see termination_fn)."
+    return done

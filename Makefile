@@ -1,0 +1,68 @@
+# docirl: two commands do everything on a fresh machine:
+#   make paper   # set up .venv, then render every figure and table (default BUDGET=cpu)
+#   make test    # set up .venv, then unit tests + nbval regression of the notebooks
+# Options: make paper BUDGET=smoke|cpu|paper DATASETS="hopper-medium-v2 ..." DEVICE=cpu|cuda
+
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+VENV_STAMP := $(VENV)/.installed
+BUDGET ?= cpu
+DATASETS ?=
+DEVICE ?= cpu
+PKG_SOURCES := $(shell find docirl -name '*.py' -not -path '*/__pycache__/*' 2>/dev/null) pyproject.toml
+RULES := .build/paper-$(BUDGET).mk
+NBVAL_FLAGS := --nbval-lax --nbval-current-env --nbval-sanitize-with notebooks/nbval_sanitize.cfg --nbval-cell-timeout 900
+
+.PHONY: paper test unit nbval lab behaviour-policies bench clean help
+
+help:
+	@sed -n '1,6p' Makefile
+
+# The venv is (re)built when missing or older than requirements.txt / pyproject.toml.
+$(VENV_STAMP): requirements.txt pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $@
+
+$(RULES): $(VENV_STAMP) $(PKG_SOURCES) $(wildcard notebooks/*.ipynb)
+	@mkdir -p .build
+	$(PY) -m docirl.pipeline makefile --budget $(BUDGET) --datasets "$(DATASETS)" --device $(DEVICE) > $@.tmp && mv $@.tmp $@
+
+-include $(RULES)
+
+paper: $(VENV_STAMP) $(RULES)
+	$(MAKE) --no-print-directory paper-outputs BUDGET=$(BUDGET) DATASETS="$(DATASETS)" DEVICE=$(DEVICE)
+	$(PY) -m docirl.pipeline index --budget $(BUDGET)
+
+paper-outputs: $(PAPER_OUTPUTS)
+
+test: $(VENV_STAMP)
+	$(PY) -m pytest tests
+	$(PY) -m pytest $(NBVAL_FLAGS) notebooks
+
+unit: $(VENV_STAMP)
+	$(PY) -m pytest tests
+
+nbval: $(VENV_STAMP)
+	$(PY) -m pytest $(NBVAL_FLAGS) notebooks
+
+lab: $(VENV_STAMP)
+	$(VENV)/bin/jupyter lab --notebook-dir=notebooks
+
+behaviour-policies: $(VENV_STAMP)
+	for task in hopper halfcheetah walker2d ant; do \
+	  $(PY) -m docirl.policies.train --task $$task --out runs/behaviour/$$task --steps 1000000 && \
+	  $(PY) -m docirl.policies.select --task $$task --run runs/behaviour/$$task || exit 1; \
+	done
+
+bench: $(VENV_STAMP)
+	$(PY) bench/sac_throughput.py
+
+# Removes build byproducts only; never results/ or reports/.
+clean:
+	rm -rf .build .pytest_cache
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

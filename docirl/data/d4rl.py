@@ -1,0 +1,186 @@
+"""D4RL's hdf5 schema: validation, reading real D4RL files, and an atomic writer.
+
+A D4RL MuJoCo file (``{env}_{medium|expert|medium_expert}-v2.hdf5`` in ``$D4RL_DATASET_DIR`` or
+``~/.d4rl/datasets``) holds the flat arrays observations, actions, next_observations, rewards,
+terminals and timeouts (plus infos/* and metadata/*, which docirl does not need). The same schema is
+used for docirl's own stand-in cache; docirl's metadata goes into the root attribute
+``docirl_meta`` (a JSON string).
+
+Ant: D4RL files hold 111 observation dims and Minari's 105; both begin with the 27 dims
+qpos[2:] + qvel of docirl's layout (``docirl.envs``), so only those are kept and ``meta`` says so.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+import h5py
+import numpy as np
+
+from docirl.data.transitions import ARRAY_KEYS, Transitions
+from docirl.envs import get_task
+
+LEVELS = ("medium", "expert", "medium-expert")
+META_ATTR = "docirl_meta"
+_FLOAT_KEYS = ("observations", "actions", "next_observations", "rewards")
+_FLAG_KEYS = ("terminals", "timeouts")
+
+
+class DatasetFormatError(ValueError):
+    """A dataset file or array set does not follow the D4RL schema (the message names the file)."""
+
+
+def d4rl_dataset_dir() -> Path:
+    """Where D4RL files are looked for: ``$D4RL_DATASET_DIR``, else ``~/.d4rl/datasets``."""
+    return Path(os.environ.get("D4RL_DATASET_DIR") or Path.home() / ".d4rl" / "datasets")
+
+
+def d4rl_filename(task: str, level: str) -> str:
+    """D4RL's file name, e.g. ``hopper_medium_expert-v2.hdf5`` for (hopper, medium-expert)."""
+    get_task(task)
+    if level not in LEVELS:
+        raise KeyError(f"unknown dataset level {level!r}; expected one of {list(LEVELS)}")
+    return f"{task}_{level.replace('-', '_')}-v2.hdf5"
+
+
+def find_d4rl_file(task: str, level: str) -> Path | None:
+    """The path of the D4RL file for (task, level) if it exists, else ``None``."""
+    path = d4rl_dataset_dir() / d4rl_filename(task, level)
+    return path if path.is_file() else None
+
+
+def validate_arrays(
+    arrays: Mapping[str, np.ndarray], task: str, origin: str,
+    file_widths: Mapping[str, int] | None = None,
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Check D4RL-schema arrays for task ``task`` and bring them to docirl's layout.
+
+    Returns (arrays as float32 / bool with rewards, terminals and timeouts flat, notes for
+    ``meta``). ``origin`` names the file (or dataset id) in every error. ``file_widths`` maps
+    observations / next_observations to their width in the file when the caller already dropped
+    columns while reading.
+    Raises ``DatasetFormatError`` for a missing key, unequal lengths, a wrong observation or action
+    width, an empty dataset or a non-finite value.
+    """
+    spec = get_task(task)
+    missing = [k for k in ARRAY_KEYS if k not in arrays]
+    if missing:
+        raise DatasetFormatError(
+            f"{origin}: missing key(s) {missing}; a D4RL-schema dataset needs {list(ARRAY_KEYS)}"
+        )
+    out = {k: np.asarray(arrays[k]) for k in ARRAY_KEYS}
+    for key in ("rewards", *_FLAG_KEYS):  # D4RL stores [N]; some writers store [N, 1]
+        if out[key].ndim == 2 and out[key].shape[1] == 1:
+            out[key] = out[key][:, 0]
+        if out[key].ndim != 1:
+            raise DatasetFormatError(f"{origin}: {key!r} must be 1-D [N], got shape {out[key].shape}")
+    for key in ("observations", "next_observations", "actions"):
+        if out[key].ndim != 2:
+            raise DatasetFormatError(f"{origin}: {key!r} must be 2-D [N, dim], got shape {out[key].shape}")
+    lengths = {k: len(v) for k, v in out.items()}
+    if len(set(lengths.values())) != 1:
+        raise DatasetFormatError(f"{origin}: arrays of unequal length {lengths}")
+    if lengths["observations"] == 0:
+        raise DatasetFormatError(f"{origin}: holds no transitions")
+
+    notes: dict[str, Any] = {}
+    widths = {k: out[k].shape[1] for k in ("observations", "next_observations")}
+    widths.update(file_widths or {})
+    for key, w in widths.items():
+        if w not in spec.accepted_obs_dims:
+            raise DatasetFormatError(
+                f"{origin}: {key!r} has width {w}, not an accepted observation width for task "
+                f"{task!r}; expected one of {list(spec.accepted_obs_dims)}"
+            )
+        out[key] = out[key][:, : spec.obs_dim]
+    if widths["observations"] != widths["next_observations"]:
+        raise DatasetFormatError(
+            f"{origin}: observations (width {widths['observations']}) and next_observations "
+            f"(width {widths['next_observations']}) differ in width"
+        )
+    width = widths["observations"]
+    if width != spec.obs_dim:
+        notes["obs_layout"] = (
+            f"kept the first {spec.obs_dim} of {width} observation dims (qpos[2:] + qvel); "
+            f"contact forces dropped"
+        )
+        notes["file_obs_dim"] = int(width)
+    if out["actions"].shape[1] != spec.act_dim:
+        raise DatasetFormatError(
+            f"{origin}: 'actions' has width {out['actions'].shape[1]}, task {task!r} expects {spec.act_dim}"
+        )
+    for key in _FLOAT_KEYS:
+        values = out[key].astype(np.float32, copy=False)
+        finite = np.isfinite(values)
+        if not finite.all():
+            bad_rows = np.flatnonzero(~finite.reshape(len(values), -1).all(axis=1))
+            raise DatasetFormatError(
+                f"{origin}: {key!r} holds {int((~finite).sum())} NaN/inf value(s), first at row "
+                f"{int(bad_rows[0])}"
+            )
+        out[key] = values
+    for key in _FLAG_KEYS:
+        out[key] = out[key].astype(bool, copy=False)
+    return out, notes
+
+
+def read_hdf5(path: str | os.PathLike, task: str) -> Transitions:
+    """Read a D4RL-schema hdf5 file for ``task`` as ``Transitions``.
+
+    ``meta`` holds ``path``, ``task``, any layout notes, and the file's ``docirl_meta`` attribute
+    (under ``stored``) when present. Errors name the file.
+    """
+    path = Path(path)
+    spec = get_task(task)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such dataset file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise DatasetFormatError(f"{path}: not a readable hdf5 file ({e})") from e
+    with f:
+        missing = [k for k in ARRAY_KEYS if k not in f]
+        if missing:
+            raise DatasetFormatError(
+                f"{path}: missing key(s) {missing}; a D4RL-schema file needs {list(ARRAY_KEYS)}"
+            )
+        arrays, file_widths = {}, {}
+        for key in ARRAY_KEYS:
+            ds = f[key]
+            wide = key in ("observations", "next_observations") and ds.ndim == 2
+            if wide and ds.shape[1] in spec.accepted_obs_dims and ds.shape[1] > spec.obs_dim:
+                file_widths[key] = ds.shape[1]  # read only the kept columns (Ant: 27 of 111)
+                arrays[key] = ds[:, : spec.obs_dim]
+            else:
+                arrays[key] = ds[()]
+        stored = json.loads(f.attrs[META_ATTR]) if META_ATTR in f.attrs else None
+    out, notes = validate_arrays(arrays, task, str(path), file_widths=file_widths)
+    meta: dict[str, Any] = {"path": str(path), "task": spec.name, **notes}
+    if stored is not None:
+        meta["stored"] = stored
+    return Transitions(**out, meta=meta)
+
+
+def write_hdf5(path: str | os.PathLike, data: Transitions, stored_meta: Mapping[str, Any] | None = None) -> Path:
+    """Write ``data`` in D4RL's schema to ``path`` atomically (a ``*.tmp`` name, then rename).
+
+    ``stored_meta`` (JSON-serialisable) goes into the root attribute ``docirl_meta``. If writing
+    fails, the temporary file is removed and ``path`` is left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    try:
+        with h5py.File(tmp, "w") as f:
+            for key in ARRAY_KEYS:
+                f.create_dataset(key, data=getattr(data, key))
+            if stored_meta is not None:
+                f.attrs[META_ATTR] = json.dumps(stored_meta, sort_keys=True, default=str)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path

@@ -1,0 +1,36 @@
+"""Descriptive statistics of a dataset (notebook 00)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from docirl.data.transitions import Transitions
+
+
+def summary(data: Transitions) -> dict:
+    """Size and return statistics of ``data`` (returns use the true reward: description only)."""
+    returns = data.episode_returns()
+    lengths = np.array([s.stop - s.start for s in data.episode_slices()])
+    return {
+        "transitions": len(data),
+        "trajectories": len(returns),
+        "obs_dim": data.obs_dim,
+        "act_dim": data.act_dim,
+        "terminals": int(data.terminals.sum()),
+        "timeouts": int(data.timeouts.sum()),
+        "mean_length": float(lengths.mean()),
+        "return_mean": float(returns.mean()),
+        "return_std": float(returns.std()),
+        "return_min": float(returns.min()),
+        "return_max": float(returns.max()),
+    }
+
+
+def state_statistics(data: Transitions):
+    """A DataFrame with per-dimension mean, std, min and max of the observations."""
+    import pandas as pd
+
+    obs = data.observations.astype(np.float64)
+    df = pd.DataFrame({"mean": obs.mean(0), "std": obs.std(0), "min": obs.min(0), "max": obs.max(0)})
+    df.index.name = "dim"
+    return df

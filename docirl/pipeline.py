@@ -1,0 +1,268 @@
+"""The notebook pipeline behind ``make paper``: papermill runs, Make rules, ``reports/index.md``.
+
+    python -m docirl.pipeline makefile --budget cpu --datasets "hopper-medium-v2 ..."  > rules.mk
+    python -m docirl.pipeline run 00_datasets --budget cpu --dataset hopper-medium-v2
+    python -m docirl.pipeline index --budget cpu
+    python -m docirl.pipeline strip notebooks/*.ipynb
+
+Executed notebooks go to ``reports/<budget>/notebooks/``, figures and tables to
+``reports/<budget>/{figures,tables}/``. Every notebook takes the papermill parameters
+``dataset, budget, seeds, device, out_dir``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import glob
+import json
+import os
+import sys
+from dataclasses import dataclass
+
+from docirl.reporting import REPO_ROOT, hardware_description, read_meta
+
+
+@dataclass(frozen=True)
+class NotebookSpec:
+    """A notebook of the pipeline and what it applies to."""
+
+    stem: str
+    """File name without ``.ipynb`` in ``notebooks/``."""
+    scope: str
+    """``dataset``: run once per dataset; ``global``: once per budget (uses ``datasets``)."""
+    title: str
+    """What it reproduces, for the index."""
+
+
+NOTEBOOKS: tuple[NotebookSpec, ...] = (
+    NotebookSpec("00_datasets", "dataset", "Datasets: source, size, returns, state statistics"),
+)
+
+
+def notebook_specs() -> list[NotebookSpec]:
+    """The pipeline notebooks that exist in ``notebooks/``."""
+    return [n for n in NOTEBOOKS if os.path.exists(source_path(n.stem))]
+
+
+def source_path(stem: str) -> str:
+    return os.path.join(REPO_ROOT, "notebooks", f"{stem}.ipynb")
+
+
+def report_dir(budget: str) -> str:
+    return os.path.join(REPO_ROOT, "reports", budget)
+
+
+def output_path(spec: NotebookSpec, budget: str, dataset: str | None) -> str:
+    suffix = f"-{dataset}" if spec.scope == "dataset" else ""
+    return os.path.join(report_dir(budget), "notebooks", f"{spec.stem}{suffix}.ipynb")
+
+
+def _spec(stem: str) -> NotebookSpec:
+    for n in NOTEBOOKS:
+        if n.stem == stem:
+            return n
+    raise KeyError(f"unknown notebook {stem!r}; expected one of {[n.stem for n in NOTEBOOKS]}")
+
+
+def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device: str = "cpu") -> str:
+    """Execute one notebook with papermill; the output appears only when execution succeeded."""
+    import papermill
+
+    spec = _spec(stem)
+    if spec.scope == "dataset" and not dataset:
+        raise ValueError(f"notebook {stem} runs per dataset: pass --dataset")
+    out = output_path(spec, budget, dataset)
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    tmp = out[: -len(".ipynb")] + ".partial.ipynb"
+    params = {"budget": budget, "device": device, "out_dir": report_dir(budget),
+              "dataset": dataset or datasets[0], "datasets": list(datasets)}
+    papermill.execute_notebook(source_path(stem), tmp, parameters=params, kernel_name="python3",
+                               cwd=os.path.join(REPO_ROOT, "notebooks"), progress_bar=False)
+    strip(tmp)
+    os.replace(tmp, out)
+    return out
+
+
+def strip(path: str) -> None:
+    """Remove metadata noise (execution timings, papermill bookkeeping, widget state)."""
+    import nbformat
+
+    nb = nbformat.read(path, as_version=4)
+    nb.metadata.pop("papermill", None)
+    nb.metadata.pop("widgets", None)
+    nb.metadata.get("language_info", {}).pop("version", None)
+    for cell in nb.cells:
+        for key in ("execution", "papermill", "collapsed", "scrolled", "jupyter"):
+            cell.metadata.pop(key, None)
+    tmp = path + ".tmp"
+    nbformat.write(nb, tmp)
+    os.replace(tmp, path)
+
+
+def build(source: str, out: str | None = None) -> str:
+    """Convert a percent-format source (``notebooks/src/NN_name.py``) to an unexecuted notebook.
+
+    Cells start at lines ``# %%`` (code; ``# %% tags=["parameters"]`` adds tags) or
+    ``# %% [markdown]`` (markdown; each line's leading ``# `` is removed).
+    """
+    import nbformat
+
+    cells, kind, tags, buf = [], None, [], []
+
+    def flush():
+        if kind is None:
+            return
+        text = "\n".join(buf).strip("\n")
+        if kind == "markdown":
+            text = "\n".join(l[2:] if l.startswith("# ") else l.lstrip("#") for l in text.splitlines())
+            cell = nbformat.v4.new_markdown_cell(text)
+        else:
+            cell = nbformat.v4.new_code_cell(text)
+        if tags:
+            cell.metadata["tags"] = tags
+        cells.append(cell)
+
+    with open(source) as f:
+        for line in f.read().splitlines():
+            if line.startswith("# %%"):
+                flush()
+                header = line[4:].strip()
+                kind = "markdown" if header.startswith("[markdown]") else "code"
+                tags = json.loads(header.split("tags=", 1)[1]) if "tags=" in header else []
+                buf = []
+            else:
+                buf.append(line)
+    flush()
+    nb = nbformat.v4.new_notebook(cells=cells)
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nb.metadata["language_info"] = {"name": "python"}
+    out = out or os.path.join(REPO_ROOT, "notebooks", os.path.basename(source)[:-3] + ".ipynb")
+    nbformat.write(nb, out + ".tmp")
+    os.replace(out + ".tmp", out)
+    return out
+
+
+def execute_committed(stem: str) -> str:
+    """Execute ``notebooks/<stem>.ipynb`` in place at its default (smoke) parameters, stripped:
+    this is the version committed and compared by nbval."""
+    import papermill
+
+    path = source_path(stem)
+    tmp = path[: -len(".ipynb")] + ".partial.ipynb"
+    papermill.execute_notebook(path, tmp, kernel_name="python3", progress_bar=False,
+                               cwd=os.path.join(REPO_ROOT, "notebooks"))
+    strip(tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def makefile(budget: str, datasets: list[str], device: str) -> str:
+    """Make rules: each executed notebook depends on its source and on the package code."""
+    outs, rules = [], []
+    for spec in notebook_specs():
+        targets = datasets if spec.scope == "dataset" else [None]
+        for ds in targets:
+            out = os.path.relpath(output_path(spec, budget, ds), REPO_ROOT)
+            outs.append(out)
+            ds_arg = f" --dataset {ds}" if ds else ""
+            rules.append(
+                f"{out}: notebooks/{spec.stem}.ipynb $(PKG_SOURCES) | $(VENV_STAMP)\n"
+                f"\t$(PY) -m docirl.pipeline run {spec.stem} --budget {budget}{ds_arg} "
+                f"--datasets \"{' '.join(datasets)}\" --device {device}\n"
+            )
+    header = f"PAPER_OUTPUTS := {' '.join(outs)}\n"
+    return header + "\n".join(rules)
+
+
+def write_index(budget: str) -> str:
+    """``reports/index.md``: one section per budget, linking every notebook, figure and table."""
+    lines = [f"# docirl reports ({budget} budget)", "",
+             f"Generated {_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M UTC} on "
+             f"{hardware_description()}. Each entry lists the budget, data source and seeds that "
+             "produced it.", ""]
+    root = report_dir(budget)
+    lines += ["## Executed notebooks", ""]
+    for nb in sorted(glob.glob(os.path.join(root, "notebooks", "*.ipynb"))):
+        if nb.endswith(".partial.ipynb"):
+            continue
+        lines.append(f"- [{os.path.basename(nb)}]({os.path.relpath(nb, os.path.join(REPO_ROOT, 'reports'))})")
+    for kind in ("tables", "figures"):
+        lines += ["", f"## {kind.capitalize()}", "", "| output | budget | data source | seeds | hardware | date |",
+                  "|---|---|---|---|---|---|"]
+        for meta_path in sorted(glob.glob(os.path.join(root, kind, "*.meta.json"))):
+            m = read_meta(meta_path)
+            first = os.path.join(os.path.dirname(meta_path), m["files"][0])
+            link = os.path.relpath(first, os.path.join(REPO_ROOT, "reports"))
+            name = os.path.basename(meta_path)[: -len(".meta.json")]
+            lines.append(f"| [{name}]({link}) | {m['budget']} | {m['data_source']} | {m['seeds']} | "
+                         f"{m['hardware']} | {m['date']} |")
+    index = os.path.join(REPO_ROOT, "reports", f"index-{budget}.md")
+    text = "\n".join(lines) + "\n"
+    with open(index + ".tmp", "w") as f:
+        f.write(text)
+    os.replace(index + ".tmp", index)
+    _write_top_index()
+    return index
+
+
+def _write_top_index() -> None:
+    pages = sorted(glob.glob(os.path.join(REPO_ROOT, "reports", "index-*.md")))
+    lines = ["# docirl reports", "", "One page per budget (see README for what each budget means):", ""]
+    lines += [f"- [{os.path.basename(p)[6:-3]}]({os.path.basename(p)})" for p in pages]
+    path = os.path.join(REPO_ROOT, "reports", "index.md")
+    with open(path + ".tmp", "w") as f:
+        f.write("\n".join(lines) + "\n")
+    os.replace(path + ".tmp", path)
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    mk = sub.add_parser("makefile")
+    mk.add_argument("--budget", required=True)
+    mk.add_argument("--datasets", default="")
+    mk.add_argument("--device", default="cpu")
+    r = sub.add_parser("run")
+    r.add_argument("stem")
+    r.add_argument("--budget", required=True)
+    r.add_argument("--dataset", default=None)
+    r.add_argument("--datasets", default="")
+    r.add_argument("--device", default="cpu")
+    i = sub.add_parser("index")
+    i.add_argument("--budget", required=True)
+    s = sub.add_parser("strip")
+    s.add_argument("paths", nargs="+")
+    b = sub.add_parser("build", help="notebooks/src/*.py -> notebooks/*.ipynb (and --execute at smoke)")
+    b.add_argument("sources", nargs="+")
+    b.add_argument("--execute", action="store_true")
+    args = p.parse_args(argv)
+    from docirl.config import get_budget
+
+    if args.cmd in ("makefile", "run"):
+        budget = get_budget(args.budget)
+        datasets = args.datasets.split() or list(budget.datasets)
+        from docirl.data.registry import DATASETS  # validates names early
+
+        bad = [d for d in datasets if d not in DATASETS]
+        if bad:
+            sys.exit(f"unknown dataset(s) {bad}; expected names from {list(DATASETS)}")
+    if args.cmd == "makefile":
+        sys.stdout.write(makefile(args.budget, datasets, args.device))
+    elif args.cmd == "run":
+        print(run(args.stem, args.budget, args.dataset, datasets, args.device))
+    elif args.cmd == "index":
+        print(write_index(args.budget))
+    elif args.cmd == "build":
+        for src in args.sources:
+            out = build(src)
+            if args.execute:
+                execute_committed(os.path.basename(out)[:-6])
+            print(out)
+    else:
+        for path in args.paths:
+            strip(path)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,120 @@
+"""Figures and tables with provenance: every output gets a ``.meta.json`` sidecar saying which
+budget, data source, seeds, hardware and date produced it; ``reports/index.md`` is built from them.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+from typing import Any, Iterable, Optional
+
+from docirl.utils import atomic_write_json
+
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def hardware_description(device: str = "cpu") -> str:
+    """A one-line description of the machine (CPU model, cores, torch device)."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    text = f"{cpu}, {os.cpu_count()} cores"
+    if str(device).startswith("cuda"):
+        import torch
+
+        if torch.cuda.is_available():
+            text += f", GPU {torch.cuda.get_device_name(0)}"
+    return text
+
+
+def resolve_out_dir(out_dir: Optional[str], budget: str) -> str:
+    """``out_dir`` or, when None, ``reports/interactive/<budget>`` (not tracked by git)."""
+    path = out_dir or os.path.join(REPO_ROOT, "reports", "interactive", budget)
+    for sub in ("figures", "tables"):
+        os.makedirs(os.path.join(path, sub), exist_ok=True)
+    return path
+
+
+def provenance(budget: str, data_source: str, seeds: Iterable[int], device: str = "cpu",
+               **extra: Any) -> dict:
+    """The provenance record attached to every figure and table."""
+    return {
+        "budget": budget, "data_source": data_source, "seeds": list(seeds),
+        "hardware": hardware_description(device), "device": str(device),
+        "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), **extra,
+    }
+
+
+def save_figure(fig, name: str, out_dir: str, meta: dict) -> list[str]:
+    """Save ``fig`` as ``figures/<name>.png`` and ``.pdf`` plus ``<name>.meta.json``."""
+    base = os.path.join(out_dir, "figures", name)
+    paths = []
+    for ext in ("png", "pdf"):
+        tmp = f"{base}.tmp.{ext}"
+        fig.savefig(tmp, dpi=150, bbox_inches="tight", format=ext,
+                    metadata={"CreationDate": None} if ext == "pdf" else None)
+        os.replace(tmp, f"{base}.{ext}")
+        paths.append(f"{base}.{ext}")
+    atomic_write_json({**meta, "kind": "figure", "files": [os.path.basename(p) for p in paths]},
+                      f"{base}.meta.json")
+    return paths
+
+
+def save_table(df, name: str, out_dir: str, meta: dict, caption: str = "") -> list[str]:
+    """Save a pandas DataFrame as ``tables/<name>.md``, ``.tex`` and ``.csv`` plus metadata."""
+    base = os.path.join(out_dir, "tables", name)
+    note = (f"Budget `{meta['budget']}`, data: {meta['data_source']}, seeds {meta['seeds']}, "
+            f"{meta['hardware']}, {meta['date']}.")
+    outputs = {
+        "md": (f"{caption}\n\n" if caption else "") + _markdown(df) + f"\n\n{note}\n",
+        "tex": _latex(df, caption or name),
+        "csv": df.to_csv(index=True),
+    }
+    paths = []
+    for ext, text in outputs.items():
+        tmp = f"{base}.tmp.{ext}"
+        with open(tmp, "w") as f:
+            f.write(text)
+        os.replace(tmp, f"{base}.{ext}")
+        paths.append(f"{base}.{ext}")
+    atomic_write_json({**meta, "kind": "table", "caption": caption,
+                       "files": [os.path.basename(p) for p in paths]}, f"{base}.meta.json")
+    return paths
+
+
+def _markdown(df) -> str:
+    cols = [str(df.index.name or "")] + [str(c) for c in df.columns]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for idx, row in df.iterrows():
+        lines.append("| " + " | ".join([str(idx)] + [_cell(v) for v in row.values]) + " |")
+    return "\n".join(lines)
+
+
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def _latex(df, caption: str) -> str:
+    esc = lambda s: str(s).replace("_", r"\_").replace("%", r"\%").replace("±", r"$\pm$")
+    cols = [esc(df.index.name or "")] + [esc(c) for c in df.columns]
+    rows = [" & ".join([esc(i)] + [esc(_cell(v)) for v in r.values]) + r" \\" for i, r in df.iterrows()]
+    return "\n".join([
+        r"\begin{table}[t]", r"\centering", rf"\caption{{{esc(caption)}}}",
+        r"\begin{tabular}{" + "l" * len(cols) + "}", r"\hline", " & ".join(cols) + r" \\", r"\hline",
+        *rows, r"\hline", r"\end{tabular}", r"\end{table}", "",
+    ])
+
+
+def read_meta(path: str) -> dict:
+    with open(path) as f:
+        return json.load(f)

@@ -1,0 +1,11 @@
+import numpy as np
+import pytest
+import torch
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A seeded numpy generator for tests."""
+    return np.random.default_rng(0)
