@@ -35,6 +35,8 @@ class Budget:
     """Outer iterations of ML-IRL / CLARE / Ours."""
     heldout_fraction: float = 0.1
     """Share of trajectories held out (dynamics metrics, early stopping)."""
+    monte_carlo_paths: int = 50_000
+    """Paths of Monte-Carlo checks of the forward SDEs (notebook 01)."""
 
 
 ALL_DATASETS: tuple[str, ...] = tuple(
@@ -47,7 +49,7 @@ BUDGETS: dict[str, Budget] = {
     "smoke": Budget(
         name="smoke", dataset_transitions=4_000, seeds=(0,),
         datasets=("hopper-medium-v2",), expert_trajectories=5, expert_trajectory_length=50,
-        eval_episodes=2, dynamics_train_steps=200, irl_iterations=2,
+        eval_episodes=2, dynamics_train_steps=200, irl_iterations=2, monte_carlo_paths=4_000,
     ),
     "cpu": Budget(
         name="cpu", dataset_transitions=100_000, seeds=(0, 1),

@@ -37,6 +37,7 @@ class NotebookSpec:
 
 NOTEBOOKS: tuple[NotebookSpec, ...] = (
     NotebookSpec("00_datasets", "dataset", "Datasets: source, size, returns, state statistics"),
+    NotebookSpec("01_aleatoric_bounds", "global", "Theorems 1-4: closed forms of the aleatoric bound"),
 )
 
 

@@ -53,7 +53,7 @@ def provenance(budget: str, data_source: str, seeds: Iterable[int], device: str 
     }
 
 
-def save_figure(fig, name: str, out_dir: str, meta: dict) -> list[str]:
+def save_figure(fig, name: str, out_dir: str, meta: dict) -> None:
     """Save ``fig`` as ``figures/<name>.png`` and ``.pdf`` plus ``<name>.meta.json``."""
     base = os.path.join(out_dir, "figures", name)
     paths = []
@@ -65,10 +65,9 @@ def save_figure(fig, name: str, out_dir: str, meta: dict) -> list[str]:
         paths.append(f"{base}.{ext}")
     atomic_write_json({**meta, "kind": "figure", "files": [os.path.basename(p) for p in paths]},
                       f"{base}.meta.json")
-    return paths
 
 
-def save_table(df, name: str, out_dir: str, meta: dict, caption: str = "") -> list[str]:
+def save_table(df, name: str, out_dir: str, meta: dict, caption: str = "") -> None:
     """Save a pandas DataFrame as ``tables/<name>.md``, ``.tex`` and ``.csv`` plus metadata."""
     base = os.path.join(out_dir, "tables", name)
     note = (f"Budget `{meta['budget']}`, data: {meta['data_source']}, seeds {meta['seeds']}, "
@@ -87,7 +86,6 @@ def save_table(df, name: str, out_dir: str, meta: dict, caption: str = "") -> li
         paths.append(f"{base}.{ext}")
     atomic_write_json({**meta, "kind": "table", "caption": caption,
                        "files": [os.path.basename(p) for p in paths]}, f"{base}.meta.json")
-    return paths
 
 
 def _markdown(df) -> str:

@@ -90,7 +90,10 @@ def test_termination_matches_is_healthy_on_perturbed_states(task, rng):
         u.set_state(qpos, qvel)
         obs.append(u._get_obs())
         unhealthy.append(False if task == "halfcheetah" else not u.is_healthy)
-    for qpos, qvel in states[:300]:  # real steps from perturbed states
+    # Real steps from the perturbed states whose joints are within physical reach (stepping from a
+    # joint at 150 rad makes MuJoCo report an unstable simulation and reset).
+    steppable = [(q, v) for q, v in states if np.all(np.abs(q[3:]) < 50)]
+    for qpos, qvel in steppable[:300]:
         u.set_state(qpos, qvel)
         o, _, term, _, _ = u.step(u.action_space.sample())
         next_obs.append(o)

@@ -34,6 +34,13 @@ from torch import nn
 from torch.nn import functional as F
 
 
+def randn_like_on(like: torch.Tensor, generator: Optional[torch.Generator]) -> torch.Tensor:
+    """Standard normal noise shaped like ``like``, drawn on ``generator``'s device (so a CPU
+    generator can drive a CUDA model), then moved to ``like``'s device and dtype."""
+    device = generator.device if generator is not None else like.device
+    return torch.randn(like.shape, generator=generator, device=device).to(like.device, like.dtype)
+
+
 class BayesLinear(nn.Module):
     """A linear layer with a factorised Gaussian posterior over its weights and biases.
 
@@ -58,6 +65,7 @@ class BayesLinear(nn.Module):
         nn.init.uniform_(self.weight_mu, -bound, bound)
         nn.init.uniform_(self.bias_mu, -bound, bound)
         self.use_mean = False
+        self.noise_generator: Optional[torch.Generator] = None  # for the training-time noise
         self._frozen: Optional[tuple[torch.Tensor, torch.Tensor]] = None
 
     def sigmas(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -66,9 +74,8 @@ class BayesLinear(nn.Module):
     def sample_weights(self, generator: Optional[torch.Generator] = None):
         """One draw (W [out, in], b [out]) from the posterior, using ``generator``."""
         sw, sb = self.sigmas()
-        ew = torch.randn(sw.shape, generator=generator, device=sw.device, dtype=sw.dtype)
-        eb = torch.randn(sb.shape, generator=generator, device=sb.device, dtype=sb.dtype)
-        return self.weight_mu + sw * ew, self.bias_mu + sb * eb
+        return (self.weight_mu + sw * randn_like_on(sw, generator),
+                self.bias_mu + sb * randn_like_on(sb, generator))
 
     def freeze(self, generator: Optional[torch.Generator]) -> None:
         self._frozen = self.sample_weights(generator)
@@ -85,7 +92,7 @@ class BayesLinear(nn.Module):
         sw, sb = self.sigmas()  # local reparameterisation trick
         mean = F.linear(x, self.weight_mu, self.bias_mu)
         var = F.linear(x * x, sw * sw, sb * sb)
-        return mean + var.clamp_min(1e-16).sqrt() * torch.randn_like(mean)
+        return mean + var.clamp_min(1e-16).sqrt() * randn_like_on(mean, self.noise_generator)
 
     def kl_divergence(self) -> torch.Tensor:
         """Sum over elements of KL(N(mu, s^2) || N(0, p^2)) = log(p/s) + (s^2 + mu^2)/(2p^2) - 1/2."""
@@ -167,6 +174,11 @@ class ResidualDenoiser(nn.Module):
     # ----------------------------------------------------------------------------- Bayesian
     def bayes_layers(self) -> list[BayesLinear]:
         return [m for m in self.modules() if isinstance(m, BayesLinear)]
+
+    def set_noise_generator(self, generator: Optional[torch.Generator]) -> None:
+        """The generator of the local-reparameterisation noise used in training mode."""
+        for layer in self.bayes_layers():
+            layer.noise_generator = generator
 
     def kl_divergence(self) -> torch.Tensor:
         """KL(q(phi) || p(phi)) summed over every Bayesian weight; 0 when not Bayesian."""

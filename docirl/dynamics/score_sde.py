@@ -15,7 +15,8 @@ drift) it is exactly the variance the forward SDE adds to a point mass. For VP /
 ``-beta x / 2`` shrinks what was injected, so the added variance (``added_variance(t)``: VP
 ``1 - e^{-B}``, sub-VP ``(1 - e^{-B})^2``) is strictly below ``int_0^t g^2``: Eq. 6 is an upper
 bound there, not the variance. ``forward_sde_moments`` checks both facts by Monte Carlo.
-The conditional samplers and the DSM loss live in ``docirl.dynamics.score_sampling``.
+The DSM loss and samplers live in ``score_sde_sampling``, the dynamics model in
+``score_sde_model``.
 """
 
 from __future__ import annotations

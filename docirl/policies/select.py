@@ -1,0 +1,265 @@
+"""Pick the expert and medium behaviour policies from a SAC training run and commit them.
+
+    python -m docirl.policies.select --task hopper --run runs/behaviour/hopper [--provisional]
+
+Expert: the best of the ``expert_candidates`` snapshots with the highest curve return, re-evaluated
+with ``episodes`` deterministic episodes (the curve's 5-episode means are noisy). Medium (D4RL: a
+policy stopped at about 1/3 of the expert's return): among the snapshots whose curve return is
+nearest 1/3 of the expert's, re-evaluated likewise, the one whose return is closest to 1/3 and within
+[``medium_low``, ``medium_high``] = [25 %, 50 %] of the expert's. The reported returns come from a
+fresh set of ``report_episodes`` episodes (other seeds), so the maximum over candidates does not
+inflate them. ``--provisional`` marks policies picked from a run that has not finished.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional, Union
+
+import numpy as np
+import torch
+
+from docirl.envs import get_task, make_env
+from docirl.policies import ASSETS_DIR, asset_paths
+from docirl.rl.online import evaluate_policy
+from docirl.rl.sac import TanhGaussianActor
+from docirl.utils import atomic_torch_save, atomic_write_json
+
+SELECT_SEED = 20_000
+"""First episode seed of candidate re-evaluation (training evaluations use 10_000...)."""
+REPORT_SEED = 30_000
+"""First episode seed of the final measurement written to the JSON."""
+
+
+class SelectionError(RuntimeError):
+    """No snapshot satisfies a selection rule."""
+
+
+@dataclass(frozen=True)
+class Pick:
+    """One chosen snapshot with its measured returns."""
+
+    step: int
+    path: Path
+    select_returns: np.ndarray
+    """Returns of the re-evaluation that chose it (seeds ``SELECT_SEED``...)."""
+    report_returns: np.ndarray
+    """Returns of the fresh measurement (seeds ``REPORT_SEED``...)."""
+
+
+def read_curve(run_dir: Union[str, Path]) -> dict[int, float]:
+    """``{step: curve return_mean}`` from ``<run_dir>/curve.csv``."""
+    path = Path(run_dir) / "curve.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no curve.csv; expected a run of docirl.policies.train")
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    if not rows or not {"step", "return_mean"} <= set(rows[0]):
+        raise ValueError(f"{path}: expected columns 'step' and 'return_mean' and at least one row")
+    return {int(r["step"]): float(r["return_mean"]) for r in rows}
+
+
+def snapshots(run_dir: Union[str, Path]) -> dict[int, Path]:
+    """``{step: path}`` of the existing ``snapshots/actor_<step>.pt`` files."""
+    out = {}
+    for p in (Path(run_dir) / "snapshots").glob("actor_*.pt"):
+        try:
+            out[int(p.stem.split("_", 1)[1])] = p
+        except ValueError:
+            continue
+    return dict(sorted(out.items()))
+
+
+def load_snapshot(path: Union[str, Path]) -> TanhGaussianActor:
+    """A ``TanhGaussianActor`` from a state_dict file; the architecture is read off the shapes."""
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    weights = [k for k in state if k.startswith("trunk.") and k.endswith(".weight")]
+    weights.sort(key=lambda k: int(k.split(".")[1]))
+    if not weights:
+        raise ValueError(f"{path}: not a TanhGaussianActor state_dict (no trunk.*.weight)")
+    shapes = [tuple(state[k].shape) for k in weights]  # [out, in] per layer
+    obs_dim, act_dim = shapes[0][1], shapes[-1][0] // 2
+    actor = TanhGaussianActor(obs_dim, act_dim, tuple(s[0] for s in shapes[:-1]))
+    actor.load_state_dict(state)
+    return actor.eval()
+
+
+def evaluate_snapshot(task: str, path: Union[str, Path], episodes: int, seed: int) -> np.ndarray:
+    """Deterministic returns ``[episodes]`` of a snapshot in the real environment."""
+    actor = load_snapshot(path)
+    env = make_env(task)
+    low, high = env.action_space.low, env.action_space.high
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        a = actor.act(torch.as_tensor(obs, dtype=torch.float32)[None])[0].numpy()
+        return low + 0.5 * (a + 1.0) * (high - low)
+
+    try:
+        return evaluate_policy(env, act, episodes, seed)
+    finally:
+        env.close()
+
+
+def select_policies(
+    task: str,
+    run_dir: Union[str, Path],
+    episodes: int = 10,
+    report_episodes: int = 10,
+    expert_candidates: int = 3,
+    medium_candidates: int = 5,
+    medium_low: float = 0.25,
+    medium_high: float = 0.5,
+) -> dict[str, Pick]:
+    """``{"expert": Pick, "medium": Pick}`` for the run (see the module docstring)."""
+    if episodes < 1 or report_episodes < 1 or expert_candidates < 1 or medium_candidates < 1:
+        raise ValueError("select_policies: episodes, report_episodes and candidate counts must be >= 1")
+    curve, snaps = read_curve(run_dir), snapshots(run_dir)
+    steps = [s for s in snaps if s in curve]
+    if len(steps) < 2:
+        raise SelectionError(f"{run_dir}: need at least 2 snapshots listed in curve.csv, found {len(steps)}")
+    cache: dict[int, np.ndarray] = {}
+
+    def score(step: int) -> float:
+        if step not in cache:
+            cache[step] = evaluate_snapshot(task, snaps[step], episodes, SELECT_SEED)
+        return float(cache[step].mean())
+
+    by_curve = sorted(steps, key=lambda s: curve[s], reverse=True)
+    expert = max(by_curve[:expert_candidates], key=score)
+    expert_ret = score(expert)
+    if expert_ret <= 0:
+        raise SelectionError(f"{run_dir}: the best snapshot's return {expert_ret:.1f} is not positive; "
+                             "a medium at 1/3 of it is undefined (train longer)")
+    target = expert_ret / 3.0
+    others = sorted((s for s in steps if s != expert), key=lambda s: abs(curve[s] - target))
+    tried = {s: score(s) for s in others[:medium_candidates]}
+    fitting = {s: r for s, r in tried.items() if medium_low * expert_ret <= r <= medium_high * expert_ret}
+    if not fitting:
+        listing = ", ".join(f"step {s}: {r:.1f}" for s, r in sorted(tried.items()))
+        raise SelectionError(
+            f"{run_dir}: no medium snapshot within [{medium_low:.0%}, {medium_high:.0%}] of the expert's "
+            f"return {expert_ret:.1f} (step {expert}); re-evaluated candidates: {listing}")
+    medium = min(fitting, key=lambda s: abs(fitting[s] - target))
+    return {
+        level: Pick(step, snaps[step], cache[step],
+                    evaluate_snapshot(task, snaps[step], report_episodes, REPORT_SEED))
+        for level, step in (("expert", expert), ("medium", medium))
+    }
+
+
+def write_assets(
+    task: str,
+    run_dir: Union[str, Path],
+    picks: dict[str, Pick],
+    provisional: bool,
+    assets_dir: Optional[Union[str, Path]] = None,
+) -> dict[str, dict]:
+    """Write ``<level>.pt`` / ``<level>.json`` for each pick and copy ``curve.csv`` (atomically).
+    Returns the info dicts by level."""
+    spec = get_task(task)
+    curve = read_curve(run_dir)
+    config = _read_json(Path(run_dir) / "config.json")
+    infos = {}
+    for level, pick in picks.items():
+        paths = asset_paths(spec.name, level, assets_dir)
+        paths["weights"].parent.mkdir(parents=True, exist_ok=True)
+        actor = load_snapshot(pick.path)
+        if actor.obs_dim != spec.obs_dim:
+            raise ValueError(f"{pick.path}: actor takes obs_dim={actor.obs_dim}, {spec.name} has {spec.obs_dim}")
+        info = {
+            "task": spec.name, "level": level, "env_id": spec.gym_id, "make_kwargs": spec.make_kwargs,
+            "obs_dim": actor.obs_dim, "act_dim": actor.act_dim, "hidden": list(actor.hidden),
+            "obs_layout": _OBS_LAYOUT[spec.name],
+            "training_steps": pick.step, "run_last_step": max(curve), "seed": config.get("seed"),
+            "return_mean": float(pick.report_returns.mean()),
+            "return_std": float(pick.report_returns.std()),
+            "eval_episodes": int(pick.report_returns.size), "eval_seed": REPORT_SEED,
+            "eval_deterministic": True,
+            "selection_return_mean": float(pick.select_returns.mean()),
+            "selection_episodes": int(pick.select_returns.size),
+            "curve_return_mean": curve[pick.step],
+            "provisional": bool(provisional), "source_run": str(run_dir),
+            "snapshot": str(pick.path.relative_to(run_dir)) if pick.path.is_relative_to(run_dir) else str(pick.path),
+            "created": datetime.date.today().isoformat(),
+        }
+        atomic_torch_save(actor.state_dict(), str(paths["weights"]))
+        atomic_write_json(info, str(paths["info"]))
+        infos[level] = info
+    curve_dst = asset_paths(spec.name, "expert", assets_dir)["curve"]
+    shutil.copyfile(Path(run_dir) / "curve.csv", f"{curve_dst}.tmp")
+    os.replace(f"{curve_dst}.tmp", curve_dst)
+    return infos
+
+
+_OBS_LAYOUT = {
+    "hopper": "Hopper-v5 default: qpos[1:] (5), clip(qvel, -10, 10) (6)",
+    "walker2d": "Walker2d-v5 default: qpos[1:] (8), clip(qvel, -10, 10) (9)",
+    "halfcheetah": "HalfCheetah-v5 default: qpos[1:] (8), qvel (9)",
+    "ant": "Ant-v5 without contact forces: qpos[2:] (13), qvel (14)",
+}
+
+
+def _read_json(path: Path) -> dict:
+    import json
+
+    if not path.is_file():
+        return {}
+    with open(path) as f:
+        return json.load(f)
+
+
+def prune_snapshots(run_dir: Union[str, Path], fraction: float = 0.25) -> list[Path]:
+    """Delete snapshots whose curve return is below ``fraction`` × the best curve return so far.
+
+    The expert can only get better as training goes on, so such snapshots can never become a
+    medium (>= 25 % of the expert). The latest snapshot and snapshots not yet in the curve are kept;
+    nothing is deleted while the best return is not positive. Returns the deleted paths.
+    """
+    curve, snaps = read_curve(run_dir), snapshots(run_dir)
+    if not snaps or not curve:
+        return []
+    best = max(curve.values())
+    if best <= 0:
+        return []
+    latest = max(snaps)
+    removed = []
+    for step, path in snaps.items():
+        if step != latest and step in curve and curve[step] < fraction * best:
+            path.unlink()
+            removed.append(path)
+    return removed
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--task", required=True, help="hopper, halfcheetah, walker2d or ant")
+    parser.add_argument("--run", required=True, help="training run directory (curve.csv + snapshots/)")
+    parser.add_argument("--provisional", action="store_true", help="the run has not finished")
+    parser.add_argument("--episodes", type=int, default=10, help="episodes per candidate re-evaluation")
+    parser.add_argument("--report-episodes", type=int, default=10, help="episodes of the final measurement")
+    parser.add_argument("--expert-candidates", type=int, default=3)
+    parser.add_argument("--medium-candidates", type=int, default=5)
+    parser.add_argument("--assets", default=str(ASSETS_DIR), help="assets folder to write into")
+    parser.add_argument("--prune", action="store_true", help="afterwards delete hopeless snapshots")
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    picks = select_policies(args.task, args.run, args.episodes, args.report_episodes,
+                            args.expert_candidates, args.medium_candidates)
+    infos = write_assets(args.task, args.run, picks, args.provisional, args.assets)
+    for level, info in infos.items():
+        print(f"{args.task}/{level}: step {info['training_steps']}, return "
+              f"{info['return_mean']:.1f} ± {info['return_std']:.1f} ({info['eval_episodes']} episodes)"
+              f"{' [provisional]' if args.provisional else ''}")
+    if args.prune:
+        print(f"pruned {len(prune_snapshots(args.run))} snapshots")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,107 @@
+"""Fixtures for the dataset tests: isolated data folders, tiny random policies, synthetic files."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+import docirl.policies
+from docirl.config import get_budget
+from docirl.data.transitions import Transitions
+from docirl.envs import get_task
+from docirl.rl.sac import TanhGaussianActor
+
+
+class RandomPolicy:
+    """A random-weight tanh-Gaussian actor behind the ``docirl.policies`` interface; counts calls."""
+
+    def __init__(self, task: str, level: str = "medium", weight_seed: int = 0):
+        spec = get_task(task)
+        gen = torch.Generator().manual_seed(weight_seed)
+        self.actor = TanhGaussianActor(spec.obs_dim, spec.act_dim, hidden=(16,))
+        with torch.no_grad():
+            for p in self.actor.parameters():
+                p.copy_(torch.randn(p.shape, generator=gen) * 0.3)
+        self.info = {"kind": "random-weights", "task": task, "level": level, "weight_seed": weight_seed,
+                     "provisional": True}
+        self.calls = 0
+
+    def act(self, obs, deterministic: bool = True):
+        self.calls += 1
+        obs_t = torch.as_tensor(np.asarray(obs, np.float32))
+        single = obs_t.ndim == 1
+        out = self.actor.act(obs_t[None] if single else obs_t, deterministic=deterministic)
+        return (out[0] if single else out).numpy()
+
+
+@pytest.fixture(autouse=True)
+def isolated_data_dirs(tmp_path, monkeypatch):
+    """Point every data location at empty folders under ``tmp_path`` (never the home folder)."""
+    dirs = {name: tmp_path / name for name in ("d4rl", "minari", "cache")}
+    for d in dirs.values():
+        d.mkdir()
+    monkeypatch.setenv("D4RL_DATASET_DIR", str(dirs["d4rl"]))
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(dirs["minari"]))
+    monkeypatch.setenv("DOCIRL_DATA", str(dirs["cache"]))
+    return dirs
+
+
+@pytest.fixture
+def random_policies(monkeypatch):
+    """Replace ``docirl.policies.load`` with random-weight policies; returns {(task, level): policy}."""
+    made: dict[tuple[str, str], RandomPolicy] = {}
+
+    def load(task, level):
+        key = (task, level)
+        if key not in made:
+            made[key] = RandomPolicy(task, level, weight_seed={"medium": 1, "expert": 2}[level])
+        return made[key]
+
+    monkeypatch.setattr(docirl.policies, "load", load, raising=False)
+    return made
+
+
+@pytest.fixture
+def tiny_budget():
+    """The smoke budget with 300-transition stand-ins (keeps rollouts well under a second)."""
+    return dataclasses.replace(get_budget("smoke"), name="tiny", dataset_transitions=300)
+
+
+def synthetic_arrays(task: str, n: int = 50, episode_len: int = 10, obs_dim: int | None = None,
+                     seed: int = 0) -> dict[str, np.ndarray]:
+    """D4RL-schema arrays with trajectories of ``episode_len`` rows (timeouts) and continuous
+    next states (next_observations[i] == observations[i + 1] inside a trajectory)."""
+    spec = get_task(task)
+    rng = np.random.default_rng(seed)
+    width = obs_dim or spec.obs_dim
+    states = rng.standard_normal((n + 1, width)).astype(np.float32)
+    timeouts = np.zeros(n, bool)
+    timeouts[episode_len - 1 :: episode_len] = True
+    return {
+        "observations": states[:-1],
+        "actions": rng.uniform(-1, 1, (n, spec.act_dim)).astype(np.float32),
+        "next_observations": states[1:],
+        "rewards": rng.standard_normal(n).astype(np.float32),
+        "terminals": np.zeros(n, bool),
+        "timeouts": timeouts,
+    }
+
+
+def synthetic_transitions(task: str, **kwargs) -> Transitions:
+    """``synthetic_arrays`` as ``Transitions`` (docirl's observation width)."""
+    return Transitions(**synthetic_arrays(task, **kwargs))
+
+
+@pytest.fixture
+def make_arrays():
+    """The ``synthetic_arrays`` builder."""
+    return synthetic_arrays
+
+
+@pytest.fixture
+def make_policy():
+    """The ``RandomPolicy`` class (a random-weight policy for a task)."""
+    return RandomPolicy

@@ -1,0 +1,114 @@
+"""The notebook pipeline: percent-source conversion, stripping, Make rules, the index, and the
+README / Makefile staying in step."""
+
+import json
+import os
+import re
+
+import nbformat
+import pandas as pd
+import pytest
+
+from docirl import pipeline, reporting
+from docirl.config import ALL_DATASETS, BUDGETS, get_budget
+
+ROOT = reporting.REPO_ROOT
+
+
+def test_build_converts_percent_source(tmp_path):
+    src = tmp_path / "nb.py"
+    src.write_text('# %% [markdown]\n# # Title\n# text\n\n# %% tags=["parameters"]\nx = 1\n\n# %%\nprint(x)\n')
+    out = pipeline.build(str(src), str(tmp_path / "nb.ipynb"))
+    nb = nbformat.read(out, as_version=4)
+    assert [c.cell_type for c in nb.cells] == ["markdown", "code", "code"]
+    assert nb.cells[0].source == "# Title\ntext"
+    assert nb.cells[1].metadata["tags"] == ["parameters"] and nb.cells[1].source == "x = 1"
+    assert nb.metadata["kernelspec"]["name"] == "python3"
+
+
+def test_strip_removes_execution_metadata(tmp_path):
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1")])
+    nb.cells[0].metadata["execution"] = {"iopub.execute_input": "2026-01-01"}
+    nb.metadata["papermill"] = {"duration": 3.0}
+    path = tmp_path / "a.ipynb"
+    nbformat.write(nb, str(path))
+    pipeline.strip(str(path))
+    text = path.read_text()
+    assert "papermill" not in text and "iopub" not in text
+
+
+@pytest.mark.parametrize("path", sorted(
+    os.path.join(ROOT, "notebooks", f) for f in os.listdir(os.path.join(ROOT, "notebooks"))
+    if f.endswith(".ipynb")))
+def test_committed_notebooks_are_clean_and_parameterised(path):
+    nb = nbformat.read(path, as_version=4)
+    assert "papermill" not in nb.metadata
+    params = [c for c in nb.cells if "parameters" in c.metadata.get("tags", [])]
+    assert len(params) == 1, f"{path}: needs exactly one papermill 'parameters' cell"
+    for name in ("dataset", "budget", "seeds", "device", "out_dir"):
+        assert re.search(rf"^{name}\s*=", params[0].source, re.M), f"{path}: parameter {name!r} missing"
+    assert re.search(r'^budget\s*=\s*"smoke"', params[0].source, re.M), "committed default must be smoke"
+    for cell in nb.cells:
+        assert "execution" not in cell.metadata
+
+
+def test_every_pipeline_notebook_has_a_source_and_is_in_sync():
+    for spec in pipeline.notebook_specs():
+        src = os.path.join(ROOT, "notebooks", "src", f"{spec.stem}.py")
+        assert os.path.exists(src), f"{spec.stem}: missing percent source {src}"
+        built = nbformat.reads(nbformat.writes(nbformat.read(pipeline.source_path(spec.stem), 4)), 4)
+        tmp_nb = pipeline.build(src, src + ".check.ipynb")
+        try:
+            fresh = nbformat.read(tmp_nb, 4)
+        finally:
+            os.remove(tmp_nb)
+        assert [c.source for c in fresh.cells] == [c.source for c in built.cells], (
+            f"notebooks/{spec.stem}.ipynb is out of date with notebooks/src/{spec.stem}.py: run "
+            f"python -m docirl.pipeline build --execute notebooks/src/{spec.stem}.py")
+
+
+def test_makefile_rules_cover_every_notebook_and_dataset():
+    text = pipeline.makefile("cpu", ["hopper-medium-v2", "halfcheetah-medium-v2"], "cpu")
+    outs = text.splitlines()[0].split(":=", 1)[1].split()
+    for spec in pipeline.notebook_specs():
+        if spec.scope == "dataset":
+            assert f"reports/cpu/notebooks/{spec.stem}-hopper-medium-v2.ipynb" in outs
+            assert f"reports/cpu/notebooks/{spec.stem}-halfcheetah-medium-v2.ipynb" in outs
+        else:
+            assert f"reports/cpu/notebooks/{spec.stem}.ipynb" in outs
+    assert "$(PKG_SOURCES)" in text
+
+
+def test_index_lists_outputs_with_provenance(tmp_path, monkeypatch):
+    monkeypatch.setattr(pipeline, "REPO_ROOT", str(tmp_path))
+    monkeypatch.setattr(pipeline, "report_dir", lambda b: str(tmp_path / "reports" / b))
+    out = str(tmp_path / "reports" / "smoke")
+    os.makedirs(os.path.join(out, "figures"))
+    os.makedirs(os.path.join(out, "tables"))
+    meta = reporting.provenance("smoke", "standin", [0, 1])
+    reporting.save_table(pd.DataFrame({"a": [1.5]}, index=["row"]), "t1", out, meta, caption="cap")
+    index = pipeline.write_index("smoke")
+    text = open(index).read()
+    assert "t1" in text and "standin" in text and "[0, 1]" in text
+    for ext in ("md", "tex", "csv"):
+        assert os.path.exists(os.path.join(out, "tables", f"t1.{ext}"))
+    assert "index-smoke.md" in open(tmp_path / "reports" / "index.md").read()
+
+
+def test_budgets_are_consistent():
+    assert set(BUDGETS) == {"smoke", "cpu", "paper"}
+    assert BUDGETS["paper"].dataset_transitions == 1_000_000
+    assert set(BUDGETS["paper"].datasets) == set(ALL_DATASETS) and len(ALL_DATASETS) == 12
+    assert BUDGETS["smoke"].dataset_transitions < BUDGETS["cpu"].dataset_transitions
+    with pytest.raises(KeyError, match="smoke"):
+        get_budget("huge")
+
+
+def test_readme_commands_exist_in_makefile():
+    makefile = open(os.path.join(ROOT, "Makefile")).read()
+    readme = open(os.path.join(ROOT, "README.md")).read()
+    targets = set(re.findall(r"^([a-z][\w-]*):", makefile, re.M))
+    for cmd in set(re.findall(r"^make ([a-z][\w-]*)", readme, re.M)):
+        assert cmd in targets, f"README mentions 'make {cmd}' but the Makefile has no such target"
+    ci = open(os.path.join(ROOT, ".ci", "run")).read()
+    assert "make test" in ci
