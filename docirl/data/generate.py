@@ -10,8 +10,10 @@ Medium-expert is the medium and expert stand-ins concatenated, as D4RL built it.
 
 A policy is any object with ``act(obs, deterministic=...)`` on one numpy observation and an
 ``info`` dict. D4RL sampled its SAC behaviour policies stochastically, so the default is
-``deterministic=False`` when ``act`` accepts that argument. Torch's global generator is seeded
-(inside ``torch.random.fork_rng``) for the rollout, so the data are a function of the seed.
+``deterministic=False`` when ``act`` accepts that argument. The sampling noise comes from a seeded
+numpy generator passed as ``act(..., rng=)`` when ``act`` takes one (``docirl.policies``), else
+from torch's global generator, seeded inside ``torch.random.fork_rng`` for the rollout; either way
+the data are a function of the seed.
 """
 
 from __future__ import annotations
@@ -29,8 +31,8 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from docirl.data.d4rl import read_hdf5, write_hdf5
-from docirl.data.transitions import Transitions
+from docirl.data.d4rl import read_hdf5, validate_arrays, write_hdf5
+from docirl.data.transitions import ARRAY_KEYS, Transitions
 from docirl.envs import get_task, make_env
 
 FORMAT_VERSION = 1
@@ -54,18 +56,21 @@ def cache_dir() -> Path:
     return Path(os.environ.get("DOCIRL_DATA") or Path.home() / ".cache" / "docirl")
 
 
-def _accepts_deterministic_false(policy: Any) -> bool:
+def _act_parameters(policy: Any) -> set[str]:
+    """Names of the keyword arguments ``policy.act`` takes (``deterministic``, ``rng``)."""
     try:
-        return "deterministic" in inspect.signature(policy.act).parameters
+        return set(inspect.signature(policy.act).parameters)
     except (TypeError, ValueError):
-        return False
+        return set()
 
 
-def _seeds(seed: int, tag: str) -> tuple[int, int, np.random.Generator]:
-    """Independent (env reset seed, torch seed, noise generator) for one rollout stream."""
+def _seeds(seed: int, tag: str) -> tuple[int, int, np.random.Generator, np.random.Generator]:
+    """Independent (env reset seed, torch seed, action-noise generator, policy-sampling generator)
+    for one rollout stream."""
     ss = np.random.SeedSequence([int(seed), zlib.crc32(tag.encode())])
     env_seed, torch_seed = (int(x) for x in ss.generate_state(2))
-    return env_seed, torch_seed, np.random.default_rng(ss.spawn(1)[0])
+    noise_ss, policy_ss = ss.spawn(2)
+    return env_seed, torch_seed, np.random.default_rng(noise_ss), np.random.default_rng(policy_ss)
 
 
 def rollout(
@@ -87,8 +92,8 @@ def rollout(
     if target < 1:
         raise ValueError(f"rollout: the count must be >= 1, got {target}")
     spec = get_task(task)
-    has_flag = _accepts_deterministic_false(policy)
-    stochastic = config.stochastic and has_flag
+    params = _act_parameters(policy)
+    stochastic = config.stochastic and "deterministic" in params
     capacity = n_transitions if n_transitions is not None else n_episodes * config.max_episode_steps
     obs_buf = np.zeros((capacity, spec.obs_dim), np.float32)
     next_buf = np.zeros_like(obs_buf)
@@ -96,7 +101,12 @@ def rollout(
     rew_buf = np.zeros(capacity, np.float32)
     term_buf = np.zeros(capacity, bool)
     tout_buf = np.zeros(capacity, bool)
-    env_seed, torch_seed, noise_rng = _seeds(seed, tag)
+    env_seed, torch_seed, noise_rng, policy_rng = _seeds(seed, tag)
+    act_kwargs: dict[str, Any] = {}
+    if "deterministic" in params:
+        act_kwargs["deterministic"] = not stochastic
+    if stochastic and "rng" in params:
+        act_kwargs["rng"] = policy_rng  # docirl.policies' act draws its noise from a numpy generator
     env = make_env(task, max_episode_steps=config.max_episode_steps)
     n, episodes = 0, 0
     bar = tqdm(total=target, desc=f"stand-in {task} {tag}", unit="step" if n_transitions else "ep",
@@ -107,7 +117,7 @@ def rollout(
             obs, _ = env.reset(seed=env_seed)
             while n < capacity and (n_episodes is None or episodes < n_episodes):
                 obs32 = np.asarray(obs, np.float32)
-                act = policy.act(obs32, deterministic=not stochastic) if has_flag else policy.act(obs32)
+                act = policy.act(obs32, **act_kwargs)
                 act = np.asarray(act, np.float32).reshape(spec.act_dim)
                 if config.action_noise > 0:
                     act = act + config.action_noise * noise_rng.standard_normal(spec.act_dim).astype(np.float32)
@@ -163,13 +173,15 @@ def _cached(task: str, level: str, tag: str, count: dict, seed: int, policy: Any
     path = (cache or cache_dir()) / "standin" / f"{spec.name}_{tag}-{size}-seed{seed}-{digest}.hdf5"
     if not path.is_file():
         data = rollout(task, policy, seed=seed, tag=tag, config=config, progress=progress, **count)
+        validate_arrays({k: getattr(data, k) for k in ARRAY_KEYS}, spec.name,
+                        f"stand-in rollout {spec.name}-{tag} (not cached)")  # e.g. NaN from the physics
         returns = data.episode_returns()
         stored = {**key, "gym_id": spec.gym_id, "stochastic_actions": data.meta["stochastic_actions"],
                   "n_rows": len(data), "n_episodes": len(returns),
                   "mean_episode_return": float(returns.mean()), "versions": _versions()}
         write_hdf5(path, data, stored)
     data = read_hdf5(path, spec.name)
-    data.meta.update(data.meta.pop("stored"))
+    data.meta.update(data.meta.pop("stored", {}))
     return data
 
 

@@ -15,7 +15,7 @@ from typing import Any
 from docirl.config import ALL_DATASETS, Budget, get_budget
 from docirl.data.d4rl import d4rl_dataset_dir, d4rl_filename, find_d4rl_file, read_hdf5
 from docirl.data.generate import generate_standin, standin_demonstrations
-from docirl.data.minari_source import MinariDatasetNotFound, load_minari, minari_available, minari_ids
+from docirl.data.minari_source import load_minari, minari_available, minari_ids
 from docirl.data.transitions import Transitions
 from docirl.envs import TASKS, get_task
 
@@ -163,4 +163,4 @@ def train_heldout_split(data: Transitions, budget: str | Budget = "smoke", seed:
 
 
 __all__ = ["DATASETS", "SOURCES", "parse_dataset_name", "resolve_source", "load_dataset",
-           "expert_demonstrations", "first_steps", "train_heldout_split", "MinariDatasetNotFound"]
+           "expert_demonstrations", "first_steps", "train_heldout_split"]

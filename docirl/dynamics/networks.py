@@ -139,7 +139,8 @@ class ResidualDenoiser(nn.Module):
             return BayesLinear(i, o, prior_sigma, init_sigma) if bayesian else nn.Linear(i, o)
 
         self.time_embed = SinusoidalEmbedding(emb_dim)
-        self.cond_fc = fc(cond_dim + emb_dim, hidden)
+        self.cond_in = fc(cond_dim + emb_dim, hidden)
+        self.cond_fc = fc(hidden, hidden)
         self.block1 = nn.Sequential(
             fc(x_dim, hidden), nn.LayerNorm(hidden), nn.SiLU(),
             fc(hidden, hidden), nn.LayerNorm(hidden), nn.SiLU(),
@@ -167,7 +168,7 @@ class ResidualDenoiser(nn.Module):
             raise ValueError(f"ResidualDenoiser: noise_cond must be [{x.shape[0]}] or a scalar, "
                              f"got {tuple(noise_cond.shape)}")
         emb = self.time_embed(noise_cond)  # [B, emb_dim]
-        cond_emb = self.cond_fc(F.silu(torch.cat([cond, emb], dim=-1)))  # [B, hidden]
+        cond_emb = self.cond_fc(F.silu(self.cond_in(torch.cat([cond, emb], dim=-1))))  # [B, hidden]
         h = self.block1(x) + cond_emb  # fusion 1: [B, hidden]
         return self.block2(h) + self.residual(x)  # fusion 2: [B, x_dim]
 

@@ -18,7 +18,7 @@ from docirl.rl.sac import TanhGaussianActor
 class RandomPolicy:
     """A random-weight tanh-Gaussian actor behind the ``docirl.policies`` interface; counts calls."""
 
-    def __init__(self, task: str, level: str = "medium", weight_seed: int = 0):
+    def __init__(self, task: str, level: str = "medium", weight_seed: int = 0, accepts_rng: bool = True):
         spec = get_task(task)
         gen = torch.Generator().manual_seed(weight_seed)
         self.actor = TanhGaussianActor(spec.obs_dim, spec.act_dim, hidden=(16,))
@@ -28,18 +28,30 @@ class RandomPolicy:
         self.info = {"kind": "random-weights", "task": task, "level": level, "weight_seed": weight_seed,
                      "provisional": True}
         self.calls = 0
+        if not accepts_rng:  # the torch-global-RNG variant: act(obs, deterministic) only
+            self.act = lambda obs, deterministic=True: RandomPolicy.act(self, obs, deterministic)
 
-    def act(self, obs, deterministic: bool = True):
+    def act(self, obs, deterministic: bool = True, rng: np.random.Generator | None = None):
+        """Like ``docirl.policies.BehaviourPolicy.act``: noise from ``rng`` when given."""
         self.calls += 1
         obs_t = torch.as_tensor(np.asarray(obs, np.float32))
         single = obs_t.ndim == 1
-        out = self.actor.act(obs_t[None] if single else obs_t, deterministic=deterministic)
+        obs_t = obs_t[None] if single else obs_t
+        with torch.no_grad():
+            mean, log_std = self.actor.distribution(obs_t)
+            if not deterministic:
+                eps = (torch.randn(mean.shape) if rng is None
+                       else torch.from_numpy(rng.standard_normal(mean.shape).astype(np.float32)))
+                mean = mean + log_std.exp() * eps
+            out = torch.tanh(mean)
         return (out[0] if single else out).numpy()
 
 
 @pytest.fixture(autouse=True)
 def isolated_data_dirs(tmp_path, monkeypatch):
-    """Point every data location at empty folders under ``tmp_path`` (never the home folder)."""
+    """Point every data location at empty folders under ``tmp_path`` (never the home folder), and
+    run in ``tmp_path`` so MuJoCo's MUJOCO_LOG.TXT warnings land there, not in the repository."""
+    monkeypatch.chdir(tmp_path)
     dirs = {name: tmp_path / name for name in ("d4rl", "minari", "cache")}
     for d in dirs.values():
         d.mkdir()

@@ -1,0 +1,181 @@
+"""The named methods of Tables II and III and their configs per dataset and budget.
+
+=========================  =======  ========  =================================================
+name                       learner  model     conservative terms
+=========================  =======  ========  =================================================
+``mlirl``                  ML-IRL   ensemble  λ u (u per dataset from the public configs)
+``clare``                  CLARE    ensemble  CLARE's reward weights from max_k ||σ_k||
+``mlirl+ddm``              ML-IRL   DDM       δ U, U = U_aleatoric + U_epistemic (Eq. 8, η = 0)
+``ours-<tsr>``             ML-IRL   DDM       δ U + η Z (Eq. 8-9), the paper's method
+``clare+ddm``              CLARE    DDM       CLARE's weights from U
+``clare+ddm+tsr-<tsr>``    CLARE    DDM       CLARE's weights from U, - η Z in the Bellman target
+=========================  =======  ========  =================================================
+
+``<tsr>`` is ``stability`` (Z = 1 - exp(-Var[s']), the text's intent) or ``literal``
+(Z = exp(-Var[s']), Eq. 9 as printed). ``ours`` and ``clare+ddm+tsr`` are aliases of the
+``stability`` variants. The paper gives no δ, η: docirl uses δ = 1 on U divided by its mean on the
+offline data (unit-free) and η = 1. The DDM is Bayesian (epistemic term) with a few-step Euler
+sampler (speed, REFERENCES §3).
+
+Budgets: ``paper`` uses the public ML-IRL settings (50k branches per iteration, 1000 SAC updates,
+3 x 256 SAC); ``cpu`` keeps each dataset's horizon and penalty but rolls out about 10k model
+transitions per iteration, 150 SAC updates of a 2 x 256 SAC and 100 iterations (about 10-15
+minutes per run on 2 cores); ``smoke`` is for tests.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, Optional
+
+from docirl.config import Budget, get_budget
+from docirl.irl.base import ModelBasedIRL
+from docirl.irl.clare import CLARE, CLAREConfig
+from docirl.irl.mlirl import MLIRL, MLIRLConfig
+from docirl.irl.penalty import PenaltyConfig
+from docirl.irl.reward import RewardConfig
+from docirl.rl.sac import SACConfig
+
+# dataset -> (horizon h, penalty coefficient λ, penalty kind, iterations at paper scale); REFERENCES §1
+MLIRL_SETTINGS: dict[str, tuple[int, float, str, int]] = {
+    "halfcheetah-medium-expert-v2": (5, 4.56, "mopo_max_sigma", 1000),
+    "halfcheetah-medium-v2": (6, 5.92, "ensemble_var", 1000),
+    "hopper-medium-expert-v2": (43, 5.90, "mopo_max_sigma", 1000),
+    "hopper-medium-v2": (43, 37.28, "ensemble_std", 1000),
+    "walker2d-medium-expert-v2": (37, 0.99, "ensemble_std", 2000),
+    "walker2d-medium-v2": (37, 0.99, "ensemble_std", 2000),
+}
+DEFAULT_SETTING = (10, 1.0, "mopo_max_sigma", 1000)
+"""Used where the public configs have none (Ant; the expert datasets fall back to the task's
+medium-expert settings when they exist)."""
+DDM_DELTA, DDM_ETA = 1.0, 1.0
+TSR_ORIENTATIONS = ("stability", "literal")
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """What a named method is made of."""
+
+    name: str
+    """Canonical name (the results directory)."""
+    learner: str
+    """``mlirl`` or ``clare``."""
+    model_kind: str
+    """``ensemble`` or ``ddm``."""
+    tsr: Optional[str]
+    """TSR orientation (``stability`` / ``literal``) or None without TSR."""
+    description: str
+    """One line for tables."""
+
+
+def _specs() -> dict[str, MethodSpec]:
+    out = {
+        "mlirl": MethodSpec("mlirl", "mlirl", "ensemble", None, "Offline ML-IRL (ensemble)"),
+        "clare": MethodSpec("clare", "clare", "ensemble", None, "CLARE (ensemble)"),
+        "mlirl+ddm": MethodSpec("mlirl+ddm", "mlirl", "ddm", None, "Offline ML-IRL + DDM (δU)"),
+        "clare+ddm": MethodSpec("clare+ddm", "clare", "ddm", None, "CLARE + DDM (weights from U)"),
+    }
+    for o in TSR_ORIENTATIONS:
+        out[f"ours-{o}"] = MethodSpec(f"ours-{o}", "mlirl", "ddm", o, f"Ours: ML-IRL + DDM + U + TSR ({o})")
+        out[f"clare+ddm+tsr-{o}"] = MethodSpec(f"clare+ddm+tsr-{o}", "clare", "ddm", o,
+                                               f"CLARE + DDM + TSR ({o})")
+    return out
+
+
+METHODS: dict[str, MethodSpec] = _specs()
+ALIASES: dict[str, str] = {"ours": "ours-stability", "clare+ddm+tsr": "clare+ddm+tsr-stability"}
+
+
+def canonical_method(name: str) -> str:
+    """The canonical name of ``name`` (resolving aliases); a clear error lists the valid names."""
+    key = ALIASES.get(name, name)
+    if key not in METHODS:
+        raise KeyError(f"unknown method {name!r}; expected one of {sorted(METHODS) + sorted(ALIASES)}")
+    return key
+
+
+def method_spec(name: str) -> MethodSpec:
+    return METHODS[canonical_method(name)]
+
+
+def mlirl_setting(dataset: str) -> tuple[int, float, str, int]:
+    """(h, λ, penalty kind, paper iterations) of ``dataset`` (REFERENCES §1, else a fallback)."""
+    if dataset in MLIRL_SETTINGS:
+        return MLIRL_SETTINGS[dataset]
+    task = dataset.split("-")[0]
+    return MLIRL_SETTINGS.get(f"{task}-medium-expert-v2", DEFAULT_SETTING)
+
+
+@dataclass(frozen=True)
+class MethodConfig:
+    """A method, fully configured for one dataset and budget."""
+
+    spec: MethodSpec
+    """The method."""
+    learner: Any
+    """``MLIRLConfig`` or ``CLAREConfig``."""
+    dynamics_overrides: dict = field(default_factory=dict)
+    """Overrides of the dynamics model's budget config (e.g. DDM ``bayesian``, sampler steps)."""
+
+    def to_dict(self) -> dict:
+        return {"spec": asdict(self.spec), "learner": asdict(self.learner),
+                "learner_class": type(self.learner).__name__, "dynamics_overrides": dict(self.dynamics_overrides)}
+
+
+def _scale(b: Budget, horizon: int) -> dict[str, Any]:
+    """Budget-dependent sizes shared by every method."""
+    if b.name == "smoke":
+        h = min(horizon, 5)
+        return dict(horizon=h, rollout_batch=max(1, 256 // h), sac_updates=8, sac_hidden=(32, 32), sac_batch=64,
+                    reward_hidden=(32, 32), reward_batch=128, unc=dict(K=2, M=2), sampler_steps=3)
+    if b.name == "cpu":
+        return dict(horizon=horizon, rollout_batch=math.ceil(10_000 / horizon), sac_updates=150,
+                    sac_hidden=(256, 256), sac_batch=256, reward_hidden=(256, 256), reward_batch=5000,
+                    unc=dict(K=2, M=2), sampler_steps=3)
+    return dict(horizon=horizon, rollout_batch=50_000, sac_updates=1000, sac_hidden=(256, 256, 256),
+                sac_batch=256, reward_hidden=(256, 256), reward_batch=5000, unc=dict(K=4, M=4), sampler_steps=4)
+
+
+def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConfig:
+    """The configs of method ``name`` on ``dataset`` at ``budget``."""
+    spec, b = method_spec(name), get_budget(budget)
+    h, lam, kind, paper_iters = mlirl_setting(dataset)
+    iterations = max(1, round(b.irl_iterations * paper_iters / 1000))
+    s = _scale(b, h if spec.learner == "mlirl" else 5)
+    ddm = spec.model_kind == "ddm"
+    unc_kwargs = dict(s["unc"]) if ddm else {}
+    sac_common = dict(hidden=s["sac_hidden"], batch_size=s["sac_batch"])
+    common = dict(iterations=iterations, horizon=s["horizon"], rollout_batch=s["rollout_batch"],
+                  sac_updates_per_iteration=s["sac_updates"], uncertainty_kwargs=unc_kwargs)
+    if spec.learner == "mlirl":
+        if ddm:
+            penalty = PenaltyConfig(kind="ddm", coef=DDM_DELTA, tsr_coef=DDM_ETA if spec.tsr else 0.0,
+                                    tsr=spec.tsr or "stability", u_scale="data_mean")
+        else:
+            penalty = PenaltyConfig(kind=kind, coef=lam)
+        learner = MLIRLConfig(**common, penalty=penalty,
+                              reward=RewardConfig(hidden=s["reward_hidden"]),
+                              sac=SACConfig(**sac_common, target_entropy_scale=0.5),
+                              agent_trajectory_length=b.expert_trajectory_length)
+    else:
+        base = CLAREConfig()
+        penalty = PenaltyConfig(kind="none")
+        if spec.tsr:
+            penalty = PenaltyConfig(kind="ddm", coef=0.0, tsr_coef=DDM_ETA, tsr=spec.tsr)
+        learner = CLAREConfig(
+            **common, penalty=penalty,
+            reward=replace(base.reward, hidden=s["reward_hidden"] * 2 if b.name == "smoke" else base.reward.hidden),
+            reward_batch_size=s["reward_batch"],
+            sac=replace(base.sac, **sac_common),
+            weight_uncertainty=PenaltyConfig(kind="ddm" if ddm else "mopo_max_sigma"),
+            u0=0.1 if dataset == "halfcheetah-medium-v2" else 0.5)
+    overrides = {"bayesian": True, "sampler": "euler", "sampler_steps": s["sampler_steps"]} if ddm else {}
+    return MethodConfig(spec, learner, overrides)
+
+
+def build_learner(mc: MethodConfig, data, expert, model, task: str, seed: int = 0,
+                  device="cpu") -> ModelBasedIRL:
+    """The learner of ``mc`` on ``data`` / ``expert`` with dynamics ``model``."""
+    cls = MLIRL if mc.spec.learner == "mlirl" else CLARE
+    return cls(data, expert, model, task, mc.learner, seed=seed, device=device)

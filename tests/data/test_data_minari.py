@@ -1,0 +1,110 @@
+"""Minari datasets built offline with ``minari.create_dataset_from_buffers``, read as Transitions."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import minari
+import numpy as np
+import pytest
+from minari.data_collector import EpisodeBuffer
+
+from docirl.data import MinariDatasetNotFound, load_dataset, resolve_source
+from docirl.envs import get_task
+
+
+def _episode(rng, i, steps, obs_dim, act_dim, terminated=False, truncated=False):
+    return EpisodeBuffer(
+        id=i,
+        observations=rng.standard_normal((steps + 1, obs_dim)).astype(np.float32),
+        actions=rng.uniform(-1, 1, (steps, act_dim)).astype(np.float32),
+        rewards=list(rng.standard_normal(steps)),
+        terminations=[False] * (steps - 1) + [terminated],
+        truncations=[False] * (steps - 1) + [truncated],
+    )
+
+
+def _make_minari(task, part, lengths, flags, obs_dim=None, seed=0):
+    """Create ``mujoco/<task>/<part>-v0`` in the (temporary) local store; returns the buffers."""
+    spec = get_task(task)
+    width = obs_dim or spec.obs_dim
+    rng = np.random.default_rng(seed)
+    buffers = [_episode(rng, i, n, width, spec.act_dim, *f) for i, (n, f) in enumerate(zip(lengths, flags))]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # minari warns about missing author / permalink metadata
+        minari.create_dataset_from_buffers(
+            f"mujoco/{task}/{part}-v0", buffers,
+            observation_space=gym.spaces.Box(-np.inf, np.inf, (width,), np.float32),
+            action_space=gym.spaces.Box(-1, 1, (spec.act_dim,), np.float32),
+        )
+    return buffers
+
+
+def test_minari_episodes_become_transitions():
+    # episode 0 terminates, 1 is truncated, 2 ends with neither flag set (closed by docirl)
+    bufs = _make_minari("hopper", "medium", [5, 7, 4], [(True, False), (False, True), (False, False)])
+    data = load_dataset("hopper-medium-v2", source="minari")
+    assert data.meta["source"] == "minari" and data.meta["level"] == "medium"
+    assert data.meta["path"].endswith("mujoco/hopper/medium-v0/data")
+    assert "Minari mujoco/hopper/medium-v0" in data.meta["description"]
+    assert len(data) == 16 and data.meta["n_episodes"] == 3
+    np.testing.assert_array_equal(data.observations[:5], bufs[0].observations[:-1])
+    np.testing.assert_array_equal(data.next_observations[:5], bufs[0].observations[1:])
+    np.testing.assert_array_equal(data.actions[5:12], bufs[1].actions)
+    np.testing.assert_allclose(data.rewards[12:], bufs[2].rewards, rtol=1e-6)
+    assert np.flatnonzero(data.terminals).tolist() == [4]
+    assert np.flatnonzero(data.timeouts).tolist() == [11, 15]
+    assert [s.stop - s.start for s in data.episode_slices()] == [5, 7, 4]
+
+
+def test_auto_prefers_minari_over_the_standin():
+    _make_minari("walker2d", "expert", [6], [(False, True)])
+    assert resolve_source("walker2d-expert-v2") == "minari"
+    assert load_dataset("walker2d-expert-v2").meta["source"] == "minari"
+    assert resolve_source("walker2d-medium-v2") == "standin"  # that one is absent
+
+
+def test_auto_prefers_d4rl_over_minari(isolated_data_dirs, make_arrays):
+    import h5py
+
+    _make_minari("hopper", "expert", [6], [(False, True)])
+    with h5py.File(isolated_data_dirs["d4rl"] / "hopper_expert-v2.hdf5", "w") as f:
+        for k, v in make_arrays("hopper", n=20).items():
+            f.create_dataset(k, data=v)
+    assert load_dataset("hopper-expert-v2").meta["source"] == "d4rl"
+    assert load_dataset("hopper-expert-v2", source="minari").meta["source"] == "minari"
+
+
+def test_medium_expert_is_the_union_of_medium_and_expert():
+    med = _make_minari("halfcheetah", "medium", [4, 4], [(False, True)] * 2, seed=1)
+    exp = _make_minari("halfcheetah", "expert", [3], [(False, False)], seed=2)
+    data = load_dataset("halfcheetah-medium-expert-v2", source="minari")
+    assert len(data) == 11 and data.meta["n_episodes"] == 3
+    assert data.meta["dataset_ids"] == ["mujoco/halfcheetah/medium-v0", "mujoco/halfcheetah/expert-v0"]
+    np.testing.assert_array_equal(data.observations[:4], med[0].observations[:-1])
+    np.testing.assert_array_equal(data.observations[8:], exp[0].observations[:-1])
+    assert data.timeouts[-1]
+
+
+def test_ant_105_dims_are_cut_to_27():
+    bufs = _make_minari("ant", "medium", [5], [(False, True)], obs_dim=105)
+    data = load_dataset("ant-medium-v2", source="minari")
+    assert data.obs_dim == 27 and data.meta["file_obs_dim"] == 105
+    np.testing.assert_array_equal(data.observations, bufs[0].observations[:-1, :27])
+
+
+def test_wrong_width_in_minari_names_the_dataset():
+    _make_minari("hopper", "medium", [5], [(False, True)], obs_dim=17)
+    with pytest.raises(ValueError, match=r"Minari mujoco/hopper/medium-v0: 'observations' has width 17"):
+        load_dataset("hopper-medium-v2", source="minari")
+
+
+def test_missing_minari_dataset_raises_a_specific_error_without_download(isolated_data_dirs):
+    with pytest.raises(MinariDatasetNotFound, match="mujoco/hopper/expert-v0"):
+        load_dataset("hopper-expert-v2", source="minari")
+    # medium-expert needs both parts
+    _make_minari("hopper", "medium", [3], [(False, True)])
+    with pytest.raises(MinariDatasetNotFound, match=r"\['mujoco/hopper/expert-v0'\]"):
+        load_dataset("hopper-medium-expert-v2", source="minari")
+    assert isinstance(MinariDatasetNotFound("x"), FileNotFoundError)

@@ -1,0 +1,193 @@
+"""Committed behaviour policies load and act; selection and pruning work on a fake training run."""
+
+import csv
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from docirl import policies
+from docirl.envs import get_task, make_env
+from docirl.policies import ASSETS_DIR, LEVELS, committed_tasks, load
+from docirl.policies.select import (
+    SelectionError, prune_snapshots, read_curve, select_policies, snapshots, write_assets,
+)
+from docirl.rl.sac import TanhGaussianActor
+
+
+# ---- committed assets ---------------------------------------------------------------------------
+
+def test_every_committed_task_has_working_policies():
+    """Every task with an assets folder has all levels; each runs a real episode. A missing file
+    fails (never skips)."""
+    for task in committed_tasks():
+        spec = get_task(task)
+        assert (ASSETS_DIR / task / "curve.csv").is_file(), f"{task}: curve.csv missing"
+        for level in LEVELS:
+            pol = load(task, level)
+            assert pol.info["task"] == task and pol.info["level"] == level
+            assert pol.info["env_id"] == spec.gym_id and pol.obs_dim == spec.obs_dim
+            assert math.isfinite(pol.info["return_mean"]) and pol.info["eval_episodes"] >= 10
+            env = make_env(task)
+            obs, _ = env.reset(seed=0)
+            total = 0.0
+            for _ in range(50):
+                a = pol.act(obs)
+                assert a.shape == (spec.act_dim,) and np.all(np.abs(a) <= 1.0)
+                obs, rew, term, trunc, _ = env.step(a)
+                total += rew
+                if term or trunc:
+                    break
+            assert math.isfinite(total)
+            env.close()
+        expert, medium = load(task, "expert"), load(task, "medium")
+        assert medium.info["return_mean"] < expert.info["return_mean"]
+
+
+def test_hopper_policies_are_committed():
+    """Hopper is the task every budget uses; its policies must be committed."""
+    assert "hopper" in committed_tasks(), (
+        f"no {ASSETS_DIR / 'hopper'}; run `make behaviour-policies` (train + docirl.policies.select)")
+
+
+# ---- a fake run: snapshots whose policies are constant actions with known Hopper returns -----------
+# Deterministic returns of constant actions in Hopper-v5 (about, over seeds): a=(0,0,0.5) 231,
+# (0.3,0,0.2) 213, (0.3,0,0.5) 151 (65 % of 231: outside the medium window), (0,0.3,0.5) 72 (31 %),
+# (-0.2,0,0.5) 16.
+FAKE = {  # step: (constant action, curve return written to curve.csv)
+    10: ((-0.2, 0.0, 0.5), 10.0),
+    20: ((0.0, 0.3, 0.5), 60.0),
+    30: ((0.3, 0.0, 0.5), 77.0),   # nearest the curve's 1/3 target, but really 65 % of the expert
+    40: ((0.0, 0.0, 0.5), 220.0),  # the real expert
+    50: ((0.3, 0.0, 0.2), 250.0),  # top of the curve, worse when re-evaluated
+}
+
+
+def _constant_actor(action, hidden=(8, 8)) -> TanhGaussianActor:
+    actor = TanhGaussianActor(11, 3, hidden)
+    with torch.no_grad():
+        for p in actor.parameters():
+            p.zero_()
+        actor.trunk[-1].bias[:3] = torch.atanh(torch.tensor(action))
+    return actor
+
+
+def _fake_run(root, entries=FAKE):
+    run = root / "run"
+    (run / "snapshots").mkdir(parents=True)
+    with open(run / "curve.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["step", "episodes", "return_mean", "return_std"])
+        for step, (action, ret) in entries.items():
+            torch.save(_constant_actor(action).state_dict(), run / "snapshots" / f"actor_{step:07d}.pt")
+            w.writerow([step, step, ret, 1.0])
+    (run / "config.json").write_text(json.dumps({"seed": 3}))
+    return run
+
+
+def test_select_and_write_assets_on_fake_run(tmp_path):
+    run = _fake_run(tmp_path)
+    picks = select_policies("hopper", run, episodes=2, report_episodes=2, expert_candidates=2,
+                            medium_candidates=2)
+    assert picks["expert"].step == 40  # re-evaluation beats the curve's favourite (step 50)
+    assert picks["medium"].step == 20  # step 30 is nearer on the curve but outside 25-50 %
+    ratio = picks["medium"].select_returns.mean() / picks["expert"].select_returns.mean()
+    assert 0.25 <= ratio <= 0.5
+    infos = write_assets("hopper", run, picks, provisional=True, assets_dir=tmp_path / "assets")
+    assert infos["expert"]["provisional"] is True and infos["expert"]["training_steps"] == 40
+    assert infos["medium"]["seed"] == 3 and infos["medium"]["hidden"] == [8, 8]
+    assert (tmp_path / "assets/hopper/curve.csv").read_text() == (run / "curve.csv").read_text()
+    assert not list((tmp_path / "assets/hopper").glob("*.tmp"))
+
+    pol = load("hopper", "expert", assets_dir=tmp_path / "assets")
+    assert pol.info == json.loads((tmp_path / "assets/hopper/expert.json").read_text())
+    obs = np.random.default_rng(0).normal(size=(4, 11))
+    np.testing.assert_allclose(pol.act(obs), np.tile([0.0, 0.0, 0.5], (4, 1)), atol=1e-6)
+    np.testing.assert_allclose(pol.act(obs[0]), [0.0, 0.0, 0.5], atol=1e-6)
+    assert committed_tasks(tmp_path / "assets") == ["hopper"]
+
+
+def test_select_fails_clearly_without_a_medium(tmp_path):
+    run = _fake_run(tmp_path, {s: FAKE[s] for s in (10, 30, 40)})
+    with pytest.raises(SelectionError, match=r"no medium snapshot within \[25%, 50%\].*step 30"):
+        select_policies("hopper", run, episodes=1, report_episodes=1, expert_candidates=1)
+
+
+def test_select_cli(tmp_path):
+    run = _fake_run(tmp_path, {s: FAKE[s] for s in (20, 40)})
+    out = subprocess.run(
+        [sys.executable, "-m", "docirl.policies.select", "--task", "hopper", "--run", str(run),
+         "--episodes", "1", "--report-episodes", "1", "--assets", str(tmp_path / "a")],
+        capture_output=True, text=True, check=True)
+    assert "hopper/expert: step 40" in out.stdout and "hopper/medium: step 20" in out.stdout
+    assert json.loads((tmp_path / "a/hopper/medium.json").read_text())["provisional"] is False
+
+
+def test_prune_snapshots(tmp_path):
+    run = tmp_path / "run"
+    (run / "snapshots").mkdir(parents=True)
+    curve = {10: 5.0, 20: 400.0, 30: 90.0, 40: 110.0, 50: 1000.0, 60: 100.0}
+    with open(run / "curve.csv", "w") as f:
+        f.write("step,return_mean\n" + "".join(f"{s},{r}\n" for s, r in curve.items()))
+    for s in [*curve, 70]:  # step 70: written, not yet in the curve
+        torch.save({}, run / "snapshots" / f"actor_{s:07d}.pt")
+    removed = prune_snapshots(run)
+    # best so far 1000 -> threshold 250: steps 10, 30, 40 go; 60 is below too but 70 is the latest
+    assert sorted(p.name for p in removed) == ["actor_0000010.pt", "actor_0000030.pt",
+                                              "actor_0000040.pt", "actor_0000060.pt"]
+    assert sorted(snapshots(run)) == [20, 50, 70]
+    assert prune_snapshots(run) == []
+    assert read_curve(run)[50] == 1000.0
+
+
+# ---- loading and acting ---------------------------------------------------------------------------
+
+def test_load_errors(tmp_path):
+    with pytest.raises(KeyError, match=r"unknown task 'pendulum'.*'hopper'"):
+        load("pendulum", "expert")
+    with pytest.raises(KeyError, match=r"unknown behaviour level 'random'.*\['medium', 'expert'\]"):
+        load("hopper", "random")
+    with pytest.raises(FileNotFoundError, match=r"hopper/expert\.pt.*make behaviour-policies"):
+        load("hopper", "expert", assets_dir=tmp_path)
+    (tmp_path / "hopper").mkdir()
+    torch.save(_constant_actor((0.0, 0.0, 0.0), hidden=(4,)).state_dict(), tmp_path / "hopper/expert.pt")
+    with pytest.raises(FileNotFoundError, match=r"expert\.json"):
+        load("hopper", "expert", assets_dir=tmp_path)
+    info = {k: None for k in policies.INFO_KEYS}
+    info.update(obs_dim=11, act_dim=3, hidden=[8, 8], task="hopper", level="expert")
+    (tmp_path / "hopper/expert.json").write_text(json.dumps(info))
+    with pytest.raises(ValueError, match=r"do not match the architecture.*hidden=\[8, 8\]"):
+        load("hopper", "expert", assets_dir=tmp_path)
+    (tmp_path / "hopper/expert.json").write_text(json.dumps({"obs_dim": 11}))
+    with pytest.raises(ValueError, match=r"missing keys \['task'"):
+        load("hopper", "expert", assets_dir=tmp_path)
+
+
+def test_behaviour_policy_stochastic_act():
+    torch.manual_seed(0)
+    actor = TanhGaussianActor(11, 3, (16,))
+    pol = policies.BehaviourPolicy(actor, {"task": "hopper", "level": "expert"})
+    obs = np.random.default_rng(1).normal(size=(256, 11)).astype(np.float32)
+    det = pol.act(obs)
+    np.testing.assert_allclose(det, actor.act(torch.from_numpy(obs)).numpy(), atol=1e-6)
+    a1 = pol.act(obs, deterministic=False, rng=np.random.default_rng(5))
+    a2 = pol.act(obs, deterministic=False, rng=np.random.default_rng(5))
+    a3 = pol.act(obs, deterministic=False, rng=torch.Generator().manual_seed(5))
+    a4 = pol.act(obs, deterministic=False, rng=torch.Generator().manual_seed(5))
+    np.testing.assert_array_equal(a1, a2)
+    np.testing.assert_array_equal(a3, a4)
+    assert a1.dtype == np.float32 and np.all(np.abs(a1) <= 1.0)
+    assert np.abs(a1 - det).mean() > 0.05  # really stochastic
+    with pytest.raises(ValueError, match=r"obs must be \[11\] or \[B, 11\], got shape \(2, 5\)"):
+        pol.act(np.zeros((2, 5)))
+
+
+def test_policies_package_import_is_light():
+    code = ("import sys, docirl.policies; "
+            "print(any(m in sys.modules for m in ('torch', 'gymnasium', 'mujoco')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
