@@ -74,8 +74,11 @@ class DDMConfig:
     """Bayes-by-backprop layers (epistemic uncertainty, Eq. 7)."""
     prior_sigma: float = 0.1
     """Std of the N(0, prior_sigma^2) weight prior."""
-    init_sigma: float = 1e-3
-    """Initial posterior std of every Bayesian weight."""
+    init_sigma: float = 0.05
+    """Initial posterior std of every Bayesian weight (softplus(-3), bayesian-torch's default)."""
+    block2_norm: bool = True
+    """LayerNorms in MLP block 2 (App. F). They flatten epistemic variance off-data (see
+    ``docirl.dynamics.networks``); False lets it grow away from the data."""
     kl_weight: float = 1.0
     """Multiplier of KL / N in the ELBO (1 = the plain ELBO)."""
     grad_clip: float = 1.0
@@ -122,7 +125,8 @@ class DDM(DynamicsModel):
         with torch.random.fork_rng(devices=[]):  # seeded init without touching the global RNG
             torch.manual_seed(config.seed)
             net = ResidualDenoiser(obs_dim, obs_dim + act_dim, config.hidden, config.emb_dim,
-                                   config.bayesian, config.prior_sigma, config.init_sigma)
+                                   config.bayesian, config.prior_sigma, config.init_sigma,
+                                   config.block2_norm)
         self.denoiser = EDMDenoiser(net, config.sigma_data).to(self.device)
         self.ema = copy.deepcopy(self.denoiser).requires_grad_(False)
         self.norm: Optional[DynamicsNormalizers] = None
@@ -187,8 +191,7 @@ class DDM(DynamicsModel):
         if d <= 0:
             return
         d = min(d, (1 + self.steps_done) / (10 + self.steps_done))  # warm-up of the EMA
-        for pe, p in zip(self.ema.parameters(), self.denoiser.parameters()):
-            pe.lerp_(p, 1 - d)
+        torch._foreach_lerp_(list(self.ema.parameters()), list(self.denoiser.parameters()), 1 - d)
 
     @torch.no_grad()
     def evaluate(self, data: Transitions, rows: Optional[int] = None, seed: int = 0) -> dict[str, float]:
@@ -210,11 +213,11 @@ class DDM(DynamicsModel):
             raise RuntimeError("DDM: call fit() (or load a saved model) before predicting")
 
     def _sample_z(self, cond: torch.Tensor, noise_gen: Optional[torch.Generator],
-                  noise=None) -> torch.Tensor:
+                  noise=None, sampler: Optional[SamplerConfig] = None) -> torch.Tensor:
         # cond [B, c] -> z-scored targets [B, obs_dim]
         den = self.predictor
-        return edm_sample(lambda x, s: den(x, s, cond), (cond.shape[0], self.obs_dim), self.sampler_cfg,
-                          noise_gen, noise, self.device)
+        return edm_sample(lambda x, s: den(x, s, cond), (cond.shape[0], self.obs_dim),
+                          sampler or self.sampler_cfg, noise_gen, noise, self.device)
 
     @torch.no_grad()
     def sample(self, obs: Any, act: Any, n: int = 1,
@@ -247,7 +250,8 @@ class DDM(DynamicsModel):
     # ----------------------------------------------------------------------------- uncertainty
     @torch.no_grad()
     def uncertainty(self, obs: Any, act: Any, K: Optional[int] = None, M: Optional[int] = None,
-                    generator: Optional[torch.Generator] = None) -> dict[str, torch.Tensor]:
+                    generator: Optional[torch.Generator] = None,
+                    sampler: Optional[SamplerConfig] = None) -> dict[str, torch.Tensor]:
         """Per-input uncertainty terms ``[B]``, mean over state dims, in z-scored target units.
 
         A K x M grid of sampler outputs y[k, m] uses weight draw phi_k (K = 1, the network
@@ -260,6 +264,10 @@ class DDM(DynamicsModel):
         * ``aleatoric_bound``: the closed-form injected noise sum_i (t_hat_i^2 - t_i^2) S_noise^2
           (EDM analogue of Eq. 6); the same for every (s, a): a bound, not a per-state signal;
         * ``tsr_var``: Var[s'] pooled over all K M samples (both sources), the input of TSR (Eq. 9).
+
+        ``sampler`` overrides ``self.sampler_cfg`` for these runs: few-step Euler (the fast
+        default) lands near the conditional mean and underestimates the spread several-fold
+        (measured), so a longer Heun run may be preferred for calibrated variances.
         """
         self._require_fit()
         cfg = self.config
@@ -271,14 +279,15 @@ class DDM(DynamicsModel):
         b = o.shape[0]
         cond = self.norm.inputs(o, a).repeat(M, 1)  # [M*B, c], row m*B + j is input j
         gen = generator if generator is not None else self._gen
-        noise = draw_sampler_noise((M * b, self.obs_dim), self.sampler_cfg.steps, gen, self.device)
+        scfg = sampler or self.sampler_cfg
+        noise = draw_sampler_noise((M * b, self.obs_dim), scfg.steps, gen, self.device)
         ys = []
         for _ in range(K):
             with self.predictor.net.frozen_weights(gen):
-                ys.append(self._sample_z(cond, gen, noise).reshape(M, b, self.obs_dim))
+                ys.append(self._sample_z(cond, gen, noise, scfg).reshape(M, b, self.obs_dim))
         y = torch.stack(ys)  # [K, M, B, obs_dim]
         epistemic = y.var(dim=0).mean(dim=(0, 2)) if K > 1 else y.new_zeros(b)
-        bound = injected_noise_variance(self.sampler_cfg)
+        bound = injected_noise_variance(scfg)
         return {"aleatoric": y.var(dim=1).mean(dim=(0, 2)),
                 "epistemic": epistemic,
                 "aleatoric_bound": torch.full((b,), bound, device=self.device),

@@ -5,8 +5,8 @@ E members ``T_i(s' | s, a) = N(s + mu_i(s, a), diag sigma_i^2(s, a))`` (paper Se
 its log-variance, run as ONE batched matmul per layer (``VectorizedMLP``, weights [E, in, out]).
 
 Training (MBPO recipe as used by ML-IRL): Gaussian NLL per member, log-variance soft-clamped
-between learnable bounds (``max - softplus(max - v)``, then ``min + softplus(v - min)``) with the
-loss term ``0.01 (sum max - sum min)``, per-layer L2 weight decay, a bootstrap resample of the
+between learnable bounds (``max - softplus(max - v)``, then ``min + softplus(v - min)``, so it
+lies in [min, max + log(1 + e^{min - max})]) with the loss term ``0.01 (sum max - sum min)``, per-layer L2 weight decay, a bootstrap resample of the
 training rows per member, a random holdout split, and early stopping after ``patience`` epochs
 in which no member's holdout MSE improves by more than 1 % relative; each member keeps its best
 weights. Elites: the ``elites`` members with the lowest holdout MSE.

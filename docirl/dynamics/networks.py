@@ -2,12 +2,18 @@
 
 ``ResidualDenoiser`` is the Appendix F residual MLP:
 
-* condition embedding: ``FC(Swish(concat((s, a), Sinusoidal(t))))`` -> ``[B, hidden]``;
+* condition embedding: ``FC(Swish(FC(concat((s, a), Sinusoidal(t)))))`` -> ``[B, hidden]``. The
+  appendix writes ``FC(Swish(concat(...)))``; Swish applied to raw z-scored states is not
+  injective (Swish(-0.5) = Swish(-2.2)), and (s, a) enters only through this path, so a learned
+  projection comes first;
 * MLP block 1 on the noisy sample x: three ``FC -> LayerNorm -> Swish`` layers -> ``[B, hidden]``;
 * fusion 1: block-1 output + condition embedding (addition);
 * MLP block 2: two ``FC -> Swish -> LayerNorm`` layers, then ``FC(hidden, x_dim)`` -> ``[B, x_dim]``
   (the appendix lists "Activation, Norm" for this block; the last projection is left un-normalised
-  because a LayerNorm over the few state dimensions would fix the output's scale);
+  because a LayerNorm over the few state dimensions would fix the output's scale). With
+  ``block2_norm=False`` block 2 has no LayerNorm: the norms make the output invariant to the scale
+  of a far off-data condition embedding, so Bayesian epistemic variance barely grows off-data
+  (measured on a 1-D toy, see tests/dynamics/test_ddm.py); without them it grows clearly;
 * residual: ``FC(x_dim, x_dim)`` of x, added to the block-2 output.
 
 With ``bayesian=True`` every ``FC`` is a :class:`BayesLinear` (Bayes by backprop, Blundell et al.
@@ -127,7 +133,8 @@ class ResidualDenoiser(nn.Module):
     """Appendix F residual MLP ``F(x, noise_cond | cond) -> [B, x_dim]`` (see module docstring)."""
 
     def __init__(self, x_dim: int, cond_dim: int, hidden: int = 256, emb_dim: int = 64,
-                 bayesian: bool = False, prior_sigma: float = 0.1, init_sigma: float = 1e-3):
+                 bayesian: bool = False, prior_sigma: float = 0.1, init_sigma: float = 1e-3,
+                 block2_norm: bool = True):
         super().__init__()
         for name, v in (("x_dim", x_dim), ("cond_dim", cond_dim), ("hidden", hidden)):
             if int(v) < 1:
@@ -146,9 +153,10 @@ class ResidualDenoiser(nn.Module):
             fc(hidden, hidden), nn.LayerNorm(hidden), nn.SiLU(),
             fc(hidden, hidden), nn.LayerNorm(hidden), nn.SiLU(),
         )
+        norm2 = (lambda: nn.LayerNorm(hidden)) if block2_norm else nn.Identity
         self.block2 = nn.Sequential(
-            fc(hidden, hidden), nn.SiLU(), nn.LayerNorm(hidden),
-            fc(hidden, hidden), nn.SiLU(), nn.LayerNorm(hidden),
+            fc(hidden, hidden), nn.SiLU(), norm2(),
+            fc(hidden, hidden), nn.SiLU(), norm2(),
             fc(hidden, x_dim),
         )
         self.residual = fc(x_dim, x_dim)

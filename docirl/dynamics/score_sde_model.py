@@ -53,9 +53,11 @@ class ScoreSDEConfig:
     """Width of the residual denoiser (Appendix F)."""
     emb_dim: int = 64
     """Width of the sinusoidal noise embedding."""
-    mirror_condition: bool = True
-    """Feed ``[c, -c]`` as the condition: the Appendix F Swish on the raw (s, a) is not injective
-    below -1.28, and the mirrored copy keeps negative z-scores distinguishable."""
+    sigma_data: float = 1.0
+    """Data std of the score preconditioning (1: the targets are z-scored)."""
+    mirror_condition: bool = False
+    """Feed ``[c, -c]`` as the condition (a guard for a network that applies Swish to the raw
+    (s, a): Swish is not injective below -1.28; ``ResidualDenoiser`` now has a linear layer first)."""
     bayesian: bool = False
     """Bayesian linear layers (epistemic uncertainty, Eq. 7)."""
     prior_sigma: float = 0.1
@@ -170,7 +172,7 @@ class ScoreSDEDynamics(DynamicsModel):
         """One sampler run with ``predictor``: z-scored targets [B, obs_dim] for ``cond`` [B, c]."""
         c = self.config
         x1 = prior_sample(self.sde, (cond.shape[0], self.obs_dim), generator, self.device)
-        score = make_score_fn(self.sde, self.predictor, cond)
+        score = make_score_fn(self.sde, self.predictor, cond, c.sigma_data)
         if c.sampler == "sde":
             return reverse_sde_sample(self.sde, score, x1, c.sampler_steps, c.sample_eps, generator)
         return probability_flow_sample(self.sde, score, x1, c.sampler_steps, c.sample_eps, c.ode_method)
@@ -215,7 +217,8 @@ class ScoreSDEDynamics(DynamicsModel):
         running, count = 0.0, 0
         for k in tqdm(range(steps), disable=not progress, desc="ScoreSDE fit", leave=False):
             idx = torch.randint(len(y_all), (c.batch_size,), generator=self._gen, device=self.device)
-            data_loss = dsm_loss(self.sde, self.net, y_all[idx], cond_all[idx], c.train_eps, self._gen)
+            data_loss = dsm_loss(self.sde, self.net, y_all[idx], cond_all[idx], c.train_eps, self._gen,
+                                 c.sigma_data)
             kl = self.net.kl_divergence()
             loss = data_loss + c.kl_weight * kl / self.train_size  # negative ELBO (KL = 0 if not Bayesian)
             self._opt.zero_grad(set_to_none=True)
@@ -256,7 +259,7 @@ class ScoreSDEDynamics(DynamicsModel):
         cond = self._cond(obs, act)
         with self.predictor.mean_weights():
             loss = float(dsm_loss(self.sde, self.predictor, self._norms().targets(obs, nxt), cond,
-                                  self.config.train_eps, gen))
+                                  self.config.train_eps, gen, self.config.sigma_data))
         pred = self._norms().next_obs(obs, self._sample_z(cond, 1, gen)[0])
         return {"loss": loss, **prediction_metrics(pred, obs, nxt)}
 

@@ -1,9 +1,15 @@
 """Denoising score matching and the two conditional samplers of a score SDE (paper Eq. 1-3).
 
-The network ``net(x_in [B, d], noise_cond [B], cond [B, c]) -> [B, d]`` predicts the noise z; the
-score is ``s(x, t | cond) = -net(c_in(t) x, ln(std(t))/4, cond) / std(t)`` (score_sde's
-``scale_by_sigma`` / VP noise parameterisation), with the EDM-style input scale
-``c_in(t) = 1 / sqrt(a(t)^2 + std(t)^2)`` for unit-variance (z-scored) data.
+Score parameterisation (EDM preconditioning, Karras et al. 2022, carried over to scaled SDEs):
+with ``x_t = a(t) x_0 + std(t) z`` and data std ``sigma_d`` (1 for z-scored targets), the network
+``F(x_in [B, d], noise_cond [B], cond [B, c]) -> [B, d]`` is a denoiser residual,
+``D = c_skip x + c_out F(c_in x)``, ``v = a^2 sigma_d^2 + std^2``, ``c_in = 1/sqrt(v)``,
+``c_skip = a sigma_d^2 / v``, ``c_out = std sigma_d / sqrt(v)``, and the score is
+``s = (a D - x) / std^2 = -x / v + a sigma_d F / (std sqrt(v))``. The first term is the exact
+score of Gaussian data N(0, sigma_d^2): it keeps the reverse dynamics contracting far from the
+data, where a LayerNorm network's output saturates (with a plain noise-prediction score
+``-F / std`` the VP reverse drift ``+beta x / 2`` made about 1 sample in 2,500 diverge to |x| ~ 1e3
+on a 1-D toy). ``noise_cond = ln(std(t)) / 4``.
 
 * ``dsm_loss`` (Eq. 3 with lambda(t) = std(t)^2): t ~ U(eps, 1), x_t = a(t) x_0 + std(t) z,
   loss ``|| s std + z ||^2`` summed over dimensions, averaged over the batch.
@@ -27,26 +33,25 @@ def _col(v: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
     return v.to(x.dtype).reshape(-1, *([1] * (x.dim() - 1)))  # [B] -> [B, 1, ...]
 
 
-def network_inputs(sde: ScoreSDE, x: torch.Tensor, t: torch.Tensor
-                   ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(scaled input ``c_in x`` [B, d], ``noise_cond`` [B], ``std`` [B]) at times ``t`` [B]."""
-    a, std = sde.marginal_mean_coef(t), sde.marginal_std(t)
-    c_in = (a ** 2 + std ** 2).rsqrt()
-    return _col(c_in, x) * x, sde.noise_condition(t).to(x.dtype), std
-
-
-def make_score_fn(sde: ScoreSDE, net: torch.nn.Module, cond: torch.Tensor) -> ScoreFn:
-    """The conditional score ``s(x, t | cond)``; ``cond`` [B, c] is fixed for the whole run."""
+def make_score_fn(sde: ScoreSDE, net: torch.nn.Module, cond: torch.Tensor,
+                  sigma_data: float = 1.0) -> ScoreFn:
+    """The conditional score ``s(x, t | cond)`` (module docstring); ``cond`` [B, c] is fixed."""
+    if sigma_data <= 0:
+        raise ValueError(f"sigma_data must be > 0, got {sigma_data}")
 
     def score(x: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-        x_in, noise_cond, std = network_inputs(sde, x, t)
-        return -net(x_in, noise_cond, cond) / _col(std, x)  # [B, d]
+        a = _col(sde.marginal_mean_coef(t), x)
+        std = _col(sde.marginal_std(t), x)
+        v = a ** 2 * sigma_data ** 2 + std ** 2
+        f_out = net(x * v.rsqrt(), sde.noise_condition(t).to(x.dtype), cond)  # [B, d]
+        return -x / v + a * sigma_data * f_out / (std * v.sqrt())
 
     return score
 
 
 def dsm_loss(sde: ScoreSDE, net: torch.nn.Module, x0: torch.Tensor, cond: torch.Tensor,
-             eps: float = 1e-5, generator: Optional[torch.Generator] = None) -> torch.Tensor:
+             eps: float = 1e-5, generator: Optional[torch.Generator] = None,
+             sigma_data: float = 1.0) -> torch.Tensor:
     """Denoising score matching, Eq. 3, weighted by lambda = std^2 (a scalar).
 
     x0 [B, d]: clean (z-scored) targets; cond [B, c]: z-scored (s, a).
@@ -56,7 +61,7 @@ def dsm_loss(sde: ScoreSDE, net: torch.nn.Module, x0: torch.Tensor, cond: torch.
     z = torch.randn(x0.shape, generator=generator, device=x0.device, dtype=x0.dtype)
     a, std = sde.marginal_mean_coef(t).to(x0.dtype), sde.marginal_std(t).to(x0.dtype)
     xt = _col(a, x0) * x0 + _col(std, x0) * z  # [B, d]
-    score = make_score_fn(sde, net, cond)(xt, t)
+    score = make_score_fn(sde, net, cond, sigma_data)(xt, t)
     return ((score * _col(std, x0) + z) ** 2).sum(dim=-1).mean()
 
 

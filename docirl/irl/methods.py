@@ -18,9 +18,12 @@ offline data (unit-free) and η = 1. The DDM is Bayesian (epistemic term) with a
 sampler (speed, REFERENCES §3).
 
 Budgets: ``paper`` uses the public ML-IRL settings (50k branches per iteration, 1000 SAC updates,
-3 x 256 SAC); ``cpu`` keeps each dataset's horizon and penalty but rolls out about 10k model
-transitions per iteration, 150 SAC updates of a 2 x 256 SAC and 100 iterations (about 10-15
-minutes per run on 2 cores); ``smoke`` is for tests.
+3 x 256 SAC); ``cpu`` keeps each dataset's horizon and penalty but rolls out about 5k model
+transitions per iteration (buffer: 5 iterations), 120 SAC updates of a 2 x 256 SAC per iteration
+and the budget's 100 iterations (12k SAC updates). Measured on the 2-core machine while two other
+trainings ran (``bench/irl_iteration.py``): SAC ~30 updates/s, so about 10 minutes per ensemble run
+and about 15 per DDM run (the DDM's K x M uncertainty grid makes its rollouts ~5x dearer);
+``smoke`` is for tests.
 """
 
 from __future__ import annotations
@@ -130,7 +133,7 @@ def _scale(b: Budget, horizon: int) -> dict[str, Any]:
         return dict(horizon=h, rollout_batch=max(1, 256 // h), sac_updates=8, sac_hidden=(32, 32), sac_batch=64,
                     reward_hidden=(32, 32), reward_batch=128, unc=dict(K=2, M=2), sampler_steps=3)
     if b.name == "cpu":
-        return dict(horizon=horizon, rollout_batch=math.ceil(10_000 / horizon), sac_updates=150,
+        return dict(horizon=horizon, rollout_batch=math.ceil(5_000 / horizon), sac_updates=120,
                     sac_hidden=(256, 256), sac_batch=256, reward_hidden=(256, 256), reward_batch=5000,
                     unc=dict(K=2, M=2), sampler_steps=3)
     return dict(horizon=horizon, rollout_batch=50_000, sac_updates=1000, sac_hidden=(256, 256, 256),

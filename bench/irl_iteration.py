@@ -1,0 +1,158 @@
+"""Wall time per IRL iteration, split into model rollouts, SAC updates and reward updates.
+
+    python bench/irl_iteration.py [--budget cpu] [--dataset hopper-medium-v2] [--iterations 4]
+    python bench/irl_iteration.py --quick          # a seconds-long check of the script itself
+
+Times ``mlirl`` (Gaussian ensemble) and ``ours-stability`` (Bayesian DDM, δU + ηZ) with the
+budget's method configs (``docirl.irl.methods.method_config``) and writes
+``reports/bench/irl_iteration{,_quick}.{md,json}`` with the hardware and settings. The dynamics
+models are fitted briefly first (``--fit-steps``): timing barely depends on their accuracy, except
+through how early Hopper branches terminate. The first iteration also does once-per-run work
+(penalty scale) and is reported separately. Data: the registry's dataset when it can be loaded,
+else random-action episodes of the task (the report says which).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+import torch
+
+from docirl.config import get_budget
+from docirl.data.transitions import Transitions
+from docirl.envs import get_task, make_env
+from docirl.irl.dynamics_cache import dynamics_factory
+from docirl.irl.methods import build_learner, method_config
+from docirl.reporting import REPO_ROOT, hardware_description
+from docirl.runs import blind
+from docirl.utils import atomic_write_json
+
+PHASES = ("time_rollout", "time_sac", "time_reward")
+
+
+def random_data(task: str, n: int, seed: int, max_steps: int = 1000) -> Transitions:
+    """``n`` transitions of uniform-random actions (a fallback when no dataset is available)."""
+    spec, env, rng = get_task(task), make_env(task), np.random.default_rng(seed)
+    rows = {k: [] for k in ("o", "a", "n", "r", "t", "to")}
+    obs, _ = env.reset(seed=seed)
+    steps = 0
+    while len(rows["o"]) < n:
+        a = rng.uniform(-1, 1, spec.act_dim).astype(np.float32)
+        nxt, r, term, trunc, _ = env.step(a)
+        steps += 1
+        end = term or trunc or steps >= max_steps or len(rows["o"]) + 1 == n
+        for k, v in zip(rows, (obs, a, nxt, r, term, end and not term)):
+            rows[k].append(v)
+        obs = nxt
+        if end:
+            obs, _ = env.reset()
+            steps = 0
+    env.close()
+    f = lambda k: np.asarray(rows[k], np.float32)  # noqa: E731
+    return Transitions(f("o"), f("a"), f("n"), f("r"), np.asarray(rows["t"], bool), np.asarray(rows["to"], bool),
+                       meta={"task": task, "description": f"{n} random-action transitions of {spec.gym_id}"})
+
+
+def load_data(dataset: str, budget: str, n_fallback: int, n_expert: int, expert_len: int):
+    task = dataset.split("-")[0]
+    try:
+        from docirl.data.registry import expert_demonstrations, load_dataset
+
+        data = load_dataset(dataset, budget=budget, seed=0)
+        expert = expert_demonstrations(dataset, budget=budget, seed=0)
+        return data, expert, data.meta.get("description", dataset)
+    except Exception as exc:  # no behaviour policies / files yet: time on random data
+        data = random_data(task, n_fallback, seed=0)
+        parts = [random_data(task, expert_len, seed=100 + i, max_steps=expert_len) for i in range(n_expert)]
+        return data, Transitions.concatenate(parts), f"{data.meta['description']} (dataset unavailable: {exc})"
+
+
+def bench_method(method: str, dataset: str, budget: str, data, expert, iterations: int, fit_steps: int,
+                 overrides: dict) -> dict:
+    mc = method_config(method, dataset, budget)
+    if overrides:
+        from dataclasses import replace
+
+        mc = replace(mc, learner=replace(mc.learner, **overrides))
+    cls, config_for = dynamics_factory(mc.spec.model_kind)
+    model = cls(data.obs_dim, data.act_dim, config_for(budget, seed=0, **mc.dynamics_overrides))
+    t0 = time.perf_counter()
+    model.fit(blind(data), steps=fit_steps, progress=False)
+    fit_time = time.perf_counter() - t0
+    learner = build_learner(mc, blind(data), blind(expert), model, dataset.split("-")[0], seed=0)
+    rows = [learner.step() for _ in range(iterations)]
+    later = rows[1:] or rows
+    out = {"method": method, "model": mc.spec.model_kind, "fit_steps": fit_steps, "fit_seconds": fit_time,
+           "first_iteration": {k: rows[0][k] for k in PHASES + ("time_prepare",)},
+           "per_iteration": {k: float(np.mean([r[k] for r in later])) for k in PHASES},
+           "rollout_transitions": float(np.mean([r["rollout_transitions"] for r in later])),
+           "agent_traj_mean_length": float(np.mean([r.get("agent_traj_mean_length", np.nan) for r in later])),
+           "settings": {"horizon": mc.learner.horizon, "rollout_batch": mc.learner.rollout_batch,
+                        "sac_updates": mc.learner.sac_updates_per_iteration, "sac_hidden": list(mc.learner.sac.hidden),
+                        "sac_batch": mc.learner.sac.batch_size, "uncertainty_kwargs": mc.learner.uncertainty_kwargs,
+                        "dynamics_overrides": mc.dynamics_overrides}}
+    out["per_iteration"]["total"] = sum(out["per_iteration"][k] for k in PHASES)
+    return out
+
+
+def write_report(report: dict, out_dir: str, stem: str) -> None:
+    os.makedirs(out_dir, exist_ok=True)
+    atomic_write_json(report, os.path.join(out_dir, f"{stem}.json"))
+    lines = [f"# IRL iteration wall time ({report['dataset']}, budget {report['budget']})", "",
+             f"- date: {report['date']}", f"- hardware: {report['hardware']}",
+             f"- torch {report['torch']}, threads {report['threads']}, python {report['python']}",
+             f"- data: {report['data']}", f"- iterations timed: {report['iterations']} (mean over all but the first)",
+             "", "| method | model | rollouts (s) | SAC updates (s) | reward update (s) | total (s) | model transitions |"
+             " first-iteration prepare (s) |", "|---|---|---|---|---|---|---|---|"]
+    for r in report["results"]:
+        p = r["per_iteration"]
+        lines.append(f"| {r['method']} | {r['model']} | {p['time_rollout']:.2f} | {p['time_sac']:.2f} | "
+                     f"{p['time_reward']:.2f} | {p['total']:.2f} | {r['rollout_transitions']:.0f} | "
+                     f"{r['first_iteration']['time_prepare']:.2f} |")
+    lines += ["", "Settings per method:", ""]
+    lines += [f"- {r['method']}: {r['settings']}" for r in report["results"]]
+    tmp = os.path.join(out_dir, f"{stem}.md.tmp")
+    with open(tmp, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    os.replace(tmp, os.path.join(out_dir, f"{stem}.md"))
+
+
+def main(argv=None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--budget", default="cpu")
+    p.add_argument("--dataset", default="hopper-medium-v2")
+    p.add_argument("--iterations", type=int, default=4)
+    p.add_argument("--fit-steps", type=int, default=2000)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--methods", default="mlirl,ours-stability")
+    p.add_argument("--quick", action="store_true", help="tiny settings: checks the script in seconds")
+    p.add_argument("--out", default=os.path.join(REPO_ROOT, "reports", "bench"))
+    a = p.parse_args(argv)
+    torch.set_num_threads(a.threads)
+    budget, overrides = a.budget, {}
+    if a.quick:
+        budget, a.iterations, a.fit_steps = "smoke", 2, 20
+        overrides = {"sac_updates_per_iteration": 5}
+    b = get_budget(budget)
+    data, expert, desc = load_data(a.dataset, budget, 2000 if a.quick else b.dataset_transitions,
+                                   b.expert_trajectories, b.expert_trajectory_length)
+    results = [bench_method(m, a.dataset, budget, data, expert, a.iterations, a.fit_steps, overrides)
+               for m in a.methods.split(",")]
+    report = {"dataset": a.dataset, "budget": budget, "quick": a.quick, "iterations": a.iterations, "data": desc,
+              "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+              "hardware": hardware_description("cpu"), "torch": torch.__version__, "threads": a.threads,
+              "python": platform.python_version(), "results": results}
+    write_report(report, a.out, "irl_iteration_quick" if a.quick else "irl_iteration")
+    for r in results:
+        print(r["method"], {k: round(v, 3) for k, v in r["per_iteration"].items()})
+    return report
+
+
+if __name__ == "__main__":
+    sys.exit(0 if main() else 1)

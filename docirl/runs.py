@@ -1,0 +1,208 @@
+"""Run one configured IRL experiment into its own directory, resumably.
+
+    python -m docirl.runs --method ours --dataset hopper-medium-v2 --budget cpu --seed 0
+
+Layout (``out_dir`` is the results root, default ``results``)::
+
+    <out_dir>/<budget>/irl/<dataset>/<method>/seed<k>/
+        config.json      everything that determines the run (a changed config is refused)
+        metrics.csv      one row per iteration: losses, penalties, timings (rollout / SAC / reward),
+                         and on evaluation iterations the real return and reward correlations
+        checkpoint.pt    learner state (SAC, reward + optimiser, iteration, RNGs, model buffer)
+        reward.pt, policy.pt   final reward-net and actor state_dicts
+        summary.json     written last: its presence (with the same config) marks a complete run
+    <out_dir>/<budget>/dynamics/<dataset>/<kind>/seed<k>/   the cached dynamics model
+
+The learner never sees the true reward: it receives copies of the dataset and of the expert
+demonstrations whose ``rewards`` are NaN (``blind``); only evaluation reads true rewards.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import time
+from dataclasses import replace
+from typing import Any, Optional
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from docirl.config import get_budget
+from docirl.data.transitions import Transitions
+from docirl.evaluate import evaluate_in_env, reward_correlation
+from docirl.irl.dynamics_cache import load_or_train_dynamics
+from docirl.irl.methods import build_learner, canonical_method, method_config
+from docirl.utils import atomic_torch_save, atomic_write_json
+
+CONFIG, METRICS, SUMMARY, CHECKPOINT = "config.json", "metrics.csv", "summary.json", "checkpoint.pt"
+
+
+def run_dir(out_dir: str, budget: str, dataset: str, method: str, seed: int) -> str:
+    """``<out_dir>/<budget>/irl/<dataset>/<canonical method>/seed<k>``."""
+    return os.path.join(out_dir, budget, "irl", dataset, canonical_method(method), f"seed{seed}")
+
+
+def blind(data: Transitions) -> Transitions:
+    """A copy of ``data`` whose ``rewards`` are NaN: what the IRL learner is given."""
+    return Transitions(data.observations.copy(), data.actions.copy(), data.next_observations.copy(),
+                       np.full(len(data), np.nan, np.float32), data.terminals.copy(), data.timeouts.copy(),
+                       meta={**data.meta, "rewards": "removed (NaN): the IRL learner never sees them"})
+
+
+def _normalise(obj: Any) -> Any:
+    return json.loads(json.dumps(obj, sort_keys=True, default=str))
+
+
+def _read_rows(path: str, up_to: int) -> list[dict[str, float]]:
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        rows = [{k: float(v) for k, v in r.items() if v not in ("", None)} for r in csv.DictReader(f)]
+    return [r for r in rows if r["iteration"] <= up_to]
+
+
+def _write_rows(path: str, rows: list[dict[str, float]]) -> None:
+    fields: list[str] = []
+    for r in rows:
+        fields += [k for k in r if k not in fields]
+    tmp = f"{path}.tmp"
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields, restval="")
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, path)
+
+
+def _evaluate(learner, task: str, expert_true: Transitions, episodes: int) -> dict[str, float]:
+    """Real-env return (deterministic actions) and reward correlations (evaluation only)."""
+    res = evaluate_in_env(learner, task, episodes=episodes, collect=True)
+    r_fn = learner.reward.predict_numpy
+    return {**{f"eval_{k}": v for k, v in res.summary().items()},
+            "reward_corr_expert": reward_correlation(r_fn, expert_true),
+            "reward_corr_policy": reward_correlation(r_fn, res.transitions)}
+
+
+def _load_data(dataset: str, budget: str, data: Optional[Transitions], expert: Optional[Transitions]):
+    if data is None or expert is None:
+        from docirl.data.registry import expert_demonstrations, load_dataset
+
+        data = load_dataset(dataset, budget=budget, seed=0) if data is None else data
+        expert = expert_demonstrations(dataset, budget=budget, seed=0) if expert is None else expert
+    for name, d in (("data", data), ("expert", expert)):
+        if not np.isfinite(d.rewards).all():
+            raise ValueError(f"run_experiment: {name}.rewards must hold the true rewards (evaluation needs "
+                             f"them; the learner gets a blinded copy)")
+    return data, expert
+
+
+def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: str = "results",
+                   dynamics: Any = None, device: str = "cpu", progress: bool = True, *,
+                   data: Optional[Transitions] = None, expert: Optional[Transitions] = None,
+                   overrides: Optional[dict] = None, eval_every: Optional[int] = None,
+                   eval_episodes: Optional[int] = None, checkpoint_every: int = 1, save_buffer: bool = True,
+                   stop_after_iterations: Optional[int] = None) -> Optional[dict]:
+    """Run (or resume, or skip when complete) ``method`` on ``dataset`` at ``budget`` with ``seed``.
+
+    ``dynamics``: a dynamics model to use as is (else the cached/trained model of the method's
+    kind). ``data`` / ``expert``: the offline dataset and demonstrations with TRUE rewards (default:
+    ``docirl.data.registry``); the learner gets blinded copies. ``overrides``: fields of the
+    learner config to replace. ``eval_every`` iterations (default: 10 evaluations per run) with
+    ``eval_episodes`` episodes (default min(5, budget's)); the final evaluation uses the budget's
+    ``eval_episodes``. ``stop_after_iterations`` returns None after that many iterations of this
+    call (checkpointed), as an interruption would. Returns the summary dict.
+    """
+    b = get_budget(budget)
+    name = canonical_method(method)
+    mc = method_config(name, dataset, b)
+    if overrides:
+        mc = replace(mc, learner=replace(mc.learner, **overrides))
+    cfg = mc.learner
+    data, expert = _load_data(dataset, b.name, data, expert)
+    task = data.meta.get("task") or dataset.split("-")[0]
+    directory = run_dir(out_dir, b.name, dataset, name, seed)
+    every = eval_every or max(1, cfg.iterations // 10)
+    config = _normalise({
+        "method": name, "requested_method": method, "dataset": dataset, "task": task, "budget": b.name,
+        "seed": seed, "method_config": mc.to_dict(), "eval_every": every,
+        "eval_episodes": eval_episodes or min(5, b.eval_episodes), "final_eval_episodes": b.eval_episodes,
+        "data": {"description": data.meta.get("description", ""), "n": len(data)},
+        "expert": {"description": expert.meta.get("description", ""), "n": len(expert)},
+        "dynamics": (f"given: {type(dynamics).__name__}" if dynamics is not None
+                     else {"kind": mc.spec.model_kind, "overrides": mc.dynamics_overrides}),
+    })
+    os.makedirs(directory, exist_ok=True)
+    cfg_path, sum_path = os.path.join(directory, CONFIG), os.path.join(directory, SUMMARY)
+    if os.path.exists(cfg_path):
+        with open(cfg_path) as f:
+            old = json.load(f)
+        if old != config:
+            raise ValueError(f"{cfg_path} holds a different configuration; use another out_dir or delete "
+                             f"{directory} to rerun")
+        if os.path.exists(sum_path):
+            with open(sum_path) as f:
+                return json.load(f)
+    atomic_write_json(config, cfg_path)
+
+    learner_data, learner_expert = blind(data), blind(expert)
+    if dynamics is None:
+        dyn_dir = os.path.join(out_dir, b.name, "dynamics", dataset, mc.spec.model_kind, f"seed{seed}")
+        dynamics = load_or_train_dynamics(mc.spec.model_kind, learner_data, b, seed, dyn_dir, device,
+                                          mc.dynamics_overrides, progress)
+    learner = build_learner(mc, learner_data, learner_expert, dynamics, task, seed, device)
+    ckpt_path, metrics_path = os.path.join(directory, CHECKPOINT), os.path.join(directory, METRICS)
+    if os.path.exists(ckpt_path):
+        learner.load_state_dict(torch.load(ckpt_path, map_location=device, weights_only=False))
+    rows = _read_rows(metrics_path, learner.iteration)
+    done_now = 0
+    bar = tqdm(total=cfg.iterations, initial=learner.iteration, disable=not progress, desc=f"{name} {dataset}")
+    while learner.iteration < cfg.iterations:
+        row = learner.step()
+        it = learner.iteration
+        if it % every == 0 or it == cfg.iterations:
+            t0 = time.perf_counter()
+            row.update(_evaluate(learner, task, expert, config["eval_episodes"]))
+            row["time_eval"] = time.perf_counter() - t0
+            bar.set_postfix(ret=f"{row['eval_return_mean']:.0f}")
+        rows.append(row)
+        if it % checkpoint_every == 0 or it == cfg.iterations:
+            atomic_torch_save(learner.state_dict(include_buffer=save_buffer), ckpt_path)
+            _write_rows(metrics_path, rows)
+        bar.update(1)
+        done_now += 1
+        if stop_after_iterations is not None and done_now >= stop_after_iterations and it < cfg.iterations:
+            bar.close()
+            return None
+    bar.close()
+    _write_rows(metrics_path, rows)
+    final = _evaluate(learner, task, expert, b.eval_episodes)
+    atomic_torch_save(learner.reward.state_dict(), os.path.join(directory, "reward.pt"))
+    atomic_torch_save(learner.sac.actor.state_dict(), os.path.join(directory, "policy.pt"))
+    timing = {k: float(np.nansum([r.get(k, math.nan) for r in rows]))
+              for k in ("time_prepare", "time_rollout", "time_sac", "time_reward", "time_eval")}
+    summary = {"method": name, "dataset": dataset, "budget": b.name, "seed": seed, "iterations": learner.iteration,
+               **{f"final_{k.removeprefix('eval_')}": v for k, v in final.items()}, **{f"total_{k}": v for k, v in timing.items()}}
+    atomic_write_json(summary, sum_path)
+    return summary
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--method", required=True)
+    p.add_argument("--dataset", required=True)
+    p.add_argument("--budget", default="cpu")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="results", help="results root")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    a = p.parse_args(argv)
+    torch.set_num_threads(a.threads)
+    print(json.dumps(run_experiment(a.method, a.dataset, a.budget, a.seed, a.out, device=a.device), indent=2))
+
+
+if __name__ == "__main__":
+    main()

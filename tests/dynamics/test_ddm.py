@@ -1,0 +1,142 @@
+"""The EDM diffusion dynamics model (docirl.dynamics.ddm) on small synthetic dynamics."""
+
+import numpy as np
+import pytest
+import torch
+
+from docirl.data.transitions import Transitions
+from docirl.dynamics.ddm import DDM, DDMConfig, ddm_config_for
+from docirl.dynamics.base import DynamicsModel
+from docirl.dynamics.sampler import SamplerConfig, injected_noise_variance
+
+A = np.array([[0.9, 0.2], [-0.1, 0.8]])
+B = np.array([[0.5], [0.3]])
+
+
+def linear_data(n, seed):
+    """s' = A s + B a + 0.05 noise."""
+    r = np.random.default_rng(seed)
+    s = r.normal(size=(n, 2)).astype(np.float32)
+    a = r.uniform(-1, 1, (n, 1)).astype(np.float32)
+    sp = (s @ A.T + a @ B.T + 0.05 * r.normal(size=(n, 2))).astype(np.float32)
+    z = np.zeros(n, bool)
+    return Transitions(s, a, sp, np.zeros(n, np.float32), z, z)
+
+
+SMALL = DDMConfig(hidden=32, emb_dim=16, batch_size=128, eval_every=200, ema_decay=0.99,
+                  uncertainty_M=4, uncertainty_K=4)
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    train, held = linear_data(3000, 0), linear_data(400, 1)
+    model = DDM(2, 1, SMALL)
+    history = model.fit(train, held, steps=600, progress=False)
+    return model, history, held
+
+
+def test_fit_beats_predicting_no_change(fitted):
+    model, history, held = fitted
+    assert history["step"] == [200, 400, 600]
+    assert {"train_loss", "kl", "heldout_loss", "heldout_rmsd", "heldout_pearson_delta"} <= set(history)
+    assert history["train_loss"][-1] < history["train_loss"][0]
+    pred = model.sample(held.observations, held.actions, n=1, generator=torch.Generator().manual_seed(0))[0]
+    rmsd = float(((pred.numpy() - held.next_observations) ** 2).mean() ** 0.5)
+    no_change = float(((held.observations - held.next_observations) ** 2).mean() ** 0.5)
+    assert rmsd < 0.5 * no_change, (rmsd, no_change)
+    assert history["heldout_pearson_delta"][-1] > 0.8
+
+
+def test_sample_shape_reproducibility_and_inputs(fitted):
+    model, _, held = fitted
+    obs, act = held.observations[:7], held.actions[:7]
+    a = model.sample(obs, act, n=3, generator=torch.Generator().manual_seed(5))
+    b = model.sample(torch.as_tensor(obs), torch.as_tensor(act), n=3, generator=torch.Generator().manual_seed(5))
+    c = model.sample(obs, act, n=3, generator=torch.Generator().manual_seed(6))
+    assert a.shape == (3, 7, 2) and torch.equal(a, b) and not torch.equal(a, c)
+    with pytest.raises(ValueError, match=r"obs must have shape \[B, 2\]"):
+        model.sample(obs[:, :1], act)
+    with pytest.raises(ValueError, match="act contains NaN"):
+        model.sample(obs, np.full_like(act, np.nan))
+    bad = linear_data(10, 2)
+    bad.observations[3, 1] = np.nan
+    with pytest.raises(ValueError, match="train.observations contains NaN"):
+        DDM(2, 1, SMALL).fit(bad, steps=1, progress=False)
+    with pytest.raises(RuntimeError, match="call fit"):
+        DDM(2, 1, SMALL).sample(obs, act)
+
+
+def test_uncertainty_terms_deterministic_model(fitted):
+    model, _, held = fitted
+    u = model.uncertainty(held.observations[:9], held.actions[:9], generator=torch.Generator().manual_seed(0))
+    assert set(u) == {"aleatoric", "epistemic", "aleatoric_bound", "tsr_var"}
+    assert all(v.shape == (9,) for v in u.values())
+    assert torch.equal(u["epistemic"], torch.zeros(9))  # no posterior: no epistemic term
+    assert torch.allclose(u["tsr_var"], u["aleatoric"])  # K = 1: one source only
+    assert torch.allclose(u["aleatoric_bound"], torch.full((9,), injected_noise_variance(model.sampler_cfg)))
+    # the data noise is 0.05 raw; in z-scored Δs units the aleatoric variance is small but > 0
+    assert (u["aleatoric"] > 0).all() and float(u["aleatoric"].mean()) < 0.5
+    churned = SamplerConfig(kind="heun", steps=18, sigma_max=20.0, S_churn=5.0, S_max=1.0)
+    u_h = model.uncertainty(held.observations[:9], held.actions[:9], sampler=churned)
+    assert torch.allclose(u_h["aleatoric_bound"], torch.full((9,), injected_noise_variance(churned)))
+    assert float(u_h["aleatoric_bound"][0]) > 0 and (u_h["aleatoric"] > 0).all()
+    with pytest.raises(ValueError, match="M >= 2"):
+        model.uncertainty(held.observations[:9], held.actions[:9], M=1)
+
+
+def test_save_load_round_trip(fitted, tmp_path):
+    model, _, held = fitted
+    model.save(str(tmp_path / "ddm"))
+    loaded = DDM.load(str(tmp_path / "ddm"))
+    assert isinstance(loaded, DynamicsModel) and loaded.config == model.config
+    assert loaded.num_parameters() == model.num_parameters() == sum(
+        p.numel() for p in model.denoiser.parameters())  # EMA copy not counted
+    obs, act = held.observations[:20], held.actions[:20]
+    s1 = model.sample(obs, act, n=2, generator=torch.Generator().manual_seed(9))
+    s2 = loaded.sample(obs, act, n=2, generator=torch.Generator().manual_seed(9))
+    assert torch.equal(s1, s2)
+
+
+def test_construction_leaves_global_rng_alone():
+    state = torch.get_rng_state()
+    DDM(2, 1, SMALL)
+    assert torch.equal(state, torch.get_rng_state())
+    with pytest.raises(ValueError, match="target"):
+        DDM(2, 1, DDMConfig(target="residual"))
+
+
+def test_bayesian_epistemic_grows_off_data():
+    """1-D toy: s in [-1, 1]; the posterior variance (Eq. 7) is larger at s = +-4 than on the data.
+
+    Uses ``block2_norm=False``: with App. F's LayerNorms in block 2 the same experiment gives an
+    off-data epistemic only 1-2x the on-data one (measured), see docirl.dynamics.networks.
+    """
+    r = np.random.default_rng(0)
+    n = 2000
+    s = r.uniform(-1, 1, (n, 1)).astype(np.float32)
+    a = r.uniform(-1, 1, (n, 1)).astype(np.float32)
+    sp = (0.8 * s + 0.2 * a + 0.05 * r.normal(size=(n, 1))).astype(np.float32)
+    z = np.zeros(n, bool)
+    cfg = DDMConfig(hidden=32, emb_dim=16, batch_size=128, eval_every=400, ema_decay=0.99,
+                    bayesian=True, prior_sigma=0.1, init_sigma=0.05, kl_weight=0.1, block2_norm=False)
+    model = DDM(1, 1, cfg)
+    history = model.fit(Transitions(s, a, sp, np.zeros(n, np.float32), z, z), steps=800, progress=False)
+    assert min(history["kl"]) >= 0 and history["kl"][-1] < history["kl"][0]
+    on = np.array([[0.0], [0.5], [-0.5], [0.9], [-0.9]], np.float32)
+    off = np.array([[4.0], [-4.0]], np.float32)
+    g = torch.Generator().manual_seed(1)
+    u_on = model.uncertainty(on, np.zeros_like(on), K=16, M=4, generator=g)
+    u_off = model.uncertainty(off, np.zeros_like(off), K=16, M=4, generator=g)
+    assert float(u_off["epistemic"].min()) > 2 * float(u_on["epistemic"].max()), (u_on, u_off)
+    assert (u_on["epistemic"] > 0).all()
+    # pooled variance over the K x M grid contains both sources
+    assert (u_on["tsr_var"] > 0.5 * u_on["epistemic"]).all()
+
+
+def test_ddm_config_for_budgets():
+    smoke, cpu = ddm_config_for("smoke"), ddm_config_for("cpu")
+    assert smoke.train_steps == 200 and smoke.hidden == 64
+    assert cpu.train_steps == 20_000 and cpu.hidden == 256
+    assert ddm_config_for("cpu", bayesian=True).bayesian
+    with pytest.raises(KeyError, match="unknown budget"):
+        ddm_config_for("huge")

@@ -1,0 +1,73 @@
+"""Shared protocol helpers: validation, normalisers, checkpoints, metrics."""
+
+import numpy as np
+import pytest
+import torch
+
+from docirl.data.transitions import Transitions
+from docirl.dynamics.base import (DynamicsNormalizers, as_batch, check_transitions,
+                                  prediction_metrics, read_checkpoint, validate_obs_act, write_checkpoint)
+
+
+def make_data(rng, n=50, obs_dim=3, act_dim=2):
+    obs = rng.normal(size=(n, obs_dim)).astype(np.float32)
+    z = np.zeros(n, bool)
+    return Transitions(obs, rng.normal(size=(n, act_dim)).astype(np.float32),
+                       (obs + 0.1 + rng.normal(size=(n, obs_dim)) * 0.01).astype(np.float32),
+                       np.zeros(n, np.float32), z, z)
+
+
+def test_validation_errors():
+    with pytest.raises(ValueError, match=r"obs must have shape \[B, 3\]"):
+        validate_obs_act(np.zeros((4, 2)), np.zeros((4, 2)), 3, 2)
+    with pytest.raises(ValueError, match="act contains NaN"):
+        validate_obs_act(np.zeros((4, 3)), np.full((4, 2), np.nan), 3, 2)
+    with pytest.raises(ValueError, match="same batch size"):
+        validate_obs_act(np.zeros((4, 3)), np.zeros((5, 2)), 3, 2)
+    t = as_batch(np.ones((2, 3), np.float64), "obs", 3)
+    assert t.dtype == torch.float32 and t.shape == (2, 3)
+
+
+def test_check_transitions(rng):
+    data = make_data(rng)
+    check_transitions(data, "train", 3, 2)
+    with pytest.raises(ValueError, match="train.actions must have 4 columns"):
+        check_transitions(data, "train", 3, 4)
+    data.next_observations[0, 0] = np.nan
+    with pytest.raises(ValueError, match="train.next_observations contains NaN"):
+        check_transitions(data, "train")
+
+
+@pytest.mark.parametrize("kind", ["delta", "next"])
+def test_normalizers_round_trip(rng, kind):
+    data = make_data(rng)
+    norm = DynamicsNormalizers.fit(data, kind)
+    obs, nxt = torch.as_tensor(data.observations), torch.as_tensor(data.next_observations)
+    z = norm.targets(obs, nxt)
+    assert torch.allclose(z.mean(0), torch.zeros(3), atol=1e-5)
+    assert torch.allclose(z.std(0, unbiased=False), torch.ones(3), atol=1e-4)
+    assert torch.allclose(norm.next_obs(obs, z), nxt, atol=1e-5)
+    assert torch.allclose(norm.next_obs(obs, z[None].expand(2, -1, -1))[1], nxt, atol=1e-5)
+    back = DynamicsNormalizers.from_dict(norm.to_dict())
+    assert torch.equal(back.inputs(obs, torch.as_tensor(data.actions)), norm.inputs(obs, torch.as_tensor(data.actions)))
+    with pytest.raises(ValueError, match="target_kind"):
+        DynamicsNormalizers.fit(data, "residual")
+
+
+def test_checkpoint_kind_mismatch(tmp_path):
+    write_checkpoint(str(tmp_path), "ddm_edm", {"a": 1}, {"w": torch.ones(2)})
+    meta, state = read_checkpoint(str(tmp_path), "ddm_edm")
+    assert meta["config"] == {"a": 1} and torch.equal(state["w"], torch.ones(2))
+    with pytest.raises(ValueError, match="expected 'ensemble'"):
+        read_checkpoint(str(tmp_path), "ensemble")
+    with pytest.raises(FileNotFoundError):
+        read_checkpoint(str(tmp_path / "missing"), "ddm_edm")
+
+
+def test_prediction_metrics():
+    obs = torch.zeros(100, 2)
+    nxt = torch.randn(100, 2, generator=torch.Generator().manual_seed(0))
+    m = prediction_metrics(nxt, obs, nxt)
+    assert m["rmsd"] == 0 and abs(m["pearson"] - 1) < 1e-9 and abs(m["pearson_delta"] - 1) < 1e-9
+    m = prediction_metrics(-nxt, obs, nxt)
+    assert abs(m["pearson"] + 1) < 1e-9

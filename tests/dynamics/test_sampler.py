@@ -1,0 +1,102 @@
+"""EDM sampler (Algorithm 2) checked against an exact Gaussian denoiser."""
+
+import math
+
+import pytest
+import torch
+
+from docirl.dynamics.sampler import (SamplerConfig, churn_levels, draw_sampler_noise, edm_sample,
+                                     edm_schedule, injected_noise_variance, network_evaluations)
+
+MU, S = 1.5, 0.4  # data N(MU, S^2) per coordinate
+
+
+def exact_denoiser(x, sigma):
+    """E[y | y + n = x] for y ~ N(MU, S^2), n ~ N(0, sigma^2)."""
+    return (S ** 2 * x + sigma ** 2 * MU) / (S ** 2 + sigma ** 2)
+
+
+def test_schedule_endpoints_and_monotone():
+    t = edm_schedule(6, 0.002, 80.0, 7.0)
+    assert t.shape == (7,) and t[-1] == 0
+    assert math.isclose(float(t[0]), 80.0) and math.isclose(float(t[-2]), 0.002, rel_tol=1e-9)
+    assert (t[1:] < t[:-1]).all()
+
+
+@pytest.mark.parametrize("churn", [0.0, 5.0])
+def test_heun_recovers_gaussian_mean_and_variance(churn):
+    cfg = SamplerConfig(kind="heun", steps=40, sigma_max=80.0, S_churn=churn)
+    x = edm_sample(exact_denoiser, (20000, 2), cfg, torch.Generator().manual_seed(0))
+    assert abs(float(x.mean()) - MU) < 0.02
+    assert abs(float(x.std()) / S - 1) < 0.05
+
+
+def test_few_step_euler_keeps_the_mean_but_shrinks_the_spread():
+    # measured behaviour (REFERENCES §3 analogue): Euler at 4 steps gets the mean, not the variance
+    cfg = SamplerConfig(kind="euler", steps=4, sigma_max=80.0)
+    x = edm_sample(exact_denoiser, (20000, 1), cfg, torch.Generator().manual_seed(0))
+    assert abs(float(x.mean()) - MU) < 0.02
+    assert float(x.std()) < 0.8 * S
+
+
+def test_deterministic_sampler_reproducible_and_common_noise():
+    cfg = SamplerConfig(kind="heun", steps=8, S_churn=0.0)
+    a = edm_sample(exact_denoiser, (64, 3), cfg, torch.Generator().manual_seed(3))
+    b = edm_sample(exact_denoiser, (64, 3), cfg, torch.Generator().manual_seed(3))
+    c = edm_sample(exact_denoiser, (64, 3), cfg, torch.Generator().manual_seed(4))
+    assert torch.equal(a, b) and not torch.allclose(a, c)
+    noise = draw_sampler_noise((64, 3), 8, torch.Generator().manual_seed(5))
+    churned = SamplerConfig(kind="euler", steps=8, S_churn=10.0)
+    assert torch.equal(edm_sample(exact_denoiser, (64, 3), churned, noise=noise),
+                       edm_sample(exact_denoiser, (64, 3), churned, noise=noise))
+    with pytest.raises(ValueError, match="noise must be"):
+        edm_sample(exact_denoiser, (64, 2), churned, noise=noise)
+
+
+def test_trajectory_and_network_evaluations():
+    calls = []
+
+    def counting(x, sigma):
+        calls.append(sigma)
+        return exact_denoiser(x, sigma)
+
+    for kind, steps in (("heun", 5), ("euler", 5)):
+        calls.clear()
+        cfg = SamplerConfig(kind=kind, steps=steps)
+        x, traj = edm_sample(counting, (10, 2), cfg, torch.Generator().manual_seed(0),
+                             return_trajectory=True)
+        assert traj.shape == (steps + 1, 10, 2) and torch.equal(traj[-1], x)
+        assert len(calls) == network_evaluations(cfg) and min(calls) > 0
+        assert abs(float(traj[0].std()) - 80.0) < 20.0  # x_0 = t_0 eps
+
+
+def test_injected_noise_variance_matches_algorithm2():
+    cfg = SamplerConfig(kind="heun", steps=10, S_churn=4.0, S_min=0.05, S_max=10.0, S_noise=1.003)
+    t, t_hat = churn_levels(cfg)
+    gamma = min(4.0 / 10, math.sqrt(2) - 1)
+    manual = sum(((ti * (1 + gamma)) ** 2 - ti ** 2) * 1.003 ** 2
+                 for ti in t[:-1].tolist() if 0.05 <= ti <= 10.0)
+    assert math.isclose(injected_noise_variance(cfg), manual, rel_tol=1e-12) and manual > 0
+    assert injected_noise_variance(SamplerConfig(S_churn=0.0)) == 0.0
+    assert math.isclose(injected_noise_variance(SamplerConfig(S_churn=0.0), include_initial=True), 80.0 ** 2)
+    # more churn, more injected variance (until gamma is capped at sqrt(2) - 1)
+    lo, hi = SamplerConfig(steps=40, S_churn=2.0), SamplerConfig(steps=40, S_churn=8.0)
+    assert injected_noise_variance(hi) > injected_noise_variance(lo) > 0
+
+
+def test_injected_variance_is_what_a_do_nothing_denoiser_accumulates():
+    # With D(x; sigma) = x the slope is 0, x never moves except by injected noise: its final
+    # variance is t_0^2 (x_0) plus exactly the injected variance.
+    cfg = SamplerConfig(kind="euler", steps=6, sigma_max=3.0, S_churn=3.0)
+    x = edm_sample(lambda x, s: x, (200000, 1), cfg, torch.Generator().manual_seed(0))
+    expected = injected_noise_variance(cfg, include_initial=True)
+    assert abs(float(x.var()) / expected - 1) < 0.02
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="kind"):
+        SamplerConfig(kind="rk4")
+    with pytest.raises(ValueError, match="steps"):
+        SamplerConfig(steps=0)
+    with pytest.raises(ValueError, match="sigma_min < sigma_max"):
+        SamplerConfig(sigma_min=1.0, sigma_max=0.5)

@@ -1,0 +1,36 @@
+"""Fixtures of the IRL tests (the helpers live in ``irl_helpers.py``, shared with tests/test_runs.py)."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # pytest's import mode may not add it
+from irl_helpers import DriftModel, random_hopper, tiny_ddm, tiny_ensemble  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def hopper_data():
+    return random_hopper(25, seed=1)
+
+
+@pytest.fixture(scope="session")
+def hopper_expert():
+    return random_hopper(5, seed=2, max_steps=40, scale=0.3)
+
+
+@pytest.fixture
+def drift_model() -> DriftModel:
+    return DriftModel()
+
+
+@pytest.fixture(scope="session")
+def ensemble_model(hopper_data):
+    return tiny_ensemble(hopper_data)
+
+
+@pytest.fixture(scope="session")
+def ddm_model(hopper_data):
+    return tiny_ddm(hopper_data)

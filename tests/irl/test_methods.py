@@ -1,0 +1,52 @@
+import math
+
+import pytest
+
+from docirl.irl.clare import CLAREConfig
+from docirl.irl.methods import ALIASES, METHODS, canonical_method, method_config
+from docirl.irl.mlirl import MLIRLConfig
+from docirl.runs import run_experiment
+
+
+def test_names_aliases_and_unknown_names():
+    assert set(METHODS) == {"mlirl", "clare", "mlirl+ddm", "clare+ddm", "ours-stability", "ours-literal",
+                            "clare+ddm+tsr-stability", "clare+ddm+tsr-literal"}
+    assert canonical_method("ours") == "ours-stability" and ALIASES["clare+ddm+tsr"] == "clare+ddm+tsr-stability"
+    with pytest.raises(KeyError, match="expected one of"):
+        canonical_method("gail")
+
+
+def test_per_dataset_settings_come_from_the_public_mlirl_configs():
+    mc = method_config("mlirl", "hopper-medium-v2", "paper")
+    assert isinstance(mc.learner, MLIRLConfig)
+    p = mc.learner.penalty
+    assert (mc.learner.horizon, p.coef, p.kind) == (43, 37.28, "ensemble_std")
+    assert mc.learner.rollout_batch == 50_000 and mc.learner.sac_updates_per_iteration == 1000
+    assert mc.learner.sac.hidden == (256, 256, 256) and mc.learner.sac.target_entropy_scale == 0.5
+    assert method_config("mlirl", "walker2d-medium-v2", "paper").learner.iterations == 2000
+    hc = method_config("mlirl", "halfcheetah-medium-v2", "cpu").learner
+    assert (hc.horizon, hc.penalty.kind, hc.penalty.coef) == (6, "ensemble_var", 5.92)
+    assert hc.rollout_batch * hc.horizon >= 5_000 and hc.iterations == 100
+
+
+def test_ddm_methods_and_clare_variants():
+    ours = method_config("ours-literal", "hopper-medium-v2", "cpu")
+    assert ours.spec.model_kind == "ddm" and ours.dynamics_overrides["bayesian"] is True
+    assert ours.learner.penalty.tsr == "literal" and ours.learner.penalty.tsr_coef > 0
+    assert method_config("mlirl+ddm", "hopper-medium-v2", "cpu").learner.penalty.tsr_coef == 0
+    clare = method_config("clare", "halfcheetah-medium-v2", "cpu").learner
+    assert isinstance(clare, CLAREConfig) and clare.u0 == 0.1 and clare.sac.bc_weight == 0.25
+    assert clare.start_states == "expert" and clare.horizon == 5 and clare.penalty.kind == "none"
+    tsr = method_config("clare+ddm+tsr-stability", "hopper-medium-v2", "cpu").learner
+    assert tsr.penalty.kind == "ddm" and tsr.penalty.coef == 0 and tsr.weight_uncertainty.kind == "ddm"
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_every_method_runs_end_to_end_on_the_smoke_budget(method, tmp_path, hopper_data, hopper_expert,
+                                                          ensemble_model, ddm_model):
+    """Two iterations with the REAL tiny EnsembleDynamics / Bayesian DDM, evaluation in Hopper-v5."""
+    model = ddm_model if METHODS[method].model_kind == "ddm" else ensemble_model
+    summary = run_experiment(method, "hopper-medium-v2", "smoke", 0, str(tmp_path), dynamics=model,
+                             progress=False, data=hopper_data, expert=hopper_expert, eval_every=2, eval_episodes=1)
+    assert summary["iterations"] == 2 and math.isfinite(summary["final_return_mean"])
+    assert math.isfinite(summary["total_time_sac"]) and summary["total_time_rollout"] > 0

@@ -1,0 +1,166 @@
+"""The runner: directory layout, resume, skip-when-complete, dynamics cache, and that the IRL learner
+never sees the true reward."""
+
+import csv
+import json
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "irl"))
+from irl_helpers import DriftModel, random_hopper, tiny_ddm  # noqa: E402
+
+from docirl.data.transitions import Transitions  # noqa: E402
+from docirl.irl.clare import CLARE  # noqa: E402
+from docirl.irl.dynamics_cache import load_or_train_dynamics  # noqa: E402
+from docirl.irl.methods import method_config  # noqa: E402
+from docirl.irl.mlirl import MLIRL  # noqa: E402
+from docirl.runs import blind, run_dir, run_experiment  # noqa: E402
+
+DATASET = "hopper-medium-v2"
+
+
+@pytest.fixture(scope="module")
+def data():
+    return random_hopper(25, seed=1)
+
+
+@pytest.fixture(scope="module")
+def expert():
+    return random_hopper(5, seed=2, max_steps=40, scale=0.3)
+
+
+@pytest.fixture(scope="module")
+def ddm(data):
+    return tiny_ddm(data)
+
+
+def _rows(directory):
+    with open(os.path.join(directory, "metrics.csv")) as f:
+        return list(csv.DictReader(f))
+
+
+def _training_columns(rows, drop=()):
+    return [{k: v for k, v in r.items() if not k.startswith("time_") and k not in drop} for r in rows]
+
+
+def _weights(directory):
+    return [torch.load(os.path.join(directory, f), weights_only=True) for f in ("reward.pt", "policy.pt")]
+
+
+def _same_weights(a, b):
+    for da, db in zip(a, b):
+        assert da.keys() == db.keys()
+        for k in da:
+            torch.testing.assert_close(da[k], db[k], rtol=0, atol=0)
+
+
+KW = dict(progress=False, overrides={"iterations": 3}, eval_every=2, eval_episodes=1)
+
+
+def test_resume_after_interruption_equals_an_uninterrupted_run(tmp_path, data, expert, ddm):
+    """The paper's method with a real (tiny, Bayesian) DDM; interrupted twice, resumed from checkpoints."""
+    full = run_experiment("ours", DATASET, "smoke", 0, str(tmp_path / "a"), dynamics=ddm, data=data, expert=expert, **KW)
+    b = str(tmp_path / "b")
+    assert run_experiment("ours", DATASET, "smoke", 0, b, dynamics=ddm, data=data, expert=expert,
+                          stop_after_iterations=1, **KW) is None
+    d_b = run_dir(b, "smoke", DATASET, "ours", 0)
+    assert len(_rows(d_b)) == 1 and not os.path.exists(os.path.join(d_b, "summary.json"))
+    assert run_experiment("ours", DATASET, "smoke", 0, b, dynamics=ddm, data=data, expert=expert,
+                          stop_after_iterations=1, **KW) is None
+    resumed = run_experiment("ours", DATASET, "smoke", 0, b, dynamics=ddm, data=data, expert=expert, **KW)
+    d_a = run_dir(str(tmp_path / "a"), "smoke", DATASET, "ours", 0)
+    assert _training_columns(_rows(d_a)) == _training_columns(_rows(d_b))
+    _same_weights(_weights(d_a), _weights(d_b))
+    strip = lambda s: {k: v for k, v in s.items() if not k.startswith("total_time")}  # noqa: E731
+    assert strip(full) == strip(resumed)
+
+
+def test_layout_skip_when_complete_and_changed_config_refused(tmp_path, data, expert):
+    model = DriftModel()
+    s1 = run_experiment("mlirl", DATASET, "smoke", 1, str(tmp_path), dynamics=model, data=data, expert=expert, **KW)
+    d = run_dir(str(tmp_path), "smoke", DATASET, "mlirl", 1)
+    assert d == os.path.join(str(tmp_path), "smoke", "irl", DATASET, "mlirl", "seed1")
+    for f in ("config.json", "metrics.csv", "summary.json", "checkpoint.pt", "reward.pt", "policy.pt"):
+        assert os.path.exists(os.path.join(d, f)), f
+    rows = _rows(d)
+    assert len(rows) == 3
+    for col in ("time_rollout", "time_sac", "time_reward", "penalty_mean", "reward_loss", "sac_critic_loss"):
+        assert all(r[col] != "" for r in rows), col
+    evals = [r for r in rows if r["eval_return_mean"] != ""]
+    assert [r["iteration"] for r in evals] == ["2.0", "3.0"]
+    assert all(math.isfinite(float(r[c])) for r in evals for c in ("reward_corr_expert", "reward_corr_policy"))
+    mtime, calls = os.path.getmtime(os.path.join(d, "summary.json")), model.calls
+    assert run_experiment("mlirl", DATASET, "smoke", 1, str(tmp_path), dynamics=model, data=data,
+                          expert=expert, **KW) == s1
+    assert model.calls == calls and os.path.getmtime(os.path.join(d, "summary.json")) == mtime
+    with pytest.raises(ValueError, match="different configuration"):
+        run_experiment("mlirl", DATASET, "smoke", 1, str(tmp_path), dynamics=model, data=data, expert=expert,
+                       **{**KW, "overrides": {"iterations": 4}})
+    with open(os.path.join(d, "config.json")) as f:
+        assert json.load(f)["method_config"]["learner"]["penalty"]["kind"] == "ensemble_std"
+
+
+def _with_rewards(t: Transitions, rewards) -> Transitions:
+    return Transitions(t.observations, t.actions, t.next_observations, np.asarray(rewards, np.float32),
+                       t.terminals, t.timeouts, meta=dict(t.meta))
+
+
+@pytest.mark.parametrize("method", ["mlirl", "clare"])
+def test_learner_numbers_do_not_depend_on_the_rewards_column(method, data, expert):
+    """Rewards NaN, garbage or true: identical training numbers, all finite."""
+    mc = method_config(method, DATASET, "smoke")
+    cls = MLIRL if method == "mlirl" else CLARE
+    rng = np.random.default_rng(0)
+    runs = []
+    for fill in ("true", "nan", "garbage"):
+        if fill == "true":
+            d, e = data, expert
+        elif fill == "nan":
+            d, e = blind(data), blind(expert)
+        else:
+            d, e = (_with_rewards(t, rng.normal(0, 1e3, len(t))) for t in (data, expert))
+        learner = cls(d, e, DriftModel(), "hopper", mc.learner, seed=3)
+        runs.append([learner.step() for _ in range(2)])
+        runs[-1].append({k: float(v.abs().sum()) for k, v in learner.sac.actor.state_dict().items()})
+    clean = [[{k: v for k, v in m.items() if not k.startswith("time_")} for m in r] for r in runs]
+    assert clean[0] == clean[1] == clean[2]
+    assert all(math.isfinite(v) for m in clean[0] for v in m.values())
+
+
+def test_runner_blinds_the_learner(tmp_path, data, expert):
+    """The runner with garbage instead of true rewards trains identically (only evaluation's reward
+    correlation on the expert data, which reads the given rewards, differs)."""
+    rng = np.random.default_rng(1)
+    out = {}
+    for name, (d, e) in {"true": (data, expert),
+                         "garbage": tuple(_with_rewards(t, rng.normal(0, 50, len(t))) for t in (data, expert))}.items():
+        run_experiment("mlirl", DATASET, "smoke", 0, str(tmp_path / name), dynamics=DriftModel(), data=d,
+                       expert=e, **KW)
+        out[name] = run_dir(str(tmp_path / name), "smoke", DATASET, "mlirl", 0)
+    drop = ("reward_corr_expert",)
+    assert _training_columns(_rows(out["true"]), drop) == _training_columns(_rows(out["garbage"]), drop)
+    _same_weights(_weights(out["true"]), _weights(out["garbage"]))
+    with pytest.raises(ValueError, match="true rewards"):
+        run_experiment("mlirl", DATASET, "smoke", 0, str(tmp_path / "nan"), dynamics=DriftModel(),
+                       data=blind(data), expert=expert, **KW)
+
+
+def test_dynamics_are_trained_once_and_cached(tmp_path, data):
+    tiny = {"members": 3, "elites": 2, "hidden": (16, 16), "weight_decays": (1e-5, 1e-5, 1e-5), "max_steps": 10}
+    d = str(tmp_path / "dyn")
+    m1 = load_or_train_dynamics("ensemble", blind(data), "smoke", 0, d, overrides=tiny, progress=False)
+    assert os.path.exists(os.path.join(d, "model.json")) and os.path.exists(os.path.join(d, "fit_history.json"))
+    m2 = load_or_train_dynamics("ensemble", blind(data), "smoke", 0, d, overrides=tiny, progress=False)
+    o, a = data.observations[:7], data.actions[:7]
+    for k in ("ensemble_std", "mopo_max_sigma"):
+        torch.testing.assert_close(m1.uncertainty(o, a)[k], m2.uncertainty(o, a)[k])
+    assert m2.steps_done == m1.steps_done
+    with pytest.raises(ValueError, match="different config"):
+        load_or_train_dynamics("ensemble", data, "smoke", 0, d, overrides={**tiny, "max_steps": 11}, progress=False)
+    with pytest.raises(KeyError, match="unknown dynamics kind"):
+        load_or_train_dynamics("gp", data, "smoke", 0, d)
