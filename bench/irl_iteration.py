@@ -94,7 +94,8 @@ def bench_method(method: str, dataset: str, budget: str, data, expert, iteration
            "rollout_transitions": float(np.mean([r["rollout_transitions"] for r in later])),
            "agent_traj_mean_length": float(np.mean([r.get("agent_traj_mean_length", np.nan) for r in later])),
            "settings": {"horizon": mc.learner.horizon, "rollout_batch": mc.learner.rollout_batch,
-                        "sac_updates": mc.learner.sac_updates_per_iteration, "sac_hidden": list(mc.learner.sac.hidden),
+                        "sac_updates": mc.learner.sac_updates_per_iteration,
+                        "sac_hidden": list(mc.learner.sac.hidden),
                         "sac_batch": mc.learner.sac.batch_size, "uncertainty_kwargs": mc.learner.uncertainty_kwargs,
                         "dynamics_overrides": mc.dynamics_overrides}}
     out["per_iteration"]["total"] = sum(out["per_iteration"][k] for k in PHASES)
@@ -108,8 +109,8 @@ def write_report(report: dict, out_dir: str, stem: str) -> None:
              f"- date: {report['date']}", f"- hardware: {report['hardware']}",
              f"- torch {report['torch']}, threads {report['threads']}, python {report['python']}",
              f"- data: {report['data']}", f"- iterations timed: {report['iterations']} (mean over all but the first)",
-             "", "| method | model | rollouts (s) | SAC updates (s) | reward update (s) | total (s) | model transitions |"
-             " first-iteration prepare (s) |", "|---|---|---|---|---|---|---|---|"]
+             "", "| method | model | rollouts (s) | SAC updates (s) | reward update (s) | total (s) "
+             "| model transitions | first-iteration prepare (s) |", "|---|---|---|---|---|---|---|---|"]
     for r in report["results"]:
         p = r["per_iteration"]
         lines.append(f"| {r['method']} | {r['model']} | {p['time_rollout']:.2f} | {p['time_sac']:.2f} | "

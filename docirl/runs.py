@@ -127,7 +127,7 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     directory = run_dir(out_dir, b.name, dataset, name, seed)
     every = eval_every or max(1, cfg.iterations // 10)
     config = _normalise({
-        "method": name, "requested_method": method, "dataset": dataset, "task": task, "budget": b.name,
+        "method": name, "dataset": dataset, "task": task, "budget": b.name,
         "seed": seed, "method_config": mc.to_dict(), "eval_every": every,
         "eval_episodes": eval_episodes or min(5, b.eval_episodes), "final_eval_episodes": b.eval_episodes,
         "data": {"description": data.meta.get("description", ""), "n": len(data)},
@@ -156,7 +156,8 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     learner = build_learner(mc, learner_data, learner_expert, dynamics, task, seed, device)
     ckpt_path, metrics_path = os.path.join(directory, CHECKPOINT), os.path.join(directory, METRICS)
     if os.path.exists(ckpt_path):
-        learner.load_state_dict(torch.load(ckpt_path, map_location=device, weights_only=False))
+        # on the CPU first: generator states must be CPU tensors; the learner moves the rest
+        learner.load_state_dict(torch.load(ckpt_path, map_location="cpu", weights_only=False))
     rows = _read_rows(metrics_path, learner.iteration)
     done_now = 0
     bar = tqdm(total=cfg.iterations, initial=learner.iteration, disable=not progress, desc=f"{name} {dataset}")
@@ -185,7 +186,8 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     timing = {k: float(np.nansum([r.get(k, math.nan) for r in rows]))
               for k in ("time_prepare", "time_rollout", "time_sac", "time_reward", "time_eval")}
     summary = {"method": name, "dataset": dataset, "budget": b.name, "seed": seed, "iterations": learner.iteration,
-               **{f"final_{k.removeprefix('eval_')}": v for k, v in final.items()}, **{f"total_{k}": v for k, v in timing.items()}}
+               **{f"final_{k.removeprefix('eval_')}": v for k, v in final.items()},
+               **{f"total_{k}": v for k, v in timing.items()}}
     atomic_write_json(summary, sum_path)
     return summary
 
@@ -201,7 +203,8 @@ def main(argv=None) -> None:
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     a = p.parse_args(argv)
     torch.set_num_threads(a.threads)
-    print(json.dumps(run_experiment(a.method, a.dataset, a.budget, a.seed, a.out, device=a.device), indent=2))
+    summary = run_experiment(a.method, a.dataset, a.budget, a.seed, a.out, device=a.device)
+    print(json.dumps(summary, indent=2))
 
 
 if __name__ == "__main__":

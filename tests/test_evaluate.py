@@ -26,7 +26,8 @@ def test_returns_match_a_manual_rollout_and_are_normalised():
     res = evaluate_in_env(policy, "hopper", episodes=2, seed=7, collect=True)
     np.testing.assert_allclose(res.returns, _manual_returns("hopper", policy, 2, 7), rtol=1e-6)
     s = res.summary()
-    assert s["episodes"] == 2 and math.isclose(s["normalized_mean"], float(np.mean(normalized_score("hopper", res.returns))))
+    assert s["episodes"] == 2
+    assert math.isclose(s["normalized_mean"], float(np.mean(normalized_score("hopper", res.returns))))
     # the collected transitions carry the true rewards and close each episode
     assert math.isclose(float(res.transitions.rewards.sum()), float(res.returns.sum()), rel_tol=1e-5)
     assert len(res.transitions.episode_slices()) == 2 and len(res.transitions) == res.lengths.sum()

@@ -64,7 +64,8 @@ KW = dict(progress=False, overrides={"iterations": 3}, eval_every=2, eval_episod
 
 def test_resume_after_interruption_equals_an_uninterrupted_run(tmp_path, data, expert, ddm):
     """The paper's method with a real (tiny, Bayesian) DDM; interrupted twice, resumed from checkpoints."""
-    full = run_experiment("ours", DATASET, "smoke", 0, str(tmp_path / "a"), dynamics=ddm, data=data, expert=expert, **KW)
+    full = run_experiment("ours", DATASET, "smoke", 0, str(tmp_path / "a"), dynamics=ddm, data=data, expert=expert,
+                          **KW)
     b = str(tmp_path / "b")
     assert run_experiment("ours", DATASET, "smoke", 0, b, dynamics=ddm, data=data, expert=expert,
                           stop_after_iterations=1, **KW) is None
@@ -164,3 +165,13 @@ def test_dynamics_are_trained_once_and_cached(tmp_path, data):
         load_or_train_dynamics("ensemble", data, "smoke", 0, d, overrides={**tiny, "max_steps": 11}, progress=False)
     with pytest.raises(KeyError, match="unknown dynamics kind"):
         load_or_train_dynamics("gp", data, "smoke", 0, d)
+
+
+def test_an_alias_resolves_to_the_same_run(tmp_path, data, expert):
+    kw = {**KW, "overrides": {"iterations": 1}, "eval_every": 1}
+    s1 = run_experiment("clare+ddm+tsr", DATASET, "smoke", 0, str(tmp_path), dynamics=DriftModel(), data=data,
+                        expert=expert, **kw)
+    model = DriftModel()
+    assert run_experiment("clare+ddm+tsr-stability", DATASET, "smoke", 0, str(tmp_path), dynamics=model,
+                          data=data, expert=expert, **kw) == s1
+    assert model.calls == 0 and s1["method"] == "clare+ddm+tsr-stability"

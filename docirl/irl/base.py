@@ -31,7 +31,7 @@ from docirl.dynamics.base import check_transitions
 from docirl.envs import termination_fn
 from docirl.irl.penalty import PenaltyConfig, penalty_terms, uncertainty_u
 from docirl.irl.reward import RewardConfig, RewardNet, make_reward_optimizer
-from docirl.irl.rollout import ModelBuffer, RolloutBatch, branched_rollout
+from docirl.irl.rollout import ModelBuffer, branched_rollout
 from docirl.rl.sac import SAC, SACConfig
 
 
@@ -114,7 +114,7 @@ class ModelBasedIRL:
         self.expert = _tensors(expert, self.device)
         starts = [s.start for s in expert.episode_slices()]
         self.expert_init = self.expert["observations"][starts]  # [n_traj, obs_dim]
-        torch.manual_seed(self.seed)  # SAC samples from torch's global generator
+        torch.manual_seed(self.seed)  # SAC samples from torch's global generator(s), CUDA's too
         self.gen = torch.Generator(device=self.device).manual_seed(self.seed + 1)
         self.reward = RewardNet.from_data(data, config.reward).to(self.device)
         self.reward_opt = make_reward_optimizer(self.reward)
@@ -251,6 +251,7 @@ class ModelBasedIRL:
         return {"name": self.name, "iteration": self.iteration, "sac": self.sac.state_dict(),
                 "reward": self.reward.state_dict(), "reward_opt": self.reward_opt.state_dict(),
                 "gen": self.gen.get_state(), "torch_rng": torch.get_rng_state(), "u_scale": self.u_scale,
+                "cuda_rng": torch.cuda.get_rng_state(self.device) if self.device.type == "cuda" else None,
                 "buffer": self.buffer.state_dict() if include_buffer else None, **self.extra_state()}
 
     def load_state_dict(self, state: Mapping) -> None:
@@ -262,6 +263,8 @@ class ModelBasedIRL:
         self.reward_opt.load_state_dict(state["reward_opt"])
         self.gen.set_state(state["gen"])
         torch.set_rng_state(state["torch_rng"])
+        if state.get("cuda_rng") is not None and self.device.type == "cuda":
+            torch.cuda.set_rng_state(state["cuda_rng"], self.device)
         self.u_scale = state["u_scale"]
         self.load_extra_state(state)
         if state.get("buffer") is not None:

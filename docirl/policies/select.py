@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import csv
 import datetime
+import json
 import os
 import shutil
 from dataclasses import dataclass
@@ -206,8 +207,6 @@ _OBS_LAYOUT = {
 
 
 def _read_json(path: Path) -> dict:
-    import json
-
     if not path.is_file():
         return {}
     with open(path) as f:
