@@ -116,3 +116,9 @@ def _latex(df, caption: str) -> str:
 def read_meta(path: str) -> dict:
     with open(path) as f:
         return json.load(f)
+
+
+def results_root(path: Optional[str] = None) -> str:
+    """Where compute cells write results: ``path``, else ``$DOCIRL_RESULTS``, else
+    ``<repo>/results`` (never deleted by ``make clean``)."""
+    return os.path.abspath(path or os.environ.get("DOCIRL_RESULTS") or os.path.join(REPO_ROOT, "results"))

@@ -1,0 +1,126 @@
+"""Measurements of dynamics models behind Table I, Fig. 2-3 and notebooks 02-04.
+
+Metric conventions (REFERENCES §3): every number scores ONE sampled next state per input
+(``n_average=1``; for the ensemble a random elite's Gaussian sample, for the DDM one sampler run)
+unless ``n_average`` says otherwise. RMSD is over raw (unnormalised) state entries; Pearson is over
+the flattened entries of s' and, because s' ≈ s inflates it, also over the flattened Δs = s' - s.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Iterable, Optional
+
+import numpy as np
+import torch
+
+from docirl.data.transitions import Transitions
+from docirl.dynamics.base import prediction_metrics
+
+
+def _arrays(data: Transitions, rows: Optional[int], device="cpu"):
+    n = len(data) if rows is None else min(rows, len(data))
+    return tuple(torch.as_tensor(getattr(data, k)[:n], device=device)
+                 for k in ("observations", "actions", "next_observations"))
+
+
+@torch.no_grad()
+def heldout_metrics(model: Any, heldout: Transitions, rows: Optional[int] = None, seed: int = 0,
+                    n_average: int = 1) -> dict[str, float]:
+    """RMSD / Pearson(s') / Pearson(Δs) of the mean of ``n_average`` samples per held-out input."""
+    obs, act, nxt = _arrays(heldout, rows, model.device)
+    g = torch.Generator(device=model.device).manual_seed(seed)
+    pred = model.sample(obs, act, n=n_average, generator=g).mean(dim=0)  # [B, d]
+    return prediction_metrics(pred, obs, nxt)
+
+
+def mean_pm_std(values: Iterable[float], digits: int = 3) -> str:
+    """'mean±std' over seeds (population std; '±nan' never printed for one seed)."""
+    v = np.asarray(list(values), dtype=float)
+    if len(v) == 1:
+        return f"{v[0]:.{digits}f} (1 seed)"
+    return f"{v.mean():.{digits}f}±{v.std():.{digits}f}"
+
+
+@torch.no_grad()
+def accuracy_vs_nfe(ddm: Any, heldout: Transitions, samplers: Iterable[Any], rows: int = 5000,
+                    seed: int = 0) -> list[dict]:
+    """For each ``SamplerConfig``: NFE, one-sample held-out metrics and samples/s on ``rows`` inputs."""
+    from docirl.dynamics.sampler import network_evaluations
+
+    obs, act, nxt = _arrays(heldout, rows, ddm.device)
+    out = []
+    default = ddm.sampler_cfg
+    try:
+        for cfg in samplers:
+            ddm.sampler_cfg = cfg
+            g = torch.Generator(device=ddm.device).manual_seed(seed)
+            start = time.perf_counter()
+            pred = ddm.sample(obs, act, n=1, generator=g)[0]
+            elapsed = time.perf_counter() - start
+            out.append({"sampler": cfg.kind, "steps": cfg.steps, "nfe": network_evaluations(cfg),
+                        **prediction_metrics(pred, obs, nxt), "samples_per_s": len(obs) / elapsed})
+    finally:
+        ddm.sampler_cfg = default
+    return out
+
+
+def shifted_inputs(data: Transitions, kind: str, rng: np.random.Generator, rows: int,
+                   scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(obs, act) for an in- or out-of-distribution probe of ``rows`` dataset rows.
+
+    ``data``: the dataset's own pairs; ``random_actions``: dataset states with uniform random
+    actions in [-1, 1]; ``perturbed_states``: states moved by ``scale`` per-dimension standard
+    deviations of Gaussian noise, dataset actions.
+    """
+    idx = rng.choice(len(data), size=min(rows, len(data)), replace=False)
+    obs, act = data.observations[idx], data.actions[idx]
+    if kind == "data":
+        return obs, act
+    if kind == "random_actions":
+        return obs, rng.uniform(-1, 1, size=act.shape).astype(np.float32)
+    if kind == "perturbed_states":
+        noise = rng.normal(size=obs.shape) * data.observations.std(0) * scale
+        return (obs + noise).astype(np.float32), act
+    raise ValueError(f"shifted_inputs: kind must be data, random_actions or perturbed_states, got {kind!r}")
+
+
+@torch.no_grad()
+def error_ranking(model: Any, data: Transitions, terms: dict[str, torch.Tensor], rows: int,
+                  seed: int = 0) -> dict[str, float]:
+    """Spearman correlation between each uncertainty term and the model's actual error.
+
+    The error of input j is the squared distance between one sampled s' and the true s', in units
+    of the data's per-dimension std, on the first ``rows`` rows of ``data`` (the same rows the
+    ``terms`` were computed on).
+    """
+    from scipy.stats import spearmanr
+
+    obs, act, nxt = _arrays(data, rows, model.device)
+    g = torch.Generator(device=model.device).manual_seed(seed)
+    pred = model.sample(obs, act, n=1, generator=g)[0]
+    std = torch.as_tensor(data.next_observations.std(0) + 1e-6, device=model.device)
+    err = (((pred - nxt) / std) ** 2).mean(dim=1).cpu().numpy()
+    out = {}
+    for name, value in terms.items():
+        v = value.detach().cpu().numpy()
+        out[name] = float("nan") if np.allclose(v, v[0]) else float(spearmanr(v, err).statistic)
+    return out
+
+
+@torch.no_grad()
+def sampling_throughput(model: Any, obs_dim: int, act_dim: int, batch: int = 50_000, repeats: int = 3,
+                        seed: int = 0) -> float:
+    """Next-state samples per second at ``batch`` inputs (best of ``repeats``), inputs ~ N(0, 1)."""
+    g = torch.Generator().manual_seed(seed)
+    obs = torch.randn(batch, obs_dim, generator=g).to(model.device)
+    act = torch.rand(batch, act_dim, generator=g).mul(2).sub(1).to(model.device)
+    model.sample(obs[:256], act[:256])  # warm-up
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        model.sample(obs, act, n=1)
+        if str(model.device).startswith("cuda"):
+            torch.cuda.synchronize()
+        best = min(best, time.perf_counter() - start)
+    return batch / best

@@ -1,0 +1,149 @@
+# %% [markdown]
+# # 02 · Dynamics models: DDM against the Gaussian ensemble (Table I, Fig. 2, Fig. 3)
+#
+# Two models of T(s' | s, a), trained on the same by-trajectory training split and scored on the
+# held-out trajectories:
+#
+# * **DDM**: the EDM-preconditioned denoiser D(x; σ | s, a) (Eq. 4–5) with the residual MLP of
+#   Appendix F, sampled with EDM's sampler (few-step Euler by default: Heun with ≤ 3 steps diverges);
+# * **Ensemble**: the ML-IRL Gaussian ensemble (7 members, 5 elites, 4×200 SiLU, Δs targets).
+#
+# **How the metrics are computed.** One sampled s' per held-out input (for the ensemble a random
+# elite's Gaussian sample, for the DDM one sampler run). RMSD is over raw (unnormalised) state
+# entries; Pearson is over the *flattened* entries of s' (as the paper's magnitudes suggest) and,
+# because s' ≈ s inflates it, also over flattened Δs = s' − s. Mean ± std over seeds.
+# The paper's numbers are on D4RL; ours are on the data source printed below.
+
+# %% tags=["parameters"]
+dataset = "hopper-medium-v2"
+budget = "smoke"
+seeds = None
+device = "cpu"
+out_dir = None
+datasets = None               # None: [dataset]
+results_dir = None            # None: <repo>/results
+
+# %%
+import os
+import pandas as pd
+import matplotlib.pyplot as plt
+
+from docirl import plots, reporting
+from docirl.config import get_budget
+from docirl.data import load_dataset
+from docirl.data.registry import train_heldout_split
+from docirl.dynamics.analysis import accuracy_vs_nfe, heldout_metrics, mean_pm_std
+from docirl.dynamics.sampler import SamplerConfig
+from docirl.irl.dynamics_cache import load_or_train_dynamics
+
+plots.set_style()
+cfg = get_budget(budget)
+seeds = list(cfg.seeds) if seeds is None else list(seeds)
+datasets = [dataset] if not datasets else list(datasets)
+out_dir = reporting.resolve_out_dir(out_dir, budget)
+results = reporting.results_root(results_dir)
+KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}
+
+# %% [markdown]
+# ## Train (or load) every model
+# Models are cached under `results/<budget>/dynamics/<dataset>/<kind>/seed<k>/`, the same place the
+# IRL runs read them from, so nothing is trained twice.
+
+# %%
+models, heldouts, sources = {}, {}, {}
+for ds in datasets:
+    data = load_dataset(ds, budget=budget, seed=0)
+    sources[ds] = data.meta["source"]
+    for seed in seeds:
+        _, heldouts[ds, seed] = train_heldout_split(data, cfg, seed)
+        for kind in KINDS:
+            directory = os.path.join(results, budget, "dynamics", ds, kind, f"seed{seed}")
+            models[ds, kind, seed] = load_or_train_dynamics(kind, data, cfg, seed, directory, device, progress=False)
+meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
+print({ds: src for ds, src in sources.items()})
+
+# %% [markdown]
+# ## Table I: held-out accuracy
+
+# %%
+rows = []
+for ds in datasets:
+    for kind, label in KINDS.items():
+        per_seed = [heldout_metrics(models[ds, kind, s], heldouts[ds, s], rows=10_000, seed=s) for s in seeds]
+        row = {"dataset": ds, "method": label}
+        for key, name in (("rmsd", "RMSD ↓"), ("pearson", "Pearson s' ↑"), ("pearson_delta", "Pearson Δs ↑")):
+            row[name] = mean_pm_std([m[key] for m in per_seed])
+        rows.append(row)
+table1 = pd.DataFrame(rows).set_index(["dataset", "method"])
+paper = pd.DataFrame({
+    "Halfcheetah": ["0.710±0.045 / 0.989±0.001", "0.669±0.031 / 0.990±0.001"],
+    "Walker2D": ["0.535±0.026 / 0.979±0.002", "0.680±0.030 / 0.966±0.003"],
+    "Hopper": ["0.136±0.007 / 0.998±0.001", "0.116±0.015 / 0.998±0.001"],
+    "Ant": ["0.452±0.010 / 0.884±0.004", "0.852±0.014 / 0.695±0.010"]},
+    index=pd.Index(["Diffusion (paper, D4RL)", "Ensemble (paper, D4RL)"], name="RMSD / Pearson"))
+reporting.save_table(table1.reset_index().set_index("dataset"), "table1-dynamics", out_dir, meta,
+                     caption="Table I (ours): one-sample held-out RMSD (raw units) and flattened Pearson")
+reporting.save_table(paper, "table1-paper", out_dir, {**meta, "data_source": "the paper (D4RL)"},
+                     caption="Table I as published (D4RL), for comparison only")
+table1
+
+# %%
+paper
+
+# %% [markdown]
+# ## Fig. 2: parameter counts
+# One DDM against the *whole* ensemble (all 7 members, which is what is stored and evaluated).
+
+# %%
+# NBVAL_CHECK_OUTPUT
+counts = pd.DataFrame({KINDS[k]: [models[ds, k, seeds[0]].num_parameters() for ds in datasets] for k in KINDS},
+                      index=pd.Index(datasets, name="dataset"))
+print(counts.to_string())
+fig, ax = plt.subplots()
+counts.plot.bar(ax=ax, rot=0)
+ax.set(ylabel="parameters", title="Model size (Fig. 2)")
+reporting.save_figure(fig, "fig2-parameters", out_dir, meta)
+
+# %% [markdown]
+# ## Fig. 3: held-out Pearson against training steps
+# From each model's fit history (the ensemble evaluates once per epoch, the DDM every `eval_every` steps).
+
+# %%
+import json
+fig, axes = plt.subplots(1, len(datasets), figsize=(5 * len(datasets), 3.4), squeeze=False)
+for ax, ds in zip(axes[0], datasets):
+    for i, (kind, label) in enumerate(KINDS.items()):
+        for seed in seeds:
+            path = os.path.join(results, budget, "dynamics", ds, kind, f"seed{seed}", "fit_history.json")
+            with open(path) as f:
+                hist = json.load(f)
+            if "heldout_pearson_delta" in hist:
+                ax.plot(hist["step"], hist["heldout_pearson_delta"], color=f"C{i}", alpha=0.8,
+                        label=label if seed == seeds[0] else None)
+    ax.set(title=ds, xlabel="training steps", ylabel="held-out Pearson (Δs)")
+    ax.legend(fontsize=8)
+fig.tight_layout()
+reporting.save_figure(fig, "fig3-convergence", out_dir, meta)
+
+# %% [markdown]
+# ## Accuracy against sampler steps (NFE)
+# The DDM's cost per next state is its number of network evaluations. Euler uses N evaluations,
+# Heun 2N − 1. The ensemble costs one (batched) forward pass of 7 members.
+
+# %%
+ds0 = datasets[0]
+ddm = models[ds0, "ddm", seeds[0]]
+samplers = [SamplerConfig(kind=k, steps=n, sigma_max=ddm.config.sigma_max)
+            for k, ns in (("euler", (1, 2, 3, 4, 6, 10)), ("heun", (4, 8, 18))) for n in ns]
+nfe = pd.DataFrame(accuracy_vs_nfe(ddm, heldouts[ds0, seeds[0]], samplers, rows=5000, seed=0))
+ens = heldout_metrics(models[ds0, "ensemble", seeds[0]], heldouts[ds0, seeds[0]], rows=5000, seed=0)
+reporting.save_table(nfe.set_index("sampler").round(4), f"ddm-nfe-{ds0}", out_dir, meta,
+                     caption=f"DDM accuracy against sampler steps on {ds0} (seed {seeds[0]})")
+fig, ax = plt.subplots()
+for i, (kind, grp) in enumerate(nfe.groupby("sampler")):
+    ax.plot(grp["nfe"], grp["rmsd"], "o-", color=f"C{i}", label=f"DDM {kind}")
+ax.axhline(ens["rmsd"], color="k", ls="--", label="ensemble")
+ax.set(xscale="log", xlabel="network evaluations per sample (NFE)", ylabel="held-out RMSD", title=ds0)
+ax.legend(fontsize=8)
+reporting.save_figure(fig, f"ddm-nfe-{ds0}", out_dir, meta)
+nfe
