@@ -101,12 +101,18 @@ class DDMConfig:
 
 
 def ddm_config_for(budget: "str | Budget", **overrides: Any) -> DDMConfig:
-    """The DDM config of a budget (``smoke``: a 64-wide net; ``cpu``/``paper``: App. F's 256)."""
+    """The DDM config of a budget (``smoke``: a 64-wide net; ``cpu``/``paper``: App. F's 256).
+
+    This is the one DDM every notebook and IRL run shares (cached per dataset and seed): Bayesian
+    layers on (epistemic uncertainty, Eq. 7), Euler sampling with 3 steps (4 at ``paper``).
+    """
     b = get_budget(budget)
     steps = b.dynamics_train_steps
     base = DDMConfig(hidden=64 if b.name == "smoke" else 256, emb_dim=32 if b.name == "smoke" else 64,
                      train_steps=steps, eval_every=max(1, steps // 20),
-                     ema_decay=0.99 if steps < 5000 else 0.999)
+                     ema_decay=0.99 if steps < 5000 else 0.999,
+                     # the paper's DDM has Bayesian layers (Sec. III-B); few-step Euler for speed
+                     bayesian=True, sampler="euler", sampler_steps=4 if b.name == "paper" else 3)
     return replace(base, **overrides)
 
 

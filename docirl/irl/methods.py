@@ -131,13 +131,13 @@ def _scale(b: Budget, horizon: int) -> dict[str, Any]:
     if b.name == "smoke":
         h = min(horizon, 5)
         return dict(horizon=h, rollout_batch=max(1, 256 // h), sac_updates=8, sac_hidden=(32, 32), sac_batch=64,
-                    reward_hidden=(32, 32), reward_batch=128, unc=dict(K=2, M=2), sampler_steps=3)
+                    reward_hidden=(32, 32), reward_batch=128, unc=dict(K=2, M=2))
     if b.name == "cpu":
         return dict(horizon=horizon, rollout_batch=math.ceil(5_000 / horizon), sac_updates=120,
                     sac_hidden=(256, 256), sac_batch=256, reward_hidden=(256, 256), reward_batch=5000,
-                    unc=dict(K=2, M=2), sampler_steps=3)
+                    unc=dict(K=2, M=2))
     return dict(horizon=horizon, rollout_batch=50_000, sac_updates=1000, sac_hidden=(256, 256, 256),
-                sac_batch=256, reward_hidden=(256, 256), reward_batch=5000, unc=dict(K=4, M=4), sampler_steps=4)
+                sac_batch=256, reward_hidden=(256, 256), reward_batch=5000, unc=dict(K=4, M=4))
 
 
 def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConfig:
@@ -173,7 +173,9 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
             sac=replace(base.sac, **sac_common),
             weight_uncertainty=PenaltyConfig(kind="ddm" if ddm else "mopo_max_sigma"),
             u0=0.1 if dataset == "halfcheetah-medium-v2" else 0.5)
-    overrides = {"bayesian": True, "sampler": "euler", "sampler_steps": s["sampler_steps"]} if ddm else {}
+    # The DDM is the budget's shared one (``ddm_config_for``: Bayesian, few-step Euler), so the
+    # model cached by notebook 02 is the model the IRL runs use.
+    overrides: dict = {}
     return MethodConfig(spec, learner, overrides)
 
 

@@ -150,6 +150,8 @@ class SAC:
     ) -> dict[str, float]:
         """One SAC step on ``batch`` (keys observations, actions, next_observations, terminals and
         rewards unless ``reward_fn`` is given). ``expert_batch`` feeds the optional BC term."""
+        if self.config.bc_weight > 0 and expert_batch is None:
+            raise ValueError("SAC.update: bc_weight > 0 needs an expert_batch")
         obs, act = batch["observations"], batch["actions"]
         next_obs, terminals = batch["next_observations"], batch["terminals"].float()
         if reward_fn is not None:
@@ -175,8 +177,6 @@ class SAC:
         actor_loss = (self.alpha * logp - q_new).mean()
         bc_loss = torch.zeros((), device=self.device)
         if self.config.bc_weight > 0:
-            if expert_batch is None:
-                raise ValueError("SAC.update: bc_weight > 0 needs an expert_batch")
             bc_loss = -self.actor.log_prob(expert_batch["observations"], expert_batch["actions"]).mean()
             actor_loss = actor_loss + self.config.bc_weight * bc_loss
         self.actor_opt.zero_grad(set_to_none=True)
@@ -222,7 +222,8 @@ class SAC:
 
     # ---- checkpointing ------------------------------------------------------------------
     def state_dict(self) -> dict:
-        return {
+        """A deep copy (no tensor is shared with the live agent or its optimisers)."""
+        return copy.deepcopy({
             "config": asdict(self.config),
             "obs_dim": self.obs_dim,
             "act_dim": self.act_dim,
@@ -234,7 +235,7 @@ class SAC:
             "critic_opt": self.critic_opt.state_dict(),
             "alpha_opt": self.alpha_opt.state_dict(),
             "num_updates": self.num_updates,
-        }
+        })
 
     def load_state_dict(self, state: Mapping) -> None:
         if state["obs_dim"] != self.obs_dim or state["act_dim"] != self.act_dim:

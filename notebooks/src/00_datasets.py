@@ -47,7 +47,11 @@ print(data.meta["description"])
 # %%
 # NBVAL_CHECK_OUTPUT
 info = summary(data)
-for key in ("transitions", "trajectories", "obs_dim", "act_dim", "terminals", "timeouts"):
+for key in ("transitions", "obs_dim", "act_dim"):  # fixed by the budget and the task
+    print(f"{key:>13}: {info[key]}")
+
+# %%
+for key in ("trajectories", "terminals", "timeouts", "mean_length"):  # depend on the behaviour policy
     print(f"{key:>13}: {info[key]}")
 
 # %%

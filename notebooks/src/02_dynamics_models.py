@@ -147,3 +147,25 @@ ax.set(xscale="log", xlabel="network evaluations per sample (NFE)", ylabel="held
 ax.legend(fontsize=8)
 reporting.save_figure(fig, f"ddm-nfe-{ds0}", out_dir, meta)
 nfe
+
+# %% [markdown]
+# ## Predicting s' or Δs?
+# The DDM can generate the next state itself (`target="next"`) or the change Δs = s' − s
+# (`target="delta"`, the default). Both are z-scored with training statistics. We train the
+# s'-variant with the same budget and seeds and keep the better one as the default; the table shows
+# why: Pearson on s' hides the difference (s' ≈ s), RMSD and Pearson on Δs show it.
+
+# %%
+target_rows = []
+for seed in seeds:
+    data = load_dataset(ds0, budget=budget, seed=0)
+    directory = os.path.join(results, budget, "dynamics", ds0, "ddm-next", f"seed{seed}")
+    ddm_next = load_or_train_dynamics("ddm", data, cfg, seed, directory, device, overrides={"target": "next"},
+                                      progress=False)
+    for name, model in (("Δs (default)", models[ds0, "ddm", seed]), ("s'", ddm_next)):
+        target_rows.append({"target": name, "seed": seed,
+                            **heldout_metrics(model, heldouts[ds0, seed], rows=10_000, seed=seed)})
+targets = pd.DataFrame(target_rows).groupby("target")[["rmsd", "pearson", "pearson_delta"]].agg(
+    lambda v: mean_pm_std(v))
+reporting.save_table(targets, f"ddm-target-{ds0}", out_dir, meta, caption=f"DDM target: s' vs Δs on {ds0}")
+targets

@@ -31,7 +31,9 @@ def test_per_dataset_settings_come_from_the_public_mlirl_configs():
 
 def test_ddm_methods_and_clare_variants():
     ours = method_config("ours-literal", "hopper-medium-v2", "cpu")
-    assert ours.spec.model_kind == "ddm" and ours.dynamics_overrides["bayesian"] is True
+    assert ours.spec.model_kind == "ddm" and ours.dynamics_overrides == {}
+    from docirl.dynamics.ddm import ddm_config_for
+    assert ddm_config_for("cpu").bayesian is True  # the shared DDM carries epistemic uncertainty
     assert ours.learner.penalty.tsr == "literal" and ours.learner.penalty.tsr_coef > 0
     assert method_config("mlirl+ddm", "hopper-medium-v2", "cpu").learner.penalty.tsr_coef == 0
     clare = method_config("clare", "halfcheetah-medium-v2", "cpu").learner
