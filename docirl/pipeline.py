@@ -39,6 +39,8 @@ NOTEBOOKS: tuple[NotebookSpec, ...] = (
     NotebookSpec("00_datasets", "dataset", "Datasets: source, size, returns, state statistics"),
     NotebookSpec("01_aleatoric_bounds", "global", "Theorems 1-4: closed forms of the aleatoric bound"),
     NotebookSpec("02_dynamics_models", "global", "Table I, Fig. 2, Fig. 3: DDM vs ensemble accuracy"),
+    NotebookSpec("03_uncertainty", "dataset", "Aleatoric / epistemic terms vs ensemble heuristics, calibration"),
+    NotebookSpec("04_transition_stability", "dataset", "TSR (Eq. 9): Var[s'] and both orientations of Z"),
 )
 
 

@@ -124,3 +124,48 @@ def sampling_throughput(model: Any, obs_dim: int, act_dim: int, batch: int = 50_
             torch.cuda.synchronize()
         best = min(best, time.perf_counter() - start)
     return batch / best
+
+
+PROBES = ("data", "random_actions", "perturbed_states")
+
+
+def probe_inputs(data: Transitions, task: str, rows: int, seed: int = 0
+                 ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """{probe: (obs, act, true next obs)} for the in-distribution probe and two shifted ones.
+
+    The true s' of every probe comes from the real simulator (``docirl.simulate``), so the
+    off-data probes can be scored too.
+    """
+    from docirl.simulate import simulate_next_observations
+
+    out = {}
+    for k, kind in enumerate(PROBES):
+        obs, act = shifted_inputs(data, kind, np.random.default_rng(seed + k), rows)
+        out[kind] = (obs, act, simulate_next_observations(task, obs, act))
+    return out
+
+
+@torch.no_grad()
+def probe_uncertainties(model: Any, probes: dict, seed: int = 0, **kwargs) -> dict[str, dict]:
+    """{probe: {"terms": {name: Tensor[B]}, "error": ndarray[B]}}: every uncertainty term and the
+    model's actual one-sample error (mean squared, in units of the true s' std of the data probe)."""
+    scale = np.asarray(probes["data"][2]).std(0) + 1e-6
+    out = {}
+    for name, (obs, act, nxt) in probes.items():
+        g = torch.Generator(device=model.device).manual_seed(seed)
+        # DDM-like models take a generator (and K, M); the ensemble's heuristics are deterministic
+        takes_generator = getattr(getattr(model, "config", None), "bayesian", None) is not None
+        terms = model.uncertainty(obs, act, generator=g, **kwargs) if takes_generator \
+            else model.uncertainty(obs, act)
+        pred = model.sample(obs, act, n=1, generator=g)[0].cpu().numpy()
+        out[name] = {"terms": {k: v.detach().cpu().numpy() for k, v in terms.items()},
+                     "error": (((pred - nxt) / scale) ** 2).mean(1)}
+    return out
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman rank correlation (NaN when ``a`` is constant, e.g. the closed-form bound)."""
+    from scipy.stats import spearmanr
+
+    a = np.asarray(a)
+    return float("nan") if np.allclose(a, a.flat[0]) else float(spearmanr(a, b).statistic)

@@ -1,0 +1,115 @@
+# %% [markdown]
+# # 03 · Uncertainty: aleatoric and epistemic terms of the DDM against the ensemble's heuristics
+#
+# The DDM reports (per input, mean over state dimensions, in z-scored target units):
+#
+# * `aleatoric_bound` — the closed-form noise its sampler injects (EDM analogue of Eq. 6; notebook 01).
+#   It is **the same for every (s, a)**: a bound, not a signal that can rank inputs;
+# * `aleatoric` — the state-dependent counterpart: variance of sampled s' with the weights held fixed;
+# * `epistemic` (Eq. 7) — variance of the prediction over K posterior weight samples of the Bayesian
+#   layers, with the sampler's noise held **common** across the K draws so only the weights vary;
+# * `tsr_var` — Var[s'] pooled over all samples (input of TSR, notebook 04).
+#
+# The ensemble's heuristics (ML-IRL / MOPO, over the elites, raw units): `mopo_max_std` = max_i ‖σ_i‖,
+# `ensemble_var`, `ensemble_std`.
+#
+# **Penalty used by "Ours"** (notebook 05): U = U_aleatoric + U_epistemic with the *state-dependent*
+# aleatoric term (the closed-form bound is constant and cannot change which actions are preferred).
+#
+# We probe three input sets of the held-out data: the data itself, dataset states with uniform random
+# actions, and states perturbed by one standard deviation. Their true next states come from the real
+# simulator, so we can also check **calibration**: how well each term ranks the model's actual error
+# (Spearman correlation).
+
+# %% tags=["parameters"]
+dataset = "hopper-medium-v2"
+budget = "smoke"
+seeds = None
+device = "cpu"
+out_dir = None
+datasets = None
+results_dir = None
+
+# %%
+import os
+import numpy as np
+import pandas as pd
+import matplotlib.pyplot as plt
+
+from docirl import plots, reporting
+from docirl.config import get_budget
+from docirl.data import load_dataset
+from docirl.data.registry import train_heldout_split
+from docirl.dynamics.analysis import PROBES, probe_inputs, probe_uncertainties, spearman
+from docirl.irl.dynamics_cache import load_or_train_dynamics
+
+plots.set_style()
+cfg = get_budget(budget)
+seeds = list(cfg.seeds) if seeds is None else list(seeds)
+out_dir = reporting.resolve_out_dir(out_dir, budget)
+results = reporting.results_root(results_dir)
+data = load_dataset(dataset, budget=budget, seed=0)
+task, seed = data.meta["task"], seeds[0]
+_, heldout = train_heldout_split(data, cfg, seed)
+models = {kind: load_or_train_dynamics(kind, data, cfg, seed,
+                                       os.path.join(results, budget, "dynamics", dataset, kind, f"seed{seed}"),
+                                       device, progress=False) for kind in ("ddm", "ensemble")}
+meta = reporting.provenance(budget, data.meta["source"], [seed], device, dataset=dataset)
+rows = 300 if budget == "smoke" else 2000
+probes = probe_inputs(heldout, task, rows=rows, seed=seed)
+measured = {kind: probe_uncertainties(m, probes, seed=seed) for kind, m in models.items()}
+
+# %% [markdown]
+# ## In-distribution vs out-of-distribution
+# Median of each term per probe, and its ratio to the in-distribution median. A useful penalty grows off-data.
+
+# %%
+table = []
+for kind, per_probe in measured.items():
+    for term in per_probe["data"]["terms"]:
+        row = {"model": kind, "term": term}
+        base = np.median(per_probe["data"]["terms"][term])
+        for probe in PROBES:
+            med = np.median(per_probe[probe]["terms"][term])
+            row[probe] = med
+            if probe != "data":
+                row[f"{probe} / data"] = med / base if base > 0 else float("nan")
+        table.append(row)
+for kind, per_probe in measured.items():
+    table.append({"model": kind, "term": "actual error", **{p: np.median(per_probe[p]["error"]) for p in PROBES}})
+ood = pd.DataFrame(table).set_index(["model", "term"])
+reporting.save_table(ood.round(5).reset_index().set_index("model"), f"uncertainty-ood-{dataset}", out_dir, meta,
+                     caption=f"Median uncertainty on data vs shifted inputs, {dataset}")
+ood
+
+# %%
+fig, axes = plt.subplots(1, 3, figsize=(13, 3.4))
+for ax, (kind, term) in zip(axes, [("ddm", "epistemic"), ("ddm", "aleatoric"), ("ensemble", "mopo_max_std")]):
+    for i, probe in enumerate(PROBES):
+        v = measured[kind][probe]["terms"][term]
+        ax.hist(np.log10(v + 1e-12), bins=40, alpha=0.5, color=f"C{i}", label=probe)
+    ax.set(title=f"{kind}: {term}", xlabel="log10 value")
+axes[0].legend(fontsize=8)
+fig.tight_layout()
+reporting.save_figure(fig, f"uncertainty-histograms-{dataset}", out_dir, meta)
+
+# %% [markdown]
+# ## Calibration: does the uncertainty rank the actual error?
+# Spearman correlation between each term and the model's actual one-sample error, per probe and pooled
+# over all probes (pooled is what a penalty faces: it must rank off-data inputs above on-data ones).
+# The closed-form `aleatoric_bound` is constant, so its correlation is undefined (NaN).
+
+# %%
+cal = []
+for kind, per_probe in measured.items():
+    for term in per_probe["data"]["terms"]:
+        row = {"model": kind, "term": term}
+        for probe in PROBES:
+            row[probe] = spearman(per_probe[probe]["terms"][term], per_probe[probe]["error"])
+        row["pooled"] = spearman(np.concatenate([per_probe[p]["terms"][term] for p in PROBES]),
+                                 np.concatenate([per_probe[p]["error"] for p in PROBES]))
+        cal.append(row)
+calibration = pd.DataFrame(cal).set_index(["model", "term"])
+reporting.save_table(calibration.round(3).reset_index().set_index("model"), f"uncertainty-calibration-{dataset}",
+                     out_dir, meta, caption=f"Spearman(uncertainty, actual error), {dataset}")
+calibration

@@ -1,0 +1,95 @@
+# %% [markdown]
+# # 04 · Transition stability regularizer (TSR): Var[s'] and Z on data vs off data
+#
+# TSR (Eq. 9) scores a transition by the spread of M sampled next states:
+# $Z(s,a) = \exp(-\mathrm{Var}[s'])$, and Eq. 8 **subtracts** ηZ in the Bellman target.
+#
+# As written, that is backwards: Z is largest (→ 1) for the most *stable* transitions (Var → 0), so
+# subtracting ηZ penalises stable transitions hardest and unstable ones least — while the text says TSR
+# "penalize[s] the variance in predicted states". docirl implements both:
+#
+# | orientation | penalty term | penalises |
+# |---|---|---|
+# | `literal` (Eq. 8–9 as printed) | η·exp(−Var) | stable transitions most |
+# | `stability` (the text's intent, docirl's default for "Ours") | η·(1 − exp(−Var)) | unstable transitions most |
+#
+# The two are tied by an identity: η·exp(−Var) = η − η·(1 − exp(−Var)). Subtracting the literal term
+# is therefore a constant −η plus a **bonus** for variance — the opposite ranking of the stability
+# form. (A constant shift of the reward is not harmless either in tasks that terminate, Hopper and
+# Walker2d: a negative constant makes ending the episode early attractive.)
+# Var[s'] is the mean over state dimensions of the sampled next states' variance in z-scored units
+# (`tsr_var` of the DDM). The IRL notebooks measure both orientations.
+
+# %% tags=["parameters"]
+dataset = "hopper-medium-v2"
+budget = "smoke"
+seeds = None
+device = "cpu"
+out_dir = None
+datasets = None
+results_dir = None
+
+# %%
+import os
+import numpy as np
+import pandas as pd
+import torch
+import matplotlib.pyplot as plt
+
+from docirl import plots, reporting
+from docirl.config import get_budget
+from docirl.data import load_dataset
+from docirl.data.registry import train_heldout_split
+from docirl.dynamics.analysis import PROBES, probe_inputs, probe_uncertainties, spearman
+from docirl.irl.dynamics_cache import load_or_train_dynamics
+from docirl.uncertainty import tsr
+
+plots.set_style()
+cfg = get_budget(budget)
+seeds = list(cfg.seeds) if seeds is None else list(seeds)
+out_dir = reporting.resolve_out_dir(out_dir, budget)
+results = reporting.results_root(results_dir)
+data = load_dataset(dataset, budget=budget, seed=0)
+task, seed = data.meta["task"], seeds[0]
+_, heldout = train_heldout_split(data, cfg, seed)
+ddm = load_or_train_dynamics("ddm", data, cfg, seed, os.path.join(results, budget, "dynamics", dataset, "ddm",
+                                                                  f"seed{seed}"), device, progress=False)
+meta = reporting.provenance(budget, data.meta["source"], [seed], device, dataset=dataset)
+probes = probe_inputs(heldout, task, rows=300 if budget == "smoke" else 2000, seed=seed)
+measured = probe_uncertainties(ddm, probes, seed=seed)
+
+# %% [markdown]
+# ## Var[s'] and both orientations of Z, per probe
+
+# %%
+rows = []
+for probe in PROBES:
+    var = torch.as_tensor(measured[probe]["terms"]["tsr_var"])
+    rows.append({"probe": probe, "median Var[s']": float(var.median()),
+                 "literal exp(-Var)": float(tsr(var, "literal").mean()),
+                 "stability 1-exp(-Var)": float(tsr(var, "stability").mean()),
+                 "Spearman(Var, error)": spearman(var.numpy(), measured[probe]["error"])})
+tsr_table = pd.DataFrame(rows).set_index("probe")
+reporting.save_table(tsr_table.round(4), f"tsr-{dataset}", out_dir, meta,
+                     caption=f"TSR on data vs shifted inputs (mean penalty per unit η), {dataset}")
+tsr_table
+
+# %%
+fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
+v = np.logspace(-4, 1.5, 200)
+axes[0].plot(v, np.exp(-v), label="literal: exp(−Var)")
+axes[0].plot(v, 1 - np.exp(-v), label="stability: 1 − exp(−Var)")
+axes[0].set(xscale="log", xlabel="Var[s'] (z-units)", ylabel="penalty per unit η", title="What each orientation penalises")
+axes[0].legend(fontsize=8)
+for i, probe in enumerate(PROBES):
+    axes[1].hist(np.log10(measured[probe]["terms"]["tsr_var"] + 1e-12), bins=40, alpha=0.5, color=f"C{i}", label=probe)
+axes[1].set(xlabel="log10 Var[s']", title=f"{dataset}: spread of sampled s'")
+axes[1].legend(fontsize=8)
+fig.tight_layout()
+reporting.save_figure(fig, f"tsr-{dataset}", out_dir, meta)
+
+# %% [markdown]
+# Reading the table: if off-data probes have larger Var[s'], the `stability` orientation penalises them
+# more than data transitions (the conservative behaviour the paper describes), and the `literal`
+# orientation penalises them *less* — it pushes the policy towards the transitions the model is least
+# sure about.
