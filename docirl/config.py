@@ -37,6 +37,10 @@ class Budget:
     """Share of trajectories held out (dynamics metrics, early stopping)."""
     monte_carlo_paths: int = 50_000
     """Paths of Monte-Carlo checks of the forward SDEs (notebook 01)."""
+    ablation_datasets: tuple[str, ...] = ()
+    """Datasets of the ablation (Table III; the paper: Ant / HalfCheetah / Walker2d medium-expert)."""
+    ablation_seeds: tuple[int, ...] = (0,)
+    """Seeds of the ablation runs."""
 
 
 ALL_DATASETS: tuple[str, ...] = tuple(
@@ -50,17 +54,20 @@ BUDGETS: dict[str, Budget] = {
         name="smoke", dataset_transitions=4_000, seeds=(0,),
         datasets=("hopper-medium-v2",), expert_trajectories=5, expert_trajectory_length=50,
         eval_episodes=2, dynamics_train_steps=200, irl_iterations=2, monte_carlo_paths=4_000,
+        ablation_datasets=("hopper-medium-v2",), ablation_seeds=(0,),
     ),
     "cpu": Budget(
         name="cpu", dataset_transitions=100_000, seeds=(0, 1),
         datasets=("hopper-medium-v2", "halfcheetah-medium-v2"), expert_trajectories=50,
         expert_trajectory_length=200, eval_episodes=10, dynamics_train_steps=20_000,
-        irl_iterations=100,
+        irl_iterations=100, ablation_datasets=("halfcheetah-medium-v2",), ablation_seeds=(0,),
     ),
     "paper": Budget(
         name="paper", dataset_transitions=1_000_000, seeds=(0, 1, 2, 3, 4),
         datasets=ALL_DATASETS, expert_trajectories=50, expert_trajectory_length=200,
-        eval_episodes=10, dynamics_train_steps=1_000_000, irl_iterations=1_000,
+        eval_episodes=10, dynamics_train_steps=1_000_000, irl_iterations=1_000, monte_carlo_paths=200_000,
+        ablation_datasets=("ant-medium-expert-v2", "halfcheetah-medium-expert-v2", "walker2d-medium-expert-v2"),
+        ablation_seeds=(0, 1, 2, 3, 4),
     ),
 }
 

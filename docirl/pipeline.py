@@ -41,6 +41,8 @@ NOTEBOOKS: tuple[NotebookSpec, ...] = (
     NotebookSpec("02_dynamics_models", "global", "Table I, Fig. 2, Fig. 3: DDM vs ensemble accuracy"),
     NotebookSpec("03_uncertainty", "dataset", "Aleatoric / epistemic terms vs ensemble heuristics, calibration"),
     NotebookSpec("04_transition_stability", "dataset", "TSR (Eq. 9): Var[s'] and both orientations of Z"),
+    NotebookSpec("05_irl_comparison", "global", "Table II: ML-IRL vs CLARE vs Ours, learning curves, rewards"),
+    NotebookSpec("06_ablation", "global", "Table III: ablation of DDM and TSR (both orientations)"),
 )
 
 

@@ -1,0 +1,133 @@
+"""Collecting IRL runs into Table II / III, learning curves and reward scatters (notebooks 05-06).
+
+Reads only what ``docirl.runs.run_experiment`` wrote; evaluation-side code, so it may read true
+rewards (the learner never does).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from typing import Iterable, Optional
+
+import numpy as np
+
+from docirl.runs import SUMMARY, run_dir
+
+# Table II of the paper (raw returns on D4RL), keyed by (level, task) then method.
+PAPER_TABLE2 = {
+    ("medium", "ant"): {"mlirl": "2058.46±358.88", "clare": "1118.39±218.00", "ours": "2330.81±178.01"},
+    ("medium", "halfcheetah"): {"mlirl": "7568.51±225.79", "clare": "2028.21±344.06", "ours": "7243.90±497.83"},
+    ("medium", "hopper"): {"mlirl": "1592.11±616.00", "clare": "3015.37±474.48", "ours": "2089.00±221.73"},
+    ("medium", "walker2d"): {"mlirl": "3870.18±531.32", "clare": "3263.28±160.62", "ours": "4008.65±362.00"},
+    ("medium-expert", "ant"): {"mlirl": "3027.22±509.98", "clare": "2494.97±417.53", "ours": "3368.24±223.89"},
+    ("medium-expert", "halfcheetah"): {"mlirl": "11129.60±555.35", "clare": "4509.00±433.35", "ours": "11211.83±459.43"},
+    ("medium-expert", "hopper"): {"mlirl": "1874.49±625.99", "clare": "2336.08±245.78", "ours": "1949.64±322.17"},
+    ("medium-expert", "walker2d"): {"mlirl": "3876.19±745.65", "clare": "2491.64±470.64", "ours": "4004.73±261.80"},
+    ("expert", "ant"): {"mlirl": "3718.28±486.13", "clare": "2627.43±257.77", "ours": "4320.35±296.57"},
+    ("expert", "halfcheetah"): {"mlirl": "11890.86±428.94", "clare": "4594.58±257.96", "ours": "11280.79±427.37"},
+    ("expert", "hopper"): {"mlirl": "3115.11±253.36", "clare": "2773.59±282.11", "ours": "2918.14±440.65"},
+    ("expert", "walker2d"): {"mlirl": "3953.80±548.66", "clare": "2360.87±410.09", "ours": "4149.06±218.33"},
+}
+
+# Table III of the paper (medium-expert datasets, raw returns), keyed by row then task.
+PAPER_TABLE3 = {
+    "Ours": {"ant": "3368.24±223.89", "halfcheetah": "11211.83±459.43", "walker2d": "4004.73±261.80"},
+    "Off. ML-IRL original": {"ant": "3027.22±509.98", "halfcheetah": "11129.60±555.35", "walker2d": "3876.19±745.75"},
+    "Off. ML-IRL+DDM": {"ant": "3256.45±355.92", "halfcheetah": "11198.45±475.22", "walker2d": "3922.34±396.19"},
+    "CLARE original": {"ant": "2494.97±417.53", "halfcheetah": "4509.00±433.35", "walker2d": "2491.64±470.64"},
+    "CLARE+DDM": {"ant": "2669.87±267.14", "halfcheetah": "6079.41±447.33", "walker2d": "2517.13±390.26"},
+    "CLARE+DDM+TSR": {"ant": "2862.96±348.46", "halfcheetah": "7643.55±457.20", "walker2d": "2914.71±385.19"},
+}
+
+# Table III rows -> docirl method names (TSR rows in both orientations).
+TABLE3_ROWS = {
+    "Ours (TSR stability)": "ours-stability", "Ours (TSR literal)": "ours-literal",
+    "Off. ML-IRL original": "mlirl", "Off. ML-IRL+DDM": "mlirl+ddm",
+    "CLARE original": "clare", "CLARE+DDM": "clare+ddm",
+    "CLARE+DDM+TSR (stability)": "clare+ddm+tsr-stability", "CLARE+DDM+TSR (literal)": "clare+ddm+tsr-literal",
+}
+
+
+def paper_table2(datasets: Iterable[str]):
+    """The paper's Table II cells for ``datasets`` (labelled as the paper's, D4RL)."""
+    import pandas as pd
+
+    from docirl.data.registry import parse_dataset_name
+
+    rows = {}
+    for ds in datasets:
+        task, level = parse_dataset_name(ds)
+        rows[ds] = {f"{label} (paper, D4RL)": PAPER_TABLE2[(level, task)][key]
+                    for label, key in (("Off. ML-IRL", "mlirl"), ("CLARE", "clare"), ("Ours", "ours"))}
+    df = pd.DataFrame(rows).T
+    df.index.name = "dataset"
+    return df
+
+
+def read_summary(results: str, budget: str, dataset: str, method: str, seed: int) -> Optional[dict]:
+    """The run's summary.json, or None when the run has not completed."""
+    path = os.path.join(run_dir(results, budget, dataset, method, seed), SUMMARY)
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+def cell(values: Iterable[float], digits: int = 1) -> str:
+    """'mean±std (n seeds)' or 'not run' when there are no values."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    if len(v) == 0:
+        return "not run"
+    if len(v) == 1:
+        return f"{v[0]:.{digits}f} (1 seed)"
+    return f"{v.mean():.{digits}f}±{v.std():.{digits}f} ({len(v)} seeds)"
+
+
+def results_table(results: str, budget: str, datasets: Iterable[str], methods: dict[str, str],
+                  seeds: Iterable[int], key: str = "final_return_mean", digits: int = 1):
+    """DataFrame: one row per dataset, one column per method label; cells 'mean±std' over seeds."""
+    import pandas as pd
+
+    rows = {}
+    for ds in datasets:
+        rows[ds] = {label: cell([(read_summary(results, budget, ds, m, s) or {}).get(key) for s in seeds], digits)
+                    for label, m in methods.items()}
+    df = pd.DataFrame(rows).T
+    df.index.name = "dataset"
+    return df
+
+
+def learning_curve(results: str, budget: str, dataset: str, method: str, seeds: Iterable[int],
+                   key: str = "eval_return_mean"):
+    """(iterations [T], per-seed values [S, T]) of ``key`` on the evaluation iterations."""
+    curves = []
+    for s in seeds:
+        path = os.path.join(run_dir(results, budget, dataset, method, s), "metrics.csv")
+        if not os.path.exists(path):
+            continue
+        with open(path) as f:
+            rows = [r for r in csv.DictReader(f) if r.get(key) not in (None, "", "nan")]
+        curves.append(([int(float(r["iteration"])) for r in rows], [float(r[key]) for r in rows]))
+    if not curves:
+        return np.zeros(0), np.zeros((0, 0))
+    t = min(len(c[0]) for c in curves)
+    return np.asarray(curves[0][0][:t]), np.asarray([c[1][:t] for c in curves])
+
+
+def learned_vs_true_reward(results: str, budget: str, dataset: str, method: str, seed: int, data,
+                           rows: int = 5000):
+    """(true rewards, learned rewards) on the first ``rows`` rows of ``data`` for a finished run."""
+    import torch
+
+    from docirl.irl.reward import RewardConfig, RewardNet
+
+    directory = run_dir(results, budget, dataset, method, seed)
+    with open(os.path.join(directory, "config.json")) as f:
+        cfg = json.load(f)["method_config"]["learner"]["reward"]
+    cfg["hidden"] = tuple(cfg["hidden"])
+    net = RewardNet(data.obs_dim, data.act_dim, RewardConfig(**cfg))
+    net.load_state_dict(torch.load(os.path.join(directory, "reward.pt"), weights_only=True))
+    n = min(rows, len(data))
+    return data.rewards[:n].astype(np.float64), net.predict_numpy(data.observations[:n], data.actions[:n])

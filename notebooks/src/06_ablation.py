@@ -1,0 +1,64 @@
+# %% [markdown]
+# # 06 · Ablation (Table III): what DDM and TSR each contribute
+#
+# The six rows of the paper's Table III — the originals, each with the DDM swapped in for the ensemble,
+# CLARE with DDM and TSR, and the full method — on the budget's ablation datasets (the paper: Ant,
+# HalfCheetah and Walker2d medium-expert). Every row that uses TSR is run in **both orientations**
+# (notebook 04): `stability` (penalises Var[s'], the text's intent) and `literal` (−η·exp(−Var) exactly as
+# Eq. 8–9 are printed, i.e. a variance bonus plus a constant).
+#
+# Raw returns in the real environment, mean ± std over the budget's ablation seeds; the paper's numbers
+# (D4RL) are shown separately and labelled as such.
+
+# %% tags=["parameters"]
+dataset = "hopper-medium-v2"
+budget = "smoke"
+seeds = None                  # None: the budget's ablation seeds
+device = "cpu"
+out_dir = None
+datasets = None               # None: the budget's ablation datasets
+results_dir = None
+
+# %%
+import pandas as pd
+
+from docirl import plots, reporting
+from docirl.config import get_budget
+from docirl.data import load_dataset
+from docirl.irl.report import PAPER_TABLE3, TABLE3_ROWS, results_table
+from docirl.runs import run_experiment
+
+plots.set_style()
+cfg = get_budget(budget)
+seeds = list(cfg.ablation_seeds) if seeds is None else list(seeds)
+datasets = list(cfg.ablation_datasets) if not datasets else list(datasets)
+out_dir = reporting.resolve_out_dir(out_dir, budget)
+results = reporting.results_root(results_dir)
+sources = {ds: load_dataset(ds, budget=budget).meta["source"] for ds in datasets}
+meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
+
+# %%
+for ds in datasets:
+    for method in TABLE3_ROWS.values():
+        for seed in seeds:
+            run_experiment(method, ds, budget, seed, out_dir=results, device=device, progress=True)
+
+# %% [markdown]
+# ## Table III (ours)
+
+# %%
+table3 = results_table(results, budget, datasets, TABLE3_ROWS, seeds, key="final_return_mean").T
+table3.index.name = "ablation"
+reporting.save_table(table3, "table3-ablation", out_dir, meta,
+                     caption="Table III (ours): raw return, mean±std over seeds; TSR in both orientations")
+table3
+
+# %% [markdown]
+# ## Table III as published (D4RL medium-expert), for comparison only
+
+# %%
+paper3 = pd.DataFrame(PAPER_TABLE3).T
+paper3.index.name = "ablation (paper, D4RL)"
+reporting.save_table(paper3, "table3-paper", out_dir, {**meta, "data_source": "the paper (D4RL)"},
+                     caption="Table III as published (D4RL medium-expert)")
+paper3
