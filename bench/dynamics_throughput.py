@@ -1,0 +1,81 @@
+"""Next-state samples per second of the DDM (by sampler steps, Bayesian or not) and of the
+7-member ensemble at a rollout-sized batch, plus the DDM's held-out accuracy against NFE.
+
+    python bench/dynamics_throughput.py            # batch 50k, writes reports/bench/dynamics_throughput.*
+    python bench/dynamics_throughput.py --quick    # seconds; a smoke check, numbers not for citing
+
+The models are the ``cpu`` budget's architectures (App. F denoiser 256 wide; ensemble 7 x 4x200).
+Throughput does not depend on the weights, so it is measured on briefly fitted models; the accuracy
+columns come from models fitted for ``--fit-steps`` steps on the stand-in hopper-medium data and are
+only as good as that budget (the notebook 02 table is the accuracy reference).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import sys
+
+import torch
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from docirl.data import load_dataset  # noqa: E402
+from docirl.data.registry import train_heldout_split  # noqa: E402
+from docirl.dynamics.analysis import heldout_metrics, sampling_throughput  # noqa: E402
+from docirl.dynamics.ddm import DDM, ddm_config_for  # noqa: E402
+from docirl.dynamics.ensemble import EnsembleDynamics, ensemble_config_for  # noqa: E402
+from docirl.dynamics.sampler import network_evaluations  # noqa: E402
+from docirl.reporting import REPO_ROOT, hardware_description  # noqa: E402
+from docirl.utils import atomic_write_json  # noqa: E402
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--quick", action="store_true")
+    p.add_argument("--batch", type=int, default=50_000)
+    p.add_argument("--fit-steps", type=int, default=5000)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--out", default=os.path.join(REPO_ROOT, "reports", "bench"))
+    args = p.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    batch, fit_steps = (2000, 50) if args.quick else (args.batch, args.fit_steps)
+    data = load_dataset("hopper-medium-v2", budget="smoke" if args.quick else "cpu")
+    train, held = train_heldout_split(data, "cpu", 0)
+    rows = []
+    ens = EnsembleDynamics(data.obs_dim, data.act_dim, ensemble_config_for("cpu", max_steps=fit_steps))
+    ens.fit(train, progress=False)
+    rows.append({"model": "ensemble 7x4x200", "sampler": "-", "nfe": 1,
+                 "samples_per_s": sampling_throughput(ens, data.obs_dim, data.act_dim, batch),
+                 **heldout_metrics(ens, held, rows=5000)})
+    for bayesian in (False, True):
+        ddm = DDM(data.obs_dim, data.act_dim, ddm_config_for("cpu", bayesian=bayesian, train_steps=fit_steps))
+        ddm.fit(train, progress=False)
+        for kind, steps in (("euler", 1), ("euler", 2), ("euler", 3), ("euler", 4), ("euler", 6), ("heun", 8)):
+            ddm.config = ddm.config.__class__(**{**ddm.config.__dict__, "sampler": kind, "sampler_steps": steps})
+            ddm.sampler_cfg = ddm.config.sampler_config()
+            rows.append({"model": f"DDM{' (Bayesian)' if bayesian else ''}", "sampler": f"{kind} {steps}",
+                         "nfe": network_evaluations(ddm.sampler_cfg),
+                         "samples_per_s": sampling_throughput(ddm, data.obs_dim, data.act_dim, batch),
+                         **heldout_metrics(ddm, held, rows=5000)})
+    load = os.getloadavg()[0]
+    header = (f"# Dynamics sampling throughput\n\n{datetime.date.today()}, {hardware_description()}, "
+              f"torch {torch.__version__}, {args.threads} threads, batch {batch}, models fit for {fit_steps} "
+              f"steps on {data.meta['source']} hopper-medium-v2 ({data.meta['description']}). "
+              f"Load average at the end: {load:.1f}{' (machine busy: numbers are pessimistic)' if load > 1.5 else ''}."
+              f"{' QUICK MODE: not for citing.' if args.quick else ''}\n\n")
+    table = "| model | sampler | NFE | samples/s | RMSD | Pearson s' | Pearson Δs |\n|---|---|---|---|---|---|---|\n"
+    table += "\n".join(f"| {r['model']} | {r['sampler']} | {r['nfe']} | {r['samples_per_s']:,.0f} | {r['rmsd']:.4f} | "
+                       f"{r['pearson']:.4f} | {r['pearson_delta']:.4f} |" for r in rows)
+    os.makedirs(args.out, exist_ok=True)
+    name = "dynamics_throughput_quick" if args.quick else "dynamics_throughput"
+    with open(os.path.join(args.out, f"{name}.md.tmp"), "w") as f:
+        f.write(header + table + "\n")
+    os.replace(os.path.join(args.out, f"{name}.md.tmp"), os.path.join(args.out, f"{name}.md"))
+    atomic_write_json({"rows": rows, "batch": batch, "fit_steps": fit_steps, "threads": args.threads,
+                       "hardware": hardware_description(), "load": load}, os.path.join(args.out, f"{name}.json"))
+    print(header + table)
+
+
+if __name__ == "__main__":
+    main()
