@@ -53,10 +53,13 @@ nbval: $(VENV_STAMP)
 lab: $(VENV_STAMP)
 	$(VENV)/bin/jupyter lab --notebook-dir=notebooks
 
+# Trains (or resumes from behaviour_runs/<task>/checkpoint.pt) SAC for 1M steps per task, then
+# selects the expert and medium policies into docirl/policies/assets/. Hours of CPU per task.
+BEHAVIOUR_RUNS ?= behaviour_runs
 behaviour-policies: $(VENV_STAMP)
 	for task in hopper halfcheetah walker2d ant; do \
-	  $(PY) -m docirl.policies.train --task $$task --out runs/behaviour/$$task --steps 1000000 && \
-	  $(PY) -m docirl.policies.select --task $$task --run runs/behaviour/$$task || exit 1; \
+	  $(PY) -m docirl.policies.train --task $$task --out $(BEHAVIOUR_RUNS)/$$task --steps 1000000 && \
+	  $(PY) -m docirl.policies.select --task $$task --run $(BEHAVIOUR_RUNS)/$$task --prune || exit 1; \
 	done
 
 bench: $(VENV_STAMP)

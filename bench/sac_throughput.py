@@ -27,6 +27,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from docirl.rl.sac import SAC, SACConfig  # noqa: E402
+from docirl.reporting import cpu_model  # noqa: E402
 from docirl.utils import atomic_write_json  # noqa: E402
 
 OBS, ACT, BATCH, HIDDEN = 17, 6, 256, 256
@@ -101,15 +102,7 @@ def matmul_gflops(m: int, k: int, n: int, seconds: float) -> float:
 
 
 def hardware() -> dict:
-    model = platform.processor() or "unknown"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
+    model = cpu_model()
     try:
         load = os.getloadavg()
     except OSError:

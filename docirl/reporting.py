@@ -15,18 +15,21 @@ from docirl.utils import atomic_write_json
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def hardware_description(device: str = "cpu") -> str:
-    """A one-line description of the machine (CPU model, cores, torch device)."""
-    cpu = platform.processor() or platform.machine()
+def cpu_model() -> str:
+    """The CPU model name from /proc/cpuinfo (or what ``platform`` knows)."""
     try:
         with open("/proc/cpuinfo") as f:
             for line in f:
                 if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
+                    return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    text = f"{cpu}, {os.cpu_count()} cores"
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def hardware_description(device: str = "cpu") -> str:
+    """A one-line description of the machine (CPU model, cores, torch device)."""
+    text = f"{cpu_model()}, {os.cpu_count()} cores"
     if str(device).startswith("cuda"):
         import torch
 

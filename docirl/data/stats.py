@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from docirl.data.transitions import Transitions
@@ -34,3 +36,20 @@ def state_statistics(data: Transitions):
     df = pd.DataFrame({"mean": obs.mean(0), "std": obs.std(0), "min": obs.min(0), "max": obs.max(0)})
     df.index.name = "dim"
     return df
+
+
+def source_label(data: Transitions) -> str:
+    """A human-readable data-source label for reports: never calls a stand-in D4RL."""
+    meta = data.meta
+    source = meta.get("source", "unknown")
+    if source == "d4rl":
+        return f"D4RL ({os.path.basename(str(meta.get('path', '')))})"
+    if source == "minari":
+        return f"Minari ({meta.get('name', '')})"
+    if source == "standin":
+        info = meta.get("policy_info") or {}
+        infos = list(info.values()) if info and all(isinstance(v, dict) for v in info.values()) else [info]
+        provisional = any(i.get("provisional") for i in infos if isinstance(i, dict))
+        return ("docirl stand-in, Gymnasium MuJoCo v5 (not D4RL)"
+                + ("; provisional behaviour policies" if provisional else ""))
+    return str(source)

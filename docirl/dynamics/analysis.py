@@ -169,3 +169,24 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
 
     a = np.asarray(a)
     return float("nan") if np.allclose(a, a.flat[0]) else float(spearmanr(a, b).statistic)
+
+
+def prepare_models(dataset: str, budget: str, seed: int, kinds: Iterable[str], results: str,
+                   device: str = "cpu"):
+    """(data, held-out split, {kind: model}) for the notebooks: the dataset, the held-out
+    trajectories of ``seed``'s split and the budget's cached (or freshly trained) models, from
+    ``results/<budget>/dynamics/<dataset>/<kind>/seed<k>/`` (shared with the IRL runs)."""
+    import os
+
+    from docirl.config import get_budget
+    from docirl.data import load_dataset
+    from docirl.data.registry import train_heldout_split
+    from docirl.irl.dynamics_cache import load_or_train_dynamics
+
+    b = get_budget(budget)
+    data = load_dataset(dataset, budget=b.name, seed=0)
+    _, heldout = train_heldout_split(data, b, seed)
+    models = {kind: load_or_train_dynamics(kind, data, b, seed,
+                                           os.path.join(results, b.name, "dynamics", dataset, kind, f"seed{seed}"),
+                                           device, progress=False) for kind in kinds}
+    return data, heldout, models

@@ -30,7 +30,7 @@ import pandas as pd
 from docirl import envs, plots, reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
-from docirl.data.stats import state_statistics, summary
+from docirl.data.stats import source_label, state_statistics, summary
 
 plots.set_style()
 cfg = get_budget(budget)
@@ -38,7 +38,7 @@ seeds = list(cfg.seeds) if seeds is None else list(seeds)
 out_dir = reporting.resolve_out_dir(out_dir, budget)
 data = load_dataset(dataset, budget=budget, seed=seeds[0])
 task = data.meta["task"]
-meta = reporting.provenance(budget, data.meta["source"], seeds, device, dataset=dataset)
+meta = reporting.provenance(budget, source_label(data), seeds, device, dataset=dataset)
 print(data.meta["description"])
 
 # %% [markdown]

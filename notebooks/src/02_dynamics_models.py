@@ -31,6 +31,7 @@ import matplotlib.pyplot as plt
 from docirl import plots, reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
+from docirl.data.stats import source_label
 from docirl.data.registry import train_heldout_split
 from docirl.dynamics.analysis import accuracy_vs_nfe, heldout_metrics, mean_pm_std
 from docirl.dynamics.sampler import SamplerConfig
@@ -53,7 +54,7 @@ KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}
 models, heldouts, sources = {}, {}, {}
 for ds in datasets:
     data = load_dataset(ds, budget=budget, seed=0)
-    sources[ds] = data.meta["source"]
+    sources[ds] = source_label(data)
     for seed in seeds:
         _, heldouts[ds, seed] = train_heldout_split(data, cfg, seed)
         for kind in KINDS:

@@ -39,22 +39,18 @@ import matplotlib.pyplot as plt
 from docirl import plots, reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
-from docirl.data.registry import train_heldout_split
-from docirl.dynamics.analysis import PROBES, probe_inputs, probe_uncertainties, spearman
-from docirl.irl.dynamics_cache import load_or_train_dynamics
+from docirl.data.stats import source_label
+from docirl.dynamics.analysis import PROBES, prepare_models, probe_inputs, probe_uncertainties, spearman
 
 plots.set_style()
 cfg = get_budget(budget)
 seeds = list(cfg.seeds) if seeds is None else list(seeds)
 out_dir = reporting.resolve_out_dir(out_dir, budget)
 results = reporting.results_root(results_dir)
-data = load_dataset(dataset, budget=budget, seed=0)
-task, seed = data.meta["task"], seeds[0]
-_, heldout = train_heldout_split(data, cfg, seed)
-models = {kind: load_or_train_dynamics(kind, data, cfg, seed,
-                                       os.path.join(results, budget, "dynamics", dataset, kind, f"seed{seed}"),
-                                       device, progress=False) for kind in ("ddm", "ensemble")}
-meta = reporting.provenance(budget, data.meta["source"], [seed], device, dataset=dataset)
+seed = seeds[0]
+data, heldout, models = prepare_models(dataset, budget, seed, ("ddm", "ensemble"), results, device)
+task = data.meta["task"]
+meta = reporting.provenance(budget, source_label(data), [seed], device, dataset=dataset)
 rows = 300 if budget == "smoke" else 2000
 probes = probe_inputs(heldout, task, rows=rows, seed=seed)
 measured = {kind: probe_uncertainties(m, probes, seed=seed) for kind, m in models.items()}

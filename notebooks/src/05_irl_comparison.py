@@ -34,6 +34,7 @@ import matplotlib.pyplot as plt
 from docirl import envs, plots, reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
+from docirl.data.stats import source_label
 from docirl.data.registry import expert_demonstrations, parse_dataset_name
 from docirl.irl.report import learned_vs_true_reward, learning_curve, paper_table2, read_summary, results_table
 from docirl.runs import run_experiment
@@ -45,7 +46,7 @@ datasets = list(cfg.datasets) if not datasets else list(datasets)
 out_dir = reporting.resolve_out_dir(out_dir, budget)
 results = reporting.results_root(results_dir)
 METHODS = {"Off. ML-IRL": "mlirl", "CLARE": "clare", "Ours": "ours-stability"}
-sources = {ds: load_dataset(ds, budget=budget).meta["source"] for ds in datasets}
+sources = {ds: source_label(load_dataset(ds, budget=budget)) for ds in datasets}
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
 
 # %% [markdown]

@@ -25,6 +25,7 @@ import pandas as pd
 from docirl import plots, reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
+from docirl.data.stats import source_label
 from docirl.irl.report import PAPER_TABLE3, TABLE3_ROWS, results_table
 from docirl.runs import run_experiment
 
@@ -34,7 +35,7 @@ seeds = list(cfg.ablation_seeds) if seeds is None else list(seeds)
 datasets = list(cfg.ablation_datasets) if not datasets else list(datasets)
 out_dir = reporting.resolve_out_dir(out_dir, budget)
 results = reporting.results_root(results_dir)
-sources = {ds: load_dataset(ds, budget=budget).meta["source"] for ds in datasets}
+sources = {ds: source_label(load_dataset(ds, budget=budget)) for ds in datasets}
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
 
 # %%
