@@ -59,7 +59,7 @@ BUDGETS: dict[str, Budget] = {
     "cpu": Budget(
         name="cpu", dataset_transitions=100_000, seeds=(0, 1),
         datasets=("hopper-medium-v2", "halfcheetah-medium-v2"), expert_trajectories=50,
-        expert_trajectory_length=200, eval_episodes=10, dynamics_train_steps=20_000,
+        expert_trajectory_length=200, eval_episodes=10, dynamics_train_steps=10_000,
         irl_iterations=100, ablation_datasets=("halfcheetah-medium-v2",), ablation_seeds=(0,),
     ),
     "paper": Budget(

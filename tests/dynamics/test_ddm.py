@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from docirl.config import get_budget
 from docirl.data.transitions import Transitions
 from docirl.dynamics.ddm import DDM, DDMConfig, ddm_config_for
 from docirl.dynamics.base import DynamicsModel
@@ -136,7 +137,7 @@ def test_bayesian_epistemic_grows_off_data():
 def test_ddm_config_for_budgets():
     smoke, cpu = ddm_config_for("smoke"), ddm_config_for("cpu")
     assert smoke.train_steps == 200 and smoke.hidden == 64
-    assert cpu.train_steps == 20_000 and cpu.hidden == 256
+    assert cpu.train_steps == get_budget("cpu").dynamics_train_steps and cpu.hidden == 256
     assert ddm_config_for("cpu", bayesian=True).bayesian
     with pytest.raises(KeyError, match="unknown budget"):
         ddm_config_for("huge")
