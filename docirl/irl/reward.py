@@ -31,6 +31,11 @@ class RewardConfig:
     """Hidden activation: ``relu``, ``silu`` (Swish, CLARE) or ``tanh``."""
     clamp: float = 10.0
     """Output clamped to [-clamp, clamp] (ML-IRL: 10)."""
+    output: str = "clamp"
+    """``clamp``: f(s, a) clamped to [-clamp, clamp] (ML-IRL); ``sigmoid``: clamp·sigmoid(f) in
+    [0, clamp], a non-negative reward. In tasks that terminate (Hopper, Walker2d, Ant) a reward that
+    is negative on the agent's states makes falling over attractive (ending the episode stops the
+    losses); a non-negative reward removes that survival bias, as GAIL's -log(1 - D) does."""
     lr: float = 1e-4
     """Adam learning rate (ML-IRL 1e-4, CLARE 5e-5)."""
     weight_decay: float = 1e-3
@@ -42,6 +47,8 @@ class RewardConfig:
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"RewardConfig.activation must be one of {sorted(ACTIVATIONS)}, "
                              f"got {self.activation!r}")
+        if self.output not in ("clamp", "sigmoid"):
+            raise ValueError(f"RewardConfig.output must be 'clamp' or 'sigmoid', got {self.output!r}")
         if self.clamp <= 0:
             raise ValueError(f"RewardConfig.clamp must be > 0, got {self.clamp}")
 
@@ -74,8 +81,10 @@ class RewardNet(nn.Module):
             raise ValueError(f"RewardNet expects obs [B, {self.obs_dim}] and act [B, {self.act_dim}], "
                              f"got {tuple(obs.shape)} and {tuple(act.shape)}")
         x = (torch.cat([obs, act], dim=-1) - self.in_mean) / self.in_std  # [B, obs+act]
-        c = self.config.clamp
-        return self.net(x).squeeze(-1).clamp(-c, c)  # [B]
+        c, f = self.config.clamp, self.net(x).squeeze(-1)  # [B]
+        if self.config.output == "sigmoid":
+            return c * torch.sigmoid(f)  # [B] in [0, c]
+        return f.clamp(-c, c)  # [B]
 
     def as_reward_fn(self) -> Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]:
         """``reward_fn(obs, act, next_obs) -> [B]`` (no gradient) for ``SAC.update``."""

@@ -69,3 +69,27 @@ def test_mlirl_reward_ranks_the_expert_action_highest():
         for s in (0.2, 0.5, 0.8):
             r = net(torch.full((41, 1), s), grid[:, None])
             assert abs(float(grid[r.argmax()]) - 0.5) <= 0.15, (s, r)
+
+
+def test_sigmoid_output_is_nonnegative_and_bounded():
+    import torch
+
+    from docirl.irl.reward import RewardConfig, RewardNet
+
+    net = RewardNet(3, 2, RewardConfig(hidden=(8,), output="sigmoid", clamp=5.0))
+    with torch.no_grad():
+        for p in net.parameters():
+            p.mul_(50)  # drive the pre-activation far into both tails
+    with torch.no_grad():
+        r = net(torch.randn(256, 3), torch.randn(256, 2))
+    assert float(r.min()) >= 0.0 and float(r.max()) <= 5.0
+    assert float(r.min()) < 0.5 and float(r.max()) > 4.5
+
+
+def test_unknown_output_is_named():
+    import pytest
+
+    from docirl.irl.reward import RewardConfig
+
+    with pytest.raises(ValueError, match="output"):
+        RewardConfig(output="relu")
