@@ -133,11 +133,26 @@ def _scale(b: Budget, horizon: int) -> dict[str, Any]:
         return dict(horizon=h, rollout_batch=max(1, 256 // h), sac_updates=8, sac_hidden=(32, 32), sac_batch=64,
                     reward_hidden=(32, 32), reward_batch=128, unc=dict(K=2, M=2))
     if b.name == "cpu":
-        return dict(horizon=horizon, rollout_batch=math.ceil(5_000 / horizon), sac_updates=120,
+        return dict(horizon=horizon, rollout_batch=math.ceil(5_000 / horizon), sac_updates=400,
                     sac_hidden=(256, 256), sac_batch=256, reward_hidden=(256, 256), reward_batch=5000,
                     unc=dict(K=2, M=2))
     return dict(horizon=horizon, rollout_batch=50_000, sac_updates=1000, sac_hidden=(256, 256, 256),
                 sac_batch=256, reward_hidden=(256, 256), reward_batch=5000, unc=dict(K=4, M=4))
+
+
+TERMINATING_TASKS = ("hopper", "walker2d", "ant")
+
+
+def reward_output(dataset: str) -> str:
+    """``sigmoid`` (non-negative reward) on tasks that terminate, ML-IRL's ``clamp`` otherwise.
+
+    A deviation from the public ML-IRL/CLARE code, made for every method alike. Measured on
+    hopper-medium-v2 (stand-in, cpu budget, seed 0, 400 SAC updates per iteration): with the
+    clamped reward the agent's rewards turned negative and the policy learned to fall (episodes of
+    8 steps, final return 4.6); with the sigmoid reward the evaluation returns during training
+    were 256-759.
+    """
+    return "sigmoid" if dataset.split("-")[0] in TERMINATING_TASKS else "clamp"
 
 
 def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConfig:
@@ -158,7 +173,7 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
         else:
             penalty = PenaltyConfig(kind=kind, coef=lam)
         learner = MLIRLConfig(**common, penalty=penalty,
-                              reward=RewardConfig(hidden=s["reward_hidden"]),
+                              reward=RewardConfig(hidden=s["reward_hidden"], output=reward_output(dataset)),
                               sac=SACConfig(**sac_common, target_entropy_scale=0.5),
                               agent_trajectory_length=b.expert_trajectory_length)
     else:
@@ -168,7 +183,8 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
             penalty = PenaltyConfig(kind="ddm", coef=0.0, tsr_coef=DDM_ETA, tsr=spec.tsr)
         learner = CLAREConfig(
             **common, penalty=penalty,
-            reward=replace(base.reward, hidden=s["reward_hidden"] * 2 if b.name == "smoke" else base.reward.hidden),
+            reward=replace(base.reward, hidden=s["reward_hidden"] * 2 if b.name == "smoke" else base.reward.hidden,
+                           output=reward_output(dataset)),
             reward_batch_size=s["reward_batch"],
             sac=replace(base.sac, **sac_common),
             weight_uncertainty=PenaltyConfig(kind="ddm" if ddm else "mopo_max_sigma"),

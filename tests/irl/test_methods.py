@@ -52,3 +52,9 @@ def test_every_method_runs_end_to_end_on_the_smoke_budget(method, tmp_path, hopp
                              progress=False, data=hopper_data, expert=hopper_expert, eval_every=2, eval_episodes=1)
     assert summary["iterations"] == 2 and math.isfinite(summary["final_return_mean"])
     assert math.isfinite(summary["total_time_sac"]) and summary["total_time_rollout"] > 0
+
+
+def test_reward_output_is_nonnegative_only_where_episodes_terminate():
+    for method in ("mlirl", "clare", "ours"):
+        assert method_config(method, "hopper-medium-v2", "cpu").learner.reward.output == "sigmoid"
+        assert method_config(method, "halfcheetah-medium-v2", "cpu").learner.reward.output == "clamp"
