@@ -130,8 +130,10 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
         "method": name, "dataset": dataset, "task": task, "budget": b.name,
         "seed": seed, "method_config": mc.to_dict(), "eval_every": every,
         "eval_episodes": eval_episodes or min(5, b.eval_episodes), "final_eval_episodes": b.eval_episodes,
-        "data": {"description": data.meta.get("description", ""), "n": len(data)},
-        "expert": {"description": expert.meta.get("description", ""), "n": len(expert)},
+        "data": {"description": data.meta.get("description", ""), "n": len(data),
+                 "fingerprint": data.fingerprint()},
+        "expert": {"description": expert.meta.get("description", ""), "n": len(expert),
+                   "fingerprint": expert.fingerprint()},
         "dynamics": (f"given: {type(dynamics).__name__}" if dynamics is not None
                      else {"kind": mc.spec.model_kind, "overrides": mc.dynamics_overrides}),
     })

@@ -165,6 +165,16 @@ def test_dynamics_are_trained_once_and_cached(tmp_path, data):
         load_or_train_dynamics("ensemble", data, "smoke", 0, d, overrides={**tiny, "max_steps": 11}, progress=False)
     with pytest.raises(KeyError, match="unknown dynamics kind"):
         load_or_train_dynamics("gp", data, "smoke", 0, d)
+    other = data.subset(slice(0, len(data) - 1))  # different data behind the same directory
+    with pytest.raises(ValueError, match="other data"):
+        load_or_train_dynamics("ensemble", other, "smoke", 0, d, overrides=tiny, progress=False)
+
+
+def test_fingerprint_ignores_rewards_but_not_states(data):
+    assert blind(data).fingerprint() == data.fingerprint()
+    moved = data.subset(slice(None))
+    moved.observations = moved.observations + 1e-3
+    assert moved.fingerprint() != data.fingerprint()
 
 
 def test_an_alias_resolves_to_the_same_run(tmp_path, data, expert):

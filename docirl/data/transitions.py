@@ -50,6 +50,18 @@ class Transitions:
     def act_dim(self) -> int:
         return self.actions.shape[1]
 
+    def fingerprint(self) -> str:
+        """A short content hash of the arrays (not of ``meta``): caches keyed on it notice when the
+        data behind them changed (e.g. new behaviour policies). Rewards are left out, so a blinded
+        copy (rewards NaN) has the same fingerprint as the original."""
+        import hashlib
+
+        h = hashlib.sha1()
+        for key in ARRAY_KEYS:
+            if key != "rewards":
+                h.update(np.ascontiguousarray(getattr(self, key)).tobytes())
+        return h.hexdigest()[:16]
+
     def episode_ends(self) -> np.ndarray:
         """Indices of the last row of every trajectory (the final row always ends one)."""
         ends = np.flatnonzero(self.terminals | self.timeouts)

@@ -50,17 +50,28 @@ def load_or_train_dynamics(kind: str, data: Transitions, budget: "str | Budget",
     b = get_budget(budget)
     config = config_for(b, seed=int(seed), **(overrides or {}))
     meta_path = os.path.join(directory, "model.json")
+    data_path = os.path.join(directory, "data.json")
+    fingerprint = data.fingerprint()
     if os.path.exists(meta_path):
         with open(meta_path) as f:
             saved = json.load(f).get("config")
         if _normalise(saved) != _normalise(asdict(config)):
             raise ValueError(f"{meta_path} holds a {kind} model with a different config than requested "
                              f"({config}); delete {directory} to retrain")
+        saved_fp = None
+        if os.path.exists(data_path):
+            with open(data_path) as f:
+                saved_fp = json.load(f).get("fingerprint")
+        if saved_fp != fingerprint:
+            raise ValueError(f"{directory} holds a {kind} model fit on other data (fingerprint {saved_fp}, "
+                             f"requested {fingerprint}); delete {directory} to retrain")
         return cls.load(directory, device)
     model = cls(data.obs_dim, data.act_dim, config, device)
     train, heldout = train_heldout_split(data, b, seed)
     history = model.fit(train, heldout, progress=progress)
     os.makedirs(directory, exist_ok=True)
     atomic_write_json(history, os.path.join(directory, "fit_history.json"))
-    model.save(directory)
+    atomic_write_json({"fingerprint": fingerprint, "n": len(data),
+                       "description": data.meta.get("description", "")}, data_path)
+    model.save(directory)  # model.json last: its presence marks a finished model
     return model

@@ -10,6 +10,11 @@
 #   U = U_aleatoric + U_epistemic from the Bayesian DDM and Z from TSR in the *stability* orientation
 #   (notebook 04; the literal orientation is in notebook 06).
 #
+# On tasks that terminate (Hopper, Walker2d, Ant) every method uses a non-negative reward output
+# (`sigmoid`, `docirl.irl.methods.reward_output`): with ML-IRL's clamped reward the learned reward turns
+# negative on the agent's states and the policy learns to fall (measured; see README). HalfCheetah keeps
+# ML-IRL's clamp.
+#
 # **The learner never sees the true reward**: it gets copies of the dataset and demonstrations whose
 # rewards are NaN. Evaluation alone reads the true reward: the learned policy runs ≥ 10 deterministic
 # episodes in the real Gymnasium MuJoCo environment; "reward gain" is the raw return (as in Table II)
