@@ -12,7 +12,10 @@ BUDGET ?= cpu
 DATASETS ?=
 DEVICE ?= cpu
 PKG_SOURCES := $(shell find docirl -name '*.py' -not -path '*/__pycache__/*' 2>/dev/null) pyproject.toml
-RULES := .build/paper-$(BUDGET).mk
+empty :=
+space := $(empty) $(empty)
+# one rules file per (budget, datasets, device) selection, so changing DATASETS regenerates the rules
+RULES := .build/paper-$(BUDGET)-$(DEVICE)$(if $(strip $(DATASETS)),-$(subst $(space),+,$(strip $(DATASETS)))).mk
 NBVAL_FLAGS := --nbval-lax --nbval-current-env --nbval-sanitize-with notebooks/nbval_sanitize.cfg --nbval-cell-timeout 900
 
 .PHONY: paper test unit nbval lab behaviour-policies bench clean help

@@ -59,8 +59,18 @@ def report_dir(budget: str) -> str:
     return os.path.join(REPO_ROOT, "reports", budget)
 
 
-def output_path(spec: NotebookSpec, budget: str, dataset: str | None) -> str:
-    suffix = f"-{dataset}" if spec.scope == "dataset" else ""
+def output_path(spec: NotebookSpec, budget: str, dataset: str | None,
+                datasets: list[str] | None = None) -> str:
+    """The executed notebook's path. A global notebook run on a dataset selection other than the
+    budget's default gets the selection in its name, so each selection is its own Make target."""
+    from docirl.config import get_budget
+
+    if spec.scope == "dataset":
+        suffix = f"-{dataset}"
+    elif datasets and list(datasets) != list(get_budget(budget).datasets):
+        suffix = "-" + "+".join(datasets)
+    else:
+        suffix = ""
     return os.path.join(report_dir(budget), "notebooks", f"{spec.stem}{suffix}.ipynb")
 
 
@@ -78,7 +88,7 @@ def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device
     spec = _spec(stem)
     if spec.scope == "dataset" and not dataset:
         raise ValueError(f"notebook {stem} runs per dataset: pass --dataset")
-    out = output_path(spec, budget, dataset)
+    out = output_path(spec, budget, dataset, datasets)
     os.makedirs(os.path.dirname(out), exist_ok=True)
     tmp = out[: -len(".ipynb")] + ".partial.ipynb"
     params = {"budget": budget, "device": device, "out_dir": report_dir(budget),
@@ -169,7 +179,7 @@ def makefile(budget: str, datasets: list[str], device: str) -> str:
     for spec in notebook_specs():
         targets = datasets if spec.scope == "dataset" else [None]
         for ds in targets:
-            out = os.path.relpath(output_path(spec, budget, ds), REPO_ROOT)
+            out = os.path.relpath(output_path(spec, budget, ds, datasets), REPO_ROOT)
             outs.append(out)
             ds_arg = f" --dataset {ds}" if ds else ""
             rules.append(

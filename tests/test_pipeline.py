@@ -77,6 +77,11 @@ def test_makefile_rules_cover_every_notebook_and_dataset():
         else:
             assert f"reports/cpu/notebooks/{spec.stem}.ipynb" in outs
     assert "$(PKG_SOURCES)" in text
+    # a non-default selection gives global notebooks their own targets
+    custom = pipeline.makefile("cpu", ["hopper-medium-v2"], "cpu").splitlines()[0]
+    for spec in pipeline.notebook_specs():
+        if spec.scope == "global":
+            assert f"reports/cpu/notebooks/{spec.stem}-hopper-medium-v2.ipynb" in custom
 
 
 def test_index_lists_outputs_with_provenance(tmp_path, monkeypatch):
