@@ -19,7 +19,7 @@ from typing import Optional
 import torch
 from torch import nn
 
-from docirl.dynamics.networks import ResidualDenoiser, randn_like_on
+from docirl.dynamics.networks import ResidualDenoiser, per_sample, randn_like_on
 
 
 def edm_coefficients(sigma: torch.Tensor, sigma_data: float = 1.0
@@ -55,12 +55,7 @@ class EDMDenoiser(nn.Module):
 
     def forward(self, x: torch.Tensor, sigma, cond: torch.Tensor) -> torch.Tensor:
         # x [B, d], sigma [B] or scalar (> 0), cond [B, c] -> D(x; sigma) [B, d]
-        sigma = torch.as_tensor(sigma, dtype=x.dtype, device=x.device)
-        if sigma.numel() == 1:
-            sigma = sigma.reshape(1).expand(x.shape[0])
-        if sigma.shape != (x.shape[0],):
-            raise ValueError(f"EDMDenoiser: sigma must be a scalar or [{x.shape[0]}], "
-                             f"got {tuple(sigma.shape)}")
+        sigma = per_sample(sigma, x, "EDMDenoiser: sigma")
         if not (sigma > 0).all():
             raise ValueError("EDMDenoiser: sigma must be > 0 (the sampler never calls D at sigma = 0)")
         c_skip, c_out, c_in, c_noise = edm_coefficients(sigma, self.sigma_data)

@@ -47,6 +47,17 @@ def randn_like_on(like: torch.Tensor, generator: Optional[torch.Generator]) -> t
     return torch.randn(like.shape, generator=generator, device=device).to(like.device, like.dtype)
 
 
+def per_sample(value, like: torch.Tensor, name: str) -> torch.Tensor:
+    """``value`` (a scalar or ``[B]``) as a ``[B]`` tensor matching ``like [B, ...]``'s dtype and
+    device; a clear error naming ``name`` otherwise."""
+    t = torch.as_tensor(value, dtype=like.dtype, device=like.device)
+    if t.numel() == 1:
+        t = t.reshape(1).expand(like.shape[0])
+    if t.shape != (like.shape[0],):
+        raise ValueError(f"{name} must be a scalar or [{like.shape[0]}], got {tuple(t.shape)}")
+    return t
+
+
 class BayesLinear(nn.Module):
     """A linear layer with a factorised Gaussian posterior over its weights and biases.
 
@@ -169,12 +180,7 @@ class ResidualDenoiser(nn.Module):
         if cond.dim() != 2 or cond.shape != (x.shape[0], self.cond_dim):
             raise ValueError(f"ResidualDenoiser: cond must be [{x.shape[0]}, {self.cond_dim}], "
                              f"got {tuple(cond.shape)}")
-        noise_cond = torch.as_tensor(noise_cond, dtype=x.dtype, device=x.device)
-        if noise_cond.numel() == 1:
-            noise_cond = noise_cond.reshape(1).expand(x.shape[0])
-        if noise_cond.shape != (x.shape[0],):
-            raise ValueError(f"ResidualDenoiser: noise_cond must be [{x.shape[0]}] or a scalar, "
-                             f"got {tuple(noise_cond.shape)}")
+        noise_cond = per_sample(noise_cond, x, "ResidualDenoiser: noise_cond")
         emb = self.time_embed(noise_cond)  # [B, emb_dim]
         cond_emb = self.cond_fc(F.silu(self.cond_in(torch.cat([cond, emb], dim=-1))))  # [B, hidden]
         h = self.block1(x) + cond_emb  # fusion 1: [B, hidden]
