@@ -86,29 +86,6 @@ def shifted_inputs(data: Transitions, kind: str, rng: np.random.Generator, rows:
 
 
 @torch.no_grad()
-def error_ranking(model: Any, data: Transitions, terms: dict[str, torch.Tensor], rows: int,
-                  seed: int = 0) -> dict[str, float]:
-    """Spearman correlation between each uncertainty term and the model's actual error.
-
-    The error of input j is the squared distance between one sampled s' and the true s', in units
-    of the data's per-dimension std, on the first ``rows`` rows of ``data`` (the same rows the
-    ``terms`` were computed on).
-    """
-    from scipy.stats import spearmanr
-
-    obs, act, nxt = _arrays(data, rows, model.device)
-    g = torch.Generator(device=model.device).manual_seed(seed)
-    pred = model.sample(obs, act, n=1, generator=g)[0]
-    std = torch.as_tensor(data.next_observations.std(0) + 1e-6, device=model.device)
-    err = (((pred - nxt) / std) ** 2).mean(dim=1).cpu().numpy()
-    out = {}
-    for name, value in terms.items():
-        v = value.detach().cpu().numpy()
-        out[name] = float("nan") if np.allclose(v, v[0]) else float(spearmanr(v, err).statistic)
-    return out
-
-
-@torch.no_grad()
 def sampling_throughput(model: Any, obs_dim: int, act_dim: int, batch: int = 50_000, repeats: int = 3,
                         seed: int = 0) -> float:
     """Next-state samples per second at ``batch`` inputs (best of ``repeats``), inputs ~ N(0, 1)."""

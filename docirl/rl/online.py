@@ -22,7 +22,7 @@ import torch
 from tqdm.auto import tqdm
 
 from docirl.rl.replay import ReplayBuffer
-from docirl.rl.sac import SAC, SACConfig, TanhGaussianActor
+from docirl.rl.sac import SAC, SACConfig
 from docirl.utils import atomic_torch_save
 
 
@@ -190,9 +190,3 @@ def _truncate_curve(path: str, step: int) -> None:
         writer.writeheader()
         writer.writerows(keep)
     os.replace(tmp, path)
-
-
-def load_actor(path: str, obs_dim: int, act_dim: int, hidden=(256, 256)) -> TanhGaussianActor:
-    actor = TanhGaussianActor(obs_dim, act_dim, tuple(hidden))
-    actor.load_state_dict(torch.load(path, weights_only=True))
-    return actor
