@@ -29,7 +29,7 @@ from docirl.data.transitions import Transitions
 from docirl.envs import get_task, make_env
 from docirl.irl.dynamics_cache import dynamics_factory
 from docirl.irl.methods import build_learner, method_config
-from docirl.reporting import REPO_ROOT, hardware_description
+from docirl.reporting import REPO_ROOT, busy_cores, hardware_description
 from docirl.runs import blind
 from docirl.utils import atomic_write_json
 
@@ -106,7 +106,8 @@ def write_report(report: dict, out_dir: str, stem: str) -> None:
     os.makedirs(out_dir, exist_ok=True)
     atomic_write_json(report, os.path.join(out_dir, f"{stem}.json"))
     lines = [f"# IRL iteration wall time ({report['dataset']}, budget {report['budget']})", "",
-             f"- date: {report['date']}", f"- hardware: {report['hardware']}",
+             f"- date: {report['date']}", f"- hardware: {report['hardware']}; cores used by other processes just before the run: "
+             f"{report['busy_cores_other']:.2f}",
              f"- torch {report['torch']}, threads {report['threads']}, python {report['python']}",
              f"- data: {report['data']}", f"- iterations timed: {report['iterations']} (mean over all but the first)",
              "", "| method | model | rollouts (s) | SAC updates (s) | reward update (s) | total (s) "
@@ -136,6 +137,7 @@ def main(argv=None) -> dict:
     p.add_argument("--out", default=os.path.join(REPO_ROOT, "reports", "bench"))
     a = p.parse_args(argv)
     torch.set_num_threads(a.threads)
+    busy = busy_cores()
     budget, overrides = a.budget, {}
     if a.quick:
         budget, a.iterations, a.fit_steps = "smoke", 2, 20
@@ -147,7 +149,7 @@ def main(argv=None) -> dict:
                for m in a.methods.split(",")]
     report = {"dataset": a.dataset, "budget": budget, "quick": a.quick, "iterations": a.iterations, "data": desc,
               "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-              "hardware": hardware_description("cpu"), "torch": torch.__version__, "threads": a.threads,
+              "hardware": hardware_description("cpu"), "busy_cores_other": busy, "torch": torch.__version__, "threads": a.threads,
               "python": platform.python_version(), "results": results}
     write_report(report, a.out, "irl_iteration_quick" if a.quick else "irl_iteration")
     for r in results:

@@ -27,7 +27,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from docirl.rl.sac import SAC, SACConfig  # noqa: E402
-from docirl.reporting import cpu_model  # noqa: E402
+from docirl.reporting import busy_cores, cpu_model  # noqa: E402
 from docirl.utils import atomic_write_json  # noqa: E402
 
 OBS, ACT, BATCH, HIDDEN = 17, 6, 256, 256
@@ -109,7 +109,7 @@ def hardware() -> dict:
         load = (float("nan"),) * 3
     return {"cpu_model": model, "logical_cpus": os.cpu_count(), "torch": torch.__version__,
             "python": platform.python_version(), "platform": platform.platform(),
-            "loadavg_1_5_15": [round(x, 2) for x in load]}
+            "loadavg_1_5_15": [round(x, 2) for x in load], "busy_cores_other": round(busy_cores(), 2)}
 
 
 def run(quick: bool) -> dict:
@@ -148,12 +148,12 @@ def markdown(r: dict) -> str:
         "# SAC update throughput vs the matmul FLOP bound", "",
         f"Date {r['date']} · `bench/sac_throughput.py{' --quick' if r['quick'] else ''}`", "",
         *(["**Quick smoke run: timings too short to cite.**", ""] if r["quick"] else []),
-        *([f"**The machine was busy (1-min load {hw['loadavg_1_5_15'][0]}): these numbers are "
-           "contaminated by other processes; rerun on an idle machine.**", ""]
-          if hw["loadavg_1_5_15"][0] > 0.5 else []),
+        *([f"**The machine was busy (other processes used {hw['busy_cores_other']:.2f} cores just before "
+           "the run): these numbers are contaminated; rerun on an idle machine.**", ""]
+          if hw["busy_cores_other"] > 0.2 else []),
         f"Hardware: {hw['cpu_model']}, {hw['logical_cpus']} logical CPUs, torch {hw['torch']}, "
-        f"Python {hw['python']}; load average at start {hw['loadavg_1_5_15']} "
-        "(other processes running inflate every timing below).", "",
+        f"Python {hw['python']}; cores used by other processes in the 2 s before the run: "
+        f"{hw['busy_cores_other']:.2f} (load average {hw['loadavg_1_5_15']}, which lags by minutes).", "",
         f"Shape: obs {r['shape']['obs']}, act {r['shape']['act']}, batch {r['shape']['batch']}, "
         f"2x{HIDDEN} ReLU actor and twin critics (one batched baddbmm ensemble).", "",
         f"Matmul FLOPs per update (analytic): target {f['target'] / 1e6:.1f} M + critic step "

@@ -111,6 +111,9 @@ def strip(path: str) -> None:
     for cell in nb.cells:
         for key in ("execution", "papermill", "collapsed", "scrolled", "jupyter"):
             cell.metadata.pop(key, None)
+        if cell.cell_type == "code":  # progress-bar widgets: meaningless without the widget state
+            cell.outputs = [o for o in cell.outputs
+                            if "application/vnd.jupyter.widget-view+json" not in o.get("data", {})]
     tmp = path + ".tmp"
     nbformat.write(nb, tmp)
     os.replace(tmp, path)
@@ -137,6 +140,7 @@ def build(source: str, out: str | None = None) -> str:
             cell = nbformat.v4.new_code_cell(text)
         if tags:
             cell.metadata["tags"] = tags
+        cell.id = f"cell-{len(cells):02d}"  # stable ids: rebuilding a notebook gives no id churn in git
         cells.append(cell)
 
     with open(source) as f:

@@ -38,6 +38,31 @@ def hardware_description(device: str = "cpu") -> str:
     return text
 
 
+def busy_cores(seconds: float = 2.0) -> float:
+    """How many cores OTHER processes kept busy over the next ``seconds`` (Linux ``/proc/stat``).
+
+    The machine-wide busy time minus this process's own CPU time, in cores (0 = idle machine,
+    1 = one core fully used by someone else). Benchmarks record it instead of the load average,
+    which lags by minutes. NaN where ``/proc/stat`` is not available.
+    """
+    import time
+
+    def snapshot() -> tuple[float, float]:
+        with open("/proc/stat") as f:
+            fields = [float(x) for x in f.readline().split()[1:]]
+        idle = fields[3] + (fields[4] if len(fields) > 4 else 0.0)  # idle + iowait
+        return sum(fields) - idle, time.process_time()
+
+    try:
+        tick = os.sysconf("SC_CLK_TCK")
+        (busy0, own0), t0 = snapshot(), time.perf_counter()
+        time.sleep(seconds)
+        (busy1, own1), t1 = snapshot(), time.perf_counter()
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+    return max(0.0, ((busy1 - busy0) / tick - (own1 - own0)) / (t1 - t0))
+
+
 def resolve_out_dir(out_dir: Optional[str], budget: str) -> str:
     """``out_dir`` or, when None, ``reports/interactive/<budget>`` (not tracked by git)."""
     path = out_dir or os.path.join(REPO_ROOT, "reports", "interactive", budget)

@@ -26,7 +26,7 @@ import math
 import os
 import time
 from dataclasses import replace
-from typing import Any, Optional
+from typing import Any, Iterable, Optional
 
 import numpy as np
 import torch
@@ -35,8 +35,9 @@ from tqdm.auto import tqdm
 from docirl.config import get_budget
 from docirl.data.transitions import Transitions
 from docirl.evaluate import evaluate_in_env, reward_correlation
-from docirl.irl.dynamics_cache import load_or_train_dynamics
+from docirl.irl.dynamics_cache import fit_cached_dynamics, load_or_train_dynamics, set_aside
 from docirl.irl.methods import build_learner, canonical_method, method_config
+from docirl.parallel import default_workers, run_jobs
 from docirl.utils import atomic_torch_save, atomic_write_json
 
 CONFIG, METRICS, SUMMARY, CHECKPOINT = "config.json", "metrics.csv", "summary.json", "checkpoint.pt"
@@ -45,6 +46,11 @@ CONFIG, METRICS, SUMMARY, CHECKPOINT = "config.json", "metrics.csv", "summary.js
 def run_dir(out_dir: str, budget: str, dataset: str, method: str, seed: int) -> str:
     """``<out_dir>/<budget>/irl/<dataset>/<canonical method>/seed<k>``."""
     return os.path.join(out_dir, budget, "irl", dataset, canonical_method(method), f"seed{seed}")
+
+
+def dynamics_dir(out_dir: str, budget: str, dataset: str, kind: str, seed: int) -> str:
+    """``<out_dir>/<budget>/dynamics/<dataset>/<kind>/seed<k>``: the cached dynamics model."""
+    return os.path.join(out_dir, budget, "dynamics", dataset, kind, f"seed{seed}")
 
 
 def blind(data: Transitions) -> Transitions:
@@ -105,7 +111,7 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
                    data: Optional[Transitions] = None, expert: Optional[Transitions] = None,
                    overrides: Optional[dict] = None, eval_every: Optional[int] = None,
                    eval_episodes: Optional[int] = None, checkpoint_every: int = 1, save_buffer: bool = True,
-                   stop_after_iterations: Optional[int] = None) -> Optional[dict]:
+                   stop_after_iterations: Optional[int] = None, replace_stale: bool = False) -> Optional[dict]:
     """Run (or resume, or skip when complete) ``method`` on ``dataset`` at ``budget`` with ``seed``.
 
     ``dynamics``: a dynamics model to use as is (else the cached/trained model of the method's
@@ -114,7 +120,9 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     learner config to replace. ``eval_every`` iterations (default: 10 evaluations per run) with
     ``eval_episodes`` episodes (default min(5, budget's)); the final evaluation uses the budget's
     ``eval_episodes``. ``stop_after_iterations`` returns None after that many iterations of this
-    call (checkpointed), as an interruption would. Returns the summary dict.
+    call (checkpointed), as an interruption would. ``replace_stale``: when ``out_dir`` holds this
+    run with a different configuration (e.g. the data changed because the behaviour policies did),
+    move it aside (``set_aside``) and run afresh, instead of raising. Returns the summary dict.
     """
     b = get_budget(budget)
     name = canonical_method(method)
@@ -137,24 +145,27 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
         "dynamics": (f"given: {type(dynamics).__name__}" if dynamics is not None
                      else {"kind": mc.spec.model_kind, "overrides": mc.dynamics_overrides}),
     })
-    os.makedirs(directory, exist_ok=True)
     cfg_path, sum_path = os.path.join(directory, CONFIG), os.path.join(directory, SUMMARY)
     if os.path.exists(cfg_path):
         with open(cfg_path) as f:
             old = json.load(f)
         if old != config:
-            raise ValueError(f"{cfg_path} holds a different configuration; use another out_dir or delete "
-                             f"{directory} to rerun")
-        if os.path.exists(sum_path):
+            changed = sorted(k for k in set(old) | set(config) if old.get(k) != config.get(k))
+            if not replace_stale:
+                raise ValueError(f"{cfg_path} holds a different configuration (differs in {changed}); use "
+                                 f"another out_dir, delete {directory}, or pass replace_stale=True to rerun")
+            set_aside(directory, f"its configuration differs in {changed}")
+        elif os.path.exists(sum_path):
             with open(sum_path) as f:
                 return json.load(f)
+    os.makedirs(directory, exist_ok=True)
     atomic_write_json(config, cfg_path)
 
     learner_data, learner_expert = blind(data), blind(expert)
     if dynamics is None:
-        dyn_dir = os.path.join(out_dir, b.name, "dynamics", dataset, mc.spec.model_kind, f"seed{seed}")
-        dynamics = load_or_train_dynamics(mc.spec.model_kind, learner_data, b, seed, dyn_dir, device,
-                                          mc.dynamics_overrides, progress)
+        dynamics = load_or_train_dynamics(mc.spec.model_kind, learner_data, b, seed,
+                                          dynamics_dir(out_dir, b.name, dataset, mc.spec.model_kind, seed),
+                                          device, mc.dynamics_overrides, progress, replace_stale=replace_stale)
     learner = build_learner(mc, learner_data, learner_expert, dynamics, task, seed, device)
     ckpt_path, metrics_path = os.path.join(directory, CHECKPOINT), os.path.join(directory, METRICS)
     if os.path.exists(ckpt_path):
@@ -192,6 +203,44 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
                **{f"total_{k}": v for k, v in timing.items()}}
     atomic_write_json(summary, sum_path)
     return summary
+
+
+def dynamics_job(method: str, dataset: str, budget: str, seed: int, out_dir: str = "results",
+                 device: str = "cpu", replace_stale: bool = False) -> dict:
+    """The ``fit_cached_dynamics`` job that fits the model ``run_experiment`` of ``method`` will load."""
+    mc = method_config(method, dataset, budget)
+    kind = mc.spec.model_kind
+    return dict(kind=kind, dataset=dataset, budget=get_budget(budget).name, seed=int(seed),
+                directory=dynamics_dir(out_dir, get_budget(budget).name, dataset, kind, seed), device=device,
+                overrides=dict(mc.dynamics_overrides), replace_stale=replace_stale)
+
+
+def _job_label(job: dict) -> str:
+    return f"{job['method']} {job['dataset']} seed{job['seed']}"
+
+
+def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: str = "results",
+                    device: str = "cpu", workers: Optional[int] = None, replace_stale: bool = False,
+                    progress: bool = True) -> dict[tuple[str, str, int], dict]:
+    """Every ``(method, dataset, seed)`` of ``runs`` at ``budget``, ``workers`` processes at a time.
+
+    First the distinct dynamics models the runs need are fitted (in parallel, each once), then
+    the runs themselves; complete runs are read back, not recomputed, and interrupted ones resume.
+    Each job uses one torch thread (``docirl.parallel``), so results do not depend on ``workers``
+    (default: one per CPU core; one on a GPU). Returns ``{(method, dataset, seed): summary}``.
+    """
+    runs = [(canonical_method(m), d, int(s)) for m, d, s in runs]
+    workers = default_workers(device) if workers is None else workers
+    common = dict(budget=budget, out_dir=out_dir, device=device, replace_stale=replace_stale)
+    fits: dict[str, dict] = {}
+    for m, d, s in runs:
+        job = dynamics_job(m, d, seed=s, **common)
+        fits.setdefault(job["directory"], job)
+    run_jobs(fit_cached_dynamics, list(fits.values()), workers, desc="dynamics models", progress=progress,
+             label=lambda j: j["directory"])
+    jobs = [dict(method=m, dataset=d, seed=s, progress=False, **common) for m, d, s in runs]
+    summaries = run_jobs(run_experiment, jobs, workers, desc="IRL runs", progress=progress, label=_job_label)
+    return dict(zip(runs, summaries))
 
 
 def main(argv=None) -> None:

@@ -24,17 +24,24 @@ def test_build_converts_percent_source(tmp_path):
     assert nb.cells[0].source == "# Title\ntext"
     assert nb.cells[1].metadata["tags"] == ["parameters"] and nb.cells[1].source == "x = 1"
     assert nb.metadata["kernelspec"]["name"] == "python3"
+    assert [c.id for c in nb.cells] == ["cell-00", "cell-01", "cell-02"]  # stable across rebuilds
 
 
 def test_strip_removes_execution_metadata(tmp_path):
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1")])
     nb.cells[0].metadata["execution"] = {"iopub.execute_input": "2026-01-01"}
     nb.metadata["papermill"] = {"duration": 3.0}
+    widget = nbformat.v4.new_output("display_data", data={
+        "application/vnd.jupyter.widget-view+json": {"model_id": "ab12", "version_major": 2, "version_minor": 0},
+        "text/plain": "progress:   0%|"})
+    nb.cells[0].outputs = [widget, nbformat.v4.new_output("execute_result", data={"text/plain": "1"},
+                                                          execution_count=1)]
     path = tmp_path / "a.ipynb"
     nbformat.write(nb, str(path))
     pipeline.strip(str(path))
     text = path.read_text()
-    assert "papermill" not in text and "iopub" not in text
+    assert "papermill" not in text and "iopub" not in text and "widget-view" not in text
+    assert nbformat.read(str(path), as_version=4).cells[0].outputs[0]["data"]["text/plain"] == "1"
 
 
 @pytest.mark.parametrize("path", sorted(

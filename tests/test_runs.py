@@ -19,7 +19,7 @@ from docirl.irl.clare import CLARE  # noqa: E402
 from docirl.irl.dynamics_cache import load_or_train_dynamics  # noqa: E402
 from docirl.irl.methods import method_config  # noqa: E402
 from docirl.irl.mlirl import MLIRL  # noqa: E402
-from docirl.runs import blind, run_dir, run_experiment  # noqa: E402
+from docirl.runs import blind, run_dir, run_experiment, run_experiments  # noqa: E402
 
 DATASET = "hopper-medium-v2"
 
@@ -104,6 +104,14 @@ def test_layout_skip_when_complete_and_changed_config_refused(tmp_path, data, ex
                        **{**KW, "overrides": {"iterations": 4}})
     with open(os.path.join(d, "config.json")) as f:
         assert json.load(f)["method_config"]["learner"]["penalty"]["kind"] == "ensemble_std"
+    with pytest.warns(UserWarning, match="differs in \\['method_config'\\]"):
+        s4 = run_experiment("mlirl", DATASET, "smoke", 1, str(tmp_path), dynamics=model, data=data, expert=expert,
+                            replace_stale=True, **{**KW, "overrides": {"iterations": 4}})
+    assert s4["iterations"] == 4
+    stale = [p for p in os.listdir(os.path.dirname(d)) if p.startswith("seed1.stale-")]
+    assert len(stale) == 1  # the old run is set aside, not deleted
+    with open(os.path.join(os.path.dirname(d), stale[0], "summary.json")) as f:
+        assert json.load(f) == s1
 
 
 def _with_rewards(t: Transitions, rewards) -> Transitions:
@@ -168,6 +176,11 @@ def test_dynamics_are_trained_once_and_cached(tmp_path, data):
     other = data.subset(slice(0, len(data) - 1))  # different data behind the same directory
     with pytest.raises(ValueError, match="other data"):
         load_or_train_dynamics("ensemble", other, "smoke", 0, d, overrides=tiny, progress=False)
+    with pytest.warns(UserWarning, match="other data"):
+        m3 = load_or_train_dynamics("ensemble", other, "smoke", 0, d, overrides=tiny, progress=False,
+                                    replace_stale=True)
+    assert m3.steps_done == 10 and len([p for p in os.listdir(tmp_path) if p.startswith("dyn.stale-")]) == 1
+    assert load_or_train_dynamics("ensemble", other, "smoke", 0, d, overrides=tiny, progress=False).steps_done == 10
 
 
 def test_fingerprint_ignores_rewards_but_not_states(data):
@@ -185,3 +198,16 @@ def test_an_alias_resolves_to_the_same_run(tmp_path, data, expert):
     assert run_experiment("clare+ddm+tsr-stability", DATASET, "smoke", 0, str(tmp_path), dynamics=model,
                           data=data, expert=expert, **kw) == s1
     assert model.calls == 0 and s1["method"] == "clare+ddm+tsr-stability"
+
+
+def test_run_experiments_in_workers_equal_serial_runs(tmp_path):
+    """Two runs in two worker processes give the numbers of the same runs one at a time, and the
+    dynamics model they share is fitted once (registry data at smoke budget)."""
+    runs = [("mlirl", DATASET, 0), ("clare", DATASET, 0)]
+    par = run_experiments(runs, "smoke", str(tmp_path / "par"), workers=2, progress=False)
+    ser = run_experiments(runs[1:], "smoke", str(tmp_path / "ser"), workers=1, progress=False)
+    strip = lambda s: {k: v for k, v in s.items() if not k.startswith("total_time")}  # noqa: E731
+    assert strip(par[runs[1]]) == strip(ser[runs[1]])
+    assert par[runs[0]]["method"] == "mlirl" and par[runs[0]]["iterations"] >= 1
+    dyn = os.path.join(str(tmp_path / "par"), "smoke", "dynamics", DATASET)
+    assert os.listdir(dyn) == ["ensemble"] and os.listdir(os.path.join(dyn, "ensemble")) == ["seed0"]

@@ -38,11 +38,27 @@ def _normalise(obj: Any) -> Any:
     return json.loads(json.dumps(obj, sort_keys=True, default=str))
 
 
+def set_aside(directory: str, why: str) -> str:
+    """Rename a stale result ``directory`` to ``<directory>.stale-<UTC time>`` (nothing is deleted)
+    and warn; returns the new name."""
+    import datetime
+    import warnings
+
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%S%f")
+    target = f"{directory.rstrip(os.sep)}.stale-{stamp}"
+    os.replace(directory, target)
+    warnings.warn(f"{directory}: {why}; moved to {target} and recomputing", stacklevel=3)
+    return target
+
+
 def load_or_train_dynamics(kind: str, data: Transitions, budget: "str | Budget", seed: int, directory: str,
-                           device: str = "cpu", overrides: dict | None = None, progress: bool = True):
+                           device: str = "cpu", overrides: dict | None = None, progress: bool = True,
+                           replace_stale: bool = False):
     """The ``kind`` model of ``data`` at ``budget`` with ``seed``, from ``directory`` or freshly fit.
 
     ``data`` may be the learner's blinded copy (rewards NaN): dynamics models never read rewards.
+    A cached model of another config or other data raises, unless ``replace_stale``: then it is
+    moved aside (``set_aside``) and a new one is fit.
     """
     from docirl.data.registry import train_heldout_split
 
@@ -55,17 +71,20 @@ def load_or_train_dynamics(kind: str, data: Transitions, budget: "str | Budget",
     if os.path.exists(meta_path):
         with open(meta_path) as f:
             saved = json.load(f).get("config")
-        if _normalise(saved) != _normalise(asdict(config)):
-            raise ValueError(f"{meta_path} holds a {kind} model with a different config than requested "
-                             f"({config}); delete {directory} to retrain")
         saved_fp = None
         if os.path.exists(data_path):
             with open(data_path) as f:
                 saved_fp = json.load(f).get("fingerprint")
-        if saved_fp != fingerprint:
-            raise ValueError(f"{directory} holds a {kind} model fit on other data (fingerprint {saved_fp}, "
-                             f"requested {fingerprint}); delete {directory} to retrain")
-        return cls.load(directory, device)
+        problem = None
+        if _normalise(saved) != _normalise(asdict(config)):
+            problem = f"holds a {kind} model with a different config than requested ({config})"
+        elif saved_fp != fingerprint:
+            problem = f"holds a {kind} model fit on other data (fingerprint {saved_fp}, requested {fingerprint})"
+        if problem is None:
+            return cls.load(directory, device)
+        if not replace_stale:
+            raise ValueError(f"{directory} {problem}; delete {directory} (or pass replace_stale=True) to retrain")
+        set_aside(directory, problem)
     model = cls(data.obs_dim, data.act_dim, config, device)
     train, heldout = train_heldout_split(data, b, seed)
     history = model.fit(train, heldout, progress=progress)
@@ -75,3 +94,16 @@ def load_or_train_dynamics(kind: str, data: Transitions, budget: "str | Budget",
                        "description": data.meta.get("description", "")}, data_path)
     model.save(directory)  # model.json last: its presence marks a finished model
     return model
+
+
+def fit_cached_dynamics(kind: str, dataset: str, budget: "str | Budget", seed: int, directory: str,
+                        device: str = "cpu", overrides: dict | None = None, replace_stale: bool = False) -> str:
+    """Make sure ``directory`` holds the ``kind`` model of registry dataset ``dataset`` (fit it if
+    not); returns ``directory``. The picklable job that ``docirl.parallel.run_jobs`` runs in a
+    worker process: it loads the data itself and hands back only the path."""
+    from docirl.data.registry import load_dataset
+
+    data = load_dataset(dataset, budget=get_budget(budget).name, seed=0)
+    load_or_train_dynamics(kind, data, budget, seed, directory, device, overrides, progress=False,
+                           replace_stale=replace_stale)
+    return directory

@@ -27,6 +27,18 @@ RewardFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
 
+def _adam(params, lr: float) -> torch.optim.Adam:
+    """Adam with the fused (single-kernel) step: about 10% more SAC updates/s on one CPU thread
+    than the default foreach step (``bench/sac_throughput.py``)."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
+
+
+def _use_fused(opt: torch.optim.Adam) -> None:
+    """Set the fused step on ``opt``'s parameter groups (``load_state_dict`` copies the saved flags)."""
+    for group in opt.param_groups:
+        group["fused"], group["foreach"] = True, None
+
+
 @dataclass(frozen=True)
 class SACConfig:
     """Hyper-parameters of soft actor-critic."""
@@ -118,9 +130,9 @@ class SAC:
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.log_alpha = torch.tensor(math.log(c.init_alpha), device=self.device, requires_grad=True)
         self.target_entropy = -c.target_entropy_scale * act_dim
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=c.critic_lr)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=c.alpha_lr)
+        self.actor_opt = _adam(self.actor.parameters(), c.actor_lr)
+        self.critic_opt = _adam(self.critic.parameters(), c.critic_lr)
+        self.alpha_opt = _adam([self.log_alpha], c.alpha_lr)
         self.num_updates = 0
 
     @property
@@ -251,4 +263,6 @@ class SAC:
         self.actor_opt.load_state_dict(state["actor_opt"])
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.alpha_opt.load_state_dict(state["alpha_opt"])
+        for opt in (self.actor_opt, self.critic_opt, self.alpha_opt):
+            _use_fused(opt)  # checkpoints written before the fused optimisers load as fused too
         self.num_updates = int(state["num_updates"])

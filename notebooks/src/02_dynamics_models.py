@@ -35,7 +35,9 @@ from docirl.data.stats import source_label
 from docirl.data.registry import train_heldout_split
 from docirl.dynamics.analysis import accuracy_vs_nfe, heldout_metrics, mean_pm_std
 from docirl.dynamics.sampler import SamplerConfig
-from docirl.irl.dynamics_cache import load_or_train_dynamics
+from docirl.irl.dynamics_cache import fit_cached_dynamics, load_or_train_dynamics
+from docirl.parallel import default_workers, run_jobs
+from docirl.runs import dynamics_dir
 
 plots.set_style()
 cfg = get_budget(budget)
@@ -51,6 +53,15 @@ KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}
 # IRL runs read them from, so nothing is trained twice.
 
 # %%
+# Fit whatever is not cached yet, side by side (one process per core, one torch thread each), then load.
+fit_jobs = [dict(kind=kind, dataset=ds, budget=budget, seed=seed, device=device, replace_stale=True,
+                 directory=dynamics_dir(results, budget, ds, kind, seed)) for ds in datasets for kind in KINDS for seed in seeds]
+fit_jobs += [dict(kind="ddm", dataset=datasets[0], budget=budget, seed=seed, device=device, replace_stale=True,
+                  overrides={"target": "next"}, directory=dynamics_dir(results, budget, datasets[0], "ddm-next", seed))
+             for seed in seeds]  # the s'-target variant compared below
+run_jobs(fit_cached_dynamics, fit_jobs, default_workers(device, len(fit_jobs)), desc="dynamics models",
+         label=lambda job: job["directory"])
+
 models, heldouts, sources = {}, {}, {}
 for ds in datasets:
     data = load_dataset(ds, budget=budget, seed=0)
@@ -58,8 +69,8 @@ for ds in datasets:
     for seed in seeds:
         _, heldouts[ds, seed] = train_heldout_split(data, cfg, seed)
         for kind in KINDS:
-            directory = os.path.join(results, budget, "dynamics", ds, kind, f"seed{seed}")
-            models[ds, kind, seed] = load_or_train_dynamics(kind, data, cfg, seed, directory, device, progress=False)
+            models[ds, kind, seed] = load_or_train_dynamics(kind, data, cfg, seed, dynamics_dir(results, budget, ds, kind, seed),
+                                                            device, progress=False)
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
 print({ds: src for ds, src in sources.items()})
 
@@ -160,9 +171,8 @@ nfe
 target_rows = []
 for seed in seeds:
     data = load_dataset(ds0, budget=budget, seed=0)
-    directory = os.path.join(results, budget, "dynamics", ds0, "ddm-next", f"seed{seed}")
-    ddm_next = load_or_train_dynamics("ddm", data, cfg, seed, directory, device, overrides={"target": "next"},
-                                      progress=False)
+    ddm_next = load_or_train_dynamics("ddm", data, cfg, seed, dynamics_dir(results, budget, ds0, "ddm-next", seed),
+                                      device, overrides={"target": "next"}, progress=False)
     for name, model in (("Δs (default)", models[ds0, "ddm", seed]), ("s'", ddm_next)):
         target_rows.append({"target": name, "seed": seed,
                             **heldout_metrics(model, heldouts[ds0, seed], rows=10_000, seed=seed)})

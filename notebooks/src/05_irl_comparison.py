@@ -30,6 +30,7 @@ device = "cpu"
 out_dir = None
 datasets = None               # None: the budget's datasets
 results_dir = None
+workers = None                # parallel runs (None: one per CPU core, one on a GPU)
 
 # %%
 import numpy as np
@@ -42,7 +43,7 @@ from docirl.data import load_dataset
 from docirl.data.stats import source_label
 from docirl.data.registry import expert_demonstrations, parse_dataset_name
 from docirl.irl.report import learned_vs_true_reward, learning_curve, paper_table2, read_summary, results_table
-from docirl.runs import run_experiment
+from docirl.runs import run_experiments
 
 plots.set_style()
 cfg = get_budget(budget)
@@ -58,10 +59,10 @@ meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), se
 # ## Run (or resume) every (dataset, method, seed)
 
 # %%
-for ds in datasets:
-    for method in METHODS.values():
-        for seed in seeds:
-            run_experiment(method, ds, budget, seed, out_dir=results, device=device, progress=True)
+# One worker process per CPU core (one on a GPU), one torch thread each; a run whose inputs changed
+# (e.g. new behaviour policies, hence new data) is moved aside to `<run>.stale-<time>` and rerun.
+summaries = run_experiments([(method, ds, seed) for ds in datasets for method in METHODS.values() for seed in seeds],
+                            budget, out_dir=results, device=device, workers=workers, replace_stale=True)
 
 # %% [markdown]
 # ## Table II: reward gain (raw return in the real environment)

@@ -18,6 +18,7 @@ device = "cpu"
 out_dir = None
 datasets = None               # None: the budget's ablation datasets
 results_dir = None
+workers = None                # parallel runs (None: one per CPU core, one on a GPU)
 
 # %%
 import pandas as pd
@@ -27,7 +28,7 @@ from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
 from docirl.irl.report import PAPER_TABLE3, TABLE3_ROWS, results_table
-from docirl.runs import run_experiment
+from docirl.runs import run_experiments
 
 plots.set_style()
 cfg = get_budget(budget)
@@ -39,10 +40,10 @@ sources = {ds: source_label(load_dataset(ds, budget=budget)) for ds in datasets}
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
 
 # %%
-for ds in datasets:
-    for method in TABLE3_ROWS.values():
-        for seed in seeds:
-            run_experiment(method, ds, budget, seed, out_dir=results, device=device, progress=True)
+# One worker process per CPU core (one on a GPU), one torch thread each; a run whose inputs changed
+# (e.g. new behaviour policies, hence new data) is moved aside to `<run>.stale-<time>` and rerun.
+summaries = run_experiments([(method, ds, seed) for ds in datasets for method in TABLE3_ROWS.values() for seed in seeds],
+                            budget, out_dir=results, device=device, workers=workers, replace_stale=True)
 
 # %% [markdown]
 # ## Table III (ours)

@@ -128,6 +128,23 @@ def test_state_dict_round_trip_continues_identically(rng):
         SAC(OBS + 1, ACT, SMALL).load_state_dict(a1.state_dict())
 
 
+def test_checkpoint_from_unfused_optimisers_resumes_fused(rng):
+    """Checkpoints written before SAC used fused Adam load, continue, and step fused."""
+    torch.manual_seed(6)
+    a1 = SAC(OBS, ACT, SMALL)
+    a1.update(_batch(rng))
+    state = a1.state_dict()
+    for key in ("actor_opt", "critic_opt", "alpha_opt"):
+        for group in state[key]["param_groups"]:
+            group["fused"], group["foreach"] = None, None  # what torch's default Adam saved
+    a2 = SAC(OBS, ACT, SMALL)
+    a2.load_state_dict(state)
+    assert all(g["fused"] for opt in (a2.actor_opt, a2.critic_opt, a2.alpha_opt) for g in opt.param_groups)
+    before = _params(a2).clone()
+    a2.update(_batch(rng))
+    assert torch.isfinite(_params(a2)).all() and not torch.equal(before, _params(a2))
+
+
 def test_bc_term_pulls_actor_to_expert_actions(rng):
     torch.manual_seed(8)
     agent = SAC(OBS, ACT, SACConfig(hidden=(32, 32), bc_weight=10.0, actor_lr=1e-3))
