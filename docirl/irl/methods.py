@@ -24,6 +24,13 @@ and the budget's 100 iterations (12k SAC updates). Measured on the 2-core machin
 trainings ran (``bench/irl_iteration.py``): SAC ~30 updates/s, so about 10 minutes per ensemble run
 and about 15 per DDM run (the DDM's K x M uncertainty grid makes its rollouts ~5x dearer);
 ``smoke`` is for tests.
+
+The cpu budget keeps ML-IRL's one reward step per iteration although it has a tenth of the paper's
+iterations. Measured (halfcheetah-medium-v2 stand-in, ``mlirl``, seed 0, 2026-12-13): with one step
+the final return was 1898 ± 1066 (10 episodes; reward correlation 0.94 on expert data); with ten
+steps per iteration the reward reached ML-IRL's ±10 clamp by iteration 30 (expert +6, agent -9),
+its correlation with the true reward became undefined (constant on the agent's data) and the
+policy collapsed to about -220 (random: about -280).
 """
 
 from __future__ import annotations
