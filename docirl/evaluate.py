@@ -105,6 +105,15 @@ def evaluate_in_env(policy, task: str, episodes: int = 10, seed: int = 10_000, c
                       {"episodes": episodes, "seed": seed, "deterministic": True})
 
 
+def random_policy_return(task: str, episodes: int = 10, seed: int = 10_000) -> EvalResult:
+    """The return of uniformly random actions in [-1, 1] in the real task: the floor a learned
+    policy must clearly beat (measured here rather than taken from D4RL, whose environments are
+    older versions). Seeded: the same ``seed`` gives the same episodes and actions."""
+    rng = np.random.default_rng(seed)
+    act_dim = get_task(task).act_dim
+    return evaluate_in_env(lambda obs: rng.uniform(-1.0, 1.0, act_dim), task, episodes=episodes, seed=seed)
+
+
 def pearson(x: np.ndarray, y: np.ndarray) -> float:
     """Pearson correlation of two vectors (NaN when either is constant or shorter than 2)."""
     x, y = np.asarray(x, np.float64).ravel(), np.asarray(y, np.float64).ravel()

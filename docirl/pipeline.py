@@ -33,6 +33,9 @@ class NotebookSpec:
     """``dataset``: run once per dataset; ``global``: once per budget (uses ``datasets``)."""
     title: str
     """What it reproduces, for the index."""
+    own_datasets: bool = False
+    """A global notebook with datasets of its own in the budget (the ablation's): it gets the
+    ``datasets`` parameter only when the user selected datasets, else it uses the budget's own."""
 
 
 NOTEBOOKS: tuple[NotebookSpec, ...] = (
@@ -42,7 +45,8 @@ NOTEBOOKS: tuple[NotebookSpec, ...] = (
     NotebookSpec("03_uncertainty", "dataset", "Aleatoric / epistemic terms vs ensemble heuristics, calibration"),
     NotebookSpec("04_transition_stability", "dataset", "TSR (Eq. 9): Var[s'] and both orientations of Z"),
     NotebookSpec("05_irl_comparison", "global", "Table II: ML-IRL vs CLARE vs Ours, learning curves, rewards"),
-    NotebookSpec("06_ablation", "global", "Table III: ablation of DDM and TSR (both orientations)"),
+    NotebookSpec("06_ablation", "global", "Table III: ablation of DDM and TSR (both orientations)",
+                 own_datasets=True),
 )
 
 
@@ -81,6 +85,16 @@ def _spec(stem: str) -> NotebookSpec:
     raise KeyError(f"unknown notebook {stem!r}; expected one of {[n.stem for n in NOTEBOOKS]}")
 
 
+def notebook_datasets(spec: NotebookSpec, budget: str, datasets: list[str]) -> list[str] | None:
+    """The ``datasets`` parameter ``spec`` gets: the selection, or None (the notebook's own budget
+    default, e.g. ``Budget.ablation_datasets``) when nothing was selected and the notebook has its own."""
+    from docirl.config import get_budget
+
+    if spec.own_datasets and list(datasets) == list(get_budget(budget).datasets):
+        return None
+    return list(datasets)
+
+
 def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device: str = "cpu") -> str:
     """Execute one notebook with papermill; the output appears only when execution succeeded."""
     import papermill
@@ -92,7 +106,7 @@ def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device
     os.makedirs(os.path.dirname(out), exist_ok=True)
     tmp = out[: -len(".ipynb")] + ".partial.ipynb"
     params = {"budget": budget, "device": device, "out_dir": report_dir(budget),
-              "dataset": dataset or datasets[0], "datasets": list(datasets)}
+              "dataset": dataset or datasets[0], "datasets": notebook_datasets(spec, budget, datasets)}
     papermill.execute_notebook(source_path(stem), tmp, parameters=params, kernel_name="python3",
                                cwd=os.path.join(REPO_ROOT, "notebooks"), progress_bar=False)
     strip(tmp)

@@ -56,3 +56,18 @@ def test_reward_correlation():
     with pytest.raises(ValueError, match="blinded"):
         reward_correlation(lambda o, a: o[:, 0], blind)
     assert math.isnan(pearson(np.ones(5), np.arange(5)))
+
+
+def test_random_policy_return_is_seeded_and_below_a_standing_policy():
+    from docirl.evaluate import random_policy_return
+
+    a = random_policy_return("hopper", episodes=3, seed=5)
+    b = random_policy_return("hopper", episodes=3, seed=5)
+    np.testing.assert_array_equal(a.returns, b.returns)
+    assert len(a.returns) == 3
+    c = random_policy_return("hopper", episodes=3, seed=6)
+    assert not np.array_equal(a.returns, c.returns)
+    # random actions make the hopper fall within a few dozen steps; the zero action stands longer
+    still = evaluate_in_env(lambda obs: np.zeros(3), "hopper", episodes=3, seed=5)
+    assert a.lengths.mean() < 200
+    assert a.returns.mean() < still.returns.mean()

@@ -91,6 +91,18 @@ def test_makefile_rules_cover_every_notebook_and_dataset():
             assert f"reports/cpu/notebooks/{spec.stem}-hopper-medium-v2.ipynb" in custom
 
 
+def test_ablation_keeps_its_own_datasets_unless_the_user_selects_some():
+    ablation = pipeline._spec("06_ablation")
+    cpu = get_budget("cpu")
+    assert cpu.ablation_datasets != cpu.datasets  # otherwise this test checks nothing
+    # make paper's default selection is the budget's datasets: the ablation uses its own
+    assert pipeline.notebook_datasets(ablation, "cpu", list(cpu.datasets)) is None
+    assert pipeline.notebook_datasets(ablation, "cpu", ["hopper-medium-v2"]) == ["hopper-medium-v2"]
+    # every other global notebook gets the selection as it is
+    comparison = pipeline._spec("05_irl_comparison")
+    assert pipeline.notebook_datasets(comparison, "cpu", list(cpu.datasets)) == list(cpu.datasets)
+
+
 def test_index_lists_outputs_with_provenance(tmp_path, monkeypatch):
     monkeypatch.setattr(pipeline, "REPO_ROOT", str(tmp_path))
     monkeypatch.setattr(pipeline, "report_dir", lambda b: str(tmp_path / "reports" / b))

@@ -19,10 +19,10 @@ sampler (speed, REFERENCES §3).
 
 Budgets: ``paper`` uses the public ML-IRL settings (50k branches per iteration, 1000 SAC updates,
 3 x 256 SAC); ``cpu`` keeps each dataset's horizon and penalty but rolls out about 5k model
-transitions per iteration (buffer: 5 iterations), 120 SAC updates of a 2 x 256 SAC per iteration
-and the budget's 100 iterations (12k SAC updates). Measured on the 2-core machine while two other
-trainings ran (``bench/irl_iteration.py``): SAC ~30 updates/s, so about 10 minutes per ensemble run
-and about 15 per DDM run (the DDM's K x M uncertainty grid makes its rollouts ~5x dearer);
+transitions per iteration (buffer: 5 iterations), 400 SAC updates of a 2 x 256 SAC per iteration
+and the budget's 100 iterations (40k SAC updates). Measured by ``make paper`` on the idle 2-core
+machine (2026-12-14, two runs side by side, one thread each): about 8 minutes per ML-IRL run, 11 per
+CLARE run and 11.5 per Ours run (``bench/irl_iteration.py`` splits an iteration into its parts);
 ``smoke`` is for tests.
 
 The cpu budget keeps ML-IRL's one reward step per iteration although it has a tenth of the paper's

@@ -42,6 +42,7 @@ from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
 from docirl.data.registry import expert_demonstrations, parse_dataset_name
+from docirl.evaluate import random_policy_return
 from docirl.irl.report import learned_vs_true_reward, learning_curve, paper_table2, read_summary, results_table
 from docirl.runs import run_experiments
 
@@ -86,7 +87,9 @@ paper
 # %% [markdown]
 # ## How far from the expert?
 # The expert's return is that of the behaviour policy that generated the expert data (stand-in) or
-# D4RL's reference expert score (real D4RL data).
+# D4RL's reference expert score (real D4RL data). The random return is measured here: uniformly
+# random actions in the same (Gymnasium v5) environment, 10 episodes, the floor a learned policy must
+# clearly beat.
 
 # %%
 gap_rows = []
@@ -94,18 +97,19 @@ for ds in datasets:
     task, _ = parse_dataset_name(ds)
     expert_data = load_dataset(f"{task}-expert-v2", budget=budget)
     expert_return = (expert_data.meta.get("policy_info") or {}).get("return_mean", envs.get_task(task).ref_max_score)
+    random_return = random_policy_return(task).return_mean
     for label, method in METHODS.items():
         for seed in seeds:
             s = read_summary(results, budget, ds, method, seed)
             if s:
                 gap_rows.append({"dataset": ds, "method": label, "seed": seed, "return": s["final_return_mean"],
-                                 "expert return": expert_return,
+                                 "random return": random_return, "expert return": expert_return,
                                  "fraction of expert": s["final_return_mean"] / expert_return})
 gaps = pd.DataFrame(gap_rows)
 if len(gaps):
-    gaps = gaps.groupby(["dataset", "method"])[["return", "expert return", "fraction of expert"]].mean()
+    gaps = gaps.groupby(["dataset", "method"])[["return", "random return", "expert return", "fraction of expert"]].mean()
     reporting.save_table(gaps.round(3).reset_index().set_index("dataset"), "irl-expert-gap", out_dir, meta,
-                         caption="Mean return of each method against the expert's return")
+                         caption="Mean return of each method against a random policy's and the expert's return")
 gaps
 
 # %% [markdown]
