@@ -67,11 +67,9 @@ def output_path(spec: NotebookSpec, budget: str, dataset: str | None,
                 datasets: list[str] | None = None) -> str:
     """The executed notebook's path. A global notebook run on a dataset selection other than the
     budget's default gets the selection in its name, so each selection is its own Make target."""
-    from docirl.config import get_budget
-
     if spec.scope == "dataset":
         suffix = f"-{dataset}"
-    elif datasets and list(datasets) != list(get_budget(budget).datasets):
+    elif datasets and not is_default_selection(budget, datasets):
         suffix = "-" + "+".join(datasets)
     else:
         suffix = ""
@@ -85,12 +83,17 @@ def _spec(stem: str) -> NotebookSpec:
     raise KeyError(f"unknown notebook {stem!r}; expected one of {[n.stem for n in NOTEBOOKS]}")
 
 
+def is_default_selection(budget: str, datasets: list[str]) -> bool:
+    """Whether ``datasets`` is the budget's own dataset list (what ``make paper`` selects by default)."""
+    from docirl.config import get_budget
+
+    return list(datasets) == list(get_budget(budget).datasets)
+
+
 def notebook_datasets(spec: NotebookSpec, budget: str, datasets: list[str]) -> list[str] | None:
     """The ``datasets`` parameter ``spec`` gets: the selection, or None (the notebook's own budget
     default, e.g. ``Budget.ablation_datasets``) when nothing was selected and the notebook has its own."""
-    from docirl.config import get_budget
-
-    if spec.own_datasets and list(datasets) == list(get_budget(budget).datasets):
+    if spec.own_datasets and is_default_selection(budget, datasets):
         return None
     return list(datasets)
 
