@@ -5,8 +5,8 @@ name                       learner  model     conservative terms
 =========================  =======  ========  =================================================
 ``mlirl``                  ML-IRL   ensemble  λ u (u per dataset from the public configs)
 ``clare``                  CLARE    ensemble  CLARE's reward weights from max_k ||σ_k||
-``mlirl+ddm``              ML-IRL   DDM       δ U, U = U_aleatoric + U_epistemic (Eq. 8, η = 0)
-``ours-<tsr>``             ML-IRL   DDM       δ U + η Z (Eq. 8-9), the paper's method
+``mlirl+ddm``              ML-IRL   DDM       δ U, U = U_aleatoric + U_epistemic (Eq. 8, η = 0); BC
+``ours-<tsr>``             ML-IRL   DDM       δ U + η Z (Eq. 8-9), the paper's method; BC
 ``clare+ddm``              CLARE    DDM       CLARE's weights from U
 ``clare+ddm+tsr-<tsr>``    CLARE    DDM       CLARE's weights from U, - η Z in the Bellman target
 =========================  =======  ========  =================================================
@@ -16,6 +16,19 @@ name                       learner  model     conservative terms
 ``stability`` variants. The paper gives no δ, η: docirl uses δ = 1 on U divided by its mean on the
 offline data (unit-free) and η = 1. The DDM is Bayesian (epistemic term) with a few-step Euler
 sampler (speed, REFERENCES §3).
+
+**BC term (a docirl addition, not in the paper).** ML-IRL's SAC gets CLARE's behaviour-cloning
+term (weight ``DDM_BC_WEIGHT`` = 0.25 on -log π(a_E|s_E) of expert pairs) whenever its model is
+the DDM (``mlirl+ddm``, ``ours-*``); the ensemble ``mlirl`` keeps the public ML-IRL's SAC. Why:
+the DDM's U does not see off-data *actions*. Measured at the cpu budget on halfcheetah-medium-v2
+(notebook 03, ``uncertainty-ood``): on random actions the DDM's error doubles while its epistemic
+term rises 1.08x and its aleatoric term falls (0.79x); the ensemble's variance rises 1.44x. On
+the states and actions of the failed policy (``runs`` diagnostic, 2026-12-15) the DDM's one-step
+error was 6x its on-data error while U rose 1.8x. Without the term the SAC inside the DDM found
+such actions: Ours ended at -865 ± 197 (seeds 0, 1; random -253) after peaking at 1400-1700, and
+raising δ did not cure it (final returns, seed 0: δ = 3: -631; δ = 10: 887 ± 156 after evaluations between -12 and
+1005). With the term (δ = 1, seed 0) the evaluations rose to 4282-5052 (commit of this note; the
+same BC weight lets CLARE + DDM reach 4457).
 
 Budgets: ``paper`` uses the public ML-IRL settings (50k branches per iteration, 1000 SAC updates,
 3 x 256 SAC); ``cpu`` keeps each dataset's horizon and penalty but rolls out about 5k model
@@ -60,6 +73,8 @@ DEFAULT_SETTING = (10, 1.0, "mopo_max_sigma", 1000)
 """Used where the public configs have none (Ant; the expert datasets fall back to the task's
 medium-expert settings when they exist)."""
 DDM_DELTA, DDM_ETA = 1.0, 1.0
+DDM_BC_WEIGHT = 0.25
+"""CLARE's BC weight, given to ML-IRL's SAC when the model is the DDM (see the module docstring)."""
 TSR_ORIENTATIONS = ("stability", "literal")
 
 
@@ -181,7 +196,8 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
             penalty = PenaltyConfig(kind=kind, coef=lam)
         learner = MLIRLConfig(**common, penalty=penalty,
                               reward=RewardConfig(hidden=s["reward_hidden"], output=reward_output(dataset)),
-                              sac=SACConfig(**sac_common, target_entropy_scale=0.5),
+                              sac=SACConfig(**sac_common, target_entropy_scale=0.5,
+                                            bc_weight=DDM_BC_WEIGHT if ddm else 0.0),
                               agent_trajectory_length=b.expert_trajectory_length)
     else:
         base = CLAREConfig()

@@ -9,6 +9,12 @@ nearest 1/3 of the expert's, re-evaluated likewise, the one whose return is clos
 [``medium_low``, ``medium_high``] = [25 %, 50 %] of the expert's. The reported returns come from a
 fresh set of ``report_episodes`` episodes (other seeds), so the maximum over candidates does not
 inflate them. ``--provisional`` marks policies picked from a run that has not finished.
+
+Defaults (10 expert candidates, 30 selection episodes, 20 report episodes): Hopper's policies fall in
+some episodes, which a 10-episode selection misses. Measured 2026-12-15 on ``behaviour_runs/hopper``
+(450k steps): 3 candidates x 10 episodes picked step 320k, which scored 2494 ± 1210 on the 10
+report episodes; 10 x 30 picked step 300k, 3259.5 ± 2.6 on 20 report episodes. A run takes about
+a minute per task.
 """
 
 from __future__ import annotations
@@ -110,9 +116,9 @@ def evaluate_snapshot(task: str, path: Union[str, Path], episodes: int, seed: in
 def select_policies(
     task: str,
     run_dir: Union[str, Path],
-    episodes: int = 10,
-    report_episodes: int = 10,
-    expert_candidates: int = 3,
+    episodes: int = 30,
+    report_episodes: int = 20,
+    expert_candidates: int = 10,
     medium_candidates: int = 5,
     medium_low: float = 0.25,
     medium_high: float = 0.5,
@@ -240,9 +246,9 @@ def main(argv=None) -> None:
     parser.add_argument("--task", required=True, help="hopper, halfcheetah, walker2d or ant")
     parser.add_argument("--run", required=True, help="training run directory (curve.csv + snapshots/)")
     parser.add_argument("--provisional", action="store_true", help="the run has not finished")
-    parser.add_argument("--episodes", type=int, default=10, help="episodes per candidate re-evaluation")
-    parser.add_argument("--report-episodes", type=int, default=10, help="episodes of the final measurement")
-    parser.add_argument("--expert-candidates", type=int, default=3)
+    parser.add_argument("--episodes", type=int, default=30, help="episodes per candidate re-evaluation")
+    parser.add_argument("--report-episodes", type=int, default=20, help="episodes of the final measurement")
+    parser.add_argument("--expert-candidates", type=int, default=10)
     parser.add_argument("--medium-candidates", type=int, default=5)
     parser.add_argument("--assets", default=str(ASSETS_DIR), help="assets folder to write into")
     parser.add_argument("--prune", action="store_true", help="afterwards delete hopeless snapshots")

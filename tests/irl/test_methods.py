@@ -36,6 +36,10 @@ def test_ddm_methods_and_clare_variants():
     assert ddm_config_for("cpu").bayesian is True  # the shared DDM carries epistemic uncertainty
     assert ours.learner.penalty.tsr == "literal" and ours.learner.penalty.tsr_coef > 0
     assert method_config("mlirl+ddm", "hopper-medium-v2", "cpu").learner.penalty.tsr_coef == 0
+    # BC (docirl's addition) for ML-IRL's SAC exactly when its model is the DDM
+    for name in ("mlirl+ddm", "ours-stability", "ours-literal"):
+        assert method_config(name, "halfcheetah-medium-v2", "cpu").learner.sac.bc_weight == 0.25, name
+    assert method_config("mlirl", "halfcheetah-medium-v2", "cpu").learner.sac.bc_weight == 0
     clare = method_config("clare", "halfcheetah-medium-v2", "cpu").learner
     assert isinstance(clare, CLAREConfig) and clare.u0 == 0.1 and clare.sac.bc_weight == 0.25
     assert clare.start_states == "expert" and clare.horizon == 5 and clare.penalty.kind == "none"
