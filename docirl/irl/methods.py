@@ -27,8 +27,10 @@ the states and actions of the failed policy (``runs`` diagnostic, 2026-12-15) th
 error was 6x its on-data error while U rose 1.8x. Without the term the SAC inside the DDM found
 such actions: Ours ended at -865 ± 197 (seeds 0, 1; random -253) after peaking at 1400-1700, and
 raising δ did not cure it (final returns, seed 0: δ = 3: -631; δ = 10: 887 ± 156 after evaluations between -12 and
-1005). With the term (δ = 1, seed 0) the evaluations rose to 4282-5052 (commit of this note; the
-same BC weight lets CLARE + DDM reach 4457).
+1005). With the term (δ = 1, seed 0) the evaluations rose to 4282-5052 by iteration 60 and fell
+back to 1292 by iteration 100, final 1324 ± 1420 (10 episodes): clearly above random, and the late
+decline that the ensemble ML-IRL also shows (2240 at iteration 80, 1660 at 100) remains. The same
+BC weight lets CLARE + DDM reach 4457.
 
 Budgets: ``paper`` uses the public ML-IRL settings (50k branches per iteration, 1000 SAC updates,
 3 x 256 SAC); ``cpu`` keeps each dataset's horizon and penalty but rolls out about 5k model
