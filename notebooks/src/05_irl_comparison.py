@@ -8,7 +8,11 @@
 # * **CLARE** (Yue et al.): ensemble, uncertainty-weighted reward objective, SAC with a BC term;
 # * **Ours** = ML-IRL + DDM + U + TSR (Eq. 8): Q ← r_θ + αH − δU − ηZ + γE[V(s')], with
 #   U = U_aleatoric + U_epistemic from the Bayesian DDM and Z from TSR in the *stability* orientation
-#   (notebook 04; the literal orientation is in notebook 06).
+#   (notebook 04; the literal orientation is in notebook 06). **docirl adds CLARE's BC term** (weight
+#   0.25 on expert pairs) to ML-IRL's SAC whenever the model is the DDM. This is not in the paper. The
+#   reason was measured in notebook 03: the DDM's U hardly rises on off-data *actions*. Without the
+#   term, ML-IRL's SAC exploited those actions, and Ours fell below a random policy on
+#   halfcheetah-medium (README; `docirl.irl.methods`).
 #
 # On tasks that terminate (Hopper, Walker2d, Ant) every method uses a non-negative reward output
 # (`sigmoid`, `docirl.irl.methods.reward_output`): with ML-IRL's clamped reward the learned reward turns
