@@ -26,8 +26,8 @@ term rises 1.08x and its aleatoric term falls (0.79x); the ensemble's variance r
 the states and actions of the failed policy (``runs`` diagnostic, 2026-12-15) the DDM's one-step
 error was 6x its on-data error while U rose 1.8x. Without the term the SAC inside the DDM found
 such actions: Ours ended at -865 ± 197 (seeds 0, 1; random -253) after peaking at 1400-1700, and
-raising δ did not cure it (final returns, seed 0: δ = 3: -631; δ = 10: 887 ± 156 after evaluations between -12 and
-1005). With the term (δ = 1, seed 0) the evaluations rose to 4282-5052 by iteration 60 and fell
+raising δ did not cure it (final returns, seed 0: δ = 3: -631; δ = 10: 887 ± 156 after
+evaluations between -12 and 1005). With the term (δ = 1, seed 0) the evaluations rose to 4282-5052 by iteration 60 and fell
 back to 1292 by iteration 100, final 1324 ± 1420 (10 episodes): clearly above random, and the late
 decline that the ensemble ML-IRL also shows (2240 at iteration 80, 1660 at 100) remains. The same
 BC weight lets CLARE + DDM reach 4457.
@@ -75,8 +75,8 @@ DEFAULT_SETTING = (10, 1.0, "mopo_max_sigma", 1000)
 """Used where the public configs have none (Ant; the expert datasets fall back to the task's
 medium-expert settings when they exist)."""
 DDM_DELTA, DDM_ETA = 1.0, 1.0
-DDM_BC_WEIGHT = 0.25
-"""CLARE's BC weight, given to ML-IRL's SAC when the model is the DDM (see the module docstring)."""
+DDM_BC_WEIGHT = CLAREConfig().sac.bc_weight
+"""CLARE's BC weight (0.25), given to ML-IRL's SAC when the model is the DDM (see the module docstring)."""
 TSR_ORIENTATIONS = ("stability", "literal")
 
 

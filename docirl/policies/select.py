@@ -43,6 +43,10 @@ SELECT_SEED = 20_000
 REPORT_SEED = 30_000
 """First episode seed of the final measurement written to the JSON."""
 
+# defaults of ``select_policies`` and the command line (the module docstring says why these)
+DEFAULT_EPISODES, DEFAULT_REPORT_EPISODES = 30, 20
+DEFAULT_EXPERT_CANDIDATES, DEFAULT_MEDIUM_CANDIDATES = 10, 5
+
 
 class SelectionError(RuntimeError):
     """No snapshot satisfies a selection rule."""
@@ -116,10 +120,10 @@ def evaluate_snapshot(task: str, path: Union[str, Path], episodes: int, seed: in
 def select_policies(
     task: str,
     run_dir: Union[str, Path],
-    episodes: int = 30,
-    report_episodes: int = 20,
-    expert_candidates: int = 10,
-    medium_candidates: int = 5,
+    episodes: int = DEFAULT_EPISODES,
+    report_episodes: int = DEFAULT_REPORT_EPISODES,
+    expert_candidates: int = DEFAULT_EXPERT_CANDIDATES,
+    medium_candidates: int = DEFAULT_MEDIUM_CANDIDATES,
     medium_low: float = 0.25,
     medium_high: float = 0.5,
 ) -> dict[str, Pick]:
@@ -246,10 +250,10 @@ def main(argv=None) -> None:
     parser.add_argument("--task", required=True, help="hopper, halfcheetah, walker2d or ant")
     parser.add_argument("--run", required=True, help="training run directory (curve.csv + snapshots/)")
     parser.add_argument("--provisional", action="store_true", help="the run has not finished")
-    parser.add_argument("--episodes", type=int, default=30, help="episodes per candidate re-evaluation")
-    parser.add_argument("--report-episodes", type=int, default=20, help="episodes of the final measurement")
-    parser.add_argument("--expert-candidates", type=int, default=10)
-    parser.add_argument("--medium-candidates", type=int, default=5)
+    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="episodes per candidate re-evaluation")
+    parser.add_argument("--report-episodes", type=int, default=DEFAULT_REPORT_EPISODES, help="episodes of the final measurement")
+    parser.add_argument("--expert-candidates", type=int, default=DEFAULT_EXPERT_CANDIDATES)
+    parser.add_argument("--medium-candidates", type=int, default=DEFAULT_MEDIUM_CANDIDATES)
     parser.add_argument("--assets", default=str(ASSETS_DIR), help="assets folder to write into")
     parser.add_argument("--prune", action="store_true", help="afterwards delete hopeless snapshots")
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
