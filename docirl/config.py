@@ -37,6 +37,9 @@ class Budget:
     """Share of trajectories held out (dynamics metrics, early stopping)."""
     monte_carlo_paths: int = 50_000
     """Paths of Monte-Carlo checks of the forward SDEs (notebook 01)."""
+    dynamics_datasets: tuple[str, ...] = ()
+    """Datasets of Table I, Fig. 2 and Fig. 3 (notebook 02); empty: ``datasets``. Fitting dynamics
+    models is cheap next to IRL, so the cpu budget covers all four environments here."""
     ablation_datasets: tuple[str, ...] = ()
     """Datasets of the ablation (Table III; the paper: Ant / HalfCheetah / Walker2d medium-expert)."""
     ablation_seeds: tuple[int, ...] = (0,)
@@ -61,6 +64,7 @@ BUDGETS: dict[str, Budget] = {
         datasets=("hopper-medium-v2", "halfcheetah-medium-v2"), expert_trajectories=50,
         expert_trajectory_length=200, eval_episodes=10, dynamics_train_steps=10_000,
         irl_iterations=100, ablation_datasets=("halfcheetah-medium-v2",), ablation_seeds=(0,),
+        dynamics_datasets=("hopper-medium-v2", "halfcheetah-medium-v2", "walker2d-medium-v2", "ant-medium-v2"),
     ),
     "paper": Budget(
         name="paper", dataset_transitions=1_000_000, seeds=(0, 1, 2, 3, 4),

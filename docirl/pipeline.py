@@ -35,13 +35,15 @@ class NotebookSpec:
     """What it reproduces, for the index."""
     own_datasets: bool = False
     """A global notebook with datasets of its own in the budget (the ablation's): it gets the
-    ``datasets`` parameter only when the user selected datasets, else it uses the budget's own."""
+    ``datasets`` parameter only when the user selected datasets, else it uses the budget's own
+    (``Budget.dynamics_datasets``, ``Budget.ablation_datasets``)."""
 
 
 NOTEBOOKS: tuple[NotebookSpec, ...] = (
     NotebookSpec("00_datasets", "dataset", "Datasets: source, size, returns, state statistics"),
     NotebookSpec("01_aleatoric_bounds", "global", "Theorems 1-4: closed forms of the aleatoric bound"),
-    NotebookSpec("02_dynamics_models", "global", "Table I, Fig. 2, Fig. 3: DDM vs ensemble accuracy"),
+    NotebookSpec("02_dynamics_models", "global", "Table I, Fig. 2, Fig. 3: DDM vs ensemble accuracy",
+                 own_datasets=True),
     NotebookSpec("03_uncertainty", "dataset", "Aleatoric / epistemic terms vs ensemble heuristics, calibration"),
     NotebookSpec("04_transition_stability", "dataset", "TSR (Eq. 9): Var[s'] and both orientations of Z"),
     NotebookSpec("05_irl_comparison", "global", "Table II: ML-IRL vs CLARE vs Ours, learning curves, rewards"),

@@ -98,6 +98,10 @@ def test_ablation_keeps_its_own_datasets_unless_the_user_selects_some():
     # make paper's default selection is the budget's datasets: the ablation uses its own
     assert pipeline.notebook_datasets(ablation, "cpu", list(cpu.datasets)) is None
     assert pipeline.notebook_datasets(ablation, "cpu", ["hopper-medium-v2"]) == ["hopper-medium-v2"]
+    # so does Table I (notebook 02), which covers all four environments at cpu
+    dynamics = pipeline._spec("02_dynamics_models")
+    assert pipeline.notebook_datasets(dynamics, "cpu", list(cpu.datasets)) is None
+    assert {d.split("-")[0] for d in cpu.dynamics_datasets} == {"hopper", "halfcheetah", "walker2d", "ant"}
     # every other global notebook gets the selection as it is
     comparison = pipeline._spec("05_irl_comparison")
     assert pipeline.notebook_datasets(comparison, "cpu", list(cpu.datasets)) == list(cpu.datasets)

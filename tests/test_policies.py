@@ -46,6 +46,8 @@ def test_every_committed_task_has_working_policies():
             env.close()
         expert, medium = load(task, "expert"), load(task, "medium")
         assert medium.info["return_mean"] < expert.info["return_mean"]
+        if not expert.info["provisional"]:  # the final selection keeps the medium at 25-50 % of the expert
+            assert 0.25 <= medium.info["return_mean"] / expert.info["return_mean"] <= 0.5, task
 
 
 def test_hopper_policies_are_committed():
@@ -125,6 +127,36 @@ def test_select_cli(tmp_path):
         capture_output=True, text=True, check=True)
     assert "hopper/expert: step 40" in out.stdout and "hopper/medium: step 20" in out.stdout
     assert json.loads((tmp_path / "a/hopper/medium.json").read_text())["provisional"] is False
+
+
+def test_select_pinned_medium(tmp_path):
+    run = _fake_run(tmp_path)
+    kw = dict(episodes=1, report_episodes=1, expert_candidates=2)
+    # step 10 would never be found by the search (its curve return is far from 1/3), but pinned it is checked
+    with pytest.raises(SelectionError, match=r"no medium snapshot within.*step 10"):
+        select_policies("hopper", run, medium_step=10, **kw)
+    with pytest.raises(SelectionError, match="medium_step=40 is not a snapshot"):
+        select_policies("hopper", run, medium_step=40, **kw)  # the expert itself
+    assert select_policies("hopper", run, medium_step=20, medium_candidates=1, **kw)["medium"].step == 20
+    # a provisional pick may skip the bounds (the expert still trains); only with a pinned medium
+    assert select_policies("hopper", run, medium_step=10, check_medium_bounds=False, **kw)["medium"].step == 10
+    with pytest.raises(ValueError, match="needs a pinned medium_step"):
+        select_policies("hopper", run, check_medium_bounds=False, **kw)
+
+
+def test_select_cli_keep_medium_leaves_the_medium_files_alone(tmp_path):
+    run = _fake_run(tmp_path, {s: FAKE[s] for s in (20, 40)})
+    cli = [sys.executable, "-m", "docirl.policies.select", "--task", "hopper", "--run", str(run),
+           "--episodes", "1", "--report-episodes", "1", "--assets", str(tmp_path / "a")]
+    missing = subprocess.run(cli + ["--keep-medium"], capture_output=True, text=True)
+    assert missing.returncode != 0 and "medium.json does not exist" in missing.stderr
+    subprocess.run(cli, capture_output=True, text=True, check=True)
+    medium = (tmp_path / "a/hopper/medium.json").read_bytes()
+    out = subprocess.run(cli + ["--keep-medium", "--provisional"], capture_output=True, text=True, check=True)
+    assert "hopper/medium: kept the committed step 20" in out.stdout
+    assert (tmp_path / "a/hopper/medium.json").read_bytes() == medium  # datasets keyed on it stay valid
+    assert json.loads(medium)["fraction_of_expert"] == pytest.approx(72 / 231, abs=0.1)
+    assert json.loads((tmp_path / "a/hopper/expert.json").read_text())["provisional"] is True
 
 
 def test_prune_snapshots(tmp_path):

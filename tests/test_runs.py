@@ -166,7 +166,7 @@ def test_dynamics_are_trained_once_and_cached(tmp_path, data):
     assert os.path.exists(os.path.join(d, "model.json")) and os.path.exists(os.path.join(d, "fit_history.json"))
     m2 = load_or_train_dynamics("ensemble", blind(data), "smoke", 0, d, overrides=tiny, progress=False)
     o, a = data.observations[:7], data.actions[:7]
-    for k in ("ensemble_std", "mopo_max_sigma"):
+    for k in ("ensemble_std", "mopo_max_std"):
         torch.testing.assert_close(m1.uncertainty(o, a)[k], m2.uncertainty(o, a)[k])
     assert m2.steps_done == m1.steps_done
     with pytest.raises(ValueError, match="different config"):

@@ -14,7 +14,7 @@ weights. Elites: the ``elites`` members with the lowest holdout MSE.
 Uncertainty heuristics (MOPO family), over the ELITES only (the public ML-IRL code also used the
 non-elite members, a defect not reproduced here); Var_i is the population variance (ddof = 0):
 
-* ``mopo_max_std`` (alias ``mopo_max_sigma``) = max_i ||sigma_i(s, a)||_2;
+* ``mopo_max_std`` = max_i ||sigma_i(s, a)||_2;
 * ``ensemble_var`` = mean_d [mean_i sigma_{i,d}^2 + Var_i(mu_{i,d})];
 * ``ensemble_std`` = sqrt(ensemble_var).
 """
@@ -281,12 +281,12 @@ class EnsembleDynamics(DynamicsModel):
     @torch.no_grad()
     def uncertainty(self, obs: Any, act: Any, **kwargs: Any) -> dict[str, torch.Tensor]:
         """``docirl.uncertainty.ensemble_heuristics`` over the elites (raw units), each [B]:
-        ``mopo_max_std`` (also as ``mopo_max_sigma``), ``ensemble_var``, ``ensemble_std``."""
+        ``mopo_max_std``, ``ensemble_var``, ``ensemble_std`` (the penalty kind ``mopo_max_sigma`` reads
+        ``mopo_max_std``)."""
         if kwargs:
             raise TypeError(f"EnsembleDynamics.uncertainty takes no options, got {sorted(kwargs)}")
         means, stds = self.predict_members(obs, act)
-        out = ensemble_heuristics(means[self.elites], stds[self.elites])
-        return {**out, "mopo_max_sigma": out["mopo_max_std"]}
+        return ensemble_heuristics(means[self.elites], stds[self.elites])
 
     # ----------------------------------------------------------------------------- persistence
     def save(self, directory: str) -> None:

@@ -10,11 +10,14 @@ nearest 1/3 of the expert's, re-evaluated likewise, the one whose return is clos
 fresh set of ``report_episodes`` episodes (other seeds), so the maximum over candidates does not
 inflate them. ``--provisional`` marks policies picked from a run that has not finished.
 
-Defaults (10 expert candidates, 30 selection episodes, 20 report episodes): Hopper's policies fall in
+Defaults (10 expert candidates, 30 selection episodes, 50 report episodes): Hopper's policies fall in
 some episodes, which a 10-episode selection misses. Measured 2026-12-15 on ``behaviour_runs/hopper``
 (450k steps): 3 candidates x 10 episodes picked step 320k, which scored 2494 ± 1210 on the 10
-report episodes; 10 x 30 picked step 300k, 3259.5 ± 2.6 on 20 report episodes. A run takes about
-a minute per task.
+report episodes; 10 x 30 picked step 300k, 3259.5 ± 2.6 on 20 report episodes. Walker2d's medium
+candidates fall in some episodes too (per-episode std about 1000): step 240k scored 1211 on the 30
+selection episodes and 2027 on 20 report episodes, so the report now uses 50 (the committed hopper
+and halfcheetah JSONs were measured with 20; each JSON states its ``eval_episodes``). A run takes a
+few minutes per task.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ REPORT_SEED = 30_000
 """First episode seed of the final measurement written to the JSON."""
 
 # defaults of ``select_policies`` and the command line (the module docstring says why these)
-DEFAULT_EPISODES, DEFAULT_REPORT_EPISODES = 30, 20
+DEFAULT_EPISODES, DEFAULT_REPORT_EPISODES = 30, 50
 DEFAULT_EXPERT_CANDIDATES, DEFAULT_MEDIUM_CANDIDATES = 10, 5
 
 
@@ -126,8 +129,17 @@ def select_policies(
     medium_candidates: int = DEFAULT_MEDIUM_CANDIDATES,
     medium_low: float = 0.25,
     medium_high: float = 0.5,
+    medium_step: Optional[int] = None,
+    check_medium_bounds: bool = True,
 ) -> dict[str, Pick]:
-    """``{"expert": Pick, "medium": Pick}`` for the run (see the module docstring)."""
+    """``{"expert": Pick, "medium": Pick}`` for the run (see the module docstring).
+
+    ``medium_step`` pins the medium to that snapshot (e.g. the one a committed dataset was rolled
+    out with) instead of searching for it; it must still lie within [``medium_low``,
+    ``medium_high``] of the expert's return, else ``SelectionError``. ``check_medium_bounds=False``
+    (pinned medium only) skips that check: for a provisional pick made while the expert still trains,
+    so the medium datasets can be built early; the final selection (``--keep-medium``) checks it.
+    """
     if episodes < 1 or report_episodes < 1 or expert_candidates < 1 or medium_candidates < 1:
         raise ValueError("select_policies: episodes, report_episodes and candidate counts must be >= 1")
     curve, snaps = read_curve(run_dir), snapshots(run_dir)
@@ -148,9 +160,19 @@ def select_policies(
         raise SelectionError(f"{run_dir}: the best snapshot's return {expert_ret:.1f} is not positive; "
                              "a medium at 1/3 of it is undefined (train longer)")
     target = expert_ret / 3.0
-    others = sorted((s for s in steps if s != expert), key=lambda s: abs(curve[s] - target))
-    tried = {s: score(s) for s in others[:medium_candidates]}
-    fitting = {s: r for s, r in tried.items() if medium_low * expert_ret <= r <= medium_high * expert_ret}
+    if medium_step is not None:
+        if medium_step not in steps or medium_step == expert:
+            raise SelectionError(f"{run_dir}: medium_step={medium_step} is not a snapshot listed in curve.csv "
+                                 f"other than the expert (step {expert})")
+        candidates = [medium_step]
+    else:
+        candidates = sorted((s for s in steps if s != expert), key=lambda s: abs(curve[s] - target))
+        candidates = candidates[:medium_candidates]
+    if not check_medium_bounds and medium_step is None:
+        raise ValueError("select_policies: check_medium_bounds=False needs a pinned medium_step")
+    tried = {s: score(s) for s in candidates}
+    fitting = {s: r for s, r in tried.items()
+               if not check_medium_bounds or medium_low * expert_ret <= r <= medium_high * expert_ret}
     if not fitting:
         listing = ", ".join(f"step {s}: {r:.1f}" for s, r in sorted(tried.items()))
         raise SelectionError(
@@ -177,6 +199,7 @@ def write_assets(
     curve = read_curve(run_dir)
     config = _read_json(Path(run_dir) / "config.json")
     infos = {}
+    expert_select = picks["expert"].select_returns.mean() if "expert" in picks else None
     for level, pick in picks.items():
         paths = asset_paths(spec.name, level, assets_dir)
         paths["weights"].parent.mkdir(parents=True, exist_ok=True)
@@ -195,6 +218,9 @@ def write_assets(
             "selection_return_mean": float(pick.select_returns.mean()),
             "selection_episodes": int(pick.select_returns.size),
             "curve_return_mean": curve[pick.step],
+            **({"fraction_of_expert": float(pick.select_returns.mean() / expert_select),
+                "expert_step_at_selection": picks["expert"].step}
+               if level == "medium" and expert_select else {}),
             "provisional": bool(provisional), "source_run": str(run_dir),
             "snapshot": str(pick.path.relative_to(run_dir)) if pick.path.is_relative_to(run_dir) else str(pick.path),
             "created": datetime.date.today().isoformat(),
@@ -255,17 +281,41 @@ def main(argv=None) -> None:
     parser.add_argument("--expert-candidates", type=int, default=DEFAULT_EXPERT_CANDIDATES)
     parser.add_argument("--medium-candidates", type=int, default=DEFAULT_MEDIUM_CANDIDATES)
     parser.add_argument("--assets", default=str(ASSETS_DIR), help="assets folder to write into")
+    parser.add_argument("--medium-step", type=int, default=None,
+                        help="pin the medium to this snapshot step (with --provisional: even outside the "
+                             "bounds of the current expert; the final --keep-medium selection checks them)")
+    parser.add_argument("--keep-medium", action="store_true",
+                        help="pin the medium to the committed one in --assets and leave its files untouched "
+                             "(so the datasets rolled out with it stay valid); only the expert is rewritten")
     parser.add_argument("--prune", action="store_true", help="afterwards delete hopeless snapshots")
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
+    medium_step = args.medium_step
+    if args.keep_medium:
+        if medium_step is not None:
+            parser.error("--keep-medium and --medium-step exclude each other")
+        medium_info = asset_paths(get_task(args.task).name, "medium", args.assets)["info"]
+        if not medium_info.is_file():
+            parser.error(f"--keep-medium: {medium_info} does not exist (no committed medium policy)")
+        medium_step = int(_read_json(medium_info)["training_steps"])
+    # a provisional pinned medium may lie outside the bounds of a still-training expert
+    check_bounds = not (args.provisional and medium_step is not None)
     picks = select_policies(args.task, args.run, args.episodes, args.report_episodes,
-                            args.expert_candidates, args.medium_candidates)
+                            args.expert_candidates, args.medium_candidates, medium_step=medium_step,
+                            check_medium_bounds=check_bounds)
+    if args.keep_medium:
+        picks.pop("medium")
     infos = write_assets(args.task, args.run, picks, args.provisional, args.assets)
     for level, info in infos.items():
+        if "fraction_of_expert" in info and not 0.25 <= info["fraction_of_expert"] <= 0.5:
+            print(f"warning: {args.task}/medium is {info['fraction_of_expert']:.0%} of the provisional "
+                  "expert's return, outside [25%, 50%]")
         print(f"{args.task}/{level}: step {info['training_steps']}, return "
               f"{info['return_mean']:.1f} ± {info['return_std']:.1f} ({info['eval_episodes']} episodes)"
               f"{' [provisional]' if args.provisional else ''}")
+    if args.keep_medium:
+        print(f"{args.task}/medium: kept the committed step {medium_step} (re-evaluated within bounds)")
     if args.prune:
         print(f"pruned {len(prune_snapshots(args.run))} snapshots")
 

@@ -97,7 +97,7 @@ def test_heuristics_and_samples_use_elites_only(trained, tmp_path):
         m.net.mlp.layers[-1].bias[outcast, 0, :3] += 100.0
         m.net.mlp.layers[-1].bias[outcast, 0, 3:] += 100.0
     after = m.uncertainty(test.observations, test.actions)
-    for key in ("mopo_max_std", "ensemble_var", "ensemble_std", "mopo_max_sigma"):
+    for key in ("mopo_max_std", "ensemble_var", "ensemble_std"):
         assert torch.equal(before[key], after[key])
     means, stds = m.predict_members(test.observations, test.actions)
     ref = ensemble_heuristics(means[m.elites], stds[m.elites])
