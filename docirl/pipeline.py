@@ -37,10 +37,14 @@ class NotebookSpec:
     """A global notebook with datasets of its own in the budget (the ablation's): it gets the
     ``datasets`` parameter only when the user selected datasets, else it uses the budget's own
     (``Budget.dynamics_datasets``, ``Budget.ablation_datasets``)."""
+    every_used_dataset: bool = False
+    """A dataset notebook that runs on every dataset the selection uses, including the budget's own
+    datasets of the ``own_datasets`` notebooks (notebook 00 documents each dataset that any table uses)."""
 
 
 NOTEBOOKS: tuple[NotebookSpec, ...] = (
-    NotebookSpec("00_datasets", "dataset", "Datasets: source, size, returns, state statistics"),
+    NotebookSpec("00_datasets", "dataset", "Datasets: source, size, returns, state statistics",
+                 every_used_dataset=True),
     NotebookSpec("01_aleatoric_bounds", "global", "Theorems 1-4: closed forms of the aleatoric bound"),
     NotebookSpec("02_dynamics_models", "global", "Table I, Fig. 2, Fig. 3: DDM vs ensemble accuracy",
                  own_datasets=True),
@@ -98,6 +102,18 @@ def notebook_datasets(spec: NotebookSpec, budget: str, datasets: list[str]) -> l
     if spec.own_datasets and is_default_selection(budget, datasets):
         return None
     return list(datasets)
+
+
+def used_datasets(budget: str, datasets: list[str]) -> list[str]:
+    """Every dataset a selection touches: ``datasets`` plus, under the budget's default selection,
+    the budget's ``dynamics_datasets`` and ``ablation_datasets`` (in that order, without repeats)."""
+    from docirl.config import get_budget
+
+    out = list(datasets)
+    if is_default_selection(budget, datasets):
+        b = get_budget(budget)
+        out += [d for d in dict.fromkeys(b.dynamics_datasets + b.ablation_datasets) if d not in out]
+    return out
 
 
 def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device: str = "cpu") -> str:
@@ -200,7 +216,10 @@ def makefile(budget: str, datasets: list[str], device: str) -> str:
     """Make rules: each executed notebook depends on its source and on the package code."""
     outs, rules = [], []
     for spec in notebook_specs():
-        targets = datasets if spec.scope == "dataset" else [None]
+        if spec.scope == "global":
+            targets = [None]
+        else:
+            targets = used_datasets(budget, datasets) if spec.every_used_dataset else datasets
         for ds in targets:
             out = os.path.relpath(output_path(spec, budget, ds, datasets), REPO_ROOT)
             outs.append(out)

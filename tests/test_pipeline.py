@@ -102,6 +102,11 @@ def test_ablation_keeps_its_own_datasets_unless_the_user_selects_some():
     dynamics = pipeline._spec("02_dynamics_models")
     assert pipeline.notebook_datasets(dynamics, "cpu", list(cpu.datasets)) is None
     assert {d.split("-")[0] for d in cpu.dynamics_datasets} == {"hopper", "halfcheetah", "walker2d", "ant"}
+    # notebook 00 documents those datasets too; the per-dataset analyses stay on the selection
+    rules = pipeline.makefile("cpu", list(cpu.datasets), "cpu").splitlines()[0]
+    assert "reports/cpu/notebooks/00_datasets-walker2d-medium-v2.ipynb" in rules
+    assert "03_uncertainty-walker2d-medium-v2" not in rules
+    assert pipeline.used_datasets("cpu", ["hopper-medium-v2"]) == ["hopper-medium-v2"]
     # every other global notebook gets the selection as it is
     comparison = pipeline._spec("05_irl_comparison")
     assert pipeline.notebook_datasets(comparison, "cpu", list(cpu.datasets)) == list(cpu.datasets)

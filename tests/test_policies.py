@@ -145,7 +145,7 @@ def test_select_pinned_medium(tmp_path):
 
 
 def test_select_cli_keep_medium_leaves_the_medium_files_alone(tmp_path):
-    run = _fake_run(tmp_path, {s: FAKE[s] for s in (20, 40)})
+    run = _fake_run(tmp_path, {s: FAKE[s] for s in (10, 20, 40)})
     cli = [sys.executable, "-m", "docirl.policies.select", "--task", "hopper", "--run", str(run),
            "--episodes", "1", "--report-episodes", "1", "--assets", str(tmp_path / "a")]
     missing = subprocess.run(cli + ["--keep-medium"], capture_output=True, text=True)
@@ -156,6 +156,11 @@ def test_select_cli_keep_medium_leaves_the_medium_files_alone(tmp_path):
     assert "hopper/medium: kept the committed step 20" in out.stdout
     assert (tmp_path / "a/hopper/medium.json").read_bytes() == medium  # datasets keyed on it stay valid
     assert json.loads(medium)["fraction_of_expert"] == pytest.approx(72 / 231, abs=0.1)
+    # an early provisional pick outside the bounds is written with a warning; keeping it is refused
+    early = subprocess.run(cli + ["--provisional", "--medium-step", "10"], capture_output=True, text=True, check=True)
+    assert "warning: hopper/medium is" in early.stdout
+    kept = subprocess.run(cli + ["--keep-medium", "--provisional"], capture_output=True, text=True)
+    assert kept.returncode != 0 and "no medium snapshot within" in kept.stderr
     assert json.loads((tmp_path / "a/hopper/expert.json").read_text())["provisional"] is True
 
 

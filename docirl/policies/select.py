@@ -283,7 +283,7 @@ def main(argv=None) -> None:
     parser.add_argument("--assets", default=str(ASSETS_DIR), help="assets folder to write into")
     parser.add_argument("--medium-step", type=int, default=None,
                         help="pin the medium to this snapshot step (with --provisional: even outside the "
-                             "bounds of the current expert; the final --keep-medium selection checks them)")
+                             "bounds of the current expert; a later --keep-medium selection checks them)")
     parser.add_argument("--keep-medium", action="store_true",
                         help="pin the medium to the committed one in --assets and leave its files untouched "
                              "(so the datasets rolled out with it stay valid); only the expert is rewritten")
@@ -299,8 +299,9 @@ def main(argv=None) -> None:
         if not medium_info.is_file():
             parser.error(f"--keep-medium: {medium_info} does not exist (no committed medium policy)")
         medium_step = int(_read_json(medium_info)["training_steps"])
-    # a provisional pinned medium may lie outside the bounds of a still-training expert
-    check_bounds = not (args.provisional and medium_step is not None)
+    # an early provisional --medium-step pick may lie outside the bounds of a still-training expert;
+    # --keep-medium (the later re-selection of the expert) always checks them
+    check_bounds = not (args.provisional and args.medium_step is not None)
     picks = select_policies(args.task, args.run, args.episodes, args.report_episodes,
                             args.expert_candidates, args.medium_candidates, medium_step=medium_step,
                             check_medium_bounds=check_bounds)
