@@ -12,6 +12,8 @@ BUDGET ?= cpu
 DATASETS ?=
 DEVICE ?= cpu
 PKG_SOURCES := $(shell find docirl -name '*.py' -not -path '*/__pycache__/*' 2>/dev/null) pyproject.toml
+# the behaviour policies' JSONs: new policies mean new stand-in data, so every report is redone
+POLICY_ASSETS := $(wildcard docirl/policies/assets/*/*.json)
 empty :=
 space := $(empty) $(empty)
 # one rules file per (budget, datasets, device) selection, so changing DATASETS regenerates the rules

@@ -213,7 +213,9 @@ def execute_committed(stem: str) -> str:
 
 
 def makefile(budget: str, datasets: list[str], device: str) -> str:
-    """Make rules: each executed notebook depends on its source and on the package code."""
+    """Make rules: each executed notebook depends on its source, the package code, the behaviour
+    policies (new policies, new stand-in data) and the venv stamp. The stamp is what makes a fresh
+    clone recompute: its committed reports are as old as its checkout, the venv it builds is newer."""
     outs, rules = [], []
     for spec in notebook_specs():
         if spec.scope == "global":
@@ -225,7 +227,7 @@ def makefile(budget: str, datasets: list[str], device: str) -> str:
             outs.append(out)
             ds_arg = f" --dataset {ds}" if ds else ""
             rules.append(
-                f"{out}: notebooks/{spec.stem}.ipynb $(PKG_SOURCES) | $(VENV_STAMP)\n"
+                f"{out}: notebooks/{spec.stem}.ipynb $(PKG_SOURCES) $(POLICY_ASSETS) $(VENV_STAMP)\n"
                 f"\t$(PY) -m docirl.pipeline run {spec.stem} --budget {budget}{ds_arg} "
                 f"--datasets \"{' '.join(datasets)}\" --device {device}\n"
             )

@@ -83,7 +83,9 @@ def test_makefile_rules_cover_every_notebook_and_dataset():
             assert f"reports/cpu/notebooks/{spec.stem}-halfcheetah-medium-v2.ipynb" in outs
         else:
             assert f"reports/cpu/notebooks/{spec.stem}.ipynb" in outs
-    assert "$(PKG_SOURCES)" in text
+    assert "$(PKG_SOURCES)" in text and "$(POLICY_ASSETS)" in text
+    # a normal (not order-only) prerequisite: a fresh clone's new venv makes its committed reports stale
+    assert "| $(VENV_STAMP)" not in text and "$(VENV_STAMP)" in text
     # a non-default selection gives global notebooks their own targets
     custom = pipeline.makefile("cpu", ["hopper-medium-v2"], "cpu").splitlines()[0]
     for spec in pipeline.notebook_specs():
