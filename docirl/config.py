@@ -45,6 +45,10 @@ class Budget:
     ablation_seeds: tuple[int, ...] = (0,)
     """Seeds of the ablation runs."""
 
+    def table1_datasets(self) -> tuple[str, ...]:
+        """The datasets notebook 02 (Table I, Fig. 2, Fig. 3) runs on by default."""
+        return self.dynamics_datasets or self.datasets
+
 
 ALL_DATASETS: tuple[str, ...] = tuple(
     f"{task}-{level}-v2"

@@ -106,13 +106,13 @@ def notebook_datasets(spec: NotebookSpec, budget: str, datasets: list[str]) -> l
 
 def used_datasets(budget: str, datasets: list[str]) -> list[str]:
     """Every dataset a selection touches: ``datasets`` plus, under the budget's default selection,
-    the budget's ``dynamics_datasets`` and ``ablation_datasets`` (in that order, without repeats)."""
+    the budget's Table I and ablation datasets (in that order, without repeats)."""
     from docirl.config import get_budget
 
     out = list(datasets)
     if is_default_selection(budget, datasets):
         b = get_budget(budget)
-        out += [d for d in dict.fromkeys(b.dynamics_datasets + b.ablation_datasets) if d not in out]
+        out += [d for d in dict.fromkeys(b.table1_datasets() + b.ablation_datasets) if d not in out]
     return out
 
 

@@ -49,6 +49,8 @@ REPORT_SEED = 30_000
 # defaults of ``select_policies`` and the command line (the module docstring says why these)
 DEFAULT_EPISODES, DEFAULT_REPORT_EPISODES = 30, 50
 DEFAULT_EXPERT_CANDIDATES, DEFAULT_MEDIUM_CANDIDATES = 10, 5
+MEDIUM_LOW, MEDIUM_HIGH = 0.25, 0.5
+"""The medium's return as a fraction of the expert's (the issue's window around D4RL's 1/3)."""
 
 
 class SelectionError(RuntimeError):
@@ -127,8 +129,8 @@ def select_policies(
     report_episodes: int = DEFAULT_REPORT_EPISODES,
     expert_candidates: int = DEFAULT_EXPERT_CANDIDATES,
     medium_candidates: int = DEFAULT_MEDIUM_CANDIDATES,
-    medium_low: float = 0.25,
-    medium_high: float = 0.5,
+    medium_low: float = MEDIUM_LOW,
+    medium_high: float = MEDIUM_HIGH,
     medium_step: Optional[int] = None,
     check_medium_bounds: bool = True,
 ) -> dict[str, Pick]:
@@ -142,6 +144,8 @@ def select_policies(
     """
     if episodes < 1 or report_episodes < 1 or expert_candidates < 1 or medium_candidates < 1:
         raise ValueError("select_policies: episodes, report_episodes and candidate counts must be >= 1")
+    if not check_medium_bounds and medium_step is None:
+        raise ValueError("select_policies: check_medium_bounds=False needs a pinned medium_step")
     curve, snaps = read_curve(run_dir), snapshots(run_dir)
     steps = [s for s in snaps if s in curve]
     if len(steps) < 2:
@@ -168,8 +172,6 @@ def select_policies(
     else:
         candidates = sorted((s for s in steps if s != expert), key=lambda s: abs(curve[s] - target))
         candidates = candidates[:medium_candidates]
-    if not check_medium_bounds and medium_step is None:
-        raise ValueError("select_policies: check_medium_bounds=False needs a pinned medium_step")
     tried = {s: score(s) for s in candidates}
     fitting = {s: r for s, r in tried.items()
                if not check_medium_bounds or medium_low * expert_ret <= r <= medium_high * expert_ret}
@@ -249,7 +251,7 @@ def _read_json(path: Path) -> dict:
         return json.load(f)
 
 
-def prune_snapshots(run_dir: Union[str, Path], fraction: float = 0.25) -> list[Path]:
+def prune_snapshots(run_dir: Union[str, Path], fraction: float = MEDIUM_LOW) -> list[Path]:
     """Delete snapshots whose curve return is below ``fraction`` × the best curve return so far.
 
     The expert can only get better as training goes on, so such snapshots can never become a
@@ -309,9 +311,9 @@ def main(argv=None) -> None:
         picks.pop("medium")
     infos = write_assets(args.task, args.run, picks, args.provisional, args.assets)
     for level, info in infos.items():
-        if "fraction_of_expert" in info and not 0.25 <= info["fraction_of_expert"] <= 0.5:
+        if "fraction_of_expert" in info and not MEDIUM_LOW <= info["fraction_of_expert"] <= MEDIUM_HIGH:
             print(f"warning: {args.task}/medium is {info['fraction_of_expert']:.0%} of the provisional "
-                  "expert's return, outside [25%, 50%]")
+                  f"expert's return, outside [{MEDIUM_LOW:.0%}, {MEDIUM_HIGH:.0%}]")
         print(f"{args.task}/{level}: step {info['training_steps']}, return "
               f"{info['return_mean']:.1f} ± {info['return_std']:.1f} ({info['eval_episodes']} episodes)"
               f"{' [provisional]' if args.provisional else ''}")

@@ -14,9 +14,9 @@
 # because s' ≈ s inflates it, also over flattened Δs = s' − s. Mean ± std over seeds.
 # The paper's numbers are on D4RL; ours are on the data source printed below.
 #
-# **Datasets.** The budget's `dynamics_datasets`: at `cpu` the medium datasets of all four
-# environments (fitting is cheap next to IRL), at `smoke` hopper only. The NFE sweep and the s'/Δs
-# comparison use the first of them.
+# **Datasets.** The budget's `dynamics_datasets`, else its `datasets` (`Budget.table1_datasets()`):
+# at `cpu` the medium datasets of all four environments (fitting is cheap next to IRL), at `smoke`
+# hopper only. The NFE sweep and the s'/Δs comparison use the first of them.
 
 # %% tags=["parameters"]
 dataset = "hopper-medium-v2"
@@ -24,7 +24,7 @@ budget = "smoke"
 seeds = None
 device = "cpu"
 out_dir = None
-datasets = None               # None: the budget's dynamics_datasets (else [dataset])
+datasets = None               # None: the budget's Table I datasets
 results_dir = None            # None: <repo>/results
 
 # %%
@@ -46,7 +46,7 @@ from docirl.runs import dynamics_dir
 plots.set_style()
 cfg = get_budget(budget)
 seeds = list(cfg.seeds) if seeds is None else list(seeds)
-datasets = list(datasets or cfg.dynamics_datasets or [dataset])
+datasets = list(datasets or cfg.table1_datasets())
 out_dir = reporting.resolve_out_dir(out_dir, budget)
 results = reporting.results_root(results_dir)
 KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}
