@@ -118,17 +118,23 @@ def used_datasets(budget: str, datasets: list[str]) -> list[str]:
 
 def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device: str = "cpu") -> str:
     """Execute one notebook with papermill; the output appears only when execution succeeded."""
-    import papermill
-
     spec = _spec(stem)
     if spec.scope == "dataset" and not dataset:
         raise ValueError(f"notebook {stem} runs per dataset: pass --dataset")
-    out = output_path(spec, budget, dataset, datasets)
-    os.makedirs(os.path.dirname(out), exist_ok=True)
-    tmp = out[: -len(".ipynb")] + ".partial.ipynb"
     params = {"budget": budget, "device": device, "out_dir": report_dir(budget),
               "dataset": dataset or datasets[0], "datasets": notebook_datasets(spec, budget, datasets)}
-    papermill.execute_notebook(source_path(stem), tmp, parameters=params, kernel_name="python3",
+    return execute(stem, output_path(spec, budget, dataset, datasets), params)
+
+
+def execute(stem: str, out: str, parameters: dict) -> str:
+    """Execute ``notebooks/<stem>.ipynb`` with papermill ``parameters`` into ``out`` (stripped).
+    ``out`` appears only when execution succeeded; a failed run leaves ``<out>.partial.ipynb``
+    with the traceback and raises papermill's ``PapermillExecutionError``."""
+    import papermill
+
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    tmp = out[: -len(".ipynb")] + ".partial.ipynb"
+    papermill.execute_notebook(source_path(stem), tmp, parameters=parameters, kernel_name="python3",
                                cwd=os.path.join(REPO_ROOT, "notebooks"), progress_bar=False)
     strip(tmp)
     os.replace(tmp, out)
@@ -201,15 +207,7 @@ def build(source: str, out: str | None = None) -> str:
 def execute_committed(stem: str) -> str:
     """Execute ``notebooks/<stem>.ipynb`` in place at its default (smoke) parameters, stripped:
     this is the version committed and compared by nbval."""
-    import papermill
-
-    path = source_path(stem)
-    tmp = path[: -len(".ipynb")] + ".partial.ipynb"
-    papermill.execute_notebook(path, tmp, kernel_name="python3", progress_bar=False,
-                               cwd=os.path.join(REPO_ROOT, "notebooks"))
-    strip(tmp)
-    os.replace(tmp, path)
-    return path
+    return execute(stem, source_path(stem), {})
 
 
 def makefile(budget: str, datasets: list[str], device: str) -> str:

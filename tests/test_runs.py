@@ -17,7 +17,7 @@ from irl_helpers import DriftModel, random_hopper, tiny_ddm  # noqa: E402
 from docirl.data.transitions import Transitions  # noqa: E402
 from docirl.irl.clare import CLARE  # noqa: E402
 from docirl.irl.dynamics_cache import load_or_train_dynamics  # noqa: E402
-from docirl.irl.methods import method_config  # noqa: E402
+from docirl.irl.methods import METHODS, build_learner, method_config  # noqa: E402
 from docirl.irl.mlirl import MLIRL  # noqa: E402
 from docirl.runs import blind, run_dir, run_experiment, run_experiments  # noqa: E402
 
@@ -119,11 +119,11 @@ def _with_rewards(t: Transitions, rewards) -> Transitions:
                        t.terminals, t.timeouts, meta=dict(t.meta))
 
 
-@pytest.mark.parametrize("method", ["mlirl", "clare"])
+@pytest.mark.parametrize("method", sorted(METHODS))
 def test_learner_numbers_do_not_depend_on_the_rewards_column(method, data, expert):
-    """Rewards NaN, garbage or true: identical training numbers, all finite."""
+    """Every method of Tables II and III: rewards NaN, garbage or true give identical training
+    numbers, all finite."""
     mc = method_config(method, DATASET, "smoke")
-    cls = MLIRL if method == "mlirl" else CLARE
     rng = np.random.default_rng(0)
     runs = []
     for fill in ("true", "nan", "garbage"):
@@ -133,7 +133,7 @@ def test_learner_numbers_do_not_depend_on_the_rewards_column(method, data, exper
             d, e = blind(data), blind(expert)
         else:
             d, e = (_with_rewards(t, rng.normal(0, 1e3, len(t))) for t in (data, expert))
-        learner = cls(d, e, DriftModel(), "hopper", mc.learner, seed=3)
+        learner = build_learner(mc, d, e, DriftModel(), "hopper", seed=3)
         runs.append([learner.step() for _ in range(2)])
         runs[-1].append({k: float(v.abs().sum()) for k, v in learner.sac.actor.state_dict().items()})
     clean = [[{k: v for k, v in m.items() if not k.startswith("time_")} for m in r] for r in runs]

@@ -16,6 +16,7 @@ from docirl.config import ALL_DATASETS, Budget, get_budget
 from docirl.data.d4rl import d4rl_dataset_dir, d4rl_filename, find_d4rl_file, read_hdf5
 from docirl.data.generate import generate_standin, standin_demonstrations
 from docirl.data.minari_source import load_minari, minari_available, minari_ids
+from docirl.data.stats import policy_infos
 from docirl.data.transitions import Transitions
 from docirl.envs import TASKS, get_task
 
@@ -88,9 +89,8 @@ def load_dataset(
 
 
 def _standin_description(name: str, data: Transitions) -> str:
-    infos = data.meta.get("policy_info", {})
-    infos = infos if data.meta.get("level") == "medium-expert" else {data.meta.get("level"): infos}
-    provisional = any(isinstance(i, dict) and i.get("provisional") for i in infos.values())
+    infos = policy_infos(data.meta) or {data.meta.get("level"): {}}
+    provisional = any(i.get("provisional") for i in infos.values())
     return (f"built-in stand-in for {name}: {len(data)} transitions rolled out in "
             f"{get_task(data.meta['task']).gym_id} by docirl's {data.meta['level']} behaviour "
             f"polic{'ies' if len(infos) > 1 else 'y'}{' (provisional)' if provisional else ''}, "

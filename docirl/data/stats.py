@@ -38,6 +38,29 @@ def state_statistics(data: Transitions):
     return df
 
 
+def policy_infos(meta: dict) -> dict[str, dict]:
+    """The behaviour policies behind a stand-in dataset, by level: ``{"medium": info}``,
+    ``{"expert": info}`` or, for medium-expert (the union of both), ``{"medium": ..., "expert": ...}``.
+    Empty for data without ``policy_info`` (D4RL and Minari files)."""
+    info = meta.get("policy_info") or {}
+    if not isinstance(info, dict):
+        return {}
+    if info and all(isinstance(v, dict) for v in info.values()):  # medium-expert: one per level
+        return {str(level): dict(v) for level, v in info.items()}
+    return {str(meta.get("level", "behaviour")): dict(info)} if info else {}
+
+
+def behaviour_returns(data: Transitions) -> dict[str, float]:
+    """Measured evaluation return of each behaviour policy that produced ``data`` (for reference
+    lines in notebook 00), labelled by level; policies without a recorded return are left out, and
+    data from D4RL or Minari files (no ``policy_info``) give ``{}``."""
+    out = {}
+    for level, info in policy_infos(data.meta).items():
+        if isinstance(info.get("return_mean"), (int, float)):
+            out[f"{level} behaviour policy (eval)"] = float(info["return_mean"])
+    return out
+
+
 def source_label(data: Transitions) -> str:
     """A human-readable data-source label for reports: never calls a stand-in D4RL."""
     meta = data.meta
@@ -47,9 +70,7 @@ def source_label(data: Transitions) -> str:
     if source == "minari":
         return f"Minari ({meta.get('name', '')})"
     if source == "standin":
-        info = meta.get("policy_info") or {}
-        infos = list(info.values()) if info and all(isinstance(v, dict) for v in info.values()) else [info]
-        provisional = any(i.get("provisional") for i in infos if isinstance(i, dict))
+        provisional = any(i.get("provisional") for i in policy_infos(meta).values())
         return ("docirl stand-in, Gymnasium MuJoCo v5 (not D4RL)"
                 + ("; provisional behaviour policies" if provisional else ""))
     return str(source)

@@ -12,7 +12,9 @@
 #    (medium ≈ 1/3 of the expert's return, medium-expert = both), different physics version and policies.
 #
 # This notebook shows, for one dataset: where it came from, its size, the returns of its trajectories,
-# its state statistics, and the behaviour policy that produced it (for the stand-in).
+# its state statistics, and the behaviour policy that produced it (for the stand-in). A
+# medium-expert dataset is the union of two policies' data, so it has two behaviour policies: both
+# returns are drawn as reference lines. Files from D4RL or Minari carry no policy of docirl's.
 # The rewards are read here for *description only*; the IRL learners never see them.
 
 # %% tags=["parameters"]
@@ -30,7 +32,7 @@ import pandas as pd
 from docirl import envs, plots, reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
-from docirl.data.stats import source_label, state_statistics, summary
+from docirl.data.stats import behaviour_returns, source_label, state_statistics, summary
 
 plots.set_style()
 cfg = get_budget(budget)
@@ -56,10 +58,8 @@ for key in ("trajectories", "terminals", "timeouts", "mean_length"):  # depend o
 
 # %%
 returns = data.episode_returns()
-reference = {"D4RL random": envs.get_task(task).ref_min_score, "D4RL expert": envs.get_task(task).ref_max_score}
-policy_info = data.meta.get("policy_info")
-if policy_info:
-    reference["behaviour policy (eval)"] = policy_info["return_mean"]
+reference = {"D4RL random": envs.get_task(task).ref_min_score, "D4RL expert": envs.get_task(task).ref_max_score,
+             **behaviour_returns(data)}  # stand-in only: one line per behaviour policy (two for medium-expert)
 fig = plots.return_histogram(returns, f"{dataset} ({data.meta['source']})", reference)
 reporting.save_figure(fig, f"returns-{dataset}", out_dir, meta)
 print(f"return {returns.mean():.1f} ± {returns.std():.1f} over {len(returns)} trajectories; "

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import os
+import sys
 
 import numpy as np
 import pytest
@@ -13,6 +15,9 @@ from docirl.config import get_budget
 from docirl.data.transitions import Transitions
 from docirl.envs import get_task
 from docirl.rl.sac import TanhGaussianActor
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # pytest's import mode may not add it
+from data_builders import synthetic_arrays  # noqa: E402
 
 
 class RandomPolicy:
@@ -80,26 +85,6 @@ def random_policies(monkeypatch):
 def tiny_budget():
     """The smoke budget with 300-transition stand-ins (keeps rollouts well under a second)."""
     return dataclasses.replace(get_budget("smoke"), name="tiny", dataset_transitions=300)
-
-
-def synthetic_arrays(task: str, n: int = 50, episode_len: int = 10, obs_dim: int | None = None,
-                     seed: int = 0) -> dict[str, np.ndarray]:
-    """D4RL-schema arrays with trajectories of ``episode_len`` rows (timeouts) and continuous
-    next states (next_observations[i] == observations[i + 1] inside a trajectory)."""
-    spec = get_task(task)
-    rng = np.random.default_rng(seed)
-    width = obs_dim or spec.obs_dim
-    states = rng.standard_normal((n + 1, width)).astype(np.float32)
-    timeouts = np.zeros(n, bool)
-    timeouts[episode_len - 1 :: episode_len] = True
-    return {
-        "observations": states[:-1],
-        "actions": rng.uniform(-1, 1, (n, spec.act_dim)).astype(np.float32),
-        "next_observations": states[1:],
-        "rewards": rng.standard_normal(n).astype(np.float32),
-        "terminals": np.zeros(n, bool),
-        "timeouts": timeouts,
-    }
 
 
 def synthetic_transitions(task: str, **kwargs) -> Transitions:

@@ -7,15 +7,9 @@ import numpy as np
 import pytest
 
 import docirl.data.d4rl as d4rl
+from data_builders import write_d4rl_file as _write_raw  # tests/data/ is on sys.path (conftest)
+
 from docirl.data import DatasetFormatError, Transitions, load_dataset, read_hdf5, write_hdf5
-
-
-def _write_raw(path, arrays, drop=()):
-    with h5py.File(path, "w") as f:
-        for k, v in arrays.items():
-            if k not in drop:
-                f.create_dataset(k, data=v)
-    return path
 
 
 def test_file_names_follow_d4rl():

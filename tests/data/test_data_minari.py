@@ -2,43 +2,11 @@
 
 from __future__ import annotations
 
-import warnings
-
-import gymnasium as gym
-import minari
 import numpy as np
 import pytest
-from minari.data_collector import EpisodeBuffer
+from data_builders import make_minari as _make_minari  # tests/data/ is on sys.path (conftest)
 
 from docirl.data import MinariDatasetNotFound, load_dataset, resolve_source
-from docirl.envs import get_task
-
-
-def _episode(rng, i, steps, obs_dim, act_dim, terminated=False, truncated=False):
-    return EpisodeBuffer(
-        id=i,
-        observations=rng.standard_normal((steps + 1, obs_dim)).astype(np.float32),
-        actions=rng.uniform(-1, 1, (steps, act_dim)).astype(np.float32),
-        rewards=list(rng.standard_normal(steps)),
-        terminations=[False] * (steps - 1) + [terminated],
-        truncations=[False] * (steps - 1) + [truncated],
-    )
-
-
-def _make_minari(task, part, lengths, flags, obs_dim=None, seed=0):
-    """Create ``mujoco/<task>/<part>-v0`` in the (temporary) local store; returns the buffers."""
-    spec = get_task(task)
-    width = obs_dim or spec.obs_dim
-    rng = np.random.default_rng(seed)
-    buffers = [_episode(rng, i, n, width, spec.act_dim, *f) for i, (n, f) in enumerate(zip(lengths, flags))]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # minari warns about missing author / permalink metadata
-        minari.create_dataset_from_buffers(
-            f"mujoco/{task}/{part}-v0", buffers,
-            observation_space=gym.spaces.Box(-np.inf, np.inf, (width,), np.float32),
-            action_space=gym.spaces.Box(-1, 1, (spec.act_dim,), np.float32),
-        )
-    return buffers
 
 
 def test_minari_episodes_become_transitions():

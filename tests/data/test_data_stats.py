@@ -1,6 +1,6 @@
 import numpy as np
 
-from docirl.data.stats import source_label, state_statistics, summary
+from docirl.data.stats import behaviour_returns, policy_infos, source_label, state_statistics, summary
 from docirl.data.transitions import Transitions
 
 
@@ -25,3 +25,19 @@ def test_source_label_never_calls_a_standin_d4rl():
                                                                       "expert": {"provisional": True}}}))
     assert "provisional" in mixed
     assert source_label(_data({"source": "d4rl", "path": "/x/hopper_medium-v2.hdf5"})) == "D4RL (hopper_medium-v2.hdf5)"
+
+
+def test_behaviour_returns_one_line_per_behaviour_policy():
+    single = _data({"source": "standin", "level": "expert",
+                    "policy_info": {"return_mean": 3259.5, "provisional": True}})
+    assert behaviour_returns(single) == {"expert behaviour policy (eval)": 3259.5}
+    # medium-expert is the union of two policies' data: one reference return each (no single one)
+    union = _data({"source": "standin", "level": "medium-expert",
+                   "policy_info": {"medium": {"return_mean": 1141.4}, "expert": {"return_mean": 3259.5}}})
+    assert behaviour_returns(union) == {"medium behaviour policy (eval)": 1141.4,
+                                        "expert behaviour policy (eval)": 3259.5}
+    assert set(policy_infos(union.meta)) == {"medium", "expert"}
+    # D4RL / Minari files have no policy_info; a policy without a measured return gives no line
+    assert behaviour_returns(_data({"source": "d4rl", "path": "/x/hopper_medium_expert-v2.hdf5"})) == {}
+    assert behaviour_returns(_data({"source": "standin", "level": "medium",
+                                    "policy_info": {"kind": "random-weights"}})) == {}

@@ -1,0 +1,79 @@
+"""The IRL learner never sees a reward it could learn from: not the dataset's (tests/test_runs.py,
+every method), and not the environment's, which the runner reads for evaluation only.
+
+Here the real environment's reward is replaced by noise during a whole run, evaluations included:
+if any part of it fed back into training (a best-iterate pick, early stopping, a reward term, a
+schedule keyed on returns), the learner's weights would differ from a run with the true reward.
+"""
+
+import csv
+import os
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "irl"))
+from irl_helpers import DriftModel, random_hopper  # noqa: E402
+
+import docirl.evaluate  # noqa: E402
+from docirl.runs import run_dir, run_experiment  # noqa: E402
+
+DATASET = "hopper-medium-v2"
+KW = dict(progress=False, overrides={"iterations": 3}, eval_every=1, eval_episodes=1)
+
+
+class NoisyReward(gym.Wrapper):
+    """The environment with its reward replaced by seeded noise (same observations and ends)."""
+
+    def __init__(self, env, seed: int):
+        super().__init__(env)
+        self.rng = np.random.default_rng(seed)
+
+    def step(self, action):
+        obs, _, terminated, truncated, info = self.env.step(action)
+        return obs, float(self.rng.normal(0.0, 100.0)), terminated, truncated, info
+
+
+@pytest.fixture(scope="module")
+def data():
+    return random_hopper(25, seed=1)
+
+
+@pytest.fixture(scope="module")
+def expert():
+    return random_hopper(5, seed=2, max_steps=40, scale=0.3)
+
+
+def _run(tmp_path, method, data, expert, noisy: bool, monkeypatch):
+    real_make_env = docirl.evaluate.make_env
+    if noisy:
+        monkeypatch.setattr(docirl.evaluate, "make_env", lambda task: NoisyReward(real_make_env(task), seed=7))
+    try:
+        summary = run_experiment(method, DATASET, "smoke", 0, str(tmp_path), dynamics=DriftModel(), data=data,
+                                 expert=expert, **KW)
+    finally:
+        monkeypatch.setattr(docirl.evaluate, "make_env", real_make_env)
+    d = run_dir(str(tmp_path), "smoke", DATASET, method, 0)
+    with open(os.path.join(d, "metrics.csv")) as f:
+        rows = list(csv.DictReader(f))
+    weights = [torch.load(os.path.join(d, f), weights_only=True) for f in ("reward.pt", "policy.pt")]
+    return summary, rows, weights
+
+
+@pytest.mark.parametrize("method", ["mlirl", "clare", "ours", "ours-literal", "mlirl+ddm", "clare+ddm+tsr"])
+def test_environment_reward_never_reaches_the_learner(tmp_path, method, data, expert, monkeypatch):
+    true_sum, true_rows, true_w = _run(tmp_path / "true", method, data, expert, False, monkeypatch)
+    noisy_sum, noisy_rows, noisy_w = _run(tmp_path / "noisy", method, data, expert, True, monkeypatch)
+    # the evaluation saw the noise (so the substitution took effect) ...
+    assert noisy_sum["final_return_mean"] != true_sum["final_return_mean"]
+    # ... and nothing the learner computed changed: weights bit-identical, training columns equal
+    for a, b in zip(true_w, noisy_w):
+        assert a.keys() == b.keys()
+        for k in a:
+            torch.testing.assert_close(a[k], b[k], rtol=0, atol=0)
+    training = lambda rows: [{k: v for k, v in r.items()  # noqa: E731
+                              if not k.startswith(("time_", "eval_", "reward_corr_policy"))} for r in rows]
+    assert training(true_rows) == training(noisy_rows)
