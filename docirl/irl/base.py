@@ -128,9 +128,11 @@ class ModelBasedIRL:
     def _randint(self, high: int, n: int) -> torch.Tensor:
         return torch.randint(high, (n,), generator=self.gen, device=self.gen.device).to(self.device)
 
-    def model_uncertainty(self, obs: torch.Tensor, act: torch.Tensor) -> dict[str, torch.Tensor]:
-        """``model.uncertainty`` in chunks of ``uncertainty_batch`` rows: dict of ``[B]``."""
-        kw = dict(self.config.uncertainty_kwargs)
+    def model_uncertainty(self, obs: torch.Tensor, act: torch.Tensor,
+                          kwargs: Optional[dict] = None) -> dict[str, torch.Tensor]:
+        """``model.uncertainty`` in chunks of ``uncertainty_batch`` rows: dict of ``[B]``; ``kwargs``
+        (default ``uncertainty_kwargs``) go to ``model.uncertainty``."""
+        kw = dict(self.config.uncertainty_kwargs if kwargs is None else kwargs)
         if self._unc_takes_generator:
             kw["generator"] = self.gen
         out: dict[str, list[torch.Tensor]] = {}

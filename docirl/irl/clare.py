@@ -17,12 +17,29 @@ so Σ_D w = n_low w+ + n_highE w- = 0 and z = 1 + mean_D(w) = 1 (when n_low > 0)
 Policy: SAC in the model (rollouts of horizon 5 from expert states), with the behaviour-cloning
 term 0.25 · (-log π(a_E | s_E)) in the actor loss and the correct critic target
 r + γ(1 - done)V(s') (CLARE's public code multiplies by ``done``; not reproduced).
+
+**Schedule (as published).** CLARE alternates 10 *outer* iterations, each a policy phase in the
+model followed by 5 reward steps; the first policy phase is short (20 policy epochs, the later ones
+500). docirl's loop is made of *rounds* (rollouts, then ``sac_updates_per_iteration`` SAC updates;
+``iterations`` rounds in all, so the model buffer is refreshed as in MOPO-style training instead
+of once per outer iteration). ``outer_iteration_ends`` splits the rounds into the 10 outer
+iterations in the proportion 20 : 500 : ... : 500 (at least one round each), and the reward phase
+runs at the end of each outer iteration only: 50 reward steps per run, as CLARE, whatever the budget.
+
+**Weights (as published).** CLARE's runs use as many diverse tuples as expert tuples (10k + 10k),
+so N_D / N_E = 2 and w- = -2. docirl's offline datasets are much larger than its demonstrations
+(100k vs 10k at the cpu budget), which would make w- = -11 (about -100 at the paper's scale):
+``diverse_tuples`` (None: N_E) draws that many tuples of the offline data, uniformly without
+replacement with the run's generator, as D_B. With a DDM the weights' U is estimated once per run with
+``weight_uncertainty_kwargs`` (more samples than the rollouts' cheap estimate, see
+``uncertainty_cv``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Mapping, Optional
 
 import torch
 
@@ -37,7 +54,20 @@ class CLAREConfig(ModelIRLConfig):
     """CLARE (defaults from REFERENCES §2)."""
 
     iterations: int = 10
-    """Outer iterations (CLARE: 10)."""
+    """Rounds of the loop (rollouts + ``sac_updates_per_iteration`` SAC updates each); they are split
+    into ``outer_iterations`` (see the module docstring). CLARE: 10 outer iterations."""
+    outer_iterations: int = 10
+    """CLARE's outer iterations (10), each ending with ``reward_updates_per_iteration`` reward steps;
+    capped at ``iterations`` (one round each)."""
+    first_outer_epochs: int = 20
+    """Policy epochs of CLARE's first outer iteration (20): its share of the rounds."""
+    later_outer_epochs: int = 500
+    """Policy epochs of each later outer iteration (500)."""
+    diverse_tuples: Optional[int] = None
+    """Tuples of the offline data that form D_B (None: as many as expert tuples, CLARE's 1:1)."""
+    weight_uncertainty_kwargs: dict = field(default_factory=dict)
+    """Arguments of ``model.uncertainty`` for the once-per-run weights (e.g. the DDM's ``K``, ``M``);
+    empty: ``uncertainty_kwargs``."""
     horizon: int = 5
     """Rollout horizon (CLARE: 5)."""
     start_states: str = "expert"
@@ -66,6 +96,36 @@ class CLAREConfig(ModelIRLConfig):
         super().__post_init__()
         if not 0.0 < self.u0 < 1.0:
             raise ValueError(f"CLAREConfig.u0 must be in (0, 1), got {self.u0}")
+        if self.outer_iterations < 1:
+            raise ValueError(f"CLAREConfig.outer_iterations must be >= 1, got {self.outer_iterations}")
+        if self.first_outer_epochs < 1 or self.later_outer_epochs < 1:
+            raise ValueError("CLAREConfig.first_outer_epochs and later_outer_epochs must be >= 1, got "
+                             f"{self.first_outer_epochs}, {self.later_outer_epochs}")
+        if self.diverse_tuples is not None and self.diverse_tuples < 1:
+            raise ValueError(f"CLAREConfig.diverse_tuples must be >= 1 or None, got {self.diverse_tuples}")
+
+
+def outer_iteration_ends(rounds: int, outer: int, first_epochs: int, later_epochs: int) -> list[int]:
+    """The round (1-based) after which each of CLARE's ``outer`` iterations ends: the ``rounds`` are
+    shared in proportion ``first_epochs : later_epochs : ... : later_epochs``, at least one round
+    each, the last ending at ``rounds``. E.g. (100, 10, 20, 500) -> [1, 12, 23, ..., 100]."""
+    if not 1 <= outer <= rounds:
+        raise ValueError(f"outer_iteration_ends: need 1 <= outer <= rounds, got outer={outer}, rounds={rounds}")
+    shares = [first_epochs] + [later_epochs] * (outer - 1)
+    total, ends, cum = sum(shares), [], 0
+    for i, share in enumerate(shares):
+        cum += share
+        end = max(math.ceil(rounds * cum / total - 1e-9), (ends[-1] if ends else 0) + 1)
+        ends.append(min(end, rounds - (outer - 1 - i)))  # leave a round for every later outer iteration
+    return ends
+
+
+def uncertainty_cv(estimates: torch.Tensor) -> float:
+    """Median over tuples of the coefficient of variation std/mean of repeated uncertainty
+    estimates ``[R, N]`` (R independent estimates of N tuples' u): how noisy one estimate is."""
+    if estimates.dim() != 2 or estimates.shape[0] < 2:
+        raise ValueError(f"uncertainty_cv: need estimates [R >= 2, N], got {tuple(estimates.shape)}")
+    return float((estimates.std(0) / estimates.mean(0).abs().clamp_min(1e-12)).median())
 
 
 def clare_weights(u: torch.Tensor, is_expert: torch.Tensor, u0: float) -> tuple[torch.Tensor, dict[str, float]]:
@@ -116,18 +176,30 @@ class CLARE(ModelBasedIRL):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        # D = D_E ∪ D_B: expert rows first
-        self.d_obs = torch.cat([self.expert["observations"], self.data["observations"]])  # [N_D, obs]
-        self.d_act = torch.cat([self.expert["actions"], self.data["actions"]])  # [N_D, act]
+        # D = D_E ∪ D_B: expert rows first; D_B is ``diverse_tuples`` rows of the offline data
+        n_e, n_data = self.expert["observations"].shape[0], self.data["observations"].shape[0]
+        n_b = min(n_data, self.config.diverse_tuples or n_e)
+        pick = torch.randperm(n_data, generator=self.gen, device=self.gen.device)[:n_b].to(self.device)
+        self.d_obs = torch.cat([self.expert["observations"], self.data["observations"][pick]])  # [N_D, obs]
+        self.d_act = torch.cat([self.expert["actions"], self.data["actions"][pick]])  # [N_D, act]
         self.d_is_expert = torch.zeros(self.d_obs.shape[0], dtype=torch.bool, device=self.device)
-        self.d_is_expert[: self.expert["observations"].shape[0]] = True
+        self.d_is_expert[:n_e] = True
+        self.outer_ends = outer_iteration_ends(self.config.iterations,
+                                               min(self.config.outer_iterations, self.config.iterations),
+                                               self.config.first_outer_epochs, self.config.later_outer_epochs)
         self.weights: torch.Tensor | None = None
         self.weight_info: dict[str, float] = {}
 
+    def weight_u(self) -> torch.Tensor:
+        """One estimate of u ``[N_D]`` for the weights (``weight_uncertainty``, with
+        ``weight_uncertainty_kwargs`` samples)."""
+        kw = self.config.weight_uncertainty_kwargs or self.config.uncertainty_kwargs
+        return uncertainty_u(self.model_uncertainty(self.d_obs, self.d_act, kwargs=kw),
+                             self.config.weight_uncertainty)
+
     def compute_weights(self) -> tuple[torch.Tensor, dict[str, float]]:
-        """The fixed weights of D from the model's uncertainty (``weight_uncertainty``)."""
-        u = uncertainty_u(self.model_uncertainty(self.d_obs, self.d_act), self.config.weight_uncertainty)
-        return clare_weights(u, self.d_is_expert, self.config.u0)
+        """The fixed weights of D from the model's uncertainty (``weight_u``)."""
+        return clare_weights(self.weight_u(), self.d_is_expert, self.config.u0)
 
     def prepare(self) -> dict[str, float]:
         out = super().prepare()
@@ -136,9 +208,12 @@ class CLARE(ModelBasedIRL):
         return {**out, **{f"clare_{k}": v for k, v in self.weight_info.items()}}
 
     def reward_phase(self) -> dict[str, float]:
+        """CLARE's reward steps, at the end of each outer iteration only (``outer_ends``)."""
         cfg, n = self.config, self.config.reward_batch_size
+        if self.iteration + 1 not in self.outer_ends:
+            return {}
         z = self.weight_info["z"]
-        metrics: dict[str, float] = {}
+        metrics: dict[str, float] = {"outer_iteration": float(self.outer_ends.index(self.iteration + 1) + 1)}
         for _ in range(cfg.reward_updates_per_iteration):
             mb = self.buffer.sample(n, self.gen)
             jd = self._randint(self.d_obs.shape[0], n)

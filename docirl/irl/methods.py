@@ -4,6 +4,7 @@
 name                       learner  model     conservative terms
 =========================  =======  ========  =================================================
 ``mlirl``                  ML-IRL   ensemble  λ u (u per dataset from the public configs)
+``mlirl+bc``               ML-IRL   ensemble  λ u; BC (the control for the BC term, see below)
 ``clare``                  CLARE    ensemble  CLARE's reward weights from max_k ||σ_k||
 ``mlirl+ddm``              ML-IRL   DDM       δ U, U = U_aleatoric + U_epistemic (Eq. 8, η = 0); BC
 ``ours-<tsr>``             ML-IRL   DDM       δ U + η Z (Eq. 8-9), the paper's method; BC
@@ -19,7 +20,9 @@ sampler (speed, REFERENCES §3).
 
 **BC term (a docirl addition, not in the paper).** ML-IRL's SAC gets CLARE's behaviour-cloning
 term (weight ``DDM_BC_WEIGHT`` = 0.25 on -log π(a_E|s_E) of expert pairs) whenever its model is
-the DDM (``mlirl+ddm``, ``ours-*``); the ensemble ``mlirl`` keeps the public ML-IRL's SAC. Why:
+the DDM (``mlirl+ddm``, ``ours-*``); the ensemble ``mlirl`` keeps the public ML-IRL's SAC, and
+``mlirl+bc`` (ensemble + the same BC term, a docirl control) makes each step of Tables II / III
+change one thing: mlirl -> mlirl+bc is the BC term, mlirl+bc -> mlirl+ddm the model. Why BC:
 the DDM's U does not see off-data *actions*. Measured at the cpu budget on halfcheetah-medium-v2
 (notebook 03, ``uncertainty-ood``): on random actions the DDM's error doubles while its epistemic
 term rises 1.08x and its aleatoric term falls (0.79x); the ensemble's variance rises 1.44x. On
@@ -31,6 +34,15 @@ evaluations between -12 and 1005). With the term (δ = 1, seed 0) the evaluation
 back to 1292 by iteration 100, final 1324 ± 1420 (10 episodes): clearly above random, and the late
 decline that the ensemble ML-IRL also shows (2240 at iteration 80, 1660 at 100) remains. The same
 BC weight lets CLARE + DDM reach 4457.
+
+CLARE follows its own paper's schedule (``docirl.irl.clare``): 10 outer iterations of 5 reward steps
+(50 in all), the first outer iteration 20/500 of the others, and D_B as large as D_E (w- = -2); its
+rounds (rollouts + SAC updates) number the budget's ``irl_iterations``, so it gets the same SAC
+updates as ML-IRL on every dataset but Walker2d (ML-IRL: twice as many, from the public configs).
+With the DDM, CLARE's once-per-run weights use K = M = 8 samples (cpu and paper budgets; the
+rollouts' penalties keep the cheap K = M = 2 / 4). Before 2026-12-15 CLARE ran on ML-IRL's
+schedule (5 reward steps in every one of its 100 rounds at cpu: 500) with D_B = the whole dataset:
+the committed cpu Tables II / III CLARE cells come from that version.
 
 Budgets: ``paper`` uses the public ML-IRL settings (50k branches per iteration, 1000 SAC updates,
 3 x 256 SAC); ``cpu`` keeps each dataset's horizon and penalty but rolls out about 5k model
@@ -99,12 +111,14 @@ class MethodSpec:
 def _specs() -> dict[str, MethodSpec]:
     out = {
         "mlirl": MethodSpec("mlirl", "mlirl", "ensemble", None, "Offline ML-IRL (ensemble)"),
+        "mlirl+bc": MethodSpec("mlirl+bc", "mlirl", "ensemble", None,
+                               "Offline ML-IRL (ensemble) + BC: control, docirl"),
         "clare": MethodSpec("clare", "clare", "ensemble", None, "CLARE (ensemble)"),
-        "mlirl+ddm": MethodSpec("mlirl+ddm", "mlirl", "ddm", None, "Offline ML-IRL + DDM (δU)"),
+        "mlirl+ddm": MethodSpec("mlirl+ddm", "mlirl", "ddm", None, "Offline ML-IRL + DDM (δU) + BC"),
         "clare+ddm": MethodSpec("clare+ddm", "clare", "ddm", None, "CLARE + DDM (weights from U)"),
     }
     for o in TSR_ORIENTATIONS:
-        out[f"ours-{o}"] = MethodSpec(f"ours-{o}", "mlirl", "ddm", o, f"Ours: ML-IRL + DDM + U + TSR ({o})")
+        out[f"ours-{o}"] = MethodSpec(f"ours-{o}", "mlirl", "ddm", o, f"Ours: ML-IRL + DDM + U + TSR ({o}) + BC")
         out[f"clare+ddm+tsr-{o}"] = MethodSpec(f"clare+ddm+tsr-{o}", "clare", "ddm", o,
                                                f"CLARE + DDM + TSR ({o})")
     return out
@@ -155,13 +169,14 @@ def _scale(b: Budget, horizon: int) -> dict[str, Any]:
     if b.name == "smoke":
         h = min(horizon, 5)
         return dict(horizon=h, rollout_batch=max(1, 256 // h), sac_updates=8, sac_hidden=(32, 32), sac_batch=64,
-                    reward_hidden=(32, 32), reward_batch=128, unc=dict(K=2, M=2))
+                    reward_hidden=(32, 32), reward_batch=128, unc=dict(K=2, M=2), weight_unc=dict(K=2, M=2))
     if b.name == "cpu":
         return dict(horizon=horizon, rollout_batch=math.ceil(5_000 / horizon), sac_updates=400,
                     sac_hidden=(256, 256), sac_batch=256, reward_hidden=(256, 256), reward_batch=5000,
-                    unc=dict(K=2, M=2))
+                    unc=dict(K=2, M=2), weight_unc=dict(K=8, M=8))
     return dict(horizon=horizon, rollout_batch=50_000, sac_updates=1000, sac_hidden=(256, 256, 256),
-                sac_batch=256, reward_hidden=(256, 256), reward_batch=5000, unc=dict(K=4, M=4))
+                sac_batch=256, reward_hidden=(256, 256), reward_batch=5000, unc=dict(K=4, M=4),
+                weight_unc=dict(K=8, M=8))
 
 
 TERMINATING_TASKS = ("hopper", "walker2d", "ant")
@@ -183,7 +198,9 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
     """The configs of method ``name`` on ``dataset`` at ``budget``."""
     spec, b = method_spec(name), get_budget(budget)
     h, lam, kind, paper_iters = mlirl_setting(dataset)
-    iterations = max(1, round(b.irl_iterations * paper_iters / 1000))
+    # ML-IRL: the public configs' iterations (2000 for walker2d) scaled by the budget; CLARE: the
+    # budget's rounds, split into its 10 outer iterations (``docirl.irl.clare``)
+    iterations = max(1, round(b.irl_iterations * (paper_iters if spec.learner == "mlirl" else 1000) / 1000))
     s = _scale(b, h if spec.learner == "mlirl" else 5)
     ddm = spec.model_kind == "ddm"
     unc_kwargs = dict(s["unc"]) if ddm else {}
@@ -199,7 +216,7 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
         learner = MLIRLConfig(**common, penalty=penalty,
                               reward=RewardConfig(hidden=s["reward_hidden"], output=reward_output(dataset)),
                               sac=SACConfig(**sac_common, target_entropy_scale=0.5,
-                                            bc_weight=DDM_BC_WEIGHT if ddm else 0.0),
+                                            bc_weight=DDM_BC_WEIGHT if ddm or spec.name == "mlirl+bc" else 0.0),
                               agent_trajectory_length=b.expert_trajectory_length)
     else:
         base = CLAREConfig()
@@ -213,6 +230,7 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
             reward_batch_size=s["reward_batch"],
             sac=replace(base.sac, **sac_common),
             weight_uncertainty=PenaltyConfig(kind="ddm" if ddm else "mopo_max_sigma"),
+            weight_uncertainty_kwargs=dict(s["weight_unc"]) if ddm else {},
             u0=0.1 if dataset == "halfcheetah-medium-v2" else 0.5)
     # The DDM is the budget's shared one (``ddm_config_for``: Bayesian, few-step Euler), so the
     # model cached by notebook 02 is the model the IRL runs use.

@@ -41,10 +41,15 @@ PAPER_TABLE3 = {
     "CLARE+DDM+TSR": {"ant": "2862.96±348.46", "halfcheetah": "7643.55±457.20", "walker2d": "2914.71±385.19"},
 }
 
+# Table II columns -> docirl method names: the paper's three methods and docirl's BC control.
+TABLE2_METHODS = {"Off. ML-IRL": "mlirl", "Off. ML-IRL+BC (control)": "mlirl+bc", "CLARE": "clare",
+                  "Ours (+BC)": "ours-stability"}
+
 # Table III rows -> docirl method names (TSR rows in both orientations).
+# "+BC" marks docirl's behaviour-cloning term (``docirl.irl.methods``); "ML-IRL+BC" is its control.
 TABLE3_ROWS = {
-    "Ours (TSR stability)": "ours-stability", "Ours (TSR literal)": "ours-literal",
-    "Off. ML-IRL original": "mlirl", "Off. ML-IRL+DDM": "mlirl+ddm",
+    "Ours (TSR stability, +BC)": "ours-stability", "Ours (TSR literal, +BC)": "ours-literal",
+    "Off. ML-IRL original": "mlirl", "Off. ML-IRL+BC (control)": "mlirl+bc", "Off. ML-IRL+DDM (+BC)": "mlirl+ddm",
     "CLARE original": "clare", "CLARE+DDM": "clare+ddm",
     "CLARE+DDM+TSR (stability)": "clare+ddm+tsr-stability", "CLARE+DDM+TSR (literal)": "clare+ddm+tsr-literal",
 }

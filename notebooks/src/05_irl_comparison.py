@@ -12,7 +12,9 @@
 #   0.25 on expert pairs) to ML-IRL's SAC whenever the model is the DDM. This is not in the paper. The
 #   reason was measured in notebook 03: the DDM's U hardly rises on off-data *actions*. Without the
 #   term, ML-IRL's SAC exploited those actions, and Ours fell below a random policy on
-#   halfcheetah-medium (README; `docirl.irl.methods`).
+#   halfcheetah-medium (README; `docirl.irl.methods`). Labels with the term say "+BC", and the column
+#   **ML-IRL + BC** (the ensemble ML-IRL with the same term, a docirl control) separates the term's
+#   effect from the DDM's.
 #
 # On tasks that terminate (Hopper, Walker2d, Ant) every method uses a non-negative reward output
 # (`sigmoid`, `docirl.irl.methods.reward_output`): with ML-IRL's clamped reward the learned reward turns
@@ -47,7 +49,8 @@ from docirl.data import load_dataset
 from docirl.data.stats import source_label
 from docirl.data.registry import expert_demonstrations, parse_dataset_name
 from docirl.evaluate import random_policy_return
-from docirl.irl.report import learned_vs_true_reward, learning_curve, paper_table2, read_summary, results_table
+from docirl.irl.report import (TABLE2_METHODS, learned_vs_true_reward, learning_curve, paper_table2, read_summary,
+                               results_table)
 from docirl.runs import run_experiments
 
 plots.set_style()
@@ -56,7 +59,7 @@ seeds = list(cfg.seeds) if seeds is None else list(seeds)
 datasets = list(cfg.datasets) if not datasets else list(datasets)
 out_dir = reporting.resolve_out_dir(out_dir, budget)
 results = reporting.results_root(results_dir)
-METHODS = {"Off. ML-IRL": "mlirl", "CLARE": "clare", "Ours": "ours-stability"}
+METHODS = TABLE2_METHODS  # label -> method; "+BC": docirl's BC term, "ML-IRL+BC" its control
 sources = {ds: source_label(load_dataset(ds, budget=budget)) for ds in datasets}
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
 

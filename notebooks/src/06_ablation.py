@@ -7,9 +7,10 @@
 # (notebook 04): `stability` (penalises Var[s'], the text's intent) and `literal` (−η·exp(−Var) exactly as
 # Eq. 8–9 are printed, i.e. a variance bonus plus a constant).
 #
-# ML-IRL + DDM and Ours both use the BC term that docirl gives ML-IRL's SAC inside the DDM (notebook 05).
-# The original ML-IRL row has no BC term, so that row and ML-IRL + DDM differ in two things: the model
-# and the BC term.
+# ML-IRL + DDM and Ours both use the BC term that docirl gives ML-IRL's SAC inside the DDM (notebook 05);
+# their labels say "+BC". The original ML-IRL row has no BC term, so docirl adds a control row,
+# **ML-IRL + BC** (ensemble with the same BC term): ML-IRL → ML-IRL + BC changes the BC term only,
+# ML-IRL + BC → ML-IRL + DDM the model only.
 #
 # Raw returns in the real environment, mean ± std over the budget's ablation seeds; the paper's numbers
 # (D4RL) are shown separately and labelled as such.

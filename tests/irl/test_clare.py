@@ -3,7 +3,8 @@ import math
 import pytest
 import torch
 
-from docirl.irl.clare import CLARE, CLAREConfig, clare_reward_loss, clare_weights
+from docirl.irl.clare import (CLARE, CLAREConfig, clare_reward_loss, clare_weights, outer_iteration_ends,
+                             uncertainty_cv)
 from docirl.irl.penalty import PenaltyConfig
 from docirl.irl.reward import RewardConfig, RewardNet
 from docirl.rl.sac import SACConfig
@@ -53,10 +54,10 @@ def test_reward_loss_matches_the_formula():
 
 
 def _cfg(**kw):
-    return CLAREConfig(iterations=2, rollout_batch=16, sac_updates_per_iteration=3,
-                       sac=SACConfig(hidden=(16, 16), batch_size=16, bc_weight=0.25),
-                       reward=RewardConfig(hidden=(16, 16), activation="silu", l2_coef=1.0),
-                       reward_batch_size=32, **kw)
+    return CLAREConfig(**{"iterations": 2, "rollout_batch": 16, "sac_updates_per_iteration": 3,
+                          "sac": SACConfig(hidden=(16, 16), batch_size=16, bc_weight=0.25),
+                          "reward": RewardConfig(hidden=(16, 16), activation="silu", l2_coef=1.0),
+                          "reward_batch_size": 32, **kw})
 
 
 def test_clare_weights_once_per_run_and_survive_resume(hopper_data, hopper_expert, drift_model):
@@ -89,3 +90,71 @@ def test_clare_ddm_weights_use_U(hopper_data, hopper_expert, drift_model):
     unc = drift_model.uncertainty(learner.d_obs, learner.d_act)
     w2, _ = clare_weights(unc["aleatoric"] + unc["epistemic"], learner.d_is_expert, cfg.u0)
     torch.testing.assert_close(w, w2)
+
+
+def test_outer_iterations_share_the_rounds_as_published():
+    # 20 : 500 x 9 policy epochs over 100 rounds: a one-round first outer iteration, then ~11 each
+    ends = outer_iteration_ends(100, 10, 20, 500)
+    assert ends == [1, 12, 23, 34, 45, 56, 67, 78, 89, 100]
+    assert outer_iteration_ends(2, 2, 20, 500) == [1, 2]
+    assert outer_iteration_ends(10, 10, 20, 500) == list(range(1, 11))  # one round each
+    assert outer_iteration_ends(7, 1, 20, 500) == [7]
+    with pytest.raises(ValueError, match="outer"):
+        outer_iteration_ends(3, 4, 20, 500)
+
+
+def test_reward_steps_only_at_the_end_of_outer_iterations(hopper_data, hopper_expert, drift_model):
+    learner = CLARE(hopper_data, hopper_expert, drift_model, "hopper",
+                    _cfg(iterations=5, outer_iterations=3, reward_updates_per_iteration=2), seed=0)
+    assert learner.outer_ends == [1, 3, 5]
+    before = [p.detach().clone() for p in learner.reward.parameters()]
+    rows = [learner.step() for _ in range(5)]
+    assert [r.get("outer_iteration") for r in rows] == [1.0, None, 2.0, None, 3.0]
+    assert all("reward_loss" not in rows[i] for i in (1, 3))
+    assert any((a != b).any() for a, b in zip(before, learner.reward.parameters()))
+    with pytest.raises(ValueError, match="outer_iterations"):
+        _cfg(outer_iterations=0)
+
+
+def test_diverse_data_is_as_large_as_the_expert_data(hopper_data, hopper_expert, drift_model):
+    """CLARE's recipe (10k + 10k tuples): N_D / N_E = 2, so w- = -2 whatever the offline data's size."""
+    n_e = len(hopper_expert)
+    assert len(hopper_data) > 2 * n_e
+    learner = CLARE(hopper_data, hopper_expert, drift_model, "hopper", _cfg(), seed=0)
+    assert learner.d_obs.shape[0] == 2 * n_e and int(learner.d_is_expert.sum()) == n_e
+    data_rows = torch.as_tensor(hopper_data.observations)
+    assert torch.all((learner.d_obs[n_e:, None, :] == data_rows[None]).all(-1).any(-1))  # rows of the data
+    _, info = learner.compute_weights()
+    assert info["w_minus"] == pytest.approx(-2.0)
+    wide = CLARE(hopper_data, hopper_expert, drift_model, "hopper", _cfg(diverse_tuples=10 ** 9), seed=0)
+    assert wide.d_obs.shape[0] == n_e + len(hopper_data)  # capped at the whole dataset
+
+
+def test_weights_use_their_own_uncertainty_samples(hopper_data, hopper_expert):
+    seen = []
+
+    class Recording:
+        device = torch.device("cpu")
+
+        def sample(self, obs, act, n=1, generator=None):
+            return torch.as_tensor(obs)[None].repeat(n, 1, 1)
+
+        def uncertainty(self, obs, act, K=None, M=None, generator=None):
+            seen.append((K, M))
+            u = torch.as_tensor(act).pow(2).sum(-1) + 0.1
+            return {"aleatoric": u, "epistemic": u, "tsr_var": u}
+
+    cfg = _cfg(weight_uncertainty=PenaltyConfig(kind="ddm"), uncertainty_kwargs={"K": 2, "M": 2},
+               weight_uncertainty_kwargs={"K": 8, "M": 8})
+    CLARE(hopper_data, hopper_expert, Recording(), "hopper", cfg, seed=0).compute_weights()
+    assert seen and set(seen) == {(8, 8)}
+
+
+def test_uncertainty_cv_measures_the_spread_of_repeated_estimates():
+    g = torch.Generator().manual_seed(0)
+    mean = torch.rand(500, generator=g) + 1.0
+    noisy = mean * (1 + 0.2 * torch.randn(200, 500, generator=g))
+    assert uncertainty_cv(noisy) == pytest.approx(0.2, rel=0.1)
+    assert uncertainty_cv(mean.repeat(3, 1)) == 0.0
+    with pytest.raises(ValueError, match="R >= 2"):
+        uncertainty_cv(mean[None])

@@ -1,4 +1,5 @@
 import math
+from dataclasses import replace
 
 import pytest
 
@@ -9,8 +10,8 @@ from docirl.runs import run_experiment
 
 
 def test_names_aliases_and_unknown_names():
-    assert set(METHODS) == {"mlirl", "clare", "mlirl+ddm", "clare+ddm", "ours-stability", "ours-literal",
-                            "clare+ddm+tsr-stability", "clare+ddm+tsr-literal"}
+    assert set(METHODS) == {"mlirl", "mlirl+bc", "clare", "mlirl+ddm", "clare+ddm", "ours-stability",
+                            "ours-literal", "clare+ddm+tsr-stability", "clare+ddm+tsr-literal"}
     assert canonical_method("ours") == "ours-stability" and ALIASES["clare+ddm+tsr"] == "clare+ddm+tsr-stability"
     with pytest.raises(KeyError, match="expected one of"):
         canonical_method("gail")
@@ -40,11 +41,41 @@ def test_ddm_methods_and_clare_variants():
     for name in ("mlirl+ddm", "ours-stability", "ours-literal"):
         assert method_config(name, "halfcheetah-medium-v2", "cpu").learner.sac.bc_weight == 0.25, name
     assert method_config("mlirl", "halfcheetah-medium-v2", "cpu").learner.sac.bc_weight == 0
+    # the control: the ensemble ML-IRL with the same BC term and nothing else changed
+    base, control = (method_config(m, "halfcheetah-medium-v2", "cpu") for m in ("mlirl", "mlirl+bc"))
+    assert control.spec.model_kind == "ensemble" and control.learner.sac.bc_weight == 0.25
+    assert replace(control.learner, sac=base.learner.sac) == base.learner
+    from docirl.irl.report import TABLE2_METHODS, TABLE3_ROWS
+    for labels in (TABLE2_METHODS, TABLE3_ROWS):  # every ML-IRL label with docirl's BC term says so
+        for label, m in labels.items():  # (CLARE's BC term is CLARE's own)
+            mc = method_config(m, "hopper-medium-v2", "cpu")
+            if mc.spec.learner == "mlirl":
+                assert ("BC" in label) == (mc.learner.sac.bc_weight > 0), label
     clare = method_config("clare", "halfcheetah-medium-v2", "cpu").learner
     assert isinstance(clare, CLAREConfig) and clare.u0 == 0.1 and clare.sac.bc_weight == 0.25
     assert clare.start_states == "expert" and clare.horizon == 5 and clare.penalty.kind == "none"
     tsr = method_config("clare+ddm+tsr-stability", "hopper-medium-v2", "cpu").learner
     assert tsr.penalty.kind == "ddm" and tsr.penalty.coef == 0 and tsr.weight_uncertainty.kind == "ddm"
+
+
+@pytest.mark.parametrize("dataset", ["hopper-medium-v2", "walker2d-medium-v2"])
+def test_clare_keeps_its_published_schedule_at_every_budget(dataset):
+    """10 outer iterations x 5 reward steps = 50 reward steps (not ML-IRL's one per iteration), the
+    first outer iteration short, and the same SAC updates as the budget's ML-IRL round count."""
+    from docirl.irl.clare import outer_iteration_ends
+
+    for budget in ("cpu", "paper"):
+        clare = method_config("clare", dataset, budget).learner
+        b_iters = {"cpu": 100, "paper": 1000}[budget]
+        assert clare.iterations == b_iters and clare.outer_iterations == 10
+        ends = outer_iteration_ends(clare.iterations, clare.outer_iterations, clare.first_outer_epochs,
+                                    clare.later_outer_epochs)
+        assert len(ends) * clare.reward_updates_per_iteration == 50
+        assert ends[0] < ends[1] - ends[0]  # the short first outer iteration
+        assert clare.diverse_tuples is None and clare.weight_uncertainty_kwargs == {}
+        ddm = method_config("clare+ddm", dataset, budget).learner
+        assert ddm.weight_uncertainty_kwargs == {"K": 8, "M": 8}
+        assert ddm.uncertainty_kwargs["K"] < 8  # the rollouts keep the cheap estimate
 
 
 @pytest.mark.parametrize("method", sorted(METHODS))
