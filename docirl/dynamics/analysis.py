@@ -167,3 +167,27 @@ def prepare_models(dataset: str, budget: str, seed: int, kinds: Iterable[str], r
                                            os.path.join(results, b.name, "dynamics", dataset, kind, f"seed{seed}"),
                                            device, progress=False) for kind in kinds}
     return data, heldout, models
+
+
+def tsr_table(measured_by_sampler: dict[str, dict]):
+    """TSR (Eq. 9) per (sampler, probe): median Var[s'], the mean penalty per unit η of both
+    orientations (``literal`` exp(-Var), ``stability`` 1 - exp(-Var)), the stability penalty
+    relative to its value on the data probe, and Spearman(Var, one-step error).
+
+    ``measured_by_sampler``: sampler label -> ``probe_uncertainties`` output (with ``tsr_var``)."""
+    import pandas as pd
+
+    from docirl.uncertainty import tsr
+
+    rows = []
+    for label, measured in measured_by_sampler.items():
+        on_data = float(tsr(torch.as_tensor(measured["data"]["terms"]["tsr_var"]), "stability").mean())
+        for probe in measured:
+            var = torch.as_tensor(measured[probe]["terms"]["tsr_var"])
+            stability = float(tsr(var, "stability").mean())
+            rows.append({"sampler": label, "probe": probe, "median Var[s']": float(var.median()),
+                         "literal exp(-Var)": float(tsr(var, "literal").mean()),
+                         "stability 1-exp(-Var)": stability,
+                         "stability / on data": stability / max(on_data, 1e-12),
+                         "Spearman(Var, error)": spearman(var.numpy(), measured[probe]["error"])})
+    return pd.DataFrame(rows).set_index(["sampler", "probe"])

@@ -93,11 +93,28 @@ class DDMConfig:
     """Posterior weight draws for ``uncertainty`` (epistemic)."""
     uncertainty_M: int = 8
     """Sampler-noise draws for ``uncertainty`` (aleatoric, TSR)."""
+    prediction_weights: str = "posterior_sample"
+    """Weights of ``sample`` for a Bayesian DDM: ``posterior_sample`` (one posterior draw per run,
+    shared by the batch: samples carry epistemic variability, the paper's reading) or
+    ``posterior_mean`` (the posterior-mean weights: the posterior's noise stays out of the
+    predictions; ``uncertainty`` still draws weights for the epistemic term, Eq. 7)."""
+    variance_sampler: str = "heun"
+    """Sampler of ``uncertainty`` (aleatoric term, TSR's Var[s'], Eq. 9), kept apart from the fast
+    rollout sampler: few-step Euler lands near the conditional mean and shrinks the spread (with an
+    exact Gaussian denoiser, Euler with 3 steps returns 0.10-0.52 of the true std for stds
+    0.05-1.0; Heun with 18 steps 1.03-1.07; ``tests/dynamics/test_sampler.py``)."""
+    variance_sampler_steps: int = 18
+    """Noise levels N of the variance sampler (EDM's default 18: 35 network evaluations)."""
 
     def sampler_config(self) -> SamplerConfig:
+        """The rollout sampler of ``sample`` (fast, biased towards the conditional mean)."""
         return SamplerConfig(kind=self.sampler, steps=self.sampler_steps, sigma_min=self.sigma_min,
                              sigma_max=self.sigma_max, rho=self.rho, S_churn=self.S_churn,
                              S_min=self.S_min, S_max=self.S_max, S_noise=self.S_noise)
+
+    def variance_sampler_config(self) -> SamplerConfig:
+        """The sampler of ``uncertainty``: same noise range, ``variance_sampler`` with its steps."""
+        return replace(self.sampler_config(), kind=self.variance_sampler, steps=self.variance_sampler_steps)
 
 
 def ddm_config_for(budget: "str | Budget", **overrides: Any) -> DDMConfig:
@@ -125,9 +142,13 @@ class DDM(DynamicsModel):
                  device: torch.device | str = "cpu"):
         if config.target not in ("delta", "next"):
             raise ValueError(f"DDMConfig.target must be 'delta' or 'next', got {config.target!r}")
+        if config.prediction_weights not in ("posterior_sample", "posterior_mean"):
+            raise ValueError("DDMConfig.prediction_weights must be 'posterior_sample' or 'posterior_mean', "
+                             f"got {config.prediction_weights!r}")
         self.obs_dim, self.act_dim, self.config = int(obs_dim), int(act_dim), config
         self.device = torch.device(device)
         self.sampler_cfg = config.sampler_config()
+        self.variance_sampler_cfg = config.variance_sampler_config()
         with torch.random.fork_rng(devices=[]):  # seeded init without touching the global RNG
             torch.manual_seed(config.seed)
             net = ResidualDenoiser(obs_dim, obs_dim + act_dim, config.hidden, config.emb_dim,
@@ -231,15 +252,17 @@ class DDM(DynamicsModel):
         """``n`` sampler runs per input: next states ``[n, B, obs_dim]`` in raw units.
 
         A Bayesian DDM draws one posterior weight sample per run (shared by the B inputs), so the
-        samples carry both aleatoric and epistemic variability.
+        samples carry both aleatoric and epistemic variability, unless ``prediction_weights`` is
+        ``posterior_mean`` (then every run uses the posterior-mean weights).
         """
         self._require_fit()
         o, a = self._inputs(obs, act)
         cond = self.norm.inputs(o, a)  # [B, c]
         gen = generator if generator is not None else self._gen
+        mean = self.config.prediction_weights == "posterior_mean"
         z = []
         for _ in range(int(n)):
-            with self.predictor.net.frozen_weights(gen):
+            with (self.predictor.net.mean_weights() if mean else self.predictor.net.frozen_weights(gen)):
                 z.append(self._sample_z(cond, gen))
         return self.norm.next_obs(o, torch.stack(z))  # [n, B, obs_dim]
 
@@ -271,9 +294,9 @@ class DDM(DynamicsModel):
           (EDM analogue of Eq. 6); the same for every (s, a): a bound, not a per-state signal;
         * ``tsr_var``: Var[s'] pooled over all K M samples (both sources), the input of TSR (Eq. 9).
 
-        ``sampler`` overrides ``self.sampler_cfg`` for these runs: few-step Euler (the fast
-        default) lands near the conditional mean and underestimates the spread several-fold
-        (measured), so a longer Heun run may be preferred for calibrated variances.
+        The K x M runs use ``self.variance_sampler_cfg`` (Heun, 18 steps: a spread within 10% of
+        the truth), not the few-step rollout sampler of ``sample``, which lands near the
+        conditional mean and underestimates the spread several-fold; ``sampler`` overrides it.
         """
         self._require_fit()
         cfg = self.config
@@ -285,7 +308,7 @@ class DDM(DynamicsModel):
         b = o.shape[0]
         cond = self.norm.inputs(o, a).repeat(M, 1)  # [M*B, c], row m*B + j is input j
         gen = generator if generator is not None else self._gen
-        scfg = sampler or self.sampler_cfg
+        scfg = sampler or self.variance_sampler_cfg
         noise = draw_sampler_noise((M * b, self.obs_dim), scfg.steps, gen, self.device)
         ys = []
         for _ in range(K):

@@ -81,13 +81,13 @@ def read_summary(results: str, budget: str, dataset: str, method: str, seed: int
 
 
 def cell(values: Iterable[float], digits: int = 1) -> str:
-    """'mean±std (n seeds)' or 'not run' when there are no values."""
+    """'mean±std (n seeds)', std the sample std (ddof = 1), or 'not run' when there are no values."""
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
     if len(v) == 0:
         return "not run"
     if len(v) == 1:
         return f"{v[0]:.{digits}f} (1 seed)"
-    return f"{v.mean():.{digits}f}±{v.std():.{digits}f} ({len(v)} seeds)"
+    return f"{v.mean():.{digits}f}±{v.std(ddof=1):.{digits}f} ({len(v)} seeds)"
 
 
 def results_table(results: str, budget: str, datasets: Iterable[str], methods: dict[str, str],

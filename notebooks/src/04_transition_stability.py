@@ -40,8 +40,7 @@ from docirl import plots, reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
-from docirl.dynamics.analysis import PROBES, prepare_models, probe_inputs, probe_uncertainties, spearman
-from docirl.uncertainty import tsr
+from docirl.dynamics.analysis import PROBES, prepare_models, probe_inputs, probe_uncertainties, tsr_table
 
 plots.set_style()
 cfg = get_budget(budget)
@@ -54,23 +53,24 @@ task = data.meta["task"]
 ddm = models["ddm"]
 meta = reporting.provenance(budget, source_label(data), [seed], device, dataset=dataset)
 probes = probe_inputs(heldout, task, rows=300 if budget == "smoke" else 2000, seed=seed)
-measured = probe_uncertainties(ddm, probes, seed=seed)
+measured = probe_uncertainties(ddm, probes, seed=seed)  # the variance sampler (the DDM's default)
+measured_fast = probe_uncertainties(ddm, probes, seed=seed, sampler=ddm.sampler_cfg)
 
 # %% [markdown]
-# ## Var[s'] and both orientations of Z, per probe
+# ## Var[s'] and both orientations of Z, per probe and per sampler
+# Var[s'] is estimated by running the sampler M times per input. The DDM's rollouts use a fast
+# few-step Euler sampler, which lands near the conditional mean and **shrinks the spread** (with an
+# exact Gaussian denoiser, 3 Euler steps return 0.10-0.52 of the true std; `tests/dynamics/test_sampler.py`).
+# So docirl estimates TSR and the aleatoric term with a separate **variance sampler** (Heun, 18 steps,
+# within 10% of the true std in that test); the table shows both. "stability / on data" is how much
+# larger the stability penalty is on each probe than on the data.
 
 # %%
-rows = []
-for probe in PROBES:
-    var = torch.as_tensor(measured[probe]["terms"]["tsr_var"])
-    rows.append({"probe": probe, "median Var[s']": float(var.median()),
-                 "literal exp(-Var)": float(tsr(var, "literal").mean()),
-                 "stability 1-exp(-Var)": float(tsr(var, "stability").mean()),
-                 "Spearman(Var, error)": spearman(var.numpy(), measured[probe]["error"])})
-tsr_table = pd.DataFrame(rows).set_index("probe")
-reporting.save_table(tsr_table.round(4), f"tsr-{dataset}", out_dir, meta,
-                     caption=f"TSR on data vs shifted inputs (mean penalty per unit η), {dataset}")
-tsr_table
+tsr_summary = tsr_table({f"variance ({ddm.variance_sampler_cfg.kind}, {ddm.variance_sampler_cfg.steps} steps)": measured,
+                         f"rollout ({ddm.sampler_cfg.kind}, {ddm.sampler_cfg.steps} steps)": measured_fast})
+reporting.save_table(tsr_summary.reset_index().set_index("sampler").round(4), f"tsr-{dataset}", out_dir, meta,
+                     caption=f"TSR on data vs shifted inputs (mean penalty per unit η), both samplers, {dataset}")
+tsr_summary
 
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
@@ -81,7 +81,9 @@ axes[0].set(xscale="log", xlabel="Var[s'] (z-units)", ylabel="penalty per unit �
 axes[0].legend(fontsize=8)
 for i, probe in enumerate(PROBES):
     axes[1].hist(np.log10(measured[probe]["terms"]["tsr_var"] + 1e-12), bins=40, alpha=0.5, color=f"C{i}", label=probe)
-axes[1].set(xlabel="log10 Var[s']", title=f"{dataset}: spread of sampled s'")
+axes[1].hist(np.log10(measured_fast["data"]["terms"]["tsr_var"] + 1e-12), bins=40, histtype="step", color="k",
+             label="data, rollout sampler")
+axes[1].set(xlabel="log10 Var[s'] (z-units², variance sampler)", ylabel="inputs", title=f"{dataset}: spread of sampled s'")
 axes[1].legend(fontsize=8)
 fig.tight_layout()
 reporting.save_figure(fig, f"tsr-{dataset}", out_dir, meta)

@@ -49,6 +49,7 @@ from docirl.data import load_dataset
 from docirl.data.stats import source_label
 from docirl.data.registry import expert_demonstrations, parse_dataset_name
 from docirl.evaluate import random_policy_return
+from docirl.irl.statistics import aggregate_comparison, per_seed_values, score_matrices, statistics_frame
 from docirl.irl.report import (TABLE2_METHODS, learned_vs_true_reward, learning_curve, paper_table2, read_summary,
                                results_table)
 from docirl.runs import run_experiments
@@ -79,7 +80,7 @@ summaries = run_experiments([(method, ds, seed) for ds in datasets for method in
 table2 = results_table(results, budget, datasets, METHODS, seeds, key="final_return_mean")
 normalised = results_table(results, budget, datasets, METHODS, seeds, key="final_normalized_mean")
 paper = paper_table2(datasets)
-reporting.save_table(table2, "table2-irl", out_dir, meta, caption="Table II (ours): raw return, mean±std over seeds")
+reporting.save_table(table2, "table2-irl", out_dir, meta, caption="Table II (ours): raw return, mean±sample std over seeds")
 reporting.save_table(normalised, "table2-irl-normalized", out_dir, meta, caption="Table II (ours): D4RL-normalised score")
 reporting.save_table(paper, "table2-paper", out_dir, {**meta, "data_source": "the paper (D4RL)"},
                      caption="Table II as published (D4RL raw returns), for comparison only")
@@ -90,6 +91,29 @@ normalised
 
 # %%
 paper
+
+# %% [markdown]
+# ## Statistics over seeds
+# Per-seed final returns of every cell, mean ± sample std (ddof = 1), and the interquartile mean
+# (IQM: the mean of the middle 50% of runs) with a 95% stratified-bootstrap interval, computed with
+# `rliable` (`docirl.irl.statistics`). Across datasets, on D4RL-normalised scores: each method's IQM
+# and the probability that Ours improves on it, P(Ours > X), with 95% intervals. With fewer than two
+# seeds an interval is undefined (nan).
+
+# %%
+per_seed = per_seed_values(results, budget, datasets, METHODS, seeds, key="final_return_mean")
+seed_stats = statistics_frame(per_seed).set_index("dataset")
+reporting.save_table(seed_stats.round(2), "table2-irl-statistics", out_dir, meta,
+                     caption="Table II (ours): per-seed raw returns, mean, sample std, IQM and its 95% CI")
+normalised_runs = score_matrices(per_seed_values(results, budget, datasets, METHODS, seeds,
+                                                 key="final_normalized_mean"))
+aggregate = aggregate_comparison(normalised_runs, target="Ours (+BC)")
+reporting.save_table(aggregate.round(3), "table2-irl-aggregate", out_dir, meta,
+                     caption="IQM of the D4RL-normalised score over datasets x seeds, and P(Ours > method), 95% CIs")
+seed_stats
+
+# %%
+aggregate
 
 # %% [markdown]
 # ## How far from the expert?

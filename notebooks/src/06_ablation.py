@@ -33,6 +33,7 @@ from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
 from docirl.irl.report import PAPER_TABLE3, TABLE3_ROWS, results_table
+from docirl.irl.statistics import per_seed_values, statistics_frame
 from docirl.runs import run_experiments
 
 plots.set_style()
@@ -57,8 +58,18 @@ summaries = run_experiments([(method, ds, seed) for ds in datasets for method in
 table3 = results_table(results, budget, datasets, TABLE3_ROWS, seeds, key="final_return_mean").T
 table3.index.name = "ablation"
 reporting.save_table(table3, "table3-ablation", out_dir, meta,
-                     caption="Table III (ours): raw return, mean±std over seeds; TSR in both orientations")
+                     caption="Table III (ours): raw return, mean±sample std over seeds; TSR in both orientations")
 table3
+
+# %% [markdown]
+# Per-seed values, mean ± sample std (ddof = 1), and the IQM with its 95% stratified-bootstrap
+# interval (`rliable`, `docirl.irl.statistics`); undefined (nan) with fewer than two seeds.
+
+# %%
+ablation_stats = statistics_frame(per_seed_values(results, budget, datasets, TABLE3_ROWS, seeds)).set_index("dataset")
+reporting.save_table(ablation_stats.round(2), "table3-ablation-statistics", out_dir, meta,
+                     caption="Table III (ours): per-seed raw returns, mean, sample std, IQM and its 95% CI")
+ablation_stats
 
 # %% [markdown]
 # ## Table III as published (D4RL medium-expert), for comparison only

@@ -83,6 +83,15 @@ def test_uncertainty_terms_deterministic_model(fitted):
     assert float(u_h["aleatoric_bound"][0]) > 0 and (u_h["aleatoric"] > 0).all()
     with pytest.raises(ValueError, match="M >= 2"):
         model.uncertainty(held.observations[:9], held.actions[:9], M=1)
+    # by default the terms come from the variance sampler, not from the rollout sampler of sample()
+    o, a = held.observations[:9], held.actions[:9]
+    default = model.uncertainty(o, a, generator=torch.Generator().manual_seed(3))
+    explicit = model.uncertainty(o, a, generator=torch.Generator().manual_seed(3),
+                                 sampler=model.variance_sampler_cfg)
+    rollout = model.uncertainty(o, a, generator=torch.Generator().manual_seed(3), sampler=model.sampler_cfg)
+    assert torch.equal(default["aleatoric"], explicit["aleatoric"])
+    assert not torch.equal(default["aleatoric"], rollout["aleatoric"])
+    assert model.variance_sampler_cfg.kind == "heun" and model.variance_sampler_cfg.steps == 18
 
 
 def test_save_load_round_trip(fitted, tmp_path):
@@ -141,3 +150,22 @@ def test_ddm_config_for_budgets():
     assert ddm_config_for("cpu", bayesian=True).bayesian
     with pytest.raises(KeyError, match="unknown budget"):
         ddm_config_for("huge")
+
+
+def test_posterior_mean_prediction_keeps_weight_noise_out_of_samples():
+    from dataclasses import replace
+
+    train = linear_data(500, 0)
+    bayes = DDM(2, 1, replace(SMALL, bayesian=True, uncertainty_K=2, uncertainty_M=2))
+    bayes.fit(train, steps=30, progress=False)
+    o, a = train.observations[:64], train.actions[:64]
+    g = lambda: torch.Generator().manual_seed(5)  # noqa: E731
+    drawn = bayes.sample(o, a, generator=g())[0]
+    bayes.config = replace(bayes.config, prediction_weights="posterior_mean")
+    mean = bayes.sample(o, a, generator=g())[0]
+    torch.testing.assert_close(mean, bayes.predict_mean_weights(o, a, generator=g()))
+    assert not torch.allclose(mean, drawn)
+    # the epistemic term still comes from posterior draws
+    assert float(bayes.uncertainty(o, a, generator=g())["epistemic"].mean()) > 0
+    with pytest.raises(ValueError, match="prediction_weights"):
+        DDM(2, 1, replace(SMALL, prediction_weights="map"))

@@ -100,3 +100,20 @@ def test_config_validation():
         SamplerConfig(steps=0)
     with pytest.raises(ValueError, match="sigma_min < sigma_max"):
         SamplerConfig(sigma_min=1.0, sigma_max=0.5)
+
+
+@pytest.mark.parametrize("std", [0.05, 0.1, 0.3, 1.0])
+def test_the_ddm_variance_sampler_keeps_the_spread_and_the_rollout_sampler_does_not(std):
+    """Conditional Gaussian y ~ N(0.7, std^2) with its exact denoiser, through the DDM's two sampler
+    configurations: ``uncertainty``'s (Heun, 18 steps) must return the std within 10%; the fast
+    rollout sampler (Euler, 3 steps, the cpu budget's) shrinks it (documented in ``DDMConfig``)."""
+    from docirl.dynamics.ddm import ddm_config_for
+
+    mu = 0.7
+    den = lambda x, sigma: mu + std ** 2 / (std ** 2 + sigma ** 2) * (x - mu)  # noqa: E731
+    cfg = ddm_config_for("cpu")
+    variance = edm_sample(den, (20000, 1), cfg.variance_sampler_config(), torch.Generator().manual_seed(1))
+    assert abs(float(variance.std()) / std - 1) < 0.10
+    assert abs(float(variance.mean()) - mu) < 0.05 * max(std, 0.1)
+    fast = edm_sample(den, (20000, 1), cfg.sampler_config(), torch.Generator().manual_seed(1))
+    assert float(fast.std()) / std < 0.6

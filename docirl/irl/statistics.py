@@ -1,0 +1,155 @@
+"""Statistics of Tables II and III over seeds, computed with ``rliable`` (Agarwal et al., 2021).
+
+Every table cell is a set of per-seed final returns. Reported for each (dataset, method):
+
+* the per-seed values themselves (the CSV keeps them all);
+* mean ± **sample** std (ddof = 1);
+* the interquartile mean (IQM) with a 95% stratified-bootstrap interval;
+
+and across datasets, on D4RL-normalised scores (one "task" per dataset, seeds as runs): the IQM
+per method with its interval, and the probability that one method improves on another,
+P(X > Y), with its interval (``rliable.metrics.probability_of_improvement``).
+
+Bootstraps are seeded (``seed``), so the same result files give the same intervals.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable, Mapping, Optional, Sequence
+
+import numpy as np
+
+BOOTSTRAP_REPS = 10_000
+"""Bootstrap resamples per interval (rliable's default is 50k; 10k keeps notebooks fast)."""
+
+
+def _rly():
+    import warnings
+
+    from rliable import library, metrics
+
+    # arch warns that rliable passes a RandomState; it is what makes the bootstrap reproducible
+    warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
+    return library, metrics
+
+
+def _matrix(scores: Sequence[float] | np.ndarray) -> np.ndarray:
+    """``scores`` as rliable's ``[runs, tasks]`` array (a 1-D input is one task)."""
+    a = np.asarray(scores, dtype=float)
+    a = a[:, None] if a.ndim == 1 else a
+    if a.ndim != 2 or a.shape[0] == 0:
+        raise ValueError(f"scores must be [runs] or [runs, tasks] with at least one run, got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError("scores must be finite (drop runs that did not finish first)")
+    return a
+
+
+def iqm_interval(scores, seed: int = 0, reps: int = BOOTSTRAP_REPS,
+                 confidence: float = 0.95) -> tuple[float, float, float]:
+    """(IQM, low, high) of ``scores [runs]`` or ``[runs, tasks]``: the interquartile mean over all
+    runs x tasks and its stratified-bootstrap percentile interval. With one run the interval is
+    (nan, nan): a single seed says nothing about the spread."""
+    a = _matrix(scores)
+    library, metrics = _rly()
+    point = float(metrics.aggregate_iqm(a))
+    if a.shape[0] < 2:
+        return point, float("nan"), float("nan")
+    _, ci = library.get_interval_estimates({"x": a}, lambda s: np.array([metrics.aggregate_iqm(s)]),
+                                           reps=reps, confidence_interval_size=confidence,
+                                           random_state=np.random.RandomState(seed))
+    return point, float(ci["x"][0, 0]), float(ci["x"][1, 0])
+
+
+def probability_of_improvement(x, y, seed: int = 0, reps: int = BOOTSTRAP_REPS,
+                               confidence: float = 0.95) -> tuple[float, float, float]:
+    """(P(X > Y), low, high): the probability that a run of X beats a run of Y on a task, averaged
+    over tasks (ties count half), with a stratified-bootstrap interval; ``x``, ``y``: ``[runs, tasks]``
+    (a 1-D input is one task), the same tasks in the same column order."""
+    a, b = _matrix(x), _matrix(y)
+    if a.shape[1] != b.shape[1]:
+        raise ValueError(f"x and y must cover the same tasks, got {a.shape[1]} and {b.shape[1]} columns")
+    library, metrics = _rly()
+    point = float(metrics.probability_of_improvement(a, b))
+    if min(a.shape[0], b.shape[0]) < 2:
+        return point, float("nan"), float("nan")
+    _, ci = library.get_interval_estimates({"xy": (a, b)}, metrics.probability_of_improvement, reps=reps,
+                                           confidence_interval_size=confidence,
+                                           random_state=np.random.RandomState(seed))
+    return point, float(np.ravel(ci["xy"])[0]), float(np.ravel(ci["xy"])[1])
+
+
+def seed_statistics(values: Iterable[Optional[float]], seed: int = 0) -> dict[str, float]:
+    """n, mean, sample std (ddof = 1; nan for one seed), IQM and its 95% interval of the finite
+    per-seed ``values`` (missing runs, None, are left out)."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    if len(v) == 0:
+        return {"n": 0, "mean": float("nan"), "std": float("nan"), "iqm": float("nan"),
+                "iqm_low": float("nan"), "iqm_high": float("nan")}
+    iqm, lo, hi = iqm_interval(v, seed=seed)
+    return {"n": len(v), "mean": float(v.mean()), "std": float(v.std(ddof=1)) if len(v) > 1 else float("nan"),
+            "iqm": iqm, "iqm_low": lo, "iqm_high": hi}
+
+
+def per_seed_frame(values: Mapping[tuple[str, str], Mapping[int, Optional[float]]]):
+    """Long DataFrame (dataset, method, seed, value) of every per-seed value; a missing run is NaN."""
+    import pandas as pd
+
+    rows = [{"dataset": ds, "method": m, "seed": int(s), "value": np.nan if v is None else float(v)}
+            for (ds, m), by_seed in values.items() for s, v in by_seed.items()]
+    return pd.DataFrame(rows, columns=["dataset", "method", "seed", "value"])
+
+
+def statistics_frame(per_seed, seed: int = 0):
+    """One row per (dataset, method) of ``per_seed_frame``'s output: n, mean, sample std, IQM and
+    its 95% interval, and the per-seed values as ``seed<k>`` columns."""
+    import pandas as pd
+
+    rows = []
+    for (ds, m), g in per_seed.groupby(["dataset", "method"], sort=False):
+        stats = seed_statistics(g["value"].tolist(), seed=seed)
+        rows.append({"dataset": ds, "method": m, **stats,
+                     **{f"seed{int(s)}": v for s, v in zip(g["seed"], g["value"])}})
+    return pd.DataFrame(rows)
+
+
+def aggregate_comparison(scores: Mapping[str, np.ndarray], target: str, seed: int = 0):
+    """Across tasks: IQM with its 95% interval per method, and P(``target`` > method) with its
+    interval for every other method. ``scores``: method -> ``[runs, tasks]`` normalised scores (the
+    same tasks, in the same order, for every method; runs may differ in number)."""
+    import pandas as pd
+
+    if target not in scores:
+        raise KeyError(f"aggregate_comparison: target {target!r} not among {sorted(scores)}")
+    rows = []
+    for m, s in scores.items():
+        iqm, lo, hi = iqm_interval(s, seed=seed)
+        row = {"method": m, "runs": _matrix(s).shape[0], "tasks": _matrix(s).shape[1], "iqm": iqm,
+               "iqm_low": lo, "iqm_high": hi}
+        if m != target:
+            p, plo, phi = probability_of_improvement(scores[target], s, seed=seed)
+            row.update({f"P({target} > method)": p, "P_low": plo, "P_high": phi})
+        rows.append(row)
+    return pd.DataFrame(rows).set_index("method")
+
+
+def per_seed_values(results: str, budget: str, datasets: Iterable[str], methods: Mapping[str, str],
+                    seeds: Iterable[int], key: str = "final_return_mean"):
+    """``per_seed_frame`` of the finished runs' ``key`` (from each run's summary.json); ``methods``:
+    label -> method name; a run that has not finished is NaN."""
+    from docirl.irl.report import read_summary
+
+    seeds = list(seeds)
+    return per_seed_frame({(ds, label): {s: (read_summary(results, budget, ds, m, s) or {}).get(key)
+                                         for s in seeds}
+                           for ds in datasets for label, m in methods.items()})
+
+
+def score_matrices(per_seed) -> dict[str, np.ndarray]:
+    """method -> ``[runs, tasks]`` (seeds x datasets, datasets in order of appearance) of
+    ``per_seed_frame``'s output; a seed missing on any dataset is dropped for that method."""
+    out = {}
+    datasets = list(dict.fromkeys(per_seed["dataset"]))
+    for m, g in per_seed.groupby("method", sort=False):
+        wide = g.pivot(index="seed", columns="dataset", values="value")[datasets].dropna()
+        out[m] = wide.to_numpy(dtype=float)
+    return out
