@@ -33,13 +33,20 @@ $(VENV_STAMP): requirements.txt pyproject.toml
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $@
 
+PIPELINE_ARGS = --budget $(BUDGET) --datasets "$(DATASETS)" --device $(DEVICE)
+
+# Written to a temporary name and renamed only on success; on failure (e.g. BUDGET=nope) neither
+# the temporary nor a stale rules file is left, and `paper` below ends with the reason.
 $(RULES): $(VENV_STAMP) $(PKG_SOURCES) $(wildcard notebooks/*.ipynb)
 	@mkdir -p .build
-	$(PY) -m docirl.pipeline makefile --budget $(BUDGET) --datasets "$(DATASETS)" --device $(DEVICE) > $@.tmp && mv $@.tmp $@
+	$(PY) -m docirl.pipeline makefile $(PIPELINE_ARGS) > $@.tmp || { rm -f $@.tmp $@; exit 1; }
+	mv $@.tmp $@
 
 -include $(RULES)
 
-paper: $(VENV_STAMP) $(RULES)
+# (make remakes the included $(RULES) before anything else; when that failed it does not exist)
+paper: $(VENV_STAMP)
+	$(if $(wildcard $(RULES)),,$(error make paper: $(or $(shell $(PY) -m docirl.pipeline check $(PIPELINE_ARGS) 2>&1),could not write $(RULES): see the error above)))
 	$(MAKE) --no-print-directory paper-outputs BUDGET=$(BUDGET) DATASETS="$(DATASETS)" DEVICE=$(DEVICE)
 	$(PY) -m docirl.pipeline index --budget $(BUDGET)
 

@@ -3,7 +3,11 @@
     python -m docirl.pipeline makefile --budget cpu --datasets "hopper-medium-v2 ..."  > rules.mk
     python -m docirl.pipeline run 00_datasets --budget cpu --dataset hopper-medium-v2
     python -m docirl.pipeline index --budget cpu
+    python -m docirl.pipeline check --budget cpu --datasets "..." --device cpu   # validate only
     python -m docirl.pipeline strip notebooks/*.ipynb
+
+Every argument is validated before any work (``argument_error``): a wrong one exits with a message
+naming it (and its ``make`` variable) and the valid values, and writes nothing.
 
 Executed notebooks go to ``reports/<budget>/notebooks/``, figures and tables to
 ``reports/<budget>/{figures,tables}/``. Every notebook takes the papermill parameters
@@ -17,6 +21,7 @@ import datetime as _dt
 import glob
 import json
 import os
+import re
 import sys
 from dataclasses import dataclass
 
@@ -116,13 +121,41 @@ def used_datasets(budget: str, datasets: list[str]) -> list[str]:
     return out
 
 
+DEVICE_PATTERN = re.compile(r"^(cpu|cuda(:\d+)?)$")
+"""Devices the notebooks accept (``--device``, make's ``DEVICE``)."""
+
+
+def argument_error(budget: str | None = None, datasets: list[str] | None = None, dataset: str | None = None,
+                   stem: str | None = None, device: str | None = None) -> str | None:
+    """The first problem with the pipeline's arguments, naming the argument (and its ``make``
+    variable) and the valid values; None when they are all valid. Arguments left None are not checked."""
+    from docirl.config import ALL_DATASETS, BUDGETS
+
+    if budget is not None and budget not in BUDGETS:
+        return f"unknown budget {budget!r} (--budget, make's BUDGET); expected one of {sorted(BUDGETS)}"
+    bad = [d for d in datasets or [] if d not in ALL_DATASETS]
+    if bad:
+        return f"unknown dataset(s) {bad} (--datasets, make's DATASETS); expected names from {list(ALL_DATASETS)}"
+    if stem is not None and stem not in [n.stem for n in NOTEBOOKS]:
+        return f"unknown notebook {stem!r}; expected one of {[n.stem for n in NOTEBOOKS]}"
+    if dataset is not None and dataset not in ALL_DATASETS:
+        return f"unknown dataset {dataset!r} (--dataset); expected one of {list(ALL_DATASETS)}"
+    if stem is not None and _spec(stem).scope == "dataset" and not dataset:
+        return f"notebook {stem} runs per dataset: pass --dataset (one of {list(ALL_DATASETS)})"
+    if device is not None and not DEVICE_PATTERN.match(device):
+        return f"unknown device {device!r} (--device, make's DEVICE); expected cpu, cuda or cuda:<index>"
+    return None
+
+
 def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device: str = "cpu") -> str:
-    """Execute one notebook with papermill; the output appears only when execution succeeded."""
+    """Execute one notebook with papermill; the output appears only when execution succeeded.
+    The arguments are validated before a kernel starts (``argument_error``: ``ValueError``)."""
+    problem = argument_error(budget, datasets, dataset, stem, device)
+    if problem:
+        raise ValueError(f"pipeline run: {problem}")
     import papermill
 
     spec = _spec(stem)
-    if spec.scope == "dataset" and not dataset:
-        raise ValueError(f"notebook {stem} runs per dataset: pass --dataset")
     out = output_path(spec, budget, dataset, datasets)
     os.makedirs(os.path.dirname(out), exist_ok=True)
     tmp = out[: -len(".ipynb")] + ".partial.ipynb"
@@ -237,6 +270,9 @@ def makefile(budget: str, datasets: list[str], device: str) -> str:
 
 def write_index(budget: str) -> str:
     """``reports/index.md``: one section per budget, linking every notebook, figure and table."""
+    problem = argument_error(budget)
+    if problem:
+        raise ValueError(f"pipeline index: {problem}")
     lines = [f"# docirl reports ({budget} budget)", "",
              f"Generated {_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M UTC} on "
              f"{hardware_description()}. Each entry lists the budget, data source and seeds that "
@@ -291,6 +327,10 @@ def main(argv=None) -> None:
     r.add_argument("--device", default="cpu")
     i = sub.add_parser("index")
     i.add_argument("--budget", required=True)
+    c = sub.add_parser("check", help="validate --budget / --datasets / --device (what make paper passes)")
+    c.add_argument("--budget", required=True)
+    c.add_argument("--datasets", default="")
+    c.add_argument("--device", default="cpu")
     s = sub.add_parser("strip")
     s.add_argument("paths", nargs="+")
     b = sub.add_parser("build", help="notebooks/src/*.py -> notebooks/*.ipynb (and --execute at smoke)")
@@ -299,14 +339,16 @@ def main(argv=None) -> None:
     args = p.parse_args(argv)
     from docirl.config import get_budget
 
+    if args.cmd in ("makefile", "run", "index", "check"):  # every argument, before any work
+        problem = argument_error(args.budget, getattr(args, "datasets", "").split(),
+                                 getattr(args, "dataset", None), getattr(args, "stem", None),
+                                 getattr(args, "device", None))
+        if problem:
+            sys.exit(f"docirl.pipeline {args.cmd}: {problem}")
     if args.cmd in ("makefile", "run"):
-        budget = get_budget(args.budget)
-        datasets = args.datasets.split() or list(budget.datasets)
-        from docirl.data.registry import DATASETS  # validates names early
-
-        bad = [d for d in datasets if d not in DATASETS]
-        if bad:
-            sys.exit(f"unknown dataset(s) {bad}; expected names from {list(DATASETS)}")
+        datasets = args.datasets.split() or list(get_budget(args.budget).datasets)
+    if args.cmd == "check":
+        return
     if args.cmd == "makefile":
         sys.stdout.write(makefile(args.budget, datasets, args.device))
     elif args.cmd == "run":

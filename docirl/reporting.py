@@ -5,12 +5,11 @@ budget, data source, seeds, hardware and date produced it; ``reports/index.md`` 
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import os
 import platform
 from typing import Any, Iterable, Optional
 
-from docirl.utils import atomic_write_json
+from docirl.utils import atomic_write_json, read_json
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -142,8 +141,7 @@ def _latex(df, caption: str) -> str:
 
 
 def read_meta(path: str) -> dict:
-    with open(path) as f:
-        return json.load(f)
+    return read_json(path, "an output's .meta.json", keys=("files",))
 
 
 def results_root(path: Optional[str] = None) -> str:

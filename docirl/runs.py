@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import math
 import os
@@ -38,7 +39,8 @@ from docirl.evaluate import evaluate_in_env, reward_correlation
 from docirl.irl.dynamics_cache import fit_cached_dynamics, load_or_train_dynamics, set_aside
 from docirl.irl.methods import build_learner, canonical_method, method_config
 from docirl.parallel import default_workers, run_jobs
-from docirl.utils import atomic_torch_save, atomic_write_json
+from docirl.utils import (atomic_path, atomic_torch_save, atomic_write_json, directory_lock, load_torch_state,
+                          read_json)
 
 CONFIG, METRICS, SUMMARY, CHECKPOINT = "config.json", "metrics.csv", "summary.json", "checkpoint.pt"
 
@@ -76,12 +78,10 @@ def _write_rows(path: str, rows: list[dict[str, float]]) -> None:
     fields: list[str] = []
     for r in rows:
         fields += [k for k in r if k not in fields]
-    tmp = f"{path}.tmp"
-    with open(tmp, "w", newline="") as f:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=fields, restval="")
         writer.writeheader()
         writer.writerows(rows)
-    os.replace(tmp, path)
 
 
 def _evaluate(learner, task: str, expert_true: Transitions, episodes: int) -> dict[str, float]:
@@ -106,6 +106,17 @@ def _load_data(dataset: str, budget: str, data: Optional[Transitions], expert: O
     return data, expert
 
 
+def _holding_run_lock(run: Any) -> Any:
+    """``run_experiment`` under the lock of its run directory (``docirl.utils.directory_lock``): a
+    second process on the same run gets ``AlreadyRunningError`` instead of both writing into it."""
+    @functools.wraps(run)
+    def locked(method: str, dataset: str, budget: str, seed: int, out_dir: str = "results", *args, **kwargs):
+        with directory_lock(run_dir(out_dir, get_budget(budget).name, dataset, method, seed), "IRL run"):
+            return run(method, dataset, budget, seed, out_dir, *args, **kwargs)
+    return locked
+
+
+@_holding_run_lock
 def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: str = "results",
                    dynamics: Any = None, device: str = "cpu", progress: bool = True, *,
                    data: Optional[Transitions] = None, expert: Optional[Transitions] = None,
@@ -123,6 +134,7 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     call (checkpointed), as an interruption would. ``replace_stale``: when ``out_dir`` holds this
     run with a different configuration (e.g. the data changed because the behaviour policies did),
     move it aside (``set_aside``) and run afresh, instead of raising. Returns the summary dict.
+    A second process running the same run directory meanwhile gets ``AlreadyRunningError``.
     """
     b = get_budget(budget)
     name = canonical_method(method)
@@ -147,8 +159,7 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     })
     cfg_path, sum_path = os.path.join(directory, CONFIG), os.path.join(directory, SUMMARY)
     if os.path.exists(cfg_path):
-        with open(cfg_path) as f:
-            old = json.load(f)
+        old = read_json(cfg_path, "the run's config.json")
         if old != config:
             changed = sorted(k for k in set(old) | set(config) if old.get(k) != config.get(k))
             if not replace_stale:
@@ -156,8 +167,7 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
                                  f"another out_dir, delete {directory}, or pass replace_stale=True to rerun")
             set_aside(directory, f"its configuration differs in {changed}")
         elif os.path.exists(sum_path):
-            with open(sum_path) as f:
-                return json.load(f)
+            return read_json(sum_path, "the run's summary.json")
     os.makedirs(directory, exist_ok=True)
     atomic_write_json(config, cfg_path)
 
@@ -170,7 +180,8 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     ckpt_path, metrics_path = os.path.join(directory, CHECKPOINT), os.path.join(directory, METRICS)
     if os.path.exists(ckpt_path):
         # on the CPU first: generator states must be CPU tensors; the learner moves the rest
-        learner.load_state_dict(torch.load(ckpt_path, map_location="cpu", weights_only=False))
+        learner.load_state_dict(load_torch_state(ckpt_path, "an IRL learner checkpoint (docirl.runs)",
+                                                 keys=("name", "iteration", "sac", "reward")))
     rows = _read_rows(metrics_path, learner.iteration)
     done_now = 0
     bar = tqdm(total=cfg.iterations, initial=learner.iteration, disable=not progress, desc=f"{name} {dataset}")
@@ -184,8 +195,10 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
             bar.set_postfix(ret=f"{row['eval_return_mean']:.0f}")
         rows.append(row)
         if it % checkpoint_every == 0 or it == cfg.iterations:
-            atomic_torch_save(learner.state_dict(include_buffer=save_buffer), ckpt_path)
+            # rows first: a kill before the checkpoint only repeats this iteration on resume, whose
+            # _read_rows drops the row past the checkpoint (checkpoint first would lose the row)
             _write_rows(metrics_path, rows)
+            atomic_torch_save(learner.state_dict(include_buffer=save_buffer), ckpt_path)
         bar.update(1)
         done_now += 1
         if stop_after_iterations is not None and done_now >= stop_after_iterations and it < cfg.iterations:
@@ -227,9 +240,11 @@ def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: 
     First the distinct dynamics models the runs need are fitted (in parallel, each once), then
     the runs themselves; complete runs are read back, not recomputed, and interrupted ones resume.
     Each job uses one torch thread (``docirl.parallel``), so results do not depend on ``workers``
-    (default: one per CPU core; one on a GPU). Returns ``{(method, dataset, seed): summary}``.
+    (default: one per CPU core; one on a GPU). A run listed twice (also under an alias of its
+    method, e.g. ``ours-stability`` for ``ours``) runs once. Returns ``{(canonical method, dataset,
+    seed): summary}``.
     """
-    runs = [(canonical_method(m), d, int(s)) for m, d, s in runs]
+    runs = list(dict.fromkeys((canonical_method(m), d, int(s)) for m, d, s in runs))  # aliases: once
     workers = default_workers(device) if workers is None else workers
     common = dict(budget=budget, out_dir=out_dir, device=device, replace_stale=replace_stale)
     fits: dict[str, dict] = {}

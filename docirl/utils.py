@@ -1,25 +1,177 @@
-"""Small helpers: atomic writes, seeding, torch thread control."""
+"""Small helpers for files: atomic writes, state-only loading, JSON reading, a run-directory lock.
+
+Every reader here names the file (and key) and what was expected when the file is missing a key,
+truncated, corrupt, or holds something other than state. ``load_torch_state`` never runs code from
+a file: it unpickles tensors, numbers, strings, lists, tuples and dicts only
+(``torch.load(weights_only=True)``), so a planted ``checkpoint.pt`` cannot execute anything.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
-from typing import Any
+import pickle
+import socket
+import tempfile
+from typing import Any, Iterable, Iterator, Mapping
 
 import torch
 
 
+class FileFormatError(ValueError):
+    """A file is truncated, corrupt, unsafe to load, or lacks what was expected (the message names it)."""
+
+
+@contextlib.contextmanager
+def atomic_path(path: str, suffix: str = ".tmp") -> Iterator[str]:
+    """A unique temporary file name in ``path``'s directory to write to; when the block succeeds it
+    is renamed to ``path`` (``os.replace``), when it fails it is removed. Two writers of the same
+    ``path`` never share a temporary file, and a reader never sees a half-written ``path``."""
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=suffix, dir=directory)
+    os.close(fd)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
 def atomic_torch_save(obj: Any, path: str) -> None:
-    """``torch.save`` to a temporary name, then rename: a reader never sees a half file."""
-    tmp = f"{path}.tmp"
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+    """``torch.save`` to a unique temporary name, then rename: a reader never sees a half file."""
+    with atomic_path(path) as tmp:
+        torch.save(obj, tmp)
 
 
 def atomic_write_json(obj: Any, path: str) -> None:
-    """Write JSON atomically (temporary name, then rename)."""
-    tmp = f"{path}.tmp"
-    with open(tmp, "w") as f:
-        json.dump(obj, f, indent=2, sort_keys=True, default=str)
-        f.write("\n")
-    os.replace(tmp, path)
+    """Write JSON atomically (unique temporary name in the same directory, then rename)."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "w") as f:
+            json.dump(obj, f, indent=2, sort_keys=True, default=str)
+            f.write("\n")
+
+
+def require_keys(obj: Any, keys: Iterable[str], origin: str, expected: str) -> None:
+    """Raise ``FileFormatError`` naming ``origin`` unless ``obj`` is a mapping holding ``keys``."""
+    keys = list(keys)
+    if not isinstance(obj, Mapping):
+        raise FileFormatError(f"{origin}: expected {expected} (a mapping with keys {keys}), "
+                              f"found a {type(obj).__name__}")
+    missing = [k for k in keys if k not in obj]
+    if missing:
+        raise FileFormatError(f"{origin}: missing key(s) {missing}; expected {expected} with keys {keys}")
+
+
+def load_torch_state(path: str, expected: str, keys: Iterable[str] = (),
+                     map_location: Any = "cpu") -> Any:
+    """``torch.load(path, weights_only=True)``: state only (tensors, numbers, strings, lists, dicts).
+
+    ``expected`` says what the file should hold (for the error message); ``keys`` are top-level
+    keys it must have. A truncated or corrupt file, a file holding other Python objects (which may
+    run code when unpickled: never loaded) or a missing key raise ``FileFormatError`` naming
+    ``path``; a missing file raises ``FileNotFoundError``.
+    """
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{path}: no such file; expected {expected}")
+    try:
+        state = torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as e:
+        detail = str(e)
+        if "GLOBAL" in detail or "Unsupported global" in detail:  # an object other than state
+            raise FileFormatError(
+                f"{path}: refused to load: it holds Python objects other than tensors, numbers, strings, "
+                f"lists and dicts, and unpickling them could run code; expected {expected}. docirl writes "
+                f"state only: delete the file, or replace it with one docirl wrote") from None
+        reason = next((line for line in detail.splitlines() if "Unsupported" in line), detail.splitlines()[0])
+        raise FileFormatError(f"{path}: not a readable torch file (truncated or corrupt: {reason.strip()}); "
+                              f"expected {expected}; delete it to recompute") from None
+    except Exception as e:  # torch: RuntimeError (zip), EOFError (empty), KeyError / ValueError (junk)
+        first = (str(e).splitlines() or [""])[0]
+        raise FileFormatError(f"{path}: not a readable torch file (truncated or corrupt: "
+                              f"{type(e).__name__}: {first}); expected {expected}; delete it to "
+                              f"recompute") from None
+    if keys:
+        require_keys(state, keys, path, expected)
+    return state
+
+
+def read_json(path: str, expected: str, keys: Iterable[str] = ()) -> Any:
+    """The JSON in ``path``; a truncated / invalid file or a missing key raises ``FileFormatError``
+    naming the file, the position and what was expected."""
+    try:
+        with open(path) as f:
+            obj = json.load(f)
+    except json.JSONDecodeError as e:
+        raise FileFormatError(f"{path}: not valid JSON ({e.msg} at line {e.lineno}, column {e.colno}; "
+                              f"truncated?); expected {expected}") from None
+    except UnicodeDecodeError as e:
+        raise FileFormatError(f"{path}: not a text file ({e.reason}); expected {expected}") from None
+    if keys:
+        require_keys(obj, keys, path, expected)
+    return obj
+
+
+# ------------------------------------------------------------------------------ run-directory lock
+class AlreadyRunningError(RuntimeError):
+    """Another live process holds the lock of a run directory."""
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by another user
+        return True
+    return True
+
+
+def lock_path(directory: str) -> str:
+    """``<directory>.lock``: beside the directory, so moving the directory aside keeps the lock."""
+    return os.path.normpath(directory) + ".lock"
+
+
+@contextlib.contextmanager
+def directory_lock(directory: str, what: str = "run") -> Iterator[str]:
+    """Hold ``<directory>.lock`` (created with ``O_EXCL``, holding ``<host> <pid>``) while the block runs.
+
+    A second process on the same directory gets ``AlreadyRunningError`` naming the directory and
+    the holder's pid. A lock left by a process of this host that no longer exists (a kill) is stale:
+    it is removed and taken over. The lock is deleted when the block ends, also on an exception.
+    """
+    path = lock_path(directory)
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    me = f"{socket.gethostname()} {os.getpid()}"
+    for _ in range(3):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                with open(path) as f:
+                    holder = f.read().split()
+            except FileNotFoundError:
+                continue  # released meanwhile: try again
+            host, pid = holder if len(holder) == 2 else ("?", "?")
+            if host == socket.gethostname() and pid.isdigit() and not _pid_alive(int(pid)):
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(path)  # stale: its process is gone
+                continue
+            raise AlreadyRunningError(
+                f"{directory}: already running ({what} locked by process {pid} on {host}: {path}); "
+                f"wait for it to finish, or delete {path} if that process is gone") from None
+        with os.fdopen(fd, "w") as f:
+            f.write(me + "\n")
+        break
+    else:
+        raise AlreadyRunningError(f"{directory}: could not take the lock {path} (it keeps reappearing)")
+    try:
+        yield path
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            with open(path) as f:
+                mine = f.read().strip() == me
+            if mine:
+                os.unlink(path)

@@ -4,6 +4,8 @@ README / Makefile staying in step."""
 import json
 import os
 import re
+import subprocess
+import sys
 
 import nbformat
 import pandas as pd
@@ -150,3 +152,52 @@ def test_readme_commands_exist_in_makefile():
         assert cmd in targets, f"README mentions 'make {cmd}' but the Makefile has no such target"
     ci = open(os.path.join(ROOT, ".ci", "run")).read()
     assert "make test" in ci
+
+
+def test_index_with_an_unknown_budget_writes_nothing(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(pipeline, "REPO_ROOT", str(tmp_path))
+    (tmp_path / "reports").mkdir()
+    with pytest.raises(SystemExit, match=r"unknown budget 'nope' \(--budget, make's BUDGET\); expected one of "
+                                         r"\['cpu', 'paper', 'smoke'\]"):
+        pipeline.main(["index", "--budget", "nope"])
+    with pytest.raises(ValueError, match="unknown budget 'nope'"):
+        pipeline.write_index("nope")
+    assert os.listdir(tmp_path / "reports") == []  # no index-nope.md, no link in index.md
+
+
+def test_run_validates_every_argument_before_a_kernel_starts(tmp_path, monkeypatch):
+    import papermill
+
+    def no_kernel(*args, **kwargs):
+        raise AssertionError("a kernel was started")
+
+    monkeypatch.setattr(papermill, "execute_notebook", no_kernel)
+    monkeypatch.setattr(pipeline, "report_dir", lambda b: str(tmp_path / "reports" / b))
+    cases = [
+        (["00_datasets", "--budget", "smoke", "--dataset", "foo-v2"], r"unknown dataset 'foo-v2' \(--dataset\)"),
+        (["00_datasets", "--budget", "smoke"], "runs per dataset: pass --dataset"),
+        (["99_nothing", "--budget", "smoke"], "unknown notebook '99_nothing'"),
+        (["01_aleatoric_bounds", "--budget", "smoke", "--datasets", "hopper-medium-v2 bar"],
+         r"unknown dataset\(s\) \['bar'\] \(--datasets, make's DATASETS\)"),
+        (["01_aleatoric_bounds", "--budget", "smoke", "--device", "gpu"], r"unknown device 'gpu' \(--device"),
+    ]
+    for argv, message in cases:
+        with pytest.raises(SystemExit, match=message):
+            pipeline.main(["run", *argv])
+    with pytest.raises(ValueError, match="unknown dataset 'foo-v2'"):
+        pipeline.run("00_datasets", "smoke", "foo-v2", ["hopper-medium-v2"])
+    assert not (tmp_path / "reports").exists()  # no .partial.ipynb, not even the folder
+
+
+def test_make_paper_with_a_bad_budget_ends_with_the_reason_and_leaves_no_tmp():
+    """Run with this interpreter and without the venv stamp, so make never (re)builds the venv."""
+    build = os.path.join(ROOT, ".build")
+    before = set(os.listdir(build)) if os.path.isdir(build) else set()
+    out = subprocess.run(["make", "--no-print-directory", "VENV_STAMP=", f"PY={sys.executable}", "paper",
+                          "BUDGET=nope"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    last = out.stderr.strip().splitlines()[-1]
+    assert out.returncode != 0
+    assert re.search(r"\*\*\* make paper: .*unknown budget 'nope' \(--budget, make's BUDGET\); expected one of "
+                     r"\['cpu', 'paper', 'smoke'\]", last), out.stderr
+    after = set(os.listdir(build))
+    assert not [f for f in after - before if "nope" in f], after - before  # no .mk.tmp, no .mk

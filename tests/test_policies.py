@@ -3,6 +3,7 @@
 import csv
 import json
 import math
+import os
 import subprocess
 import sys
 
@@ -164,6 +165,41 @@ def test_select_cli_keep_medium_leaves_the_medium_files_alone(tmp_path):
     assert json.loads((tmp_path / "a/hopper/expert.json").read_text())["provisional"] is True
 
 
+def test_select_refuses_a_run_of_another_task_before_evaluating(tmp_path, monkeypatch):
+    """``select --task walker2d`` on a hopper run: refused by the task its config.json records, and for
+    older runs without one by the snapshots' obs/act dims (was: a matmul shape error mid-evaluation)."""
+    import docirl.policies.select as select
+
+    def no_evaluation(*args, **kwargs):
+        raise AssertionError("evaluated a snapshot of the wrong task")
+
+    monkeypatch.setattr(select, "evaluate_snapshot", no_evaluation)
+    run = _fake_run(tmp_path, {s: FAKE[s] for s in (20, 40)})  # config.json without a task: old run
+    with pytest.raises(ValueError, match=r"actor_0000040.pt: the actor takes obs_dim=11, act_dim=3, task "
+                                         r"'walker2d' has obs_dim=17, act_dim=6"):
+        select.main(["--task", "walker2d", "--run", str(run), "--assets", str(tmp_path / "a")])
+    (run / "config.json").write_text(json.dumps({"seed": 3, "task": "walker2d"}))
+    with pytest.raises(ValueError, match=r"a training run of task 'walker2d' \(.*config.json\), not 'hopper'"):
+        select.main(["--task", "hopper", "--run", str(run), "--assets", str(tmp_path / "a")])
+    assert not (tmp_path / "a").exists()
+
+
+def test_train_records_the_task_and_refuses_a_planted_checkpoint(tmp_path, plant_payload):
+    from docirl.policies import train
+
+    out = tmp_path / "run"
+    train.main(["--task", "hopper", "--out", str(out), "--steps", "5"])
+    assert json.loads((out / "config.json").read_text())["task"] == "hopper"
+    with pytest.raises(ValueError, match=r"config.json: this run was started with \{'task': 'hopper', "
+                                         r"'env_id': 'Hopper-v5'\}, not \{'task': 'walker2d'"):
+        train.main(["--task", "walker2d", "--out", str(out), "--steps", "5"])
+    planted = tmp_path / "planted"
+    marker = plant_payload(planted / "checkpoint.pt", step=1)
+    with pytest.raises(ValueError, match=rf"{planted / 'checkpoint.pt'}: refused to load"):
+        train.main(["--task", "hopper", "--out", str(planted), "--steps", "5"])
+    assert not os.path.exists(marker)
+
+
 def test_prune_snapshots(tmp_path):
     run = tmp_path / "run"
     (run / "snapshots").mkdir(parents=True)
@@ -200,7 +236,7 @@ def test_load_errors(tmp_path):
     with pytest.raises(ValueError, match=r"do not match the architecture.*hidden=\[8, 8\]"):
         load("hopper", "expert", assets_dir=tmp_path)
     (tmp_path / "hopper/expert.json").write_text(json.dumps({"obs_dim": 11}))
-    with pytest.raises(ValueError, match=r"missing keys \['task'"):
+    with pytest.raises(ValueError, match=r"expert.json: missing key\(s\) \['task'"):
         load("hopper", "expert", assets_dir=tmp_path)
 
 

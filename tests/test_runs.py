@@ -20,6 +20,8 @@ from docirl.irl.dynamics_cache import load_or_train_dynamics  # noqa: E402
 from docirl.irl.methods import method_config  # noqa: E402
 from docirl.irl.mlirl import MLIRL  # noqa: E402
 from docirl.runs import blind, run_dir, run_experiment, run_experiments  # noqa: E402
+import docirl.runs as runs_module  # noqa: E402
+from docirl.utils import AlreadyRunningError, FileFormatError, directory_lock, lock_path  # noqa: E402
 
 DATASET = "hopper-medium-v2"
 
@@ -211,3 +213,78 @@ def test_run_experiments_in_workers_equal_serial_runs(tmp_path):
     assert par[runs[0]]["method"] == "mlirl" and par[runs[0]]["iterations"] >= 1
     dyn = os.path.join(str(tmp_path / "par"), "smoke", "dynamics", DATASET)
     assert os.listdir(dyn) == ["ensemble"] and os.listdir(os.path.join(dyn, "ensemble")) == ["seed0"]
+
+
+def test_a_planted_checkpoint_does_not_run_on_resume(tmp_path, data, expert, plant_payload):
+    """A checkpoint.pt holding an object whose unpickling runs code: refused naming the file."""
+    ckpt = os.path.join(run_dir(str(tmp_path), "smoke", DATASET, "mlirl", 0), "checkpoint.pt")
+    marker = plant_payload(ckpt, name="mlirl", iteration=1)
+    with pytest.raises(FileFormatError, match=rf"{ckpt}: refused to load: .*could run code; expected an IRL"):
+        run_experiment("mlirl", DATASET, "smoke", 0, str(tmp_path), dynamics=DriftModel(), data=data,
+                       expert=expert, **KW)
+    assert not os.path.exists(marker)
+
+
+class _Killed(BaseException):
+    """A kill -9 stand-in: nothing catches it."""
+
+
+@pytest.mark.parametrize("method", ["mlirl", "clare"])
+@pytest.mark.parametrize("kill", ["before_checkpoint", "after_checkpoint"])
+def test_a_kill_at_the_checkpoint_loses_no_learning_curve_row(tmp_path, monkeypatch, data, expert, method, kill):
+    """Killed just before or just after iteration 2's checkpoint is written, then resumed: every
+    iteration has exactly one row, the same rows as an uninterrupted run (checkpoint first, then
+    metrics.csv, lost iteration 2's row forever on a kill between the two)."""
+    full = run_dir(str(tmp_path / "a"), "smoke", DATASET, method, 0)
+    run_experiment(method, DATASET, "smoke", 0, str(tmp_path / "a"), dynamics=DriftModel(), data=data,
+                   expert=expert, **KW)
+    real_save = runs_module.atomic_torch_save
+    state = {"killed": False}
+
+    def save_then_maybe_die(obj, path):
+        die = path.endswith("checkpoint.pt") and obj["iteration"] == 2 and not state["killed"]
+        if die and kill == "before_checkpoint":
+            state["killed"] = True
+            raise _Killed
+        real_save(obj, path)
+        if die:
+            state["killed"] = True
+            raise _Killed
+
+    monkeypatch.setattr(runs_module, "atomic_torch_save", save_then_maybe_die)
+    b = str(tmp_path / "b")
+    with pytest.raises(_Killed):
+        run_experiment(method, DATASET, "smoke", 0, b, dynamics=DriftModel(), data=data, expert=expert, **KW)
+    run_experiment(method, DATASET, "smoke", 0, b, dynamics=DriftModel(), data=data, expert=expert, **KW)
+    rows = _rows(run_dir(b, "smoke", DATASET, method, 0))
+    assert [float(r["iteration"]) for r in rows] == [1.0, 2.0, 3.0]
+    assert _training_columns(rows) == _training_columns(_rows(full))
+
+
+def test_run_experiments_runs_an_aliased_run_once(tmp_path, monkeypatch):
+    """``ours`` and its alias ``ours-stability`` share one run directory: one job, not two writers."""
+    calls = []
+
+    def record(fn, jobs, workers, **kw):
+        calls.append((fn.__name__, list(jobs)))
+        return [{"job": j} for j in jobs]
+
+    monkeypatch.setattr(runs_module, "run_jobs", record)
+    out = run_experiments([("ours", DATASET, 0), ("ours-stability", DATASET, 0), ("mlirl", DATASET, 0),
+                           ("ours", DATASET, 0)], "smoke", out_dir=str(tmp_path), workers=1, progress=False)
+    irl = dict(calls)["run_experiment"]
+    assert [(j["method"], j["seed"]) for j in irl] == [("ours-stability", 0), ("mlirl", 0)]
+    assert list(out) == [("ours-stability", DATASET, 0), ("mlirl", DATASET, 0)]
+    assert len({run_dir(str(tmp_path), "smoke", j["dataset"], j["method"], j["seed"]) for j in irl}) == len(irl)
+
+
+def test_a_run_directory_in_use_is_refused_before_any_write(tmp_path, data, expert):
+    d = run_dir(str(tmp_path), "smoke", DATASET, "mlirl", 0)
+    with directory_lock(d):  # another process (the same pid here) is running this run
+        with pytest.raises(AlreadyRunningError, match=rf"{d}: already running"):
+            run_experiment("mlirl", DATASET, "smoke", 0, str(tmp_path), dynamics=DriftModel(), data=data,
+                           expert=expert, **KW)
+        assert not os.path.exists(d)
+    assert run_experiment("mlirl", DATASET, "smoke", 0, str(tmp_path), dynamics=DriftModel(), data=data,
+                          expert=expert, **KW)["iterations"] == 3
+    assert not os.path.exists(lock_path(d))

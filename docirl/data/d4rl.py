@@ -4,7 +4,9 @@ A D4RL MuJoCo file (``{env}_{medium|expert|medium_expert}-v2.hdf5`` in ``$D4RL_D
 ``~/.d4rl/datasets``) holds the flat arrays observations, actions, next_observations, rewards,
 terminals and timeouts (plus infos/* and metadata/*, which docirl does not need). The same schema is
 used for docirl's own stand-in cache; docirl's metadata goes into the root attribute
-``docirl_meta`` (a JSON string).
+``docirl_meta`` (a JSON string), and a sha256 of the arrays into ``docirl_sha256``: ``read_hdf5``
+verifies it, so a corrupted file is detected (D4RL's and Minari's files carry none; only their
+schema is checked).
 
 Ant: D4RL files hold 111 observation dims and Minari's 105; both begin with the 27 dims
 qpos[2:] + qvel of docirl's layout (``docirl.envs``), so only those are kept and ``meta`` says so.
@@ -12,6 +14,7 @@ qpos[2:] + qvel of docirl's layout (``docirl.envs``), so only those are kept and
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -25,12 +28,33 @@ from docirl.envs import get_task
 
 LEVELS = ("medium", "expert", "medium-expert")
 META_ATTR = "docirl_meta"
+CHECKSUM_ATTR = "docirl_sha256"
 _FLOAT_KEYS = ("observations", "actions", "next_observations", "rewards")
 _FLAG_KEYS = ("terminals", "timeouts")
 
 
 class DatasetFormatError(ValueError):
     """A dataset file or array set does not follow the D4RL schema (the message names the file)."""
+
+
+class DatasetChecksumError(DatasetFormatError):
+    """A file's arrays differ from the checksum stored when it was written: the file is corrupt."""
+
+
+def arrays_checksum(arrays: Mapping[str, np.ndarray]) -> str:
+    """sha256 (hex) over the D4RL arrays: each key's name, dtype, shape and bytes, in schema order."""
+    h = hashlib.sha256()
+    for key in ARRAY_KEYS:
+        a = np.ascontiguousarray(arrays[key])
+        h.update(f"{key}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def has_checksum(path: str | os.PathLike) -> bool:
+    """Whether the hdf5 file at ``path`` carries docirl's checksum attribute."""
+    with h5py.File(path, "r") as f:
+        return CHECKSUM_ATTR in f.attrs
 
 
 def d4rl_dataset_dir() -> Path:
@@ -72,6 +96,12 @@ def validate_arrays(
             f"{origin}: missing key(s) {missing}; a D4RL-schema dataset needs {list(ARRAY_KEYS)}"
         )
     out = {k: np.asarray(arrays[k]) for k in ARRAY_KEYS}
+    for key, values in out.items():
+        if values.dtype.kind not in "biuf":
+            raise DatasetFormatError(
+                f"{origin}: {key!r} holds values of dtype {values.dtype}; expected numbers (float for "
+                f"{list(_FLOAT_KEYS)}, bool or 0/1 for {list(_FLAG_KEYS)})"
+            )
     for key in ("rewards", *_FLAG_KEYS):  # D4RL stores [N]; some writers store [N, 1]
         if out[key].ndim == 2 and out[key].shape[1] == 1:
             out[key] = out[key][:, 0]
@@ -131,7 +161,8 @@ def read_hdf5(path: str | os.PathLike, task: str) -> Transitions:
     """Read a D4RL-schema hdf5 file for ``task`` as ``Transitions``.
 
     ``meta`` holds ``path``, ``task``, any layout notes, and the file's ``docirl_meta`` attribute
-    (under ``stored``) when present. Errors name the file.
+    (under ``stored``) when present. A file with a ``docirl_sha256`` attribute whose arrays do not
+    match it raises ``DatasetChecksumError``. Errors name the file (and key).
     """
     path = Path(path)
     spec = get_task(task)
@@ -147,16 +178,34 @@ def read_hdf5(path: str | os.PathLike, task: str) -> Transitions:
             raise DatasetFormatError(
                 f"{path}: missing key(s) {missing}; a D4RL-schema file needs {list(ARRAY_KEYS)}"
             )
+        checksum = f.attrs.get(CHECKSUM_ATTR)
         arrays, file_widths = {}, {}
         for key in ARRAY_KEYS:
             ds = f[key]
-            wide = key in ("observations", "next_observations") and ds.ndim == 2
-            if wide and ds.shape[1] in spec.accepted_obs_dims and ds.shape[1] > spec.obs_dim:
-                file_widths[key] = ds.shape[1]  # read only the kept columns (Ant: 27 of 111)
-                arrays[key] = ds[:, : spec.obs_dim]
-            else:
-                arrays[key] = ds[()]
-        stored = json.loads(f.attrs[META_ATTR]) if META_ATTR in f.attrs else None
+            if not isinstance(ds, h5py.Dataset):
+                raise DatasetFormatError(
+                    f"{path}: {key!r} is an hdf5 {type(ds).__name__}, expected an array dataset (D4RL "
+                    f"schema: datasets {list(ARRAY_KEYS)} at the file's root)"
+                )
+            wide = key in ("observations", "next_observations") and ds.ndim == 2 and checksum is None
+            try:
+                if wide and ds.shape[1] in spec.accepted_obs_dims and ds.shape[1] > spec.obs_dim:
+                    file_widths[key] = ds.shape[1]  # read only the kept columns (Ant: 27 of 111)
+                    arrays[key] = ds[:, : spec.obs_dim]
+                else:
+                    arrays[key] = ds[()]
+            except (OSError, ValueError, TypeError) as e:
+                raise DatasetFormatError(f"{path}: cannot read {key!r} ({e}); the file is truncated or "
+                                         f"corrupt") from e
+        try:
+            stored = json.loads(f.attrs[META_ATTR]) if META_ATTR in f.attrs else None
+        except (json.JSONDecodeError, TypeError) as e:
+            raise DatasetFormatError(f"{path}: attribute {META_ATTR!r} is not valid JSON ({e})") from e
+    if checksum is not None and arrays_checksum(arrays) != checksum:
+        raise DatasetChecksumError(
+            f"{path}: its arrays do not match the sha256 stored when it was written ({CHECKSUM_ATTR}); "
+            f"the file is corrupt"
+        )
     out, notes = validate_arrays(arrays, task, str(path), file_widths=file_widths)
     meta: dict[str, Any] = {"path": str(path), "task": spec.name, **notes}
     if stored is not None:
@@ -167,16 +216,19 @@ def read_hdf5(path: str | os.PathLike, task: str) -> Transitions:
 def write_hdf5(path: str | os.PathLike, data: Transitions, stored_meta: Mapping[str, Any] | None = None) -> Path:
     """Write ``data`` in D4RL's schema to ``path`` atomically (a ``*.tmp`` name, then rename).
 
-    ``stored_meta`` (JSON-serialisable) goes into the root attribute ``docirl_meta``. If writing
-    fails, the temporary file is removed and ``path`` is left as it was.
+    ``stored_meta`` (JSON-serialisable) goes into the root attribute ``docirl_meta``, the arrays'
+    sha256 into ``docirl_sha256``. If writing fails, the temporary file is removed and ``path`` is
+    left as it was.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     try:
+        arrays = {key: np.asarray(getattr(data, key)) for key in ARRAY_KEYS}
         with h5py.File(tmp, "w") as f:
             for key in ARRAY_KEYS:
-                f.create_dataset(key, data=getattr(data, key))
+                f.create_dataset(key, data=arrays[key])
+            f.attrs[CHECKSUM_ATTR] = arrays_checksum(arrays)
             if stored_meta is not None:
                 f.attrs[META_ATTR] = json.dumps(stored_meta, sort_keys=True, default=str)
         os.replace(tmp, path)

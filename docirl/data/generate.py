@@ -6,6 +6,9 @@ transitions of complete episodes (the last one cut at the count and closed by a 
 caches the result in D4RL's hdf5 schema under ``$DOCIRL_DATA`` (default ``~/.cache/docirl``)
 ``/standin/``. The cache name hashes everything that determines the data (task, level, size, seed,
 generator settings, policy info), so a changed policy gets a new file; a cached file is reused.
+Each file stores a sha256 of its arrays, verified on every read: a corrupt or unreadable cache file
+is regenerated with a warning. A file cached before docirl stored checksums gets one on its first
+read (trusting that read).
 Medium-expert is the medium and expert stand-ins concatenated, as D4RL built it.
 
 A policy is any object with ``act(obs, deterministic=...)`` on one numpy observation and an
@@ -22,6 +25,7 @@ import hashlib
 import inspect
 import json
 import os
+import warnings
 import zlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -31,7 +35,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from docirl.data.d4rl import read_hdf5, validate_arrays, write_hdf5
+from docirl.data.d4rl import DatasetFormatError, has_checksum, read_hdf5, validate_arrays, write_hdf5
 from docirl.data.transitions import ARRAY_KEYS, Transitions
 from docirl.envs import get_task, make_env
 
@@ -171,7 +175,8 @@ def _cached(task: str, level: str, tag: str, count: dict, seed: int, policy: Any
     digest = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:12]
     size = "-".join(f"{k[2:]}{v}" for k, v in count.items())  # n_transitions=4000 -> transitions4000
     path = (cache or cache_dir()) / "standin" / f"{spec.name}_{tag}-{size}-seed{seed}-{digest}.hdf5"
-    if not path.is_file():
+    data = _read_cache(path, spec.name)
+    if data is None:
         data = rollout(task, policy, seed=seed, tag=tag, config=config, progress=progress, **count)
         validate_arrays({k: getattr(data, k) for k in ARRAY_KEYS}, spec.name,
                         f"stand-in rollout {spec.name}-{tag} (not cached)")  # e.g. NaN from the physics
@@ -180,8 +185,24 @@ def _cached(task: str, level: str, tag: str, count: dict, seed: int, policy: Any
                   "n_rows": len(data), "n_episodes": len(returns),
                   "mean_episode_return": float(returns.mean()), "versions": _versions()}
         write_hdf5(path, data, stored)
-    data = read_hdf5(path, spec.name)
+        data = read_hdf5(path, spec.name)
     data.meta.update(data.meta.pop("stored", {}))
+    return data
+
+
+def _read_cache(path: Path, task: str) -> Transitions | None:
+    """The cached stand-in at ``path`` (checksum verified), or None when there is none or it is
+    corrupt (then it is removed, with a warning, to be regenerated)."""
+    if not path.is_file():
+        return None
+    try:
+        data = read_hdf5(path, task)
+    except DatasetFormatError as e:
+        warnings.warn(f"corrupt stand-in cache file, regenerating it: {e}", stacklevel=3)
+        path.unlink(missing_ok=True)
+        return None
+    if not has_checksum(path):  # cached before docirl stored checksums: store this read's
+        write_hdf5(path, data, data.meta.get("stored"))
     return data
 
 

@@ -17,7 +17,6 @@ s' itself) with statistics from the training data only, checkpoint I/O, predicti
 from __future__ import annotations
 
 import abc
-import json
 import os
 from dataclasses import dataclass
 from typing import Any, ClassVar, Optional
@@ -26,10 +25,13 @@ import numpy as np
 import torch
 
 from docirl.data.transitions import Normalizer, Transitions
-from docirl.utils import atomic_torch_save, atomic_write_json
+from docirl.utils import FileFormatError, atomic_torch_save, atomic_write_json, load_torch_state, read_json, require_keys
 
 TARGET_KINDS = ("delta", "next")
 MODEL_JSON, WEIGHTS_FILE = "model.json", "weights.pt"
+MODEL_JSON_KEYS = ("kind", "config", "obs_dim", "act_dim", "steps_done", "normalizers")
+"""What every kind's ``model.json`` holds (``save`` of each model adds its own fields)."""
+NORMALIZER_KEYS = ("target_kind",) + tuple(f"{k}_{s}" for k in ("obs", "act", "target") for s in ("mean", "std"))
 
 
 # --------------------------------------------------------------------------------- validation
@@ -139,15 +141,21 @@ def write_checkpoint(directory: str, kind: str, config: dict, state_dict: dict,
 
 def read_checkpoint(directory: str, kind: str, device: torch.device | str = "cpu"
                     ) -> tuple[dict, dict]:
-    """(model.json contents, state_dict on ``device``); errors name the file and the kind found."""
+    """(model.json contents, state_dict on ``device``); errors name the file and the kind found,
+    a missing key, or a truncated / corrupt file (``docirl.utils.FileFormatError``)."""
     meta_path = os.path.join(directory, MODEL_JSON)
     if not os.path.exists(meta_path):
         raise FileNotFoundError(f"no {MODEL_JSON} in {directory!r}: not a saved dynamics model")
-    with open(meta_path) as f:
-        meta = json.load(f)
-    if meta.get("kind") != kind:
+    meta = read_json(meta_path, f"a saved {kind} dynamics model's {MODEL_JSON}")
+    if isinstance(meta, dict) and meta.get("kind") != kind:
         raise ValueError(f"{meta_path} holds a {meta.get('kind')!r} model, expected {kind!r}")
-    state = torch.load(os.path.join(directory, WEIGHTS_FILE), map_location=device, weights_only=True)
+    require_keys(meta, MODEL_JSON_KEYS, meta_path, f"a saved {kind} dynamics model's {MODEL_JSON}")
+    require_keys(meta["normalizers"], NORMALIZER_KEYS, f"{meta_path} ['normalizers']",
+                 "the z-scoring statistics of the training data")
+    weights = os.path.join(directory, WEIGHTS_FILE)
+    state = load_torch_state(weights, f"the state_dict of a {kind} dynamics model", map_location=device)
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise FileFormatError(f"{weights}: expected a state_dict (names -> tensors) of a {kind} model")
     return meta, state
 
 

@@ -16,7 +16,7 @@ from typing import Any, Callable
 
 from docirl.config import Budget, get_budget
 from docirl.data.transitions import Transitions
-from docirl.utils import atomic_write_json
+from docirl.utils import atomic_write_json, read_json
 
 DYNAMICS_KINDS = ("ensemble", "ddm")
 
@@ -69,12 +69,10 @@ def load_or_train_dynamics(kind: str, data: Transitions, budget: "str | Budget",
     data_path = os.path.join(directory, "data.json")
     fingerprint = data.fingerprint()
     if os.path.exists(meta_path):
-        with open(meta_path) as f:
-            saved = json.load(f).get("config")
+        saved = read_json(meta_path, f"a saved {kind} dynamics model's model.json", keys=("config",))["config"]
         saved_fp = None
         if os.path.exists(data_path):
-            with open(data_path) as f:
-                saved_fp = json.load(f).get("fingerprint")
+            saved_fp = read_json(data_path, "the fingerprint of a model's training data").get("fingerprint")
         problem = None
         if _normalise(saved) != _normalise(asdict(config)):
             problem = f"holds a {kind} model with a different config than requested ({config})"

@@ -7,13 +7,13 @@ rewards (the learner never does).
 from __future__ import annotations
 
 import csv
-import json
 import os
 from typing import Iterable, Optional
 
 import numpy as np
 
 from docirl.runs import SUMMARY, run_dir
+from docirl.utils import load_torch_state, read_json
 
 # Table II of the paper (raw returns on D4RL), keyed by (level, task) then method.
 PAPER_TABLE2 = {
@@ -71,8 +71,7 @@ def read_summary(results: str, budget: str, dataset: str, method: str, seed: int
     path = os.path.join(run_dir(results, budget, dataset, method, seed), SUMMARY)
     if not os.path.exists(path):
         return None
-    with open(path) as f:
-        return json.load(f)
+    return read_json(path, "a finished IRL run's summary.json")
 
 
 def cell(values: Iterable[float], digits: int = 1) -> str:
@@ -119,15 +118,13 @@ def learning_curve(results: str, budget: str, dataset: str, method: str, seeds: 
 def learned_vs_true_reward(results: str, budget: str, dataset: str, method: str, seed: int, data,
                            rows: int = 5000):
     """(true rewards, learned rewards) on the first ``rows`` rows of ``data`` for a finished run."""
-    import torch
-
     from docirl.irl.reward import RewardConfig, RewardNet
 
     directory = run_dir(results, budget, dataset, method, seed)
-    with open(os.path.join(directory, "config.json")) as f:
-        cfg = json.load(f)["method_config"]["learner"]["reward"]
+    cfg = read_json(os.path.join(directory, "config.json"), "an IRL run's config.json",
+                    keys=("method_config",))["method_config"]["learner"]["reward"]
     cfg["hidden"] = tuple(cfg["hidden"])
     net = RewardNet(data.obs_dim, data.act_dim, RewardConfig(**cfg))
-    net.load_state_dict(torch.load(os.path.join(directory, "reward.pt"), weights_only=True))
+    net.load_state_dict(load_torch_state(os.path.join(directory, "reward.pt"), "a reward-net state_dict"))
     n = min(rows, len(data))
     return data.rewards[:n].astype(np.float64), net.predict_numpy(data.observations[:n], data.actions[:n])

@@ -13,7 +13,6 @@ The committed policies are SAC actors trained in Gymnasium v5 (``make behaviour-
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Optional, Union
 
@@ -106,9 +105,8 @@ class BehaviourPolicy:
 
 def load(task: str, level: str, assets_dir: Optional[Union[str, Path]] = None) -> BehaviourPolicy:
     """The committed ``level`` policy of ``task`` (``assets_dir`` overrides the assets folder)."""
-    import torch
-
     from docirl.rl.sac import TanhGaussianActor
+    from docirl.utils import load_torch_state, read_json
 
     paths = asset_paths(task, level, assets_dir)
     for kind in ("weights", "info"):
@@ -117,13 +115,9 @@ def load(task: str, level: str, assets_dir: Optional[Union[str, Path]] = None) -
                 f"behaviour policy {task}/{level}: missing {paths[kind]}; "
                 f"`make behaviour-policies` trains and selects it (python -m docirl.policies.select)"
             )
-    with open(paths["info"]) as f:
-        info = json.load(f)
-    missing = [k for k in INFO_KEYS if k not in info]
-    if missing:
-        raise ValueError(f"{paths['info']}: missing keys {missing}")
+    info = read_json(str(paths["info"]), f"the {task}/{level} behaviour policy's info", keys=INFO_KEYS)
     actor = TanhGaussianActor(int(info["obs_dim"]), int(info["act_dim"]), tuple(info["hidden"]))
-    state = torch.load(paths["weights"], map_location="cpu", weights_only=True)
+    state = load_torch_state(str(paths["weights"]), f"the {task}/{level} actor's state_dict")
     try:
         actor.load_state_dict(state)
     except RuntimeError as err:

@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import csv
 import datetime
-import json
 import os
 import shutil
 from dataclasses import dataclass
@@ -39,7 +38,7 @@ from docirl.envs import get_task, make_env
 from docirl.policies import ASSETS_DIR, asset_paths
 from docirl.rl.online import evaluate_policy
 from docirl.rl.sac import TanhGaussianActor
-from docirl.utils import atomic_torch_save, atomic_write_json
+from docirl.utils import atomic_torch_save, atomic_write_json, load_torch_state, read_json
 
 SELECT_SEED = 20_000
 """First episode seed of candidate re-evaluation (training evaluations use 10_000...)."""
@@ -94,7 +93,7 @@ def snapshots(run_dir: Union[str, Path]) -> dict[int, Path]:
 
 def load_snapshot(path: Union[str, Path]) -> TanhGaussianActor:
     """A ``TanhGaussianActor`` from a state_dict file; the architecture is read off the shapes."""
-    state = torch.load(path, map_location="cpu", weights_only=True)
+    state = load_torch_state(str(path), "a TanhGaussianActor state_dict (a training snapshot)")
     weights = [k for k in state if k.startswith("trunk.") and k.endswith(".weight")]
     weights.sort(key=lambda k: int(k.split(".")[1]))
     if not weights:
@@ -104,6 +103,28 @@ def load_snapshot(path: Union[str, Path]) -> TanhGaussianActor:
     actor = TanhGaussianActor(obs_dim, act_dim, tuple(s[0] for s in shapes[:-1]))
     actor.load_state_dict(state)
     return actor.eval()
+
+
+def check_run_task(task: str, run_dir: Union[str, Path]) -> None:
+    """Refuse a run of another task before anything is evaluated: the ``task`` its ``config.json``
+    records (``docirl.policies.train`` does), else, for older runs, the latest snapshot's obs / act
+    dims against the task's environment."""
+    spec = get_task(task)
+    cfg_path = Path(run_dir) / "config.json"
+    recorded = _read_json(cfg_path).get("task")
+    if recorded is not None:
+        if recorded != spec.name:
+            raise ValueError(f"{run_dir}: a training run of task {recorded!r} ({cfg_path}), not {task!r}; "
+                             f"pass --task {recorded}, or the run directory of {task}")
+        return
+    snaps = snapshots(run_dir)
+    if snaps:
+        path = snaps[max(snaps)]
+        actor = load_snapshot(path)
+        if (actor.obs_dim, actor.act_dim) != (spec.obs_dim, spec.act_dim):
+            raise ValueError(f"{path}: the actor takes obs_dim={actor.obs_dim}, act_dim={actor.act_dim}, task "
+                             f"{task!r} has obs_dim={spec.obs_dim}, act_dim={spec.act_dim}: {run_dir} is a "
+                             f"run of another task")
 
 
 def evaluate_snapshot(task: str, path: Union[str, Path], episodes: int, seed: int) -> np.ndarray:
@@ -146,6 +167,7 @@ def select_policies(
         raise ValueError("select_policies: episodes, report_episodes and candidate counts must be >= 1")
     if not check_medium_bounds and medium_step is None:
         raise ValueError("select_policies: check_medium_bounds=False needs a pinned medium_step")
+    check_run_task(task, run_dir)
     curve, snaps = read_curve(run_dir), snapshots(run_dir)
     steps = [s for s in snaps if s in curve]
     if len(steps) < 2:
@@ -247,8 +269,7 @@ _OBS_LAYOUT = {
 def _read_json(path: Path) -> dict:
     if not path.is_file():
         return {}
-    with open(path) as f:
-        return json.load(f)
+    return read_json(str(path), "a JSON object")
 
 
 def prune_snapshots(run_dir: Union[str, Path], fraction: float = MEDIUM_LOW) -> list[Path]:

@@ -3,7 +3,8 @@
     python -m docirl.policies.train --task hopper --out runs/behaviour/hopper [--steps N]
 
 Run it again with the same arguments after an interruption and it resumes from
-``<out>/checkpoint.pt``.
+``<out>/checkpoint.pt``. The task is recorded in ``<out>/config.json``: resuming the run with
+another ``--task`` is refused, and ``docirl.policies.select`` checks it.
 """
 
 from __future__ import annotations
@@ -28,10 +29,11 @@ def main(argv=None) -> None:
                         help="checkpoint and exit after this much wall time")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
-    get_task(args.task)  # validates the name
+    spec = get_task(args.task)  # validates the name
     config = OnlineConfig(total_steps=args.steps, seed=args.seed, save_buffer=args.save_buffer)
-    train_online(lambda: make_env(args.task), args.out, config,
-                 stop_after_seconds=None if args.stop_after_hours is None else args.stop_after_hours * 3600)
+    train_online(lambda: make_env(spec.name), args.out, config,
+                 stop_after_seconds=None if args.stop_after_hours is None else args.stop_after_hours * 3600,
+                 info={"task": spec.name, "env_id": spec.gym_id})
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Train SAC in a real Gymnasium environment, resumably (used for the behaviour policies).
 
 Layout of ``out_dir``:
+    config.json             the ``OnlineConfig`` and the caller's ``info`` (e.g. the task)
     checkpoint.pt           agent (nets, optimisers, α, counters) + loop state + RNG states
     buffer.npz              replay buffer (optional; refilled by the current policy if absent)
     curve.csv               step, episodes, eval return mean/std, wall time, training metrics
@@ -14,7 +15,7 @@ import json
 import os
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Callable, Optional
+from typing import Any, Callable, Mapping, Optional
 
 import gymnasium as gym
 import numpy as np
@@ -23,7 +24,7 @@ from tqdm.auto import tqdm
 
 from docirl.rl.replay import ReplayBuffer
 from docirl.rl.sac import SAC, SACConfig
-from docirl.utils import atomic_torch_save
+from docirl.utils import atomic_path, atomic_torch_save, load_torch_state, read_json
 
 
 @dataclass(frozen=True)
@@ -74,8 +75,21 @@ def train_online(
     config: OnlineConfig = OnlineConfig(),
     progress: bool = True,
     stop_after_seconds: Optional[float] = None,
+    info: Optional[Mapping[str, Any]] = None,
 ) -> SAC:
-    """Run (or resume) SAC on ``make_env()`` until ``config.total_steps``; returns the agent."""
+    """Run (or resume) SAC on ``make_env()`` until ``config.total_steps``; returns the agent.
+
+    ``info`` (JSON values, e.g. ``{"task": "hopper"}``) is recorded in ``config.json``; resuming a
+    run whose ``config.json`` records other values for these keys is refused before anything loads.
+    """
+    info = dict(info or {})
+    cfg_path = os.path.join(out_dir, "config.json")
+    if info and os.path.exists(cfg_path):
+        recorded = read_json(cfg_path, "a training run's config.json")
+        clash = {k: recorded[k] for k in info if k in recorded and recorded[k] != info[k]}
+        if clash:
+            raise ValueError(f"{cfg_path}: this run was started with {clash}, not "
+                             f"{ {k: info[k] for k in clash} }; use another output folder")
     os.makedirs(os.path.join(out_dir, "snapshots"), exist_ok=True)
     env, eval_env = make_env(), make_env()
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
@@ -92,14 +106,14 @@ def train_online(
     ckpt_path = os.path.join(out_dir, "checkpoint.pt")
     buffer_path = os.path.join(out_dir, "buffer.npz")
     curve_path = os.path.join(out_dir, "curve.csv")
-    with open(os.path.join(out_dir, "config.json.tmp"), "w") as f:
-        json.dump(asdict(config), f, indent=2)
-    os.replace(os.path.join(out_dir, "config.json.tmp"), os.path.join(out_dir, "config.json"))
+    with atomic_path(cfg_path) as tmp, open(tmp, "w") as f:
+        json.dump({**asdict(config), **info}, f, indent=2)
 
     step, episodes, wall_offset = 0, 0, 0.0
     refill = 0
     if os.path.exists(ckpt_path):
-        state = torch.load(ckpt_path, weights_only=False)
+        state = load_torch_state(ckpt_path, "an online SAC checkpoint (docirl.rl.online)",
+                                 keys=("agent", "step", "episodes", "wall_time", "torch_rng", "numpy_rng"))
         agent.load_state_dict(state["agent"])
         step, episodes, wall_offset = state["step"], state["episodes"], state["wall_time"]
         torch.set_rng_state(state["torch_rng"])
@@ -184,9 +198,7 @@ def _truncate_curve(path: str, step: int) -> None:
     if not rows:
         return
     keep = [r for r in rows if int(r["step"]) <= step]
-    tmp = path + ".tmp"
-    with open(tmp, "w", newline="") as f:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=CURVE_FIELDS, extrasaction="ignore")
         writer.writeheader()
         writer.writerows(keep)
-    os.replace(tmp, path)

@@ -91,6 +91,24 @@ def test_bad_files_are_rejected_naming_the_file(isolated_data_dirs, make_arrays,
     assert str(path) in str(err.value)
 
 
+def test_byte_string_rewards_and_a_group_are_rejected_naming_file_and_key(isolated_data_dirs, make_arrays):
+    """Errors from inside h5py / numpy (a group has no shape, b'1.5' is no float) become errors that
+    name the file, the key and what was expected."""
+    arrays = make_arrays("hopper")
+    path = isolated_data_dirs["d4rl"] / "hopper_medium-v2.hdf5"
+    _write_raw(path, {**arrays, "rewards": np.array([b"%.3f" % r for r in arrays["rewards"]])})
+    with pytest.raises(DatasetFormatError, match=r"'rewards' holds values of dtype \|S\d+; expected numbers"
+                       ) as err:
+        load_dataset("hopper-medium-v2")
+    assert str(path) in str(err.value)
+    with h5py.File(_write_raw(path, arrays, drop=("observations",)), "a") as f:
+        f.create_group("observations").create_dataset("data", data=arrays["observations"])
+    with pytest.raises(DatasetFormatError, match=r"'observations' is an hdf5 Group, expected an array dataset"
+                       ) as err:
+        load_dataset("hopper-medium-v2")
+    assert str(path) in str(err.value)
+
+
 def test_missing_key_is_named(isolated_data_dirs, make_arrays):
     path = _write_raw(isolated_data_dirs["d4rl"] / "hopper_medium-v2.hdf5", make_arrays("hopper"),
                       drop=("timeouts",))

@@ -182,3 +182,54 @@ def test_works_with_docirl_behaviour_policies(tmp_path):
     assert a.meta["stochastic_actions"] and a.meta["policy_info"]["provisional"]
     np.testing.assert_array_equal(a.actions, b.actions)
     assert not np.allclose(a.actions, policy.act(a.observations, deterministic=True))
+
+
+def _zero_bytes(path, offset, count=4096):
+    with open(path, "r+b") as f:
+        f.seek(offset)
+        f.write(b"\0" * count)
+
+
+def test_a_corrupted_cache_file_is_detected_and_regenerated(isolated_data_dirs, make_policy):
+    """4 KiB zeroed inside the cached observations: read_hdf5 names the file; the stand-in warns and
+    regenerates the same data instead of returning a silently different dataset."""
+    import h5py
+
+    from docirl.data.d4rl import DatasetChecksumError
+
+    policy = make_policy("hopper")
+    data = generate_standin("hopper", "medium", 400, policy=policy, progress=False)
+    path = data.meta["path"]
+    with h5py.File(path, "r") as f:
+        offset = f["observations"].id.get_offset()
+    _zero_bytes(path, offset + 512)
+    with pytest.raises(DatasetChecksumError, match=f"{path}.*do not match the sha256"):
+        read_hdf5(path, "hopper")
+    calls = policy.calls
+    with pytest.warns(UserWarning, match="corrupt stand-in cache file"):
+        again = generate_standin("hopper", "medium", 400, policy=policy, progress=False)
+    assert policy.calls == calls + 400  # rolled out again
+    np.testing.assert_array_equal(again.observations, data.observations)
+    _zero_bytes(path, 0, 64)  # the hdf5 superblock: not even readable
+    with pytest.warns(UserWarning, match="not a readable hdf5 file"):
+        generate_standin("hopper", "medium", 400, policy=policy, progress=False)
+    assert policy.calls == calls + 800
+    read_hdf5(path, "hopper")  # the regenerated file verifies
+
+
+def test_a_cache_file_without_checksum_gets_one_on_first_read(isolated_data_dirs, make_policy):
+    """Files cached before checksums existed are kept (not regenerated) and verified from then on."""
+    import h5py
+
+    from docirl.data.d4rl import CHECKSUM_ATTR, has_checksum
+
+    policy = make_policy("hopper")
+    data = generate_standin("hopper", "expert", 120, policy=policy, progress=False)
+    path = data.meta["path"]
+    with h5py.File(path, "r+") as f:
+        del f.attrs[CHECKSUM_ATTR]
+    calls = policy.calls
+    again = generate_standin("hopper", "expert", 120, policy=policy, progress=False)
+    assert policy.calls == calls and has_checksum(path)
+    np.testing.assert_array_equal(again.observations, data.observations)
+    assert again.meta["policy_info"] == data.meta["policy_info"]

@@ -1,5 +1,7 @@
 """Shared protocol helpers: validation, normalisers, checkpoints, metrics."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -7,6 +9,7 @@ import torch
 from docirl.data.transitions import Transitions
 from docirl.dynamics.base import (DynamicsNormalizers, as_batch, check_transitions,
                                   prediction_metrics, read_checkpoint, validate_obs_act, write_checkpoint)
+from docirl.utils import FileFormatError
 
 
 def make_data(rng, n=50, obs_dim=3, act_dim=2):
@@ -54,14 +57,49 @@ def test_normalizers_round_trip(rng, kind):
         DynamicsNormalizers.fit(data, "residual")
 
 
-def test_checkpoint_kind_mismatch(tmp_path):
-    write_checkpoint(str(tmp_path), "ddm_edm", {"a": 1}, {"w": torch.ones(2)})
+def _norm_extra(rng):
+    return {"obs_dim": 3, "act_dim": 2, "steps_done": 0,
+            "normalizers": DynamicsNormalizers.fit(make_data(rng), "delta").to_dict()}
+
+
+def test_checkpoint_kind_mismatch(tmp_path, rng):
+    write_checkpoint(str(tmp_path), "ddm_edm", {"a": 1}, {"w": torch.ones(2)}, extra=_norm_extra(rng))
     meta, state = read_checkpoint(str(tmp_path), "ddm_edm")
     assert meta["config"] == {"a": 1} and torch.equal(state["w"], torch.ones(2))
     with pytest.raises(ValueError, match="expected 'ensemble'"):
         read_checkpoint(str(tmp_path), "ensemble")
     with pytest.raises(FileNotFoundError):
         read_checkpoint(str(tmp_path / "missing"), "ddm_edm")
+
+
+def test_broken_checkpoints_name_the_file_and_what_was_expected(tmp_path, rng):
+    """Truncated weights.pt (torch's zip error), truncated model.json (bare JSONDecodeError) and a
+    model.json without normalizers (KeyError) each raise an error naming the file and the key."""
+    d = str(tmp_path)
+    write_checkpoint(d, "ddm_edm", {"a": 1}, {"w": torch.ones(100)}, extra=_norm_extra(rng))
+    weights, meta = tmp_path / "weights.pt", tmp_path / "model.json"
+    good_weights, good_meta = weights.read_bytes(), meta.read_text()
+    weights.write_bytes(good_weights[: len(good_weights) // 2])
+    with pytest.raises(FileFormatError, match=rf"{weights}: not a readable torch file \(truncated or corrupt"):
+        read_checkpoint(d, "ddm_edm")
+    weights.write_bytes(good_weights)
+    meta.write_text(good_meta[:40])
+    with pytest.raises(FileFormatError, match=rf"{meta}: not valid JSON .*line \d+, column \d+"):
+        read_checkpoint(d, "ddm_edm")
+    broken = json.loads(good_meta)
+    del broken["normalizers"]
+    meta.write_text(json.dumps(broken))
+    with pytest.raises(FileFormatError, match=rf"{meta}: missing key\(s\) \['normalizers'\]"):
+        read_checkpoint(d, "ddm_edm")
+    broken = json.loads(good_meta)
+    del broken["normalizers"]["obs_std"]
+    meta.write_text(json.dumps(broken))
+    with pytest.raises(FileFormatError, match=r"\['normalizers'\]: missing key\(s\) \['obs_std'\]"):
+        read_checkpoint(d, "ddm_edm")
+    meta.write_text(good_meta)
+    torch.save({"w": [1, 2]}, str(weights))
+    with pytest.raises(FileFormatError, match=f"{weights}: expected a state_dict"):
+        read_checkpoint(d, "ddm_edm")
 
 
 def test_prediction_metrics():

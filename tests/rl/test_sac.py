@@ -114,7 +114,7 @@ def test_state_dict_round_trip_continues_identically(rng):
     torch.save(a1.state_dict(), buf)
     buf.seek(0)
     a2 = SAC(OBS, ACT, SMALL)
-    a2.load_state_dict(torch.load(buf, weights_only=False))
+    a2.load_state_dict(torch.load(buf, weights_only=True))
     obs = rng.normal(size=(10, OBS))
     np.testing.assert_array_equal(a1.act(obs), a2.act(obs))
     assert a2.num_updates == 5 and torch.equal(_params(a1), _params(a2))
@@ -217,13 +217,13 @@ def test_train_online_resume_continues_counters(tmp_path):
                sac=SACConfig(hidden=(16, 16), batch_size=32))
     make = lambda: gym.make("InvertedPendulum-v5")  # noqa: E731
     train_online(make, out, OnlineConfig(total_steps=300, **cfg), progress=False)
-    state = torch.load(os.path.join(out, "checkpoint.pt"), weights_only=False)
+    state = torch.load(os.path.join(out, "checkpoint.pt"), weights_only=True)
     assert state["step"] == 300 and state["agent"]["num_updates"] == 200
     # A row written after the last checkpoint (then a crash) must not survive the resume.
     with open(os.path.join(out, "curve.csv"), "a") as f:
         f.write("400,1,1,1,1,1,1,1,1,1,1\n")
     agent = train_online(make, out, OnlineConfig(total_steps=500, **cfg), progress=False)
-    state = torch.load(os.path.join(out, "checkpoint.pt"), weights_only=False)
+    state = torch.load(os.path.join(out, "checkpoint.pt"), weights_only=True)
     assert state["step"] == 500 and agent.num_updates == 400  # resumed, not restarted
     assert state["episodes"] > 0
     assert _curve_steps(out) == [100, 200, 300, 400, 500]
@@ -232,9 +232,9 @@ def test_train_online_resume_continues_counters(tmp_path):
     # Time-limited stop: checkpoints where it stopped, and the next call resumes from there.
     out2 = str(tmp_path / "run2")
     train_online(make, out2, OnlineConfig(total_steps=500, **cfg), progress=False, stop_after_seconds=0.0)
-    assert torch.load(os.path.join(out2, "checkpoint.pt"), weights_only=False)["step"] == 1
+    assert torch.load(os.path.join(out2, "checkpoint.pt"), weights_only=True)["step"] == 1
     train_online(make, out2, OnlineConfig(total_steps=150, **cfg), progress=False)
-    assert torch.load(os.path.join(out2, "checkpoint.pt"), weights_only=False)["step"] == 150
+    assert torch.load(os.path.join(out2, "checkpoint.pt"), weights_only=True)["step"] == 150
 
 
 def test_sac_learns_inverted_pendulum(tmp_path):

@@ -1,0 +1,111 @@
+"""File helpers: atomic writes with unique temporaries, state-only loading, JSON reading, the
+run-directory lock."""
+
+import json
+import os
+import socket
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from docirl.utils import (AlreadyRunningError, FileFormatError, atomic_torch_save, atomic_write_json,
+                          directory_lock, load_torch_state, lock_path, read_json)
+
+
+def test_two_writers_of_one_path_do_not_collide(tmp_path, monkeypatch):
+    """A second writer finishing while the first is half-way must not truncate or steal the first's
+    temporary file (a fixed ``<path>.tmp`` did both: the first then crashed in ``os.replace``)."""
+    path = str(tmp_path / "x.json")
+    real_dump = json.dump
+
+    def dump_then_interleave(obj, f, **kw):
+        real_dump(obj, f, **kw)
+        if obj == "first":
+            atomic_write_json("second", path)
+
+    monkeypatch.setattr(json, "dump", dump_then_interleave)
+    atomic_write_json("first", path)
+    assert read_json(path, "a test value") == "first" and os.listdir(tmp_path) == ["x.json"]
+    monkeypatch.undo()
+
+    pt = str(tmp_path / "x.pt")
+    real_save = torch.save
+
+    def save_then_interleave(obj, f, *args, **kw):
+        real_save(obj, f, *args, **kw)
+        if obj == {"w": 1}:
+            atomic_torch_save({"w": 2}, pt)
+
+    monkeypatch.setattr(torch, "save", save_then_interleave)
+    atomic_torch_save({"w": 1}, pt)
+    assert load_torch_state(pt, "a test value") == {"w": 1}
+    assert sorted(os.listdir(tmp_path)) == ["x.json", "x.pt"]
+
+
+def test_a_failed_write_leaves_no_temporary_and_keeps_the_old_file(tmp_path):
+    path = str(tmp_path / "x.json")
+    atomic_write_json({"a": 1}, path)
+    with pytest.raises(TypeError):
+        atomic_write_json({("tuple", "key"): 1}, path)  # JSON has no tuple keys: fails half-way
+    assert read_json(path, "a test value") == {"a": 1} and os.listdir(tmp_path) == ["x.json"]
+
+
+def test_a_pickled_payload_is_refused_and_never_runs(tmp_path, plant_payload):
+    """Both a ``torch.save`` zip file and a bare pickle: refused naming the file, the code never runs."""
+    for bare in (False, True):
+        path = tmp_path / f"checkpoint-{bare}.pt"
+        marker = plant_payload(path, bare=bare, step=3)
+        with pytest.raises(FileFormatError, match=rf"{path}: refused to load: .*could run code; expected a thing"):
+            load_torch_state(str(path), "a thing")
+        assert not os.path.exists(marker)
+
+
+@pytest.mark.parametrize("content", ["truncated", "empty", "junk"])
+def test_broken_torch_files_name_the_file(tmp_path, content):
+    path = tmp_path / "weights.pt"
+    torch.save({"w": torch.zeros(200)}, str(path))
+    good = path.read_bytes()
+    path.write_bytes({"truncated": good[: len(good) // 2], "empty": b"", "junk": b"not a torch file"}[content])
+    with pytest.raises(FileFormatError, match=rf"{path}: not a readable torch file .*expected a state_dict"):
+        load_torch_state(str(path), "a state_dict")
+    with pytest.raises(FileNotFoundError, match="missing.pt: no such file; expected a state_dict"):
+        load_torch_state(str(tmp_path / "missing.pt"), "a state_dict")
+
+
+def test_missing_keys_and_truncated_json_name_the_file(tmp_path):
+    pt = str(tmp_path / "c.pt")
+    torch.save({"step": 1}, pt)
+    with pytest.raises(FileFormatError, match=r"c.pt: missing key\(s\) \['agent'\]; expected a checkpoint"):
+        load_torch_state(pt, "a checkpoint", keys=("step", "agent"))
+    path = tmp_path / "summary.json"
+    path.write_text('{"method": "ours", "final_ret')
+    with pytest.raises(FileFormatError, match=rf"{path}: not valid JSON \(.* at line 1, column \d+; truncated\?\)"):
+        read_json(str(path), "a summary")
+    path.write_text('["a list"]')
+    with pytest.raises(FileFormatError, match="expected a summary .*found a list"):
+        read_json(str(path), "a summary", keys=("method",))
+
+
+def test_a_directory_in_use_is_refused_and_a_stale_lock_taken_over(tmp_path):
+    run = str(tmp_path / "seed0")
+    with directory_lock(run, "IRL run") as held:
+        assert held == lock_path(run) == run + ".lock"
+        assert open(held).read().split()[1] == str(os.getpid())
+        with pytest.raises(AlreadyRunningError, match=rf"{run}: already running \(IRL run locked by process "
+                                                      rf"{os.getpid()}"):
+            with directory_lock(run, "IRL run"):
+                pass
+    assert not os.path.exists(lock_path(run))  # released
+    # a lock left by a killed process (its pid no longer exists) is stale: taken over
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    with open(lock_path(run), "w") as f:
+        f.write(f"{socket.gethostname()} {dead.pid}\n")
+    with directory_lock(run):
+        assert open(lock_path(run)).read().split()[1] == str(os.getpid())
+    with pytest.raises(RuntimeError, match="boom"):  # released on an exception too
+        with directory_lock(run):
+            raise RuntimeError("boom")
+    assert not os.path.exists(lock_path(run))
