@@ -26,6 +26,7 @@ import sys
 from dataclasses import dataclass
 
 from docirl.reporting import REPO_ROOT, hardware_description, read_meta
+from docirl.utils import atomic_path
 
 
 @dataclass(frozen=True)
@@ -182,9 +183,8 @@ def strip(path: str) -> None:
         if cell.cell_type == "code":  # progress-bar widgets: meaningless without the widget state
             cell.outputs = [o for o in cell.outputs
                             if "application/vnd.jupyter.widget-view+json" not in o.get("data", {})]
-    tmp = path + ".tmp"
-    nbformat.write(nb, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        nbformat.write(nb, tmp)
 
 
 def build(source: str, out: str | None = None) -> str:
@@ -226,8 +226,8 @@ def build(source: str, out: str | None = None) -> str:
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
     nb.metadata["language_info"] = {"name": "python"}
     out = out or os.path.join(REPO_ROOT, "notebooks", os.path.basename(source)[:-3] + ".ipynb")
-    nbformat.write(nb, out + ".tmp")
-    os.replace(out + ".tmp", out)
+    with atomic_path(out) as tmp:
+        nbformat.write(nb, tmp)
     return out
 
 
@@ -295,9 +295,8 @@ def write_index(budget: str) -> str:
                          f"{m['hardware']} | {m['date']} |")
     index = os.path.join(REPO_ROOT, "reports", f"index-{budget}.md")
     text = "\n".join(lines) + "\n"
-    with open(index + ".tmp", "w") as f:
+    with atomic_path(index) as tmp, open(tmp, "w") as f:
         f.write(text)
-    os.replace(index + ".tmp", index)
     _write_top_index()
     return index
 
@@ -307,9 +306,8 @@ def _write_top_index() -> None:
     lines = ["# docirl reports", "", "One page per budget (see README for what each budget means):", ""]
     lines += [f"- [{os.path.basename(p)[6:-3]}]({os.path.basename(p)})" for p in pages]
     path = os.path.join(REPO_ROOT, "reports", "index.md")
-    with open(path + ".tmp", "w") as f:
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write("\n".join(lines) + "\n")
-    os.replace(path + ".tmp", path)
 
 
 def main(argv=None) -> None:

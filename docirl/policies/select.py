@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import csv
 import datetime
-import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,7 +37,7 @@ from docirl.envs import get_task, make_env
 from docirl.policies import ASSETS_DIR, asset_paths
 from docirl.rl.online import evaluate_policy
 from docirl.rl.sac import TanhGaussianActor
-from docirl.utils import atomic_torch_save, atomic_write_json, load_torch_state, read_json
+from docirl.utils import atomic_path, atomic_torch_save, atomic_write_json, load_torch_state, read_json
 
 SELECT_SEED = 20_000
 """First episode seed of candidate re-evaluation (training evaluations use 10_000...)."""
@@ -253,8 +252,8 @@ def write_assets(
         atomic_write_json(info, str(paths["info"]))
         infos[level] = info
     curve_dst = asset_paths(spec.name, "expert", assets_dir)["curve"]
-    shutil.copyfile(Path(run_dir) / "curve.csv", f"{curve_dst}.tmp")
-    os.replace(f"{curve_dst}.tmp", curve_dst)
+    with atomic_path(str(curve_dst)) as tmp:
+        shutil.copyfile(Path(run_dir) / "curve.csv", tmp)
     return infos
 
 

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import os
 from typing import Optional
 
 import numpy as np
 import torch
+
+from docirl.utils import atomic_path
 
 FIELDS = ("observations", "actions", "rewards", "next_observations", "terminals")
 
@@ -49,10 +50,8 @@ class ReplayBuffer:
 
     def save(self, path: str) -> None:
         """Write the filled part to ``path`` (npz) atomically."""
-        tmp = f"{path}.tmp"
-        with open(tmp, "wb") as f:
+        with atomic_path(path) as tmp, open(tmp, "wb") as f:
             np.savez(f, ptr=self.ptr, size=self.size, **{k: v[: self.size] for k, v in self.data.items()})
-        os.replace(tmp, path)
 
     def load(self, path: str) -> None:
         with np.load(path) as f:
