@@ -240,8 +240,8 @@ def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: 
     First the distinct dynamics models the runs need are fitted (in parallel, each once), then
     the runs themselves; complete runs are read back, not recomputed, and interrupted ones resume.
     Each job uses one torch thread (``docirl.parallel``), so results do not depend on ``workers``
-    (default: one per CPU core; one on a GPU). A run listed twice (also under an alias of its
-    method, e.g. ``ours-stability`` for ``ours``) runs once. Returns ``{(canonical method, dataset,
+    (default: one per CPU core; one on a GPU). A run listed twice (also under an alias, e.g.
+    ``ours`` and its canonical name ``ours-stability``: one run directory) runs once. Returns ``{(canonical method, dataset,
     seed): summary}``.
     """
     runs = list(dict.fromkeys((canonical_method(m), d, int(s)) for m, d, s in runs))  # aliases: once

@@ -225,6 +225,23 @@ def test_a_planted_checkpoint_does_not_run_on_resume(tmp_path, data, expert, pla
     assert not os.path.exists(marker)
 
 
+def test_a_truncated_checkpoint_or_config_is_named(tmp_path, data, expert):
+    kw = dict(dynamics=DriftModel(), data=data, expert=expert, **KW)
+    assert run_experiment("mlirl", DATASET, "smoke", 0, str(tmp_path), stop_after_iterations=1, **kw) is None
+    d = run_dir(str(tmp_path), "smoke", DATASET, "mlirl", 0)
+    ckpt, cfg = os.path.join(d, "checkpoint.pt"), os.path.join(d, "config.json")
+    good = open(ckpt, "rb").read()
+    with open(ckpt, "wb") as f:
+        f.write(good[: len(good) // 3])
+    with pytest.raises(FileFormatError, match=rf"{ckpt}: not a readable torch file \(truncated or corrupt"):
+        run_experiment("mlirl", DATASET, "smoke", 0, str(tmp_path), **kw)
+    text = open(cfg).read()
+    with open(cfg, "w") as f:
+        f.write(text[: len(text) // 2])
+    with pytest.raises(FileFormatError, match=rf"{cfg}: not valid JSON"):
+        run_experiment("mlirl", DATASET, "smoke", 0, str(tmp_path), **kw)
+
+
 class _Killed(BaseException):
     """A kill -9 stand-in: nothing catches it."""
 
