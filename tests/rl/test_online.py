@@ -48,3 +48,17 @@ def test_info_is_recorded_and_a_resume_with_other_info_refused(tmp_path):
     with pytest.raises(ValueError, match=r"config.json: this run was started with \{'task': 'pendulum'\}"):
         train_online(_make, out, CFG, progress=False, info={"task": "hopper"})
     assert sorted(os.listdir(out)) == ["checkpoint.pt", "config.json", "curve.csv", "snapshots"]
+
+
+def test_committed_training_checkpoints_load_as_state_only():
+    """The committed ``behaviour_runs/*/checkpoint.pt`` (written before state-only loading) hold only
+    tensors, numbers, strings, lists and dicts: they resume without a migration."""
+    import glob
+
+    from docirl.reporting import REPO_ROOT
+    from docirl.utils import load_torch_state
+
+    for path in sorted(glob.glob(os.path.join(REPO_ROOT, "behaviour_runs", "*", "checkpoint.pt"))):
+        state = load_torch_state(path, "an online SAC checkpoint",
+                                 keys=("agent", "step", "episodes", "wall_time", "torch_rng", "numpy_rng"))
+        assert state["step"] > 0 and state["agent"]["obs_dim"] in (11, 17, 27), path
