@@ -10,11 +10,13 @@ and across datasets, on D4RL-normalised scores (one "task" per dataset, seeds as
 per method with its interval, and the probability that one method improves on another,
 P(X > Y), with its interval (``rliable.metrics.probability_of_improvement``).
 
-Bootstraps are seeded (``seed``), so the same result files give the same intervals.
+Bootstraps are seeded (``seed``), so the same result files give the same intervals (rliable 1.2
+draws from numpy's global generator whatever ``random_state`` it gets: ``_seeded_global_numpy``).
 """
 
 from __future__ import annotations
 
+import contextlib
 from typing import Iterable, Mapping, Optional, Sequence
 
 import numpy as np
@@ -31,6 +33,19 @@ def _rly():
     # arch warns that rliable passes a RandomState; it is what makes the bootstrap reproducible
     warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
     return library, metrics
+
+
+@contextlib.contextmanager
+def _seeded_global_numpy(seed: int):
+    """rliable 1.2's stratified bootstraps draw their indices from numpy's *global* generator
+    (``np.random.choice`` in ``StratifiedBootstrap.update_indices``), not from the ``random_state``
+    they are given: seed it for the block and restore the caller's state afterwards."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
 
 
 def _matrix(scores: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -54,9 +69,10 @@ def iqm_interval(scores, seed: int = 0, reps: int = BOOTSTRAP_REPS,
     point = float(metrics.aggregate_iqm(a))
     if a.shape[0] < 2:
         return point, float("nan"), float("nan")
-    _, ci = library.get_interval_estimates({"x": a}, lambda s: np.array([metrics.aggregate_iqm(s)]),
-                                           reps=reps, confidence_interval_size=confidence,
-                                           random_state=np.random.RandomState(seed))
+    with _seeded_global_numpy(seed):
+        _, ci = library.get_interval_estimates({"x": a}, lambda s: np.array([metrics.aggregate_iqm(s)]),
+                                               reps=reps, confidence_interval_size=confidence,
+                                               random_state=np.random.RandomState(seed))
     return point, float(ci["x"][0, 0]), float(ci["x"][1, 0])
 
 
@@ -72,9 +88,10 @@ def probability_of_improvement(x, y, seed: int = 0, reps: int = BOOTSTRAP_REPS,
     point = float(metrics.probability_of_improvement(a, b))
     if min(a.shape[0], b.shape[0]) < 2:
         return point, float("nan"), float("nan")
-    _, ci = library.get_interval_estimates({"xy": (a, b)}, metrics.probability_of_improvement, reps=reps,
-                                           confidence_interval_size=confidence,
-                                           random_state=np.random.RandomState(seed))
+    with _seeded_global_numpy(seed):
+        _, ci = library.get_interval_estimates({"xy": (a, b)}, metrics.probability_of_improvement, reps=reps,
+                                               confidence_interval_size=confidence,
+                                               random_state=np.random.RandomState(seed))
     return point, float(np.ravel(ci["xy"])[0]), float(np.ravel(ci["xy"])[1])
 
 

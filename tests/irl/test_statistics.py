@@ -12,7 +12,11 @@ def test_iqm_is_the_mean_of_the_middle_half_and_its_interval_covers_it():
     iqm, lo, hi = iqm_interval(x)
     assert iqm == pytest.approx(np.mean([2.0, 3.0, 4.0, 5.0]))
     assert lo <= iqm <= hi
-    assert iqm_interval(x, seed=3) == iqm_interval(x, seed=3)  # seeded bootstrap
+    first = iqm_interval(x, seed=3)
+    np.random.seed(123)
+    before = np.random.get_state()[1].copy()
+    assert iqm_interval(x, seed=3) == first  # seeded bootstrap, whatever numpy's global state ...
+    assert (np.random.get_state()[1] == before).all()  # ... which it leaves as it was
     one = iqm_interval([7.0])
     assert one[0] == 7.0 and math.isnan(one[1]) and math.isnan(one[2])
     with pytest.raises(ValueError, match="finite"):
