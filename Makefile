@@ -2,6 +2,7 @@
 #   make paper   # set up .venv, then render every figure and table (default BUDGET=cpu)
 #   make test    # set up .venv, then unit tests + nbval regression of the notebooks
 # Options: make paper BUDGET=smoke|cpu|paper DATASETS="hopper-medium-v2 ..." DEVICE=cpu|cuda
+#          BACKEND=local|ray (RAY_ADDRESS=<cluster> implies ray; README "Running on a cluster")
 
 SHELL := /bin/bash
 PYTHON ?= python3
@@ -11,6 +12,10 @@ VENV_STAMP := $(VENV)/.installed
 BUDGET ?= cpu
 DATASETS ?=
 DEVICE ?= cpu
+# where the job grid runs (docirl.parallel): reaches the notebooks' kernels through the environment;
+# results do not depend on it, so it is not part of the rules' file name
+BACKEND ?= $(or $(DOCIRL_BACKEND),$(if $(RAY_ADDRESS),ray,local))
+export DOCIRL_BACKEND := $(BACKEND)
 PKG_SOURCES := $(shell find docirl -name '*.py' -not -path '*/__pycache__/*' 2>/dev/null) pyproject.toml
 # the behaviour policies' JSONs: new policies mean new stand-in data, so every report is redone
 POLICY_ASSETS := $(wildcard docirl/policies/assets/*/*.json)
@@ -40,7 +45,7 @@ $(RULES): $(VENV_STAMP) $(PKG_SOURCES) $(wildcard notebooks/*.ipynb)
 -include $(RULES)
 
 paper: $(VENV_STAMP) $(RULES)
-	$(MAKE) --no-print-directory paper-outputs BUDGET=$(BUDGET) DATASETS="$(DATASETS)" DEVICE=$(DEVICE)
+	$(MAKE) --no-print-directory paper-outputs BUDGET=$(BUDGET) DATASETS="$(DATASETS)" DEVICE=$(DEVICE) BACKEND=$(BACKEND)
 	$(PY) -m docirl.pipeline index --budget $(BUDGET)
 
 paper-outputs: $(PAPER_OUTPUTS)
@@ -69,6 +74,7 @@ behaviour-policies: $(VENV_STAMP)
 
 bench: $(VENV_STAMP)
 	$(PY) bench/sac_throughput.py
+	$(PY) bench/ray_overhead.py
 
 # Removes build byproducts only; never results/ or reports/.
 clean:

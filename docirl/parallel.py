@@ -8,6 +8,11 @@ not depend on how many workers ran it (a different thread count may change float
 
 Workers are started with ``spawn`` (forking a process that already runs torch threads can
 deadlock); ``fn`` must therefore be importable (a module-level function of a package).
+
+Backends: ``local`` (this process pool, the default) or ``ray`` (each job a Ray task on a local Ray
+instance or the cluster at ``$RAY_ADDRESS``; ``docirl.parallel_ray``). ``run_jobs(backend=None)``
+takes ``$DOCIRL_BACKEND``, else ``ray`` when ``$RAY_ADDRESS`` is set, else ``local``; the local
+path never imports Ray.
 """
 
 from __future__ import annotations
@@ -20,6 +25,53 @@ from typing import Any, Callable, Iterator, Optional, Sequence
 
 import torch
 from tqdm.auto import tqdm
+
+
+BACKENDS = ("local", "ray")
+BACKEND_ENV = "DOCIRL_BACKEND"
+
+
+def resolve_backend(backend: Optional[str] = None) -> str:
+    """``backend``, else ``$DOCIRL_BACKEND``, else ``ray`` when ``$RAY_ADDRESS`` names a cluster, else ``local``."""
+    source = "backend"
+    if not backend:
+        backend, source = os.environ.get(BACKEND_ENV, ""), f"${BACKEND_ENV}"
+    if not backend:
+        backend = "ray" if os.environ.get("RAY_ADDRESS") else "local"
+    if backend not in BACKENDS:
+        raise ValueError(f"run_jobs: {source} must be one of {BACKENDS}, got {backend!r}")
+    return backend
+
+
+class GridProgress:
+    """One progress bar over a grid of jobs: jobs done as the bar, running and failed as its postfix."""
+
+    def __init__(self, total: int, desc: str, progress: bool):
+        self.bar = tqdm(total=total, desc=desc, disable=not progress)
+        self.running = self.failed = 0
+        self.last = ""
+
+    def _show(self) -> None:
+        last = f" | last: {self.last}" if self.last else ""
+        self.bar.set_postfix_str(f"running {self.running}, failed {self.failed}{last}")
+
+    def set_running(self, n: int) -> None:
+        if n != self.running:
+            self.running = n
+            self._show()
+
+    def done(self, label: str) -> None:
+        self.last = label
+        self.bar.update(1)
+        self._show()
+
+    def fail(self, label: str) -> None:
+        self.failed += 1
+        self.last = f"{label} FAILED"
+        self._show()
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 def default_workers(device: str = "cpu", n_jobs: Optional[int] = None) -> int:
@@ -45,42 +97,61 @@ def _call(fn: Callable[..., Any], kwargs: dict, threads: int) -> Any:
 
 
 def run_jobs(fn: Callable[..., Any], jobs: Sequence[dict], workers: Optional[int] = None, threads: int = 1,
-             desc: str = "jobs", progress: bool = True, label: Callable[[dict], str] = str) -> list[Any]:
+             desc: str = "jobs", progress: bool = True, label: Callable[[dict], str] = str,
+             backend: Optional[str] = None, resources: Any = None, results_dir: Optional[str] = None) -> list[Any]:
     """``[fn(**job) for job in jobs]``, ``workers`` at a time, each with ``threads`` torch threads.
 
     Results come back in the order of ``jobs``. A failing job stops the pool and raises a
     ``RuntimeError`` naming the job (``label(job)``), chained to the worker's exception.
     ``workers=1`` runs in this process (still with ``threads`` threads).
+
+    ``backend``: ``local`` or ``ray`` (default ``resolve_backend()``). On Ray, ``workers`` is
+    ignored (the cluster's resources decide how many jobs run at once), each job requests
+    ``resources`` (a ``docirl.parallel_ray.JobResources``; default ``JobResources.for_jobs``),
+    every job runs to its end before the failures are raised together, and ``results_dir`` (default:
+    the jobs' ``out_dir`` / ``directory``) is checked to be the driver's, reachable from each worker.
     """
     if threads < 1:
         raise ValueError(f"run_jobs: threads must be >= 1, got {threads}")
     jobs = list(jobs)
+    if resolve_backend(backend) == "ray":
+        from docirl.parallel_ray import run_jobs_ray
+
+        return run_jobs_ray(fn, jobs, threads=threads, desc=desc, progress=progress, label=label,
+                            resources=resources, results_dir=results_dir)
     workers = default_workers(n_jobs=len(jobs)) if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"run_jobs: workers must be >= 1, got {workers}")
-    bar = tqdm(total=len(jobs), desc=desc, disable=not progress)
+    bar = GridProgress(len(jobs), desc, progress)
     results: list[Any] = [None] * len(jobs)
     try:
         if workers == 1 or len(jobs) <= 1:
             for i, job in enumerate(jobs):
+                bar.set_running(1)
                 try:
                     results[i] = _call(fn, job, threads)
                 except Exception as exc:
+                    bar.fail(label(job))
                     raise RuntimeError(f"{desc}: job {label(job)} failed: {exc}") from exc
-                bar.update(1)
+                bar.done(label(job))
+            bar.set_running(0)
             return results
         with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as pool:
             futures = {pool.submit(_call, fn, job, threads): i for i, job in enumerate(jobs)}
+            left = len(jobs)
+            bar.set_running(min(workers, left))
             for fut in as_completed(futures):
                 i = futures[fut]
+                left -= 1
                 try:
                     results[i] = fut.result()
                 except Exception as exc:
+                    bar.fail(label(jobs[i]))
                     for other in futures:
                         other.cancel()
                     raise RuntimeError(f"{desc}: job {label(jobs[i])} failed: {exc}") from exc
-                bar.update(1)
-                bar.set_postfix_str(label(jobs[i]))
+                bar.set_running(min(workers, left))
+                bar.done(label(jobs[i]))
         return results
     finally:
         bar.close()

@@ -221,13 +221,14 @@ def _job_label(job: dict) -> str:
 
 def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: str = "results",
                     device: str = "cpu", workers: Optional[int] = None, replace_stale: bool = False,
-                    progress: bool = True) -> dict[tuple[str, str, int], dict]:
+                    progress: bool = True, backend: Optional[str] = None) -> dict[tuple[str, str, int], dict]:
     """Every ``(method, dataset, seed)`` of ``runs`` at ``budget``, ``workers`` processes at a time.
 
     First the distinct dynamics models the runs need are fitted (in parallel, each once), then
     the runs themselves; complete runs are read back, not recomputed, and interrupted ones resume.
     Each job uses one torch thread (``docirl.parallel``), so results do not depend on ``workers``
-    (default: one per CPU core; one on a GPU). Returns ``{(method, dataset, seed): summary}``.
+    (default: one per CPU core; one on a GPU) nor on ``backend`` (``local`` or ``ray``; default
+    ``docirl.parallel.resolve_backend``). Returns ``{(method, dataset, seed): summary}``.
     """
     runs = [(canonical_method(m), d, int(s)) for m, d, s in runs]
     workers = default_workers(device) if workers is None else workers
@@ -236,10 +237,11 @@ def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: 
     for m, d, s in runs:
         job = dynamics_job(m, d, seed=s, **common)
         fits.setdefault(job["directory"], job)
-    run_jobs(fit_cached_dynamics, list(fits.values()), workers, desc="dynamics models", progress=progress,
-             label=lambda j: j["directory"])
+    grid = dict(progress=progress, backend=backend, results_dir=out_dir)
+    run_jobs(fit_cached_dynamics, list(fits.values()), workers, desc="dynamics models",
+             label=lambda j: j["directory"], **grid)
     jobs = [dict(method=m, dataset=d, seed=s, progress=False, **common) for m, d, s in runs]
-    summaries = run_jobs(run_experiment, jobs, workers, desc="IRL runs", progress=progress, label=_job_label)
+    summaries = run_jobs(run_experiment, jobs, workers, desc="IRL runs", label=_job_label, **grid)
     return dict(zip(runs, summaries))
 
 

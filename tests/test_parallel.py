@@ -1,9 +1,14 @@
-"""docirl.parallel: order, thread count, and errors that name the job, in this process and in workers."""
+"""docirl.parallel: order, thread count, and errors that name the job, in this process and in workers;
+the backend choice, and that the local pool never imports Ray (the Ray backend: test_parallel_ray.py)."""
+
+import os
+import subprocess
+import sys
 
 import pytest
 import torch
 
-from docirl.parallel import default_workers, run_jobs, torch_threads
+from docirl.parallel import default_workers, resolve_backend, run_jobs, torch_threads
 
 
 @pytest.mark.parametrize("workers", [1, 2])
@@ -31,3 +36,31 @@ def test_bad_arguments():
     assert default_workers("cuda:0") == 1 and default_workers("cpu", n_jobs=1) == 1
     with torch_threads(1):
         assert torch.get_num_threads() == 1
+
+
+def test_backend_selection(monkeypatch):
+    monkeypatch.delenv("DOCIRL_BACKEND", raising=False)
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    assert resolve_backend() == "local" and resolve_backend("ray") == "ray"
+    monkeypatch.setenv("RAY_ADDRESS", "10.0.0.1:6379")  # a cluster address selects Ray ...
+    assert resolve_backend() == "ray"
+    monkeypatch.setenv("DOCIRL_BACKEND", "local")  # ... unless the backend is named
+    assert resolve_backend() == "local" and resolve_backend("ray") == "ray"
+    monkeypatch.setenv("DOCIRL_BACKEND", "dask")
+    with pytest.raises(ValueError, match=r"\$DOCIRL_BACKEND must be one of \('local', 'ray'\), got 'dask'"):
+        resolve_backend()
+    with pytest.raises(ValueError, match="backend must be one of"):
+        run_jobs(dict, [{}], backend="spark", progress=False)
+
+
+def test_the_local_pool_never_imports_ray(tmp_path):
+    """The default path (pool of two workers, and the runner and pipeline modules) leaves Ray unimported."""
+    code = ("import sys\n"
+            "import docirl.runs, docirl.pipeline\n"
+            "from docirl.parallel import run_jobs\n"
+            "assert run_jobs(dict, [{'a': 1}, {'a': 2}], workers=2, progress=False) == [{'a': 1}, {'a': 2}]\n"
+            "print('ray' in sys.modules)\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("DOCIRL_BACKEND", "RAY_ADDRESS")}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"
