@@ -1,18 +1,19 @@
 """The Ray backend of ``docirl.parallel.run_jobs``: every job a Ray task with a resource request.
 
 ``run_jobs(fn, jobs, backend="ray")`` (or ``$DOCIRL_BACKEND=ray``, or ``$RAY_ADDRESS`` set) submits
-``fn(**job)`` for each job as one Ray task. It joins the cluster at ``$RAY_ADDRESS`` (``ray start
---head`` prints it), else the Ray instance this process already started, else it starts a local one
-with this machine's CPU count and shuts it down afterwards.
+``fn(**job)`` for each job as one Ray task. It uses the Ray this process is already connected to,
+else joins the cluster at ``$RAY_ADDRESS`` (``ray start --head`` prints it), else starts a local
+instance with this machine's CPU count; what it started or joined it shuts down afterwards.
 
 The job contract is the local pool's: ``fn`` is a module-level function of an installed package
 (Ray pickles it by reference: every node needs the same venv with docirl installed, and no working
 directory is shipped), each job runs with ``threads`` torch threads, and its results go where the
 job writes them (``results/<budget>/...``), so a Ray run and a local run are interchangeable. A
-worker runs the job in the driver's working directory, so relative paths mean what they mean on the
-driver. Before a job starts, its worker checks that it sees the driver's results directory: the
-driver writes a token file there and a worker that cannot read it back (no shared filesystem, or
-another disk mounted at the same path) fails with an error naming the directory.
+worker runs the job in the driver's working directory and with the driver's ``$DOCIRL_*`` variables
+(data cache, results root), so paths mean what they mean on the driver. Before a job starts, its
+worker checks that it sees the driver's results directory: the driver writes a token file there and
+a worker that cannot read it back (no shared filesystem, or another disk mounted at the same path)
+fails with an error naming the directory.
 
 A worker that dies (killed, out of memory, its node lost) is retried by Ray up to
 ``JobResources.max_retries`` times; jobs that checkpoint (IRL runs checkpoint every iteration,
@@ -178,23 +179,37 @@ def check_shared_dir(path: str, token: str) -> None:
             f"$DOCIRL_RESULTS to such a directory (README, 'Running on a cluster')")
 
 
+def driver_environment() -> dict[str, str]:
+    """The driver's variables that say where docirl reads and writes (``$DOCIRL_*``: data cache,
+    results; D4RL's and Minari's data folders): a worker on another node does not inherit them."""
+    return {k: v for k, v in os.environ.items()
+            if k.startswith("DOCIRL_") or k in ("D4RL_DATASET_DIR", "MINARI_DATASETS_PATH")}
+
+
 def run_on_worker(fn: Callable[..., Any], kwargs: dict, threads: int, cwd: str,
-                  token: Optional[tuple[str, str]]) -> Any:
+                  token: Optional[tuple[str, str]], env: Optional[dict] = None) -> Any:
     """The Ray task: check the results directory, then ``fn(**kwargs)`` in the driver's working
-    directory ``cwd`` with ``threads`` torch threads (the worker's own directory is restored after)."""
+    directory ``cwd``, with the driver's variables ``env`` and ``threads`` torch threads (the
+    worker's own directory and variables are restored after)."""
     if token is not None:
         check_shared_dir(*token)
     if not os.path.isdir(cwd):
         raise RuntimeError(f"the driver's working directory {cwd} does not exist on the Ray worker on "
                            f"{socket.gethostname()}: jobs run in it (relative paths), so every node needs it "
                            f"at the same path (a shared checkout)")
-    before = os.getcwd()
+    before, saved = os.getcwd(), {k: os.environ.get(k) for k in (env or {})}
     os.chdir(cwd)
+    os.environ.update(env or {})
     try:
         with torch_threads(threads):
             return fn(**kwargs)
     finally:
         os.chdir(before)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _cause(exc: BaseException) -> BaseException:
@@ -223,7 +238,8 @@ def run_jobs_ray(fn: Callable[..., Any], jobs: Sequence[dict], threads: int = 1,
             task = ray.remote(run_on_worker).options(**resources.options())
             cwd = os.getcwd()
             fn_ref = ray.put(fn)
-            pending = {task.remote(fn_ref, job, threads, cwd, token): i for i, job in enumerate(jobs)}
+            env = driver_environment()
+            pending = {task.remote(fn_ref, job, threads, cwd, token, env): i for i, job in enumerate(jobs)}
             try:
                 while pending:
                     bar.set_running(min(len(pending), resources.slots(ray.cluster_resources())))

@@ -25,6 +25,7 @@ import json
 import math
 import os
 import time
+from contextlib import nullcontext
 from dataclasses import replace
 from typing import Any, Iterable, Optional
 
@@ -37,7 +38,7 @@ from docirl.data.transitions import Transitions
 from docirl.evaluate import evaluate_in_env, reward_correlation
 from docirl.irl.dynamics_cache import fit_cached_dynamics, load_or_train_dynamics, set_aside
 from docirl.irl.methods import build_learner, canonical_method, method_config
-from docirl.parallel import default_workers, run_jobs
+from docirl.parallel import default_workers, resolve_backend, run_jobs
 from docirl.utils import atomic_torch_save, atomic_write_json
 
 CONFIG, METRICS, SUMMARY, CHECKPOINT = "config.json", "metrics.csv", "summary.json", "checkpoint.pt"
@@ -215,6 +216,15 @@ def dynamics_job(method: str, dataset: str, budget: str, seed: int, out_dir: str
                 overrides=dict(mc.dynamics_overrides), replace_stale=replace_stale)
 
 
+def _one_ray_session(backend: Optional[str]):
+    """On the Ray backend, one Ray connection (or local instance) for both stages of a grid."""
+    if resolve_backend(backend) != "ray":
+        return nullcontext()
+    from docirl.parallel_ray import ray_session
+
+    return ray_session()
+
+
 def _job_label(job: dict) -> str:
     return f"{job['method']} {job['dataset']} seed{job['seed']}"
 
@@ -238,10 +248,11 @@ def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: 
         job = dynamics_job(m, d, seed=s, **common)
         fits.setdefault(job["directory"], job)
     grid = dict(progress=progress, backend=backend, results_dir=out_dir)
-    run_jobs(fit_cached_dynamics, list(fits.values()), workers, desc="dynamics models",
-             label=lambda j: j["directory"], **grid)
     jobs = [dict(method=m, dataset=d, seed=s, progress=False, **common) for m, d, s in runs]
-    summaries = run_jobs(run_experiment, jobs, workers, desc="IRL runs", label=_job_label, **grid)
+    with _one_ray_session(backend):
+        run_jobs(fit_cached_dynamics, list(fits.values()), workers, desc="dynamics models",
+                 label=lambda j: j["directory"], **grid)
+        summaries = run_jobs(run_experiment, jobs, workers, desc="IRL runs", label=_job_label, **grid)
     return dict(zip(runs, summaries))
 
 

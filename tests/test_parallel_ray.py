@@ -123,9 +123,12 @@ def test_order_threads_and_failures_on_ray(local_ray, tmp_path):
     assert isinstance(info.value.__cause__, TypeError)
 
 
-def test_jobs_run_in_the_drivers_working_directory(local_ray, tmp_path, monkeypatch):
+def test_jobs_run_in_the_drivers_working_directory_and_data_variables(local_ray, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert run_jobs(os.getcwd, [{}, {}], backend="ray", progress=False) == [str(tmp_path)] * 2
+    # set after the workers started: a worker sees the driver's value only because it is passed along
+    monkeypatch.setenv("DOCIRL_DATA", str(tmp_path / "data"))
+    assert run_jobs(os.getenv, [{"key": "DOCIRL_DATA"}], backend="ray", progress=False) == [str(tmp_path / "data")]
 
 
 def test_an_unreachable_results_directory_is_named(local_ray, tmp_path):
