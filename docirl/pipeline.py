@@ -307,6 +307,12 @@ def main(argv=None) -> None:
         bad = [d for d in datasets if d not in DATASETS]
         if bad:
             sys.exit(f"unknown dataset(s) {bad}; expected names from {list(DATASETS)}")
+        from docirl.parallel import resolve_backend  # the notebooks' job grids read it: fail before any runs
+
+        try:
+            resolve_backend()
+        except ValueError as exc:
+            sys.exit(f"make paper BACKEND=... / {exc}")
     if args.cmd == "makefile":
         sys.stdout.write(makefile(args.budget, datasets, args.device))
     elif args.cmd == "run":

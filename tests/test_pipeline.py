@@ -142,6 +142,14 @@ def test_budgets_are_consistent():
         get_budget("huge")
 
 
+def test_an_unknown_backend_stops_the_pipeline_before_any_notebook_runs(monkeypatch):
+    from docirl.pipeline import main
+
+    monkeypatch.setenv("DOCIRL_BACKEND", "dask")
+    with pytest.raises(SystemExit, match=r"DOCIRL_BACKEND must be one of \('local', 'ray'\), got 'dask'"):
+        main(["run", "01_aleatoric_bounds", "--budget", "smoke"])
+
+
 def test_readme_commands_exist_in_makefile():
     makefile = open(os.path.join(ROOT, "Makefile")).read()
     readme = open(os.path.join(ROOT, "README.md")).read()
