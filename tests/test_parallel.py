@@ -8,7 +8,7 @@ import sys
 import pytest
 import torch
 
-from docirl.parallel import default_workers, resolve_backend, run_jobs, torch_threads
+from docirl.parallel import GridProgress, default_workers, resolve_backend, run_jobs, torch_threads
 
 
 @pytest.mark.parametrize("workers", [1, 2])
@@ -64,3 +64,14 @@ def test_the_local_pool_never_imports_ray(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"
+
+
+def test_grid_progress_shows_done_running_and_failed():
+    bar = GridProgress(3, "grid", progress=True)
+    bar.set_running(2)
+    bar.done("job a")
+    bar.fail("job b")
+    bar.set_running(1)
+    assert bar.bar.n == 1 and bar.bar.total == 3
+    assert bar.bar.postfix == "running 1, failed 1 | last: job b FAILED"
+    bar.close()
