@@ -343,6 +343,12 @@ def main(argv=None) -> None:
             sys.exit(f"docirl.pipeline {args.cmd}: {problem}")
     if args.cmd in ("makefile", "run"):
         datasets = args.datasets.split() or list(get_budget(args.budget).datasets)
+        from docirl.parallel import resolve_backend  # the notebooks' job grids read it: fail before any runs
+
+        try:
+            resolve_backend()
+        except ValueError as exc:
+            sys.exit(f"make paper BACKEND=... / {exc}")
     if args.cmd == "check":
         return
     if args.cmd == "makefile":

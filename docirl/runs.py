@@ -26,6 +26,7 @@ import json
 import math
 import os
 import time
+from contextlib import nullcontext
 from dataclasses import replace
 from typing import Any, Iterable, Optional
 
@@ -38,7 +39,7 @@ from docirl.data.transitions import Transitions
 from docirl.evaluate import evaluate_in_env, reward_correlation
 from docirl.irl.dynamics_cache import fit_cached_dynamics, load_or_train_dynamics, set_aside
 from docirl.irl.methods import build_learner, canonical_method, method_config
-from docirl.parallel import default_workers, run_jobs
+from docirl.parallel import default_workers, resolve_backend, run_jobs
 from docirl.utils import (atomic_path, atomic_torch_save, atomic_write_json, directory_lock, load_torch_state,
                           read_json)
 
@@ -228,21 +229,31 @@ def dynamics_job(method: str, dataset: str, budget: str, seed: int, out_dir: str
                 overrides=dict(mc.dynamics_overrides), replace_stale=replace_stale)
 
 
+def _one_ray_session(backend: Optional[str]):
+    """On the Ray backend, one Ray connection (or local instance) for both stages of a grid."""
+    if resolve_backend(backend) != "ray":
+        return nullcontext()
+    from docirl.parallel_ray import ray_session
+
+    return ray_session()
+
+
 def _job_label(job: dict) -> str:
     return f"{job['method']} {job['dataset']} seed{job['seed']}"
 
 
 def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: str = "results",
                     device: str = "cpu", workers: Optional[int] = None, replace_stale: bool = False,
-                    progress: bool = True) -> dict[tuple[str, str, int], dict]:
+                    progress: bool = True, backend: Optional[str] = None) -> dict[tuple[str, str, int], dict]:
     """Every ``(method, dataset, seed)`` of ``runs`` at ``budget``, ``workers`` processes at a time.
 
     First the distinct dynamics models the runs need are fitted (in parallel, each once), then
     the runs themselves; complete runs are read back, not recomputed, and interrupted ones resume.
     Each job uses one torch thread (``docirl.parallel``), so results do not depend on ``workers``
-    (default: one per CPU core; one on a GPU). A run listed twice (also under an alias, e.g.
-    ``ours`` and its canonical name ``ours-stability``: one run directory) runs once. Returns ``{(canonical method, dataset,
-    seed): summary}``.
+    (default: one per CPU core; one on a GPU) nor on ``backend`` (``local`` or ``ray``; default
+    ``docirl.parallel.resolve_backend``). A run listed twice (also under an alias, e.g. ``ours`` and
+    its canonical name ``ours-stability``: one run directory) runs once. Returns ``{(canonical
+    method, dataset, seed): summary}``.
     """
     runs = list(dict.fromkeys((canonical_method(m), d, int(s)) for m, d, s in runs))  # aliases: once
     workers = default_workers(device) if workers is None else workers
@@ -251,10 +262,12 @@ def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: 
     for m, d, s in runs:
         job = dynamics_job(m, d, seed=s, **common)
         fits.setdefault(job["directory"], job)
-    run_jobs(fit_cached_dynamics, list(fits.values()), workers, desc="dynamics models", progress=progress,
-             label=lambda j: j["directory"])
+    grid = dict(progress=progress, backend=backend, results_dir=out_dir)
     jobs = [dict(method=m, dataset=d, seed=s, progress=False, **common) for m, d, s in runs]
-    summaries = run_jobs(run_experiment, jobs, workers, desc="IRL runs", progress=progress, label=_job_label)
+    with _one_ray_session(backend):
+        run_jobs(fit_cached_dynamics, list(fits.values()), workers, desc="dynamics models",
+                 label=lambda j: j["directory"], **grid)
+        summaries = run_jobs(run_experiment, jobs, workers, desc="IRL runs", label=_job_label, **grid)
     return dict(zip(runs, summaries))
 
 
