@@ -37,6 +37,7 @@ from tqdm.auto import tqdm
 from docirl.config import get_budget
 from docirl.data.transitions import Transitions
 from docirl.evaluate import evaluate_in_env, reward_correlation
+from docirl.irl.diagnostics import policy_diagnostics
 from docirl.irl.dynamics_cache import fit_cached_dynamics, load_or_train_dynamics, set_aside
 from docirl.irl.methods import build_learner, canonical_method, method_config
 from docirl.parallel import default_workers, resolve_backend, run_jobs
@@ -85,13 +86,18 @@ def _write_rows(path: str, rows: list[dict[str, float]]) -> None:
         writer.writerows(rows)
 
 
-def _evaluate(learner, task: str, expert_true: Transitions, episodes: int) -> dict[str, float]:
-    """Real-env return (deterministic actions) and reward correlations (evaluation only)."""
+def _evaluate(learner, task: str, expert_true: Transitions, episodes: int, diagnostics: bool = True) -> dict[str, float]:
+    """Real-env return (deterministic actions), reward correlations and, with ``diagnostics``, the
+    model's error and uncertainty on the policy's own states (``docirl.irl.diagnostics``); all
+    evaluation only: nothing here reaches the learner."""
     res = evaluate_in_env(learner, task, episodes=episodes, collect=True)
     r_fn = learner.reward.predict_numpy
-    return {**{f"eval_{k}": v for k, v in res.summary().items()},
-            "reward_corr_expert": reward_correlation(r_fn, expert_true),
-            "reward_corr_policy": reward_correlation(r_fn, res.transitions)}
+    out = {**{f"eval_{k}": v for k, v in res.summary().items()},
+           "reward_corr_expert": reward_correlation(r_fn, expert_true),
+           "reward_corr_policy": reward_correlation(r_fn, res.transitions)}
+    if diagnostics:
+        out.update(policy_diagnostics(learner, res.transitions, seed=learner.seed + learner.iteration))
+    return out
 
 
 def _load_data(dataset: str, budget: str, data: Optional[Transitions], expert: Optional[Transitions]):
@@ -123,7 +129,8 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
                    data: Optional[Transitions] = None, expert: Optional[Transitions] = None,
                    overrides: Optional[dict] = None, eval_every: Optional[int] = None,
                    eval_episodes: Optional[int] = None, checkpoint_every: int = 1, save_buffer: bool = True,
-                   stop_after_iterations: Optional[int] = None, replace_stale: bool = False) -> Optional[dict]:
+                   stop_after_iterations: Optional[int] = None, replace_stale: bool = False,
+                   diagnostics: bool = True) -> Optional[dict]:
     """Run (or resume, or skip when complete) ``method`` on ``dataset`` at ``budget`` with ``seed``.
 
     ``dynamics``: a dynamics model to use as is (else the cached/trained model of the method's
@@ -134,7 +141,9 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     ``eval_episodes``. ``stop_after_iterations`` returns None after that many iterations of this
     call (checkpointed), as an interruption would. ``replace_stale``: when ``out_dir`` holds this
     run with a different configuration (e.g. the data changed because the behaviour policies did),
-    move it aside (``set_aside``) and run afresh, instead of raising. Returns the summary dict.
+    move it aside (``set_aside``) and run afresh, instead of raising. ``diagnostics``: log the
+    model's error and uncertainty on the policy's own states at each evaluation
+    (``docirl.irl.diagnostics``; evaluation only). Returns the summary dict.
     A second process running the same run directory meanwhile gets ``AlreadyRunningError``.
     """
     b = get_budget(budget)
@@ -191,7 +200,7 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
         it = learner.iteration
         if it % every == 0 or it == cfg.iterations:
             t0 = time.perf_counter()
-            row.update(_evaluate(learner, task, expert, config["eval_episodes"]))
+            row.update(_evaluate(learner, task, expert, config["eval_episodes"], diagnostics))
             row["time_eval"] = time.perf_counter() - t0
             bar.set_postfix(ret=f"{row['eval_return_mean']:.0f}")
         rows.append(row)
@@ -207,7 +216,7 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
             return None
     bar.close()
     _write_rows(metrics_path, rows)
-    final = _evaluate(learner, task, expert, b.eval_episodes)
+    final = _evaluate(learner, task, expert, b.eval_episodes, diagnostics)
     atomic_torch_save(learner.reward.state_dict(), os.path.join(directory, "reward.pt"))
     atomic_torch_save(learner.sac.actor.state_dict(), os.path.join(directory, "policy.pt"))
     timing = {k: float(np.nansum([r.get(k, math.nan) for r in rows]))

@@ -77,3 +77,26 @@ def test_environment_reward_never_reaches_the_learner(tmp_path, method, data, ex
     training = lambda rows: [{k: v for k, v in r.items()  # noqa: E731
                               if not k.startswith(("time_", "eval_", "reward_corr_policy"))} for r in rows]
     assert training(true_rows) == training(noisy_rows)
+
+
+@pytest.mark.parametrize("method", ["mlirl", "clare", "ours"])
+def test_policy_diagnostics_do_not_change_training(tmp_path, method, data, expert):
+    """The evaluation-time diagnostics (model error and U on the policy's real states) read the
+    environment's states and the learner's networks but must leave the learner's training as it
+    would be without them: same weights, same training columns."""
+    runs = {}
+    for diag in (True, False):
+        run_experiment(method, DATASET, "smoke", 0, str(tmp_path / str(diag)), dynamics=DriftModel(), data=data,
+                       expert=expert, diagnostics=diag, **KW)
+        d = run_dir(str(tmp_path / str(diag)), "smoke", DATASET, method, 0)
+        with open(os.path.join(d, "metrics.csv")) as f:
+            rows = list(csv.DictReader(f))
+        runs[diag] = (rows, [torch.load(os.path.join(d, f), weights_only=True) for f in ("reward.pt", "policy.pt")])
+    with_diag, without = runs[True], runs[False]
+    assert "diag_model_error_ratio" in with_diag[0][0] and "diag_model_error_ratio" not in without[0][0]
+    assert "diag_u_ratio" in with_diag[0][0] and "diag_return_gap" in with_diag[0][0]
+    for a, b in zip(with_diag[1], without[1]):
+        for k in a:
+            torch.testing.assert_close(a[k], b[k], rtol=0, atol=0)
+    keep = lambda rows: [{k: v for k, v in r.items() if not k.startswith(("time_", "diag_"))} for r in rows]  # noqa: E731
+    assert keep(with_diag[0]) == keep(without[0])
