@@ -7,11 +7,32 @@ batched matmul instead of a Python loop over networks (CORL habit).
 
 from __future__ import annotations
 
+import contextlib
 import math
 from typing import Sequence
 
 import torch
 from torch import nn
+
+
+PRECISIONS = ("fp32", "bf16")
+
+
+def check_precision(precision: str, where: str) -> None:
+    """Raise a ValueError naming ``where`` unless ``precision`` is one of ``PRECISIONS``."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"{where} must be one of {PRECISIONS}, got {precision!r}")
+
+
+def precision_context(device: torch.device | str, precision: str) -> contextlib.AbstractContextManager:
+    """The context for a forward pass at ``precision``: nothing for ``fp32``; for ``bf16``
+    ``torch.autocast`` on ``device``'s type (cpu or cuda), which runs matmuls (mm, addmm, bmm,
+    baddbmm, linear) in bfloat16 while parameters, gradients and optimiser state stay float32.
+    Run only the forward pass inside it (backward follows the dtypes the forward chose)."""
+    check_precision(precision, "precision")
+    if precision == "fp32":
+        return contextlib.nullcontext()
+    return torch.autocast(device_type=torch.device(device).type, dtype=torch.bfloat16)
 
 
 class VectorizedLinear(nn.Module):

@@ -146,7 +146,11 @@ class MethodConfig:
     """Overrides of the dynamics model's budget config (e.g. DDM ``bayesian``, sampler steps)."""
 
     def to_dict(self) -> dict:
-        return {"spec": asdict(self.spec), "learner": asdict(self.learner),
+        learner = asdict(self.learner)
+        if learner.get("sac", {}).get("precision") == "fp32":
+            # fp32 computes bit for bit as before the option existed: runs cached then keep their key
+            del learner["sac"]["precision"]
+        return {"spec": asdict(self.spec), "learner": learner,
                 "learner_class": type(self.learner).__name__, "dynamics_overrides": dict(self.dynamics_overrides)}
 
 

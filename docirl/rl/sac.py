@@ -20,7 +20,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from docirl.nets import VectorizedMLP, mlp
+from docirl.nets import VectorizedMLP, check_precision, mlp, precision_context
 
 RewardFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -67,6 +67,13 @@ class SACConfig:
     """Weight of a behaviour-cloning term -log π(a_E|s_E) in the actor loss (CLARE uses 0.25)."""
     batch_size: int = 256
     """Minibatch size used by training loops built on this agent."""
+    precision: str = "fp32"
+    """Matmul precision of the forward passes in ``update``: ``fp32``, or ``bf16`` (autocast: matmuls
+    in bfloat16; weights, gradients, optimiser state and the log-probability / loss arithmetic stay
+    float32). Evaluation and rollouts (``act``, ``actor.sample`` outside ``update``) stay float32."""
+
+    def __post_init__(self) -> None:
+        check_precision(self.precision, f"{type(self).__name__}.precision")
 
 
 class TanhGaussianActor(nn.Module):
@@ -78,8 +85,8 @@ class TanhGaussianActor(nn.Module):
         self.trunk = mlp(obs_dim, 2 * act_dim, hidden)
 
     def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        # obs [B, obs_dim] -> mean, log_std [B, act_dim]
-        mean, log_std = self.trunk(obs).chunk(2, dim=-1)
+        # obs [B, obs_dim] -> mean, log_std [B, act_dim] (float32 also under bf16 autocast)
+        mean, log_std = self.trunk(obs).float().chunk(2, dim=-1)
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
     def sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -139,10 +146,14 @@ class SAC:
     def alpha(self) -> torch.Tensor:
         return self.log_alpha.detach().exp()
 
+    def _forward_precision(self):
+        """The autocast context of ``config.precision`` on this agent's device (see ``SACConfig``)."""
+        return precision_context(self.device, self.config.precision)
+
     def q_values(self, obs: torch.Tensor, act: torch.Tensor, target: bool = False) -> torch.Tensor:
         """Q_i(s, a) for every critic: ``[n_critics, B]``."""
         net = self.critic_target if target else self.critic
-        return net(torch.cat([obs, act], dim=-1)).squeeze(-1)
+        return net(torch.cat([obs, act], dim=-1)).squeeze(-1).float()
 
     def critic_target_values(
         self, rewards: torch.Tensor, next_obs: torch.Tensor, terminals: torch.Tensor
@@ -175,22 +186,24 @@ class SAC:
             raise KeyError("SAC.update: batch has no 'rewards' and no reward_fn was given")
 
         # Critic step.
-        target = self.critic_target_values(rewards, next_obs, terminals)  # [B]
-        q = self.q_values(obs, act)  # [n_critics, B]
-        critic_loss = (q - target.unsqueeze(0)).pow(2).mean(dim=1).sum()
+        with self._forward_precision():
+            target = self.critic_target_values(rewards, next_obs, terminals)  # [B]
+            q = self.q_values(obs, act)  # [n_critics, B]
+            critic_loss = (q - target.unsqueeze(0)).pow(2).mean(dim=1).sum()
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_opt.step()
 
         # Actor step (critics frozen for this pass).
         self.critic.requires_grad_(False)
-        new_act, logp = self.actor.sample(obs)
-        q_new = self.q_values(obs, new_act).min(dim=0).values
-        actor_loss = (self.alpha * logp - q_new).mean()
-        bc_loss = torch.zeros((), device=self.device)
-        if self.config.bc_weight > 0:
-            bc_loss = -self.actor.log_prob(expert_batch["observations"], expert_batch["actions"]).mean()
-            actor_loss = actor_loss + self.config.bc_weight * bc_loss
+        with self._forward_precision():
+            new_act, logp = self.actor.sample(obs)
+            q_new = self.q_values(obs, new_act).min(dim=0).values
+            actor_loss = (self.alpha * logp - q_new).mean()
+            bc_loss = torch.zeros((), device=self.device)
+            if self.config.bc_weight > 0:
+                bc_loss = -self.actor.log_prob(expert_batch["observations"], expert_batch["actions"]).mean()
+                actor_loss = actor_loss + self.config.bc_weight * bc_loss
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()

@@ -62,3 +62,16 @@ def test_reward_output_is_nonnegative_only_where_episodes_terminate():
     for method in ("mlirl", "clare", "ours"):
         assert method_config(method, "hopper-medium-v2", "cpu").learner.reward.output == "sigmoid"
         assert method_config(method, "halfcheetah-medium-v2", "cpu").learner.reward.output == "clamp"
+
+
+def test_config_dict_names_sac_precision_only_when_not_fp32():
+    """fp32 SAC keeps the cache key runs had before the precision option; bf16 gets its own."""
+    from dataclasses import replace
+
+    mc = method_config("mlirl", "hopper-medium-v2", "cpu")
+    assert mc.learner.sac.precision == "fp32" and "precision" not in mc.to_dict()["learner"]["sac"]
+    bf16 = replace(mc, learner=replace(mc.learner, sac=replace(mc.learner.sac, precision="bf16")))
+    assert bf16.to_dict()["learner"]["sac"]["precision"] == "bf16"
+    assert mc.to_dict()["learner"]["sac"] == {k: v for k, v in bf16.to_dict()["learner"]["sac"].items()
+                                              if k != "precision"}
+    assert "precision" in mc.learner.sac.__dataclass_fields__  # the dict drops it, the config has it

@@ -254,3 +254,35 @@ def test_sac_learns_inverted_pendulum(tmp_path):
     random_ret = evaluate_policy(env, lambda o: env.action_space.sample(), 10, seed=123)
     assert random_ret.mean() < 15
     assert sac_ret.mean() > max(40.0, 5 * random_ret.mean()), (sac_ret.mean(), random_ret.mean())
+
+
+# ---- precision ----------------------------------------------------------------------------------
+
+def test_precision_is_validated():
+    with pytest.raises(ValueError, match=r"SACConfig.precision must be one of \('fp32', 'bf16'\), got 'fp16'"):
+        SACConfig(precision="fp16")
+
+
+def test_bf16_update_keeps_fp32_state_and_stays_close_to_fp32(rng):
+    """bf16 autocast changes the numbers (it is really on) but only slightly over a few updates, and
+    weights, gradients and Adam moments stay float32."""
+    batches = [_batch(rng) for _ in range(5)]
+    agents, metrics = {}, {}
+    for precision in ("fp32", "bf16"):
+        torch.manual_seed(10)
+        agents[precision] = SAC(OBS, ACT, SACConfig(hidden=(32, 32), batch_size=B, precision=precision))
+        start = _params(agents[precision])
+        metrics[precision] = [agents[precision].update(b) for b in batches]
+    bf = agents["bf16"]
+    assert all(p.dtype == torch.float32 for m in (bf.actor, bf.critic, bf.critic_target) for p in m.parameters())
+    assert all(v.dtype == torch.float32 for opt in (bf.actor_opt, bf.critic_opt, bf.alpha_opt)
+               for st in opt.state.values() for k, v in st.items() if k != "step")
+    assert bf.log_alpha.dtype == torch.float32
+    p32, p16 = _params(agents["fp32"]), _params(bf)
+    assert not torch.equal(p32, p16)
+    # the two runs part by a small fraction of how far the five updates moved the weights (~5% here)
+    assert (p16 - p32).norm() < 0.2 * (p32 - start).norm()
+    for m32, m16 in zip(metrics["fp32"], metrics["bf16"]):
+        assert m16["critic_loss"] == pytest.approx(m32["critic_loss"], rel=0.05)
+        assert m16["entropy"] == pytest.approx(m32["entropy"], rel=0.05, abs=0.05)
+    assert agents["bf16"].act(rng.normal(size=OBS)).dtype == np.float32

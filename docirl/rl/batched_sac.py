@@ -1,0 +1,281 @@
+"""Soft actor-critic for S independent seeds as one batched computation.
+
+``SeedBatchedSAC(obs_dim, act_dim, seeds)`` holds the weights of S agents stacked on a leading
+seed dimension (actor: a ``VectorizedMLP`` of S members; critics: one of S·n_critics members, seed
+s owning members ``s·n .. s·n + n - 1``), so one update runs every layer of every seed as one
+``baddbmm`` and pays the per-update fixed cost (op dispatch, autograd, three Adam steps, Python)
+once for all seeds. The algorithm is ``docirl.rl.sac.SAC``'s, seed by seed:
+
+    y_s = r_s + γ (1 - terminal_s) [min_i Q̄_{s,i}(s', a') - α_s log π_s(a'|s')],  a' ~ π_s(·|s')
+
+with a per-seed temperature α_s. The seeds stay independent:
+
+- initialisation: seed s's weights are those ``torch.manual_seed(s); SAC(...)`` builds;
+- randomness: seed s's action noise comes from its own generator, which continues exactly where
+  torch's global generator stood after that initialisation, so the noise equals what the
+  single-seed agent (sampling from the global generator) draws;
+- losses: the total loss is the sum of the per-seed losses, so seed s's gradient is its own
+  loss's gradient; Adam (fused or not) is elementwise with a step count shared by all seeds, so
+  one optimiser over the stacked parameters steps each seed as its own optimiser would.
+
+Hence S seeds batched give each seed the parameters and losses of that seed run alone with
+``SAC`` on the same batches, up to float rounding (other matmul kernels sum in another order;
+``tests/rl/test_batched_sac.py``). Batches carry a seed dimension: ``[S, B, ...]``.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import asdict
+from typing import Callable, Mapping, Optional, Sequence
+
+import torch
+
+from docirl.nets import VectorizedMLP, precision_context
+from docirl.rl.sac import (LOG_STD_MAX, LOG_STD_MIN, SAC, SACConfig, _adam, _gaussian_log_prob,
+                           _tanh_log_det, _use_fused)
+
+# reward_fn(obs [S, B, obs], act [S, B, act], next_obs [S, B, obs]) -> [S, B]
+BatchedRewardFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+def seed_generator(device: torch.device, seed: int, cpu_state: torch.Tensor) -> torch.Generator:
+    """The generator that reproduces what torch's default generator on ``device`` yields after
+    ``torch.manual_seed(seed)`` and a CPU-side initialisation that left the CPU generator at
+    ``cpu_state``: on the CPU that state itself; on an accelerator its own default generator,
+    which the (CPU-side) initialisation does not touch, so a freshly seeded one."""
+    g = torch.Generator(device=device)
+    if device.type == "cpu":
+        g.set_state(cpu_state)
+    else:
+        g.manual_seed(seed)
+    return g
+
+
+class SeedBatchedSAC:
+    """S independent SAC agents (``seeds``) trained by one batched update.
+
+    Shapes: S = ``len(seeds)``, E = ``config.n_critics``; observations ``[S, B, obs_dim]``, actions
+    ``[S, B, act_dim]``, per-seed scalars ``[S]``.
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, seeds: Sequence[int], config: SACConfig = SACConfig(),
+                 device="cpu"):
+        if len(seeds) < 1:
+            raise ValueError("SeedBatchedSAC: seeds must name at least one seed")
+        self.obs_dim, self.act_dim, self.config = obs_dim, act_dim, config
+        self.device = torch.device(device)
+        self.seeds = [int(s) for s in seeds]
+        S, E, c = len(self.seeds), config.n_critics, config
+        self.n_seeds = S
+        with torch.random.fork_rng(devices=[]):  # their random init is overwritten seed by seed below
+            self.actor = VectorizedMLP(obs_dim, 2 * act_dim, c.hidden, S).to(self.device)
+            self.critic = VectorizedMLP(obs_dim + act_dim, 1, c.hidden, S * E).to(self.device)
+        self.generators: list[torch.Generator] = []
+        log_alpha = []
+        for s, seed in enumerate(self.seeds):
+            with torch.random.fork_rng(devices=[]):  # the caller's CPU generator is left alone
+                torch.default_generator.manual_seed(seed)  # = torch.manual_seed's CPU part
+                single = SAC(obs_dim, act_dim, config, "cpu")
+                cpu_state = torch.get_rng_state()
+            self._copy_in(s, single)
+            log_alpha.append(single.log_alpha.detach())
+            self.generators.append(seed_generator(self.device, seed, cpu_state))
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.log_alpha = torch.stack(log_alpha).to(self.device).requires_grad_(True)  # [S]
+        self.target_entropy = -c.target_entropy_scale * act_dim
+        self.actor_opt = _adam(self.actor.parameters(), c.actor_lr)
+        self.critic_opt = _adam(self.critic.parameters(), c.critic_lr)
+        self.alpha_opt = _adam([self.log_alpha], c.alpha_lr)
+        self.num_updates = 0
+
+    # ---- conversion to and from the single-seed layout -------------------------------------
+    def _copy_in(self, s: int, single: SAC) -> None:
+        """Seed ``s``'s weights from a single-seed agent (nn.Linear's ``[out, in]`` transposed)."""
+        E = self.config.n_critics
+        linears = [m for m in single.actor.trunk if isinstance(m, torch.nn.Linear)]
+        with torch.no_grad():
+            for layer, lin in zip(self.actor.layers, linears):
+                layer.weight[s].copy_(lin.weight.t())  # [in, out]
+                layer.bias[s, 0].copy_(lin.bias)
+            for mine, theirs in zip(self.critic.layers, single.critic.layers):
+                mine.weight[s * E:(s + 1) * E].copy_(theirs.weight)  # [E, in, out]
+                mine.bias[s * E:(s + 1) * E].copy_(theirs.bias)
+
+    def actor_state_dict(self, s: int) -> dict[str, torch.Tensor]:
+        """Seed ``s``'s actor as a ``TanhGaussianActor`` state_dict (what ``SAC.actor`` saves)."""
+        out = {}
+        for i, layer in enumerate(self.actor.layers):  # trunk = Linear, ReLU, Linear, ..., Linear
+            out[f"trunk.{2 * i}.weight"] = layer.weight[s].detach().t().contiguous().cpu()
+            out[f"trunk.{2 * i}.bias"] = layer.bias[s, 0].detach().clone().cpu()
+        return out
+
+    # ---- the networks, batched -----------------------------------------------------------
+    @property
+    def alpha(self) -> torch.Tensor:
+        """α_s for every seed: ``[S]``."""
+        return self.log_alpha.detach().exp()
+
+    def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        # obs [S, B, obs_dim] -> mean, log_std [S, B, act_dim] (float32 also under bf16 autocast)
+        mean, log_std = self.actor(obs).float().chunk(2, dim=-1)
+        return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+
+    def noise(self, shape: tuple[int, int]) -> torch.Tensor:
+        """Standard normal noise ``[S, *shape]``, seed s's rows from seed s's generator."""
+        return torch.stack([torch.randn(shape, generator=g, device=self.device) for g in self.generators])
+
+    def sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Reparameterised actions ``[S, B, A]`` and their log-probabilities ``[S, B]``."""
+        mean, log_std = self.distribution(obs)
+        u = mean + log_std.exp() * self.noise(tuple(mean.shape[1:]))
+        return torch.tanh(u), _gaussian_log_prob(u, mean, log_std) - _tanh_log_det(u)
+
+    def log_prob(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """log π_s(a|s) ``[S, B]`` for given actions in (-1, 1) (behaviour cloning)."""
+        mean, log_std = self.distribution(obs)
+        u = torch.atanh(action.clamp(-1 + 1e-6, 1 - 1e-6))
+        return _gaussian_log_prob(u, mean, log_std) - _tanh_log_det(u)
+
+    def q_values(self, obs: torch.Tensor, act: torch.Tensor, target: bool = False) -> torch.Tensor:
+        """Q_{s,i}(s, a) of every seed and critic: ``[S, E, B]``."""
+        net = self.critic_target if target else self.critic
+        S, B, E = obs.shape[0], obs.shape[1], self.config.n_critics
+        x = torch.cat([obs, act], dim=-1)  # [S, B, in]
+        x = x.unsqueeze(1).expand(S, E, B, x.shape[-1]).reshape(S * E, B, x.shape[-1])
+        return net(x).float().view(S, E, B)
+
+    def critic_target_values(self, rewards: torch.Tensor, next_obs: torch.Tensor,
+                             terminals: torch.Tensor) -> torch.Tensor:
+        """Bellman targets ``[S, B]`` (the module docstring's y_s)."""
+        with torch.no_grad():
+            next_act, next_logp = self.sample(next_obs)
+            next_q = self.q_values(next_obs, next_act, target=True).min(dim=1).values  # [S, B]
+            soft_v = next_q - self.alpha.unsqueeze(1) * next_logp
+            return rewards + self.config.gamma * (1.0 - terminals) * soft_v
+
+    # ---- one update ----------------------------------------------------------------------
+    def _check_batch(self, batch: Mapping[str, torch.Tensor], name: str) -> None:
+        for k, v in batch.items():
+            if v.dim() < 2 or v.shape[0] != self.n_seeds:
+                raise ValueError(f"SeedBatchedSAC.update: {name}[{k!r}] must have a leading seed dimension "
+                                 f"of {self.n_seeds}, got shape {tuple(v.shape)}")
+
+    def update(self, batch: Mapping[str, torch.Tensor], reward_fn: Optional[BatchedRewardFn] = None,
+               expert_batch: Optional[Mapping[str, torch.Tensor]] = None) -> dict[str, list[float]]:
+        """One SAC step of every seed on ``batch`` (as ``SAC.update``, every tensor with a leading
+        seed dimension ``[S, B, ...]``). Returns each metric of ``SAC.update`` as a list over seeds."""
+        if self.config.bc_weight > 0 and expert_batch is None:
+            raise ValueError("SeedBatchedSAC.update: bc_weight > 0 needs an expert_batch")
+        self._check_batch(batch, "batch")
+        if expert_batch is not None:
+            self._check_batch(expert_batch, "expert_batch")
+        obs, act = batch["observations"], batch["actions"]  # [S, B, obs], [S, B, act]
+        next_obs, terminals = batch["next_observations"], batch["terminals"].float()
+        S, B = obs.shape[:2]
+        if reward_fn is not None:
+            with torch.no_grad():
+                rewards = reward_fn(obs, act, next_obs).reshape(S, B)
+        elif "rewards" in batch:
+            rewards = batch["rewards"].reshape(S, B)
+        else:
+            raise KeyError("SeedBatchedSAC.update: batch has no 'rewards' and no reward_fn was given")
+        terminals = terminals.reshape(S, B)
+        precision = precision_context(self.device, self.config.precision)
+
+        # Critic step: sum over seeds of each seed's SAC critic loss.
+        with precision:
+            target = self.critic_target_values(rewards, next_obs, terminals)  # [S, B]
+            q = self.q_values(obs, act)  # [S, E, B]
+            critic_losses = (q - target.unsqueeze(1)).pow(2).mean(dim=2).sum(dim=1)  # [S]
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_losses.sum().backward()
+        self.critic_opt.step()
+
+        # Actor step (critics frozen for this pass).
+        self.critic.requires_grad_(False)
+        alpha = self.alpha  # [S]
+        with precision:
+            new_act, logp = self.sample(obs)  # [S, B, A], [S, B]
+            q_new = self.q_values(obs, new_act).min(dim=1).values  # [S, B]
+            actor_losses = (alpha.unsqueeze(1) * logp - q_new).mean(dim=1)  # [S]
+            bc_losses = torch.zeros(S, device=self.device)
+            if self.config.bc_weight > 0:
+                bc_losses = -self.log_prob(expert_batch["observations"], expert_batch["actions"]).mean(dim=1)
+                actor_losses = actor_losses + self.config.bc_weight * bc_losses
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_losses.sum().backward()
+        self.actor_opt.step()
+        self.critic.requires_grad_(True)
+
+        # Temperature step, one α per seed.
+        alpha_losses = torch.zeros(S, device=self.device)
+        if self.config.auto_alpha:
+            alpha_losses = -(self.log_alpha.unsqueeze(1) * (logp.detach() + self.target_entropy)).mean(dim=1)
+            self.alpha_opt.zero_grad(set_to_none=True)
+            alpha_losses.sum().backward()
+            self.alpha_opt.step()
+
+        with torch.no_grad():  # Polyak averaging of the target critics
+            torch._foreach_lerp_(
+                list(self.critic_target.parameters()), list(self.critic.parameters()), self.config.tau
+            )
+        self.num_updates += 1
+        metrics = {
+            "critic_loss": critic_losses.detach(), "actor_loss": actor_losses.detach(),
+            "alpha_loss": alpha_losses.detach(), "alpha": self.alpha, "entropy": -logp.detach().mean(dim=1),
+            "q_mean": q.detach().mean(dim=(1, 2)), "bc_loss": bc_losses.detach(),
+            "reward_mean": rewards.mean(dim=1),
+        }
+        values = torch.stack([v.float() for v in metrics.values()]).cpu().tolist()  # one transfer
+        return dict(zip(metrics, values))
+
+    @torch.no_grad()
+    def act(self, obs, deterministic: bool = True):
+        """Numpy ``[S, obs_dim]`` or ``[S, N, obs_dim]`` in (one row / batch per seed), numpy out."""
+        import numpy as np
+
+        x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
+        single = x.dim() == 2
+        x = x.unsqueeze(1) if single else x
+        a = torch.tanh(self.distribution(x)[0]) if deterministic else self.sample(x)[0]
+        a = a.cpu().numpy()
+        return a[:, 0] if single else a
+
+    # ---- checkpointing ------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """A deep copy of everything needed to continue (weights, optimisers, generators)."""
+        return copy.deepcopy({
+            "config": asdict(self.config), "obs_dim": self.obs_dim, "act_dim": self.act_dim,
+            "seeds": list(self.seeds), "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+            "critic_target": self.critic_target.state_dict(), "log_alpha": self.log_alpha.detach().clone(),
+            "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+            "alpha_opt": self.alpha_opt.state_dict(), "num_updates": self.num_updates,
+            "generators": [g.get_state() for g in self.generators],
+        })
+
+    def load_state_dict(self, state: Mapping) -> None:
+        if (state["obs_dim"], state["act_dim"], list(state["seeds"])) != (self.obs_dim, self.act_dim, self.seeds):
+            raise ValueError(
+                f"SeedBatchedSAC checkpoint is for obs_dim={state['obs_dim']}, act_dim={state['act_dim']}, "
+                f"seeds={list(state['seeds'])}; agent has {self.obs_dim}, {self.act_dim}, {self.seeds}")
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"])
+        for opt, key in ((self.actor_opt, "actor_opt"), (self.critic_opt, "critic_opt"),
+                         (self.alpha_opt, "alpha_opt")):
+            opt.load_state_dict(state[key])
+            _use_fused(opt)
+        for g, g_state in zip(self.generators, state["generators"]):
+            g.set_state(g_state)
+        self.num_updates = int(state["num_updates"])
+
+
+def stack_batches(batches: Sequence[Mapping[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
+    """Per-seed batches (same keys and shapes) stacked to one ``[S, B, ...]`` batch."""
+    return {k: torch.stack([b[k] for b in batches]) for k in batches[0]}
+
+
+__all__ = ["SeedBatchedSAC", "seed_generator", "stack_batches"]
