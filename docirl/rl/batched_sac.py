@@ -31,12 +31,38 @@ from typing import Callable, Mapping, Optional, Sequence
 
 import torch
 
-from docirl.nets import VectorizedMLP, precision_context
+from docirl.nets import VectorizedMLP, check_precision
 from docirl.rl.sac import (LOG_STD_MAX, LOG_STD_MIN, SAC, SACConfig, _adam, _gaussian_log_prob,
                            _tanh_log_det, _use_fused)
 
 # reward_fn(obs [S, B, obs], act [S, B, act], next_obs [S, B, obs]) -> [S, B]
 BatchedRewardFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
+# (weight [G, in, out], bias [G, 1, out]) of each layer of a VectorizedMLP, in its compute dtype
+Weights = list[tuple[torch.Tensor, torch.Tensor]]
+
+COMPUTE_DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16}
+
+
+def mlp_weights(net: VectorizedMLP, dtype: torch.dtype, detach: bool = False) -> Weights:
+    """``net``'s layers cast to ``dtype`` once (for float32 the parameters themselves). The cast is
+    differentiable: gradients reach the float32 parameters. ``detach``: no gradient to the weights
+    (inputs still get theirs), as for the critics inside the actor loss."""
+    out = []
+    for layer in net.layers:
+        w, b = (layer.weight.detach(), layer.bias.detach()) if detach else (layer.weight, layer.bias)
+        out.append((w.to(dtype), b.to(dtype)))
+    return out
+
+
+def stacked_mlp(x: torch.Tensor, weights: Weights) -> torch.Tensor:
+    """The ReLU MLP of ``weights`` on ``x [G, B, in]`` -> ``[G, B, out]`` in float32; matmuls run in
+    the weights' dtype (bfloat16 gives what ``torch.autocast`` would: bf16 matmuls and ReLUs)."""
+    x = x.to(weights[0][0].dtype)
+    for i, (w, b) in enumerate(weights):
+        x = torch.baddbmm(b, x, w)
+        if i < len(weights) - 1:
+            x = x.relu_()  # in place: baddbmm's backward does not need its output
+    return x.float()
 
 
 def seed_generator(device: torch.device, seed: int, cpu_state: torch.Tensor) -> torch.Generator:
@@ -68,6 +94,8 @@ class SeedBatchedSAC:
         self.seeds = [int(s) for s in seeds]
         S, E, c = len(self.seeds), config.n_critics, config
         self.n_seeds = S
+        check_precision(c.precision, "SeedBatchedSAC: config.precision")
+        self.compute_dtype = COMPUTE_DTYPES[c.precision]
         with torch.random.fork_rng(devices=[]):  # their random init is overwritten seed by seed below
             self.actor = VectorizedMLP(obs_dim, 2 * act_dim, c.hidden, S).to(self.device)
             self.critic = VectorizedMLP(obs_dim + act_dim, 1, c.hidden, S * E).to(self.device)
@@ -116,41 +144,48 @@ class SeedBatchedSAC:
         """α_s for every seed: ``[S]``."""
         return self.log_alpha.detach().exp()
 
-    def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        # obs [S, B, obs_dim] -> mean, log_std [S, B, act_dim] (float32 also under bf16 autocast)
-        mean, log_std = self.actor(obs).float().chunk(2, dim=-1)
+    def distribution(self, obs: torch.Tensor, weights: Optional[Weights] = None
+                     ) -> tuple[torch.Tensor, torch.Tensor]:
+        """mean, log_std ``[S, B, act_dim]`` (float32) of obs ``[S, B, obs_dim]``; ``weights``: the
+        actor's, already cast (default: the float32 parameters)."""
+        weights = mlp_weights(self.actor, torch.float32) if weights is None else weights
+        mean, log_std = stacked_mlp(obs, weights).chunk(2, dim=-1)
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
     def noise(self, shape: tuple[int, int]) -> torch.Tensor:
         """Standard normal noise ``[S, *shape]``, seed s's rows from seed s's generator."""
         return torch.stack([torch.randn(shape, generator=g, device=self.device) for g in self.generators])
 
-    def sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def sample(self, obs: torch.Tensor, weights: Optional[Weights] = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Reparameterised actions ``[S, B, A]`` and their log-probabilities ``[S, B]``."""
-        mean, log_std = self.distribution(obs)
+        mean, log_std = self.distribution(obs, weights)
         u = mean + log_std.exp() * self.noise(tuple(mean.shape[1:]))
         return torch.tanh(u), _gaussian_log_prob(u, mean, log_std) - _tanh_log_det(u)
 
-    def log_prob(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    def log_prob(self, obs: torch.Tensor, action: torch.Tensor, weights: Optional[Weights] = None) -> torch.Tensor:
         """log π_s(a|s) ``[S, B]`` for given actions in (-1, 1) (behaviour cloning)."""
-        mean, log_std = self.distribution(obs)
+        mean, log_std = self.distribution(obs, weights)
         u = torch.atanh(action.clamp(-1 + 1e-6, 1 - 1e-6))
         return _gaussian_log_prob(u, mean, log_std) - _tanh_log_det(u)
 
-    def q_values(self, obs: torch.Tensor, act: torch.Tensor, target: bool = False) -> torch.Tensor:
-        """Q_{s,i}(s, a) of every seed and critic: ``[S, E, B]``."""
-        net = self.critic_target if target else self.critic
+    def q_values(self, obs: torch.Tensor, act: torch.Tensor, target: bool = False,
+                 weights: Optional[Weights] = None) -> torch.Tensor:
+        """Q_{s,i}(s, a) of every seed and critic: ``[S, E, B]``; ``weights``: the critics' (or the
+        targets'), already cast (default: the float32 parameters of the chosen net)."""
+        if weights is None:
+            weights = mlp_weights(self.critic_target if target else self.critic, torch.float32)
         S, B, E = obs.shape[0], obs.shape[1], self.config.n_critics
         x = torch.cat([obs, act], dim=-1)  # [S, B, in]
         x = x.unsqueeze(1).expand(S, E, B, x.shape[-1]).reshape(S * E, B, x.shape[-1])
-        return net(x).float().view(S, E, B)
+        return stacked_mlp(x, weights).view(S, E, B)
 
-    def critic_target_values(self, rewards: torch.Tensor, next_obs: torch.Tensor,
-                             terminals: torch.Tensor) -> torch.Tensor:
+    def critic_target_values(self, rewards: torch.Tensor, next_obs: torch.Tensor, terminals: torch.Tensor,
+                             actor_weights: Optional[Weights] = None,
+                             target_weights: Optional[Weights] = None) -> torch.Tensor:
         """Bellman targets ``[S, B]`` (the module docstring's y_s)."""
         with torch.no_grad():
-            next_act, next_logp = self.sample(next_obs)
-            next_q = self.q_values(next_obs, next_act, target=True).min(dim=1).values  # [S, B]
+            next_act, next_logp = self.sample(next_obs, actor_weights)
+            next_q = self.q_values(next_obs, next_act, True, target_weights).min(dim=1).values  # [S, B]
             soft_v = next_q - self.alpha.unsqueeze(1) * next_logp
             return rewards + self.config.gamma * (1.0 - terminals) * soft_v
 
@@ -181,32 +216,33 @@ class SeedBatchedSAC:
         else:
             raise KeyError("SeedBatchedSAC.update: batch has no 'rewards' and no reward_fn was given")
         terminals = terminals.reshape(S, B)
-        precision = precision_context(self.device, self.config.precision)
+        # Each net is cast to the compute dtype once per use: the actor once (it changes only at
+        # its own step, after both of its uses), the critics before and after their step.
+        dtype = self.compute_dtype
+        actor_w = mlp_weights(self.actor, dtype)
 
         # Critic step: sum over seeds of each seed's SAC critic loss.
-        with precision:
-            target = self.critic_target_values(rewards, next_obs, terminals)  # [S, B]
-            q = self.q_values(obs, act)  # [S, E, B]
-            critic_losses = (q - target.unsqueeze(1)).pow(2).mean(dim=2).sum(dim=1)  # [S]
+        with torch.no_grad():
+            target_w = mlp_weights(self.critic_target, dtype)
+        target = self.critic_target_values(rewards, next_obs, terminals, actor_w, target_w)  # [S, B]
+        q = self.q_values(obs, act, weights=mlp_weights(self.critic, dtype))  # [S, E, B]
+        critic_losses = (q - target.unsqueeze(1)).pow(2).mean(dim=2).sum(dim=1)  # [S]
         self.critic_opt.zero_grad(set_to_none=True)
         critic_losses.sum().backward()
         self.critic_opt.step()
 
-        # Actor step (critics frozen for this pass).
-        self.critic.requires_grad_(False)
+        # Actor step (critic weights detached: gradients reach the actions only).
         alpha = self.alpha  # [S]
-        with precision:
-            new_act, logp = self.sample(obs)  # [S, B, A], [S, B]
-            q_new = self.q_values(obs, new_act).min(dim=1).values  # [S, B]
-            actor_losses = (alpha.unsqueeze(1) * logp - q_new).mean(dim=1)  # [S]
-            bc_losses = torch.zeros(S, device=self.device)
-            if self.config.bc_weight > 0:
-                bc_losses = -self.log_prob(expert_batch["observations"], expert_batch["actions"]).mean(dim=1)
-                actor_losses = actor_losses + self.config.bc_weight * bc_losses
+        new_act, logp = self.sample(obs, actor_w)  # [S, B, A], [S, B]
+        q_new = self.q_values(obs, new_act, weights=mlp_weights(self.critic, dtype, detach=True)).min(dim=1).values
+        actor_losses = (alpha.unsqueeze(1) * logp - q_new).mean(dim=1)  # [S]
+        bc_losses = torch.zeros(S, device=self.device)
+        if self.config.bc_weight > 0:
+            bc_losses = -self.log_prob(expert_batch["observations"], expert_batch["actions"], actor_w).mean(dim=1)
+            actor_losses = actor_losses + self.config.bc_weight * bc_losses
         self.actor_opt.zero_grad(set_to_none=True)
         actor_losses.sum().backward()
         self.actor_opt.step()
-        self.critic.requires_grad_(True)
 
         # Temperature step, one α per seed.
         alpha_losses = torch.zeros(S, device=self.device)
