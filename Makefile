@@ -68,7 +68,7 @@ behaviour-policies: $(VENV_STAMP)
 	done
 
 bench: $(VENV_STAMP)
-	$(PY) bench/sac_throughput.py
+	for script in bench/*.py; do $(PY) $$script || exit 1; done
 
 # Removes build byproducts only; never results/ or reports/.
 clean:
