@@ -147,9 +147,10 @@ class MethodConfig:
 
     def to_dict(self) -> dict:
         learner = asdict(self.learner)
-        if learner.get("sac", {}).get("precision") == "fp32":
-            # fp32 computes bit for bit as before the option existed: runs cached then keep their key
-            del learner["sac"]["precision"]
+        for part in ("sac", "reward"):
+            if learner.get(part, {}).get("precision") == "fp32":
+                # fp32 computes bit for bit as before the option existed: runs cached then keep their key
+                del learner[part]["precision"]
         return {"spec": asdict(self.spec), "learner": learner,
                 "learner_class": type(self.learner).__name__, "dynamics_overrides": dict(self.dynamics_overrides)}
 

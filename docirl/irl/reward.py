@@ -16,7 +16,7 @@ import torch
 from torch import nn
 
 from docirl.data.transitions import Normalizer, Transitions
-from docirl.nets import mlp
+from docirl.nets import check_precision, mlp, precision_context
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "silu": nn.SiLU, "tanh": nn.Tanh}
 
@@ -42,6 +42,10 @@ class RewardConfig:
     """Adam weight decay (ML-IRL 1e-3, CLARE 1e-5)."""
     l2_coef: float = 0.0
     """Coefficient of an optional L2 penalty on the reward values (CLARE: λ = 1)."""
+    precision: str = "fp32"
+    """Matmul precision of the network's forward pass (training and every evaluation): ``fp32``, or
+    ``bf16`` (autocast: matmuls in bfloat16; weights, gradients, optimiser state, input scaling and
+    the output squashing stay float32)."""
 
     def __post_init__(self) -> None:
         if self.activation not in ACTIVATIONS:
@@ -51,6 +55,7 @@ class RewardConfig:
             raise ValueError(f"RewardConfig.output must be 'clamp' or 'sigmoid', got {self.output!r}")
         if self.clamp <= 0:
             raise ValueError(f"RewardConfig.clamp must be > 0, got {self.clamp}")
+        check_precision(self.precision, "RewardConfig.precision")
 
 
 class RewardNet(nn.Module):
@@ -81,7 +86,9 @@ class RewardNet(nn.Module):
             raise ValueError(f"RewardNet expects obs [B, {self.obs_dim}] and act [B, {self.act_dim}], "
                              f"got {tuple(obs.shape)} and {tuple(act.shape)}")
         x = (torch.cat([obs, act], dim=-1) - self.in_mean) / self.in_std  # [B, obs+act]
-        c, f = self.config.clamp, self.net(x).squeeze(-1)  # [B]
+        with precision_context(x.device, self.config.precision):
+            f = self.net(x).squeeze(-1).float()  # [B]
+        c = self.config.clamp
         if self.config.output == "sigmoid":
             return c * torch.sigmoid(f)  # [B] in [0, c]
         return f.clamp(-c, c)  # [B]

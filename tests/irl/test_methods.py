@@ -64,8 +64,8 @@ def test_reward_output_is_nonnegative_only_where_episodes_terminate():
         assert method_config(method, "halfcheetah-medium-v2", "cpu").learner.reward.output == "clamp"
 
 
-def test_config_dict_names_sac_precision_only_when_not_fp32():
-    """fp32 SAC keeps the cache key runs had before the precision option; bf16 gets its own."""
+def test_config_dict_names_precisions_only_when_not_fp32():
+    """fp32 SAC and reward keep the cache key runs had before the precision option; bf16 gets its own."""
     from dataclasses import replace
 
     mc = method_config("mlirl", "hopper-medium-v2", "cpu")
@@ -75,3 +75,6 @@ def test_config_dict_names_sac_precision_only_when_not_fp32():
     assert mc.to_dict()["learner"]["sac"] == {k: v for k, v in bf16.to_dict()["learner"]["sac"].items()
                                               if k != "precision"}
     assert "precision" in mc.learner.sac.__dataclass_fields__  # the dict drops it, the config has it
+    assert mc.learner.reward.precision == "fp32" and "precision" not in mc.to_dict()["learner"]["reward"]
+    r16 = replace(mc, learner=replace(mc.learner, reward=replace(mc.learner.reward, precision="bf16")))
+    assert r16.to_dict()["learner"]["reward"]["precision"] == "bf16"

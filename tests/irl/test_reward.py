@@ -93,3 +93,28 @@ def test_unknown_output_is_named():
 
     with pytest.raises(ValueError, match="output"):
         RewardConfig(output="relu")
+
+
+def test_bf16_reward_keeps_fp32_parameters_and_stays_close_to_fp32():
+    """bf16 autocast changes the reward values slightly (it is really on); weights, gradients and
+    outputs stay float32; a few training steps track the fp32 ones."""
+    with pytest.raises(ValueError, match="RewardConfig.precision must be one of"):
+        RewardConfig(precision="half")
+    g = torch.Generator().manual_seed(0)
+    obs, act = torch.randn(512, 4, generator=g), torch.rand(512, 2, generator=g) * 2 - 1
+    nets = {}
+    for precision in ("fp32", "bf16"):
+        torch.manual_seed(0)
+        nets[precision] = RewardNet(4, 2, RewardConfig(hidden=(64, 64), precision=precision))
+    r32, r16 = nets["fp32"](obs, act), nets["bf16"](obs, act)
+    assert r16.dtype == torch.float32 and not torch.equal(r32, r16)
+    torch.testing.assert_close(r16, r32, atol=0.05, rtol=0.02)
+    for net in nets.values():
+        opt = make_reward_optimizer(net)
+        for _ in range(5):
+            loss = net(obs, act).pow(2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    assert all(p.dtype == torch.float32 and p.grad.dtype == torch.float32 for p in nets["bf16"].parameters())
+    torch.testing.assert_close(nets["bf16"](obs, act), nets["fp32"](obs, act), atol=0.05, rtol=0.02)
