@@ -24,6 +24,7 @@ from docirl.dynamics.base import (DynamicsModel, DynamicsNormalizers, check_tran
 from docirl.dynamics.edm import EDMDenoiser, edm_loss
 from docirl.dynamics.networks import ResidualDenoiser
 from docirl.dynamics.sampler import SamplerConfig, draw_sampler_noise, edm_sample, injected_noise_variance
+from docirl.nets import check_precision
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,13 @@ class DDMConfig:
     """Posterior weight draws for ``uncertainty`` (epistemic)."""
     uncertainty_M: int = 8
     """Sampler-noise draws for ``uncertainty`` (aleatoric, TSR)."""
+    precision: str = "fp32"
+    """Matmul precision of the network's forward passes (training and sampling): ``fp32``, or ``bf16``
+    (autocast: matmuls in bfloat16; weights, gradients, optimiser state and the output arithmetic
+    stay float32)."""
+
+    def __post_init__(self) -> None:
+        check_precision(self.precision, "DDMConfig.precision")
 
     def sampler_config(self) -> SamplerConfig:
         return SamplerConfig(kind=self.sampler, steps=self.sampler_steps, sigma_min=self.sigma_min,
@@ -133,7 +141,7 @@ class DDM(DynamicsModel):
             net = ResidualDenoiser(obs_dim, obs_dim + act_dim, config.hidden, config.emb_dim,
                                    config.bayesian, config.prior_sigma, config.init_sigma,
                                    config.block2_norm)
-        self.denoiser = EDMDenoiser(net, config.sigma_data).to(self.device)
+        self.denoiser = EDMDenoiser(net, config.sigma_data, config.precision).to(self.device)
         self.ema = copy.deepcopy(self.denoiser).requires_grad_(False)
         self.norm: Optional[DynamicsNormalizers] = None
         self.steps_done = 0

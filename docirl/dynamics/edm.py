@@ -20,6 +20,7 @@ import torch
 from torch import nn
 
 from docirl.dynamics.networks import ResidualDenoiser, per_sample, randn_like_on
+from docirl.nets import check_precision, precision_context
 
 
 def edm_coefficients(sigma: torch.Tensor, sigma_data: float = 1.0
@@ -42,12 +43,14 @@ def loss_weight(sigma: torch.Tensor, sigma_data: float = 1.0) -> torch.Tensor:
 class EDMDenoiser(nn.Module):
     """The preconditioned denoiser D(x; sigma | cond) around a raw network F (EDM Table 1)."""
 
-    def __init__(self, net: ResidualDenoiser, sigma_data: float = 1.0):
+    def __init__(self, net: ResidualDenoiser, sigma_data: float = 1.0, precision: str = "fp32"):
         super().__init__()
         if sigma_data <= 0:
             raise ValueError(f"EDMDenoiser: sigma_data must be > 0, got {sigma_data}")
+        check_precision(precision, "EDMDenoiser: precision")
         self.net = net
         self.sigma_data = float(sigma_data)
+        self.precision = precision  # of F's matmuls; the preconditioning stays float32
 
     @property
     def x_dim(self) -> int:
@@ -59,7 +62,8 @@ class EDMDenoiser(nn.Module):
         if not (sigma > 0).all():
             raise ValueError("EDMDenoiser: sigma must be > 0 (the sampler never calls D at sigma = 0)")
         c_skip, c_out, c_in, c_noise = edm_coefficients(sigma, self.sigma_data)
-        f = self.net(c_in[:, None] * x, c_noise, cond)  # [B, d]
+        with precision_context(x.device, self.precision):
+            f = self.net(c_in[:, None] * x, c_noise, cond).float()  # [B, d]
         return c_skip[:, None] * x + c_out[:, None] * f
 
     def score(self, x: torch.Tensor, sigma, cond: torch.Tensor) -> torch.Tensor:

@@ -32,7 +32,7 @@ from docirl.config import Budget, get_budget
 from docirl.data.transitions import Transitions
 from docirl.dynamics.base import (DynamicsModel, DynamicsNormalizers, as_batch, check_transitions,
                                   prediction_metrics, read_checkpoint, write_checkpoint)
-from docirl.nets import VectorizedMLP
+from docirl.nets import VectorizedMLP, check_precision, precision_context
 from docirl.uncertainty import ensemble_heuristics
 
 
@@ -76,8 +76,13 @@ class EnsembleConfig:
     """Rows of ``heldout`` scored after each epoch."""
     seed: int = 0
     """Seed of initialisation, holdout split, bootstrap and minibatches."""
+    precision: str = "fp32"
+    """Matmul precision of the network's forward passes (training and sampling): ``fp32``, or ``bf16``
+    (autocast: matmuls in bfloat16; weights, gradients, optimiser state and the output arithmetic
+    stay float32)."""
 
     def __post_init__(self) -> None:
+        check_precision(self.precision, "EnsembleConfig.precision")
         if not 1 <= self.elites <= self.members:
             raise ValueError(f"EnsembleConfig: need 1 <= elites <= members, got elites={self.elites}, "
                              f"members={self.members}")
@@ -108,10 +113,13 @@ class EnsembleNet(nn.Module):
         self.mlp = VectorizedMLP(in_dim, 2 * out_dim, config.hidden, config.members, nn.SiLU)
         self.max_logvar = nn.Parameter(torch.full((out_dim,), float(config.init_max_logvar)))
         self.min_logvar = nn.Parameter(torch.full((out_dim,), float(config.init_min_logvar)))
+        self.precision = config.precision
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        # x [B, in] or [E, B, in] -> (mean [E, B, d], logvar [E, B, d])
-        mean, logvar = self.mlp(x).split(self.out_dim, dim=-1)
+        # x [B, in] or [E, B, in] -> (mean [E, B, d], logvar [E, B, d]), float32
+        with precision_context(x.device, self.precision):
+            out = self.mlp(x).float()
+        mean, logvar = out.split(self.out_dim, dim=-1)
         logvar = self.max_logvar - F.softplus(self.max_logvar - logvar)  # soft clamp from above
         logvar = self.min_logvar + F.softplus(logvar - self.min_logvar)  # ... and from below
         return mean, logvar

@@ -38,6 +38,15 @@ def _normalise(obj: Any) -> Any:
     return json.loads(json.dumps(obj, sort_keys=True, default=str))
 
 
+def _config_key(config: dict) -> Any:
+    """A model config as compared with a cached one: ``precision`` at its default ``fp32`` left out,
+    so models cached before the option existed (fp32 computes bit for bit as then) stay valid."""
+    config = dict(config or {})
+    if config.get("precision") == "fp32":
+        del config["precision"]
+    return _normalise(config)
+
+
 def set_aside(directory: str, why: str) -> str:
     """Rename a stale result ``directory`` to ``<directory>.stale-<UTC time>`` (nothing is deleted)
     and warn; returns the new name."""
@@ -76,7 +85,7 @@ def load_or_train_dynamics(kind: str, data: Transitions, budget: "str | Budget",
             with open(data_path) as f:
                 saved_fp = json.load(f).get("fingerprint")
         problem = None
-        if _normalise(saved) != _normalise(asdict(config)):
+        if _config_key(saved) != _config_key(asdict(config)):
             problem = f"holds a {kind} model with a different config than requested ({config})"
         elif saved_fp != fingerprint:
             problem = f"holds a {kind} model fit on other data (fingerprint {saved_fp}, requested {fingerprint})"

@@ -1,5 +1,7 @@
 """The EDM diffusion dynamics model (docirl.dynamics.ddm) on small synthetic dynamics."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -141,3 +143,21 @@ def test_ddm_config_for_budgets():
     assert ddm_config_for("cpu", bayesian=True).bayesian
     with pytest.raises(KeyError, match="unknown budget"):
         ddm_config_for("huge")
+
+
+def test_bf16_denoiser_keeps_fp32_weights_and_tracks_fp32():
+    """bf16 autocast changes the denoiser's output slightly; weights and output stay float32."""
+    with pytest.raises(ValueError, match="DDMConfig.precision must be one of"):
+        DDMConfig(precision="int8")
+    train = linear_data(800, 4)
+    models = {p: DDM(2, 1, replace(SMALL, precision=p)) for p in ("fp32", "bf16")}
+    for m in models.values():
+        m.fit(train, steps=40, progress=False)
+    assert all(p.dtype == torch.float32 for p in models["bf16"].denoiser.parameters())
+    assert models["bf16"].ema.precision == "bf16"  # the EMA copy predicts in bf16 too
+    g = torch.Generator().manual_seed(0)
+    x, cond = torch.randn(256, 2, generator=g), torch.randn(256, 3, generator=g)
+    d32 = models["fp32"].denoiser(x, 0.5, cond)
+    d16 = models["bf16"].denoiser(x, 0.5, cond)
+    assert d16.dtype == torch.float32 and not torch.equal(d32, d16)
+    assert (d16 - d32).abs().mean() < 0.05 * d32.abs().mean()

@@ -182,3 +182,25 @@ def test_clear_errors(trained):
         EnsembleDynamics(3, 2, SMALL).fit(wrong, progress=False)
     with pytest.raises(TypeError, match="no options"):
         model.uncertainty(np.zeros((1, 3)), np.zeros((1, 2)), K=3)
+
+
+def test_bf16_ensemble_keeps_fp32_weights_and_tracks_fp32():
+    """bf16 autocast is really on (other numbers) yet close to fp32 after a short fit; weights and
+    outputs stay float32."""
+    with pytest.raises(ValueError, match="EnsembleConfig.precision must be one of"):
+        EnsembleConfig(precision="fp16")
+    train = _data(600, 3)
+    models = {}
+    for precision in ("fp32", "bf16"):
+        cfg = EnsembleConfig(hidden=(32, 32), weight_decays=(2.5e-5, 5e-5, 1e-4), max_steps=60,
+                             members=3, elites=2, precision=precision)
+        models[precision] = EnsembleDynamics(3, 2, cfg)
+        models[precision].fit(train, progress=False)
+    assert all(p.dtype == torch.float32 for p in models["bf16"].net.parameters())
+    s, a = train.observations[:200], train.actions[:200]
+    m32, sd32 = models["fp32"].predict_members(s, a)
+    m16, sd16 = models["bf16"].predict_members(s, a)
+    assert m16.dtype == torch.float32 and not torch.equal(m32, m16)
+    step = (m32 - torch.as_tensor(s)).abs().mean()  # the size of a predicted change
+    assert (m16 - m32).abs().mean() < 0.1 * step
+    torch.testing.assert_close(sd16, sd32, rtol=0.1, atol=1e-3)
