@@ -131,19 +131,19 @@ def round_robin(variants: list[Variant], rounds: int, seconds: float, warmup: in
 
 
 def matmul_gflops(m: int, k: int, n: int, seconds: float, dtype=torch.float32, groups: int = 0) -> float:
-    """GFLOP/s of ``torch.mm`` on [m, k] @ [k, n] (or ``torch.baddbmm`` over ``groups`` such products
-    with a bias, as a seed-batched layer runs) in ``dtype``."""
+    """GFLOP/s per CPU-second of ``torch.mm`` on [m, k] @ [k, n] (or ``torch.baddbmm`` over ``groups``
+    such products with a bias, as a seed-batched layer runs) in ``dtype``, on the current threads."""
     lead = (groups,) if groups else ()
     a, b = torch.randn(*lead, m, k).to(dtype), torch.randn(*lead, k, n).to(dtype)
     bias = torch.randn(*lead, 1, n).to(dtype)
     op = (lambda: torch.baddbmm(bias, a, b)) if groups else (lambda: torch.mm(a, b))
     for _ in range(3):
         op()
-    reps, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
+    reps, start = 0, time.process_time()  # CPU time of this (one-thread) process, as the CPU rates
+    while time.process_time() - start < seconds:
         op()
         reps += 1
-    return 2 * m * k * n * max(groups, 1) * reps / (time.perf_counter() - start) / 1e9
+    return 2 * m * k * n * max(groups, 1) * reps / (time.process_time() - start) / 1e9
 
 
 def param_counts(obs=OBS, act=ACT, hidden=HIDDEN, n_critics=2) -> dict[str, int]:
@@ -169,15 +169,16 @@ def weight_traffic_bytes(precision: str) -> int:
 
 
 def copy_gbps(seconds: float, mib: int = 64) -> float:
-    """Memory bandwidth of one thread: GB/s read + written by ``copy_`` of a ``mib`` MiB float32 tensor."""
+    """Memory bandwidth of one thread: GB read + written per CPU-second by ``copy_`` of a ``mib`` MiB
+    float32 tensor."""
     src = torch.randn(mib * 2**18)
     dst = torch.empty_like(src)
     dst.copy_(src)
-    reps, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
+    reps, start = 0, time.process_time()
+    while time.process_time() - start < seconds:
         dst.copy_(src)
         reps += 1
-    return 2 * src.numel() * 4 * reps / (time.perf_counter() - start) / 1e9
+    return 2 * src.numel() * 4 * reps / (time.process_time() - start) / 1e9
 
 
 class OtherCores:
@@ -304,7 +305,7 @@ def markdown(r: dict) -> str:
         f"Timing: {r['timing']['rounds']} rounds, each variant {r['timing']['seconds_per_window']} s per "
         "round in turn (round-robin), median over rounds. *wall*: updates x seeds per second of wall "
         "clock; *CPU*: per CPU-second of this process.", "",
-        "## Matmul rate of each precision (one thread, GFLOP/s)", "",
+        "## Matmul rate of each precision (one thread, GFLOP per CPU-second)", "",
         "| precision | mm 256³ | mm 2048³ | baddbmm 20 x 256³ (a batched hidden layer, S=10 critics) |",
         "|---|---|---|---|",
     ]
@@ -331,7 +332,9 @@ def markdown(r: dict) -> str:
         f"({fl['baseline_updates_per_cpu_s']:.1f} per CPU-second). Best one-thread variant by wall clock: "
         f"{bw['impl']} {bw['precision']} S={bw['seeds']}, **{fl['best_wall_speedup']:.2f}x** per seed; by CPU "
         f"time: {bc['impl']} {bc['precision']} S={bc['seeds']}, **{fl['best_cpu_speedup']:.2f}x** "
-        f"(floor {fl['required']:.0f}x, aim {fl['aim']:.0f}x).", "",
+        f"(floor {fl['required']:.0f}x, aim {fl['aim']:.0f}x): the floor is "
+        f"**{'met' if max(fl['best_wall_speedup'], fl['best_cpu_speedup']) >= fl['required'] else 'not met'}** "
+        "in this run.", "",
     ]
     lines += reading(r)
     return "\n".join(lines)
@@ -350,6 +353,10 @@ def reading(r: dict) -> list[str]:
         fixed_ms = 1e3 / e["tiny_net_updates_per_cpu_s_per_seed"]
         rest = ms - mm_ms - fixed_ms
         out.append(f"- {key[0]} {key[1]} S={key[2]}: {ms:.2f} ms of CPU per seed-update = matmuls at the "
+                   f"measured rate {mm_ms:.2f} ms + fixed per-update cost (tiny nets) {fixed_ms:.2f} ms + "
+                   f"the rest {rest:.2f} ms (negative: the matmuls ran faster in the update than in the "
+                   "isolated timing, or overlap with the fixed cost)." if rest < 0 else
+                   f"- {key[0]} {key[1]} S={key[2]}: {ms:.2f} ms of CPU per seed-update = matmuls at the "
                    f"measured rate {mm_ms:.2f} ms + fixed per-update cost (tiny nets) {fixed_ms:.2f} ms + "
                    f"the rest {rest:.2f} ms.")
     out += [
