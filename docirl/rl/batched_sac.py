@@ -32,8 +32,8 @@ from typing import Callable, Mapping, Optional, Sequence
 import torch
 
 from docirl.nets import VectorizedMLP, check_precision
-from docirl.rl.sac import (LOG_STD_MAX, LOG_STD_MIN, SAC, SACConfig, _adam, _gaussian_log_prob,
-                           _tanh_log_det, _use_fused)
+from docirl.rl.sac import (LOG_STD_MAX, LOG_STD_MIN, SAC, SACConfig, TanhGaussianActor, _adam,
+                           _gaussian_log_prob, _tanh_log_det, _use_fused)
 
 # reward_fn(obs [S, B, obs], act [S, B, act], next_obs [S, B, obs]) -> [S, B]
 BatchedRewardFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
@@ -89,6 +89,31 @@ class SeedBatchedSAC:
                  device="cpu"):
         if len(seeds) < 1:
             raise ValueError("SeedBatchedSAC: seeds must name at least one seed")
+        agents, cpu_states = [], []
+        for seed in seeds:
+            with torch.random.fork_rng(devices=[]):  # the caller's CPU generator is left alone
+                torch.default_generator.manual_seed(int(seed))  # = torch.manual_seed's CPU part
+                agents.append(SAC(obs_dim, act_dim, config, "cpu"))
+                cpu_states.append(torch.get_rng_state())
+        self._setup(agents, seeds, cpu_states, device)
+
+    @classmethod
+    def from_agents(cls, agents: Sequence[SAC], seeds: Sequence[int], cpu_states: Sequence[torch.Tensor],
+                    device="cpu") -> "SeedBatchedSAC":
+        """Batch existing single-seed agents (same config) that were built right after
+        ``torch.manual_seed(seeds[s])``; ``cpu_states[s]``: the CPU generator's state when agent s
+        would start sampling (as ``ModelBasedIRL`` leaves it after its constructor)."""
+        if not (len(agents) == len(seeds) == len(cpu_states) >= 1):
+            raise ValueError("SeedBatchedSAC.from_agents: need as many agents, seeds and states, at least one")
+        if any(a.config != agents[0].config or (a.obs_dim, a.act_dim) != (agents[0].obs_dim, agents[0].act_dim)
+               for a in agents):
+            raise ValueError("SeedBatchedSAC.from_agents: the agents differ in config or dimensions")
+        self = cls.__new__(cls)
+        self._setup(list(agents), seeds, cpu_states, device)
+        return self
+
+    def _setup(self, agents: list[SAC], seeds: Sequence[int], cpu_states: Sequence[torch.Tensor], device) -> None:
+        config, obs_dim, act_dim = agents[0].config, agents[0].obs_dim, agents[0].act_dim
         self.obs_dim, self.act_dim, self.config = obs_dim, act_dim, config
         self.device = torch.device(device)
         self.seeds = [int(s) for s in seeds]
@@ -100,15 +125,10 @@ class SeedBatchedSAC:
             self.actor = VectorizedMLP(obs_dim, 2 * act_dim, c.hidden, S).to(self.device)
             self.critic = VectorizedMLP(obs_dim + act_dim, 1, c.hidden, S * E).to(self.device)
         self.generators: list[torch.Generator] = []
-        log_alpha = []
-        for s, seed in enumerate(self.seeds):
-            with torch.random.fork_rng(devices=[]):  # the caller's CPU generator is left alone
-                torch.default_generator.manual_seed(seed)  # = torch.manual_seed's CPU part
-                single = SAC(obs_dim, act_dim, config, "cpu")
-                cpu_state = torch.get_rng_state()
+        for s, (seed, single, cpu_state) in enumerate(zip(self.seeds, agents, cpu_states)):
             self._copy_in(s, single)
-            log_alpha.append(single.log_alpha.detach())
             self.generators.append(seed_generator(self.device, seed, cpu_state))
+        log_alpha = [single.log_alpha.detach().cpu() for single in agents]
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.log_alpha = torch.stack(log_alpha).to(self.device).requires_grad_(True)  # [S]
         self.target_entropy = -c.target_entropy_scale * act_dim
@@ -122,13 +142,21 @@ class SeedBatchedSAC:
         """Seed ``s``'s weights from a single-seed agent (nn.Linear's ``[out, in]`` transposed)."""
         E = self.config.n_critics
         linears = [m for m in single.actor.trunk if isinstance(m, torch.nn.Linear)]
-        with torch.no_grad():
+        with torch.no_grad():  # (from any device)
             for layer, lin in zip(self.actor.layers, linears):
                 layer.weight[s].copy_(lin.weight.t())  # [in, out]
                 layer.bias[s, 0].copy_(lin.bias)
             for mine, theirs in zip(self.critic.layers, single.critic.layers):
                 mine.weight[s * E:(s + 1) * E].copy_(theirs.weight)  # [E, in, out]
                 mine.bias[s * E:(s + 1) * E].copy_(theirs.bias)
+
+    def copy_actor_to(self, s: int, actor: TanhGaussianActor) -> None:
+        """Write seed ``s``'s current actor weights into a single-seed ``actor`` (e.g. for rollouts)."""
+        linears = [m for m in actor.trunk if isinstance(m, torch.nn.Linear)]
+        with torch.no_grad():
+            for layer, lin in zip(self.actor.layers, linears):
+                lin.weight.copy_(layer.weight[s].t())
+                lin.bias.copy_(layer.bias[s, 0])
 
     def actor_state_dict(self, s: int) -> dict[str, torch.Tensor]:
         """Seed ``s``'s actor as a ``TanhGaussianActor`` state_dict (what ``SAC.actor`` saves)."""
