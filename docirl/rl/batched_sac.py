@@ -306,6 +306,85 @@ class SeedBatchedSAC:
         a = a.cpu().numpy()
         return a[:, 0] if single else a
 
+    # ---- per-seed checkpoints in SAC's format ---------------------------------------------
+    def _seed_views(self, s: int) -> list[tuple[str, int, Callable[[torch.Tensor], torch.Tensor]]]:
+        """(optimiser, parameter index, batched tensor -> seed s's tensor in SAC's layout) of
+        every parameter, in the order of each optimiser's parameters."""
+        E = self.config.n_critics
+        views = []
+        for i, _ in enumerate(self.actor.parameters()):  # layers.k.weight [S, in, out], .bias [S, 1, out]
+            views.append(("actor_opt", i, (lambda t: t[s].t()) if i % 2 == 0 else (lambda t: t[s, 0])))
+        for i, _ in enumerate(self.critic.parameters()):  # [S·E, ...] -> [E, ...]
+            views.append(("critic_opt", i, lambda t: t[s * E:(s + 1) * E]))
+        views.append(("alpha_opt", 0, lambda t: t[s]))
+        return views
+
+    def seed_state_dict(self, s: int) -> dict:
+        """Seed ``s`` as ``SAC.state_dict()`` writes it (weights, Adam moments, step counts), so a
+        seed of a batched run can be continued by a single-seed ``SAC`` and vice versa. The seed's
+        noise generator is not part of it (the single-seed agent samples from torch's global one):
+        ``self.generators[s].get_state()``."""
+        agent_params = {"actor_opt": list(self.actor.parameters()), "critic_opt": list(self.critic.parameters()),
+                        "alpha_opt": [self.log_alpha]}
+        opts = {"actor_opt": self.actor_opt, "critic_opt": self.critic_opt, "alpha_opt": self.alpha_opt}
+        opt_states = {k: {"state": {}, "param_groups": copy.deepcopy(o.state_dict()["param_groups"])}
+                      for k, o in opts.items()}
+        for key, i, view in self._seed_views(s):
+            st = opts[key].state.get(agent_params[key][i])
+            if st:
+                # contiguous: the fused step walks a moment's memory in the parameter's (contiguous) order
+                opt_states[key]["state"][i] = {
+                    k: v.detach().clone() if k == "step" else view(v).detach().clone(memory_format=torch.contiguous_format)
+                    for k, v in st.items()}
+        actor = {k: v for k, v in self.actor_state_dict(s).items()}
+        E = self.config.n_critics
+        critic = {k: v[s * E:(s + 1) * E].detach().clone() for k, v in self.critic.state_dict().items()}
+        target = {k: v[s * E:(s + 1) * E].detach().clone() for k, v in self.critic_target.state_dict().items()}
+        return {"config": asdict(self.config), "obs_dim": self.obs_dim, "act_dim": self.act_dim,
+                "actor": actor, "critic": critic, "critic_target": target,
+                "log_alpha": self.log_alpha.detach()[s].clone(), **opt_states, "num_updates": self.num_updates}
+
+    def load_seed_state_dicts(self, states: Sequence[Mapping]) -> None:
+        """Every seed from a ``SAC.state_dict()`` (e.g. ``seed_state_dict``); they must have taken
+        the same number of updates (one optimiser step count is shared)."""
+        if len(states) != self.n_seeds:
+            raise ValueError(f"SeedBatchedSAC.load_seed_state_dicts: {len(states)} states for {self.n_seeds} seeds")
+        counts = {int(st["num_updates"]) for st in states}
+        if len(counts) != 1:
+            raise ValueError(f"SeedBatchedSAC.load_seed_state_dicts: the seeds took different numbers of "
+                             f"updates {sorted(counts)}; a batched run steps them together")
+        agent_params = {"actor_opt": list(self.actor.parameters()), "critic_opt": list(self.critic.parameters()),
+                        "alpha_opt": [self.log_alpha]}
+        opts = {"actor_opt": self.actor_opt, "critic_opt": self.critic_opt, "alpha_opt": self.alpha_opt}
+        for s, st in enumerate(states):
+            if (st["obs_dim"], st["act_dim"]) != (self.obs_dim, self.act_dim):
+                raise ValueError(f"SeedBatchedSAC.load_seed_state_dicts: state {s} is for obs_dim={st['obs_dim']}, "
+                                 f"act_dim={st['act_dim']}; agent has {self.obs_dim}, {self.act_dim}")
+            single = SAC(self.obs_dim, self.act_dim, self.config, "cpu")
+            single.load_state_dict(st)
+            self._copy_in(s, single)
+            E = self.config.n_critics
+            with torch.no_grad():
+                for mine, theirs in zip(self.critic_target.layers, single.critic_target.layers):
+                    mine.weight[s * E:(s + 1) * E].copy_(theirs.weight)
+                    mine.bias[s * E:(s + 1) * E].copy_(theirs.bias)
+                self.log_alpha[s].copy_(single.log_alpha.detach())
+            for key, i, view in self._seed_views(s):
+                saved = st[key]["state"].get(i, st[key]["state"].get(str(i)))
+                if not saved:
+                    continue
+                p = agent_params[key][i]
+                mine = opts[key].state[p]
+                for k, v in saved.items():
+                    if k == "step":
+                        mine[k] = v.detach().clone().to(p.device) if torch.is_tensor(v) else torch.tensor(float(v))
+                        continue
+                    if k not in mine:
+                        mine[k] = torch.zeros_like(p, memory_format=torch.preserve_format)
+                    with torch.no_grad():
+                        view(mine[k]).copy_(v)
+        self.num_updates = counts.pop()
+
     # ---- checkpointing ------------------------------------------------------------------
     def state_dict(self) -> dict:
         """A deep copy of everything needed to continue (weights, optimisers, generators)."""

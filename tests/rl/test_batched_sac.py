@@ -143,3 +143,38 @@ def test_state_dict_round_trip_continues_identically(rng):
         assert all(torch.equal(p1[k], p2[k]) for k in p1)
     with pytest.raises(ValueError, match=r"seeds=\[5, 6\]"):
         SeedBatchedSAC(OBS, ACT, (5, 7), CFG).load_state_dict(a1.state_dict())
+
+
+def test_seed_state_dicts_are_sac_checkpoints_both_ways(rng):
+    """A seed of a batched run saved in SAC's format continues identically in a single-seed SAC, and a
+    batched agent loaded from per-seed SAC checkpoints continues as the batched run."""
+    cfg = SACConfig(hidden=(16, 16), batch_size=B, bc_weight=0.0)
+    batched = SeedBatchedSAC(OBS, ACT, (2, 7), cfg)
+    for _ in range(4):
+        batched.update(stack_batches([_batch(rng), _batch(rng)]))
+    states = [batched.seed_state_dict(s) for s in range(2)]
+    gen_states = [g.get_state() for g in batched.generators]
+    more = [[_batch(rng) for _ in range(3)] for _ in range(2)]
+    reloaded = SeedBatchedSAC(OBS, ACT, (2, 7), cfg)
+    buf = io.BytesIO()
+    torch.save(states, buf)
+    buf.seek(0)
+    reloaded.load_seed_state_dicts(torch.load(buf, weights_only=False))
+    for g, st in zip(reloaded.generators, gen_states):
+        g.set_state(st)
+    for i in range(3):
+        for agent in (batched, reloaded):
+            agent.update(stack_batches([more[0][i], more[1][i]]))
+    for s in range(2):
+        p1, p2 = _seed_params(batched, s), _seed_params(reloaded, s)
+        assert all(torch.equal(p1[k], p2[k]) for k in p1)
+        single = SAC(OBS, ACT, cfg)
+        single.load_state_dict(states[s])
+        torch.set_rng_state(gen_states[s])  # the single-seed agent samples from the global generator
+        for b in more[s]:
+            single.update(b)
+        ref = _single_params(single)
+        for k, v in _seed_params(batched, s).items():
+            torch.testing.assert_close(v, ref[k], rtol=1e-4, atol=1e-5)
+    with pytest.raises(ValueError, match="different numbers of updates"):
+        reloaded.load_seed_state_dicts([states[0], {**states[1], "num_updates": 9}])
