@@ -120,6 +120,37 @@ class SeedBatchedIRL:
         self.iteration += 1
         return rows
 
+    # ------------------------------------------------------------------------------ state
+    def state_dicts(self, include_buffer: bool = True) -> list[dict]:
+        """One checkpoint per seed in ``ModelBasedIRL.state_dict``'s format: a single-seed learner
+        can continue any of them, and ``load_state_dicts`` continues all of them batched."""
+        out = []
+        for s, L in enumerate(self.learners):
+            state = L.state_dict(include_buffer)
+            state["sac"] = self.sac.seed_state_dict(s)
+            g = self.sac.generators[s].get_state()
+            if L.device.type == "cuda":
+                state["cuda_rng"] = g  # the single-seed agent samples from CUDA's generator
+            else:
+                state["torch_rng"] = g
+            out.append(state)
+        return out
+
+    def load_state_dicts(self, states: Sequence[dict]) -> None:
+        """Continue from per-seed checkpoints (``state_dicts`` or single-seed runs at one iteration);
+        the caller's global generators are left as they were."""
+        if len(states) != len(self.learners):
+            raise ValueError(f"SeedBatchedIRL.load_state_dicts: {len(states)} checkpoints for {len(self.learners)} seeds")
+        if len({int(st["iteration"]) for st in states}) != 1:
+            raise ValueError("SeedBatchedIRL.load_state_dicts: the checkpoints are at different iterations")
+        for L, st in zip(self.learners, states):
+            with torch.random.fork_rng(devices=[L.device] if L.device.type == "cuda" else []):
+                L.load_state_dict(st)  # sets the global generator(s): undone by fork_rng
+        self.sac.load_seed_state_dicts([st["sac"] for st in states])
+        for g, L, st in zip(self.sac.generators, self.learners, states):
+            g.set_state(st["cuda_rng"] if L.device.type == "cuda" else st["torch_rng"])
+        self.iteration = self.learners[0].iteration
+
     def act(self, s: int, obs: np.ndarray) -> np.ndarray:
         """Seed ``s``'s deterministic action for a numpy observation (or batch) in [-1, 1]."""
         self.sac.copy_actor_to(s, self.learners[s].sac.actor)

@@ -1,5 +1,7 @@
 """Seed-batched IRL: S seeds whose SAC phases run as one batched update equal the per-seed runs."""
 
+import io
+
 import numpy as np
 import pytest
 import torch
@@ -70,3 +72,38 @@ def test_learners_must_share_method_and_config(hopper_data, hopper_expert):
         SeedBatchedIRL.build(lambda seed: MLIRL(hopper_data, hopper_expert, DriftModel(), "hopper",
                                                 _mlirl() if seed == 0 else MLIRLConfig(iterations=2), seed=seed),
                              (0, 1))
+
+
+def test_per_seed_checkpoints_continue_single_or_batched(hopper_data, hopper_expert):
+    """After 2 batched iterations, seed s's checkpoint continues in a single-seed learner exactly as
+    the batched run continues, and a fresh batched run loaded from the checkpoints does too."""
+    def make(seed):
+        return MLIRL(hopper_data, hopper_expert, DriftModel(), "hopper", _mlirl(), seed=seed)
+
+    batched = SeedBatchedIRL.build(make, SEEDS[:2])
+    for _ in range(2):
+        batched.step()
+    buf = io.BytesIO()  # through bytes, as checkpoint files go (state dicts alias live tensors)
+    torch.save(batched.state_dicts(), buf)
+
+    def states_from_file():
+        buf.seek(0)
+        return torch.load(buf, weights_only=False)
+
+    states = states_from_file()
+    resumed = SeedBatchedIRL.build(make, SEEDS[:2])
+    resumed.load_state_dicts(states)
+    rows, resumed_rows = batched.step(), resumed.step()
+    obs = hopper_data.observations[:9]
+    for s, seed in enumerate(SEEDS[:2]):
+        single = make(seed)
+        single.load_state_dict(states_from_file()[s])
+        row = single.step()
+        for k, v in row.items():
+            if not k.startswith("time_"):
+                assert rows[s][k] == pytest.approx(v, rel=1e-4, abs=1e-5), (seed, k)
+                assert resumed_rows[s][k] == pytest.approx(v, rel=1e-4, abs=1e-5), (seed, k)
+        np.testing.assert_allclose(batched.act(s, obs), single.act(obs), atol=1e-5)
+        np.testing.assert_allclose(resumed.act(s, obs), single.act(obs), atol=1e-5)
+    with pytest.raises(ValueError, match="different iterations"):
+        resumed.load_state_dicts([states[0], {**states[1], "iteration": 5}])
