@@ -94,7 +94,8 @@ class SeedBatchedIRL:
 
     def step(self) -> list[dict[str, float]]:
         """One iteration (a)-(c) of every seed; one metrics row per seed, as ``ModelBasedIRL.step``
-        (``time_sac``: the batched phase's wall time, shared by the seeds)."""
+        (``time_sac``: each seed's share, 1/S, of the batched phase's wall time, so the seeds' times
+        add up to the wall time as those of per-seed runs do)."""
         rows: list[dict[str, float]] = [{"iteration": float(self.iteration + 1)} for _ in self.learners]
         self._sync_actors()
         for row, L in zip(rows, self.learners):
@@ -107,7 +108,7 @@ class SeedBatchedIRL:
         t0 = time.perf_counter()
         for row, m in zip(rows, self.sac_phase()):
             row.update(m)
-        time_sac = time.perf_counter() - t0
+        time_sac = (time.perf_counter() - t0) / len(self.learners)
         self._sync_actors()
         for row, L in zip(rows, self.learners):
             t0 = time.perf_counter()
