@@ -1,6 +1,7 @@
 """Wall time per IRL iteration, split into model rollouts, SAC updates and reward updates.
 
     python bench/irl_iteration.py [--budget cpu] [--dataset hopper-medium-v2] [--iterations 4]
+    python bench/irl_iteration.py --seeds 1,5 --precisions fp32,bf16   # + seed-batched variants
     python bench/irl_iteration.py --quick          # a seconds-long check of the script itself
 
 Times ``mlirl`` (Gaussian ensemble) and ``ours-stability`` (Bayesian DDM, δU + ηZ) with the
@@ -10,6 +11,11 @@ models are fitted briefly first (``--fit-steps``): timing barely depends on thei
 through how early Hopper branches terminate. The first iteration also does once-per-run work
 (penalty scale) and is reported separately. Data: the registry's dataset when it can be loaded,
 else random-action episodes of the task (the report says which).
+
+Variants: ``--seeds`` S (1: one learner, as today; S > 1: ``docirl.irl.batched.SeedBatchedIRL``, S
+learners whose SAC phases run as one batched update; the seeds share the fitted model here, which
+changes nothing about the timing) x ``--precisions`` of SAC (fp32, bf16). Times are per seed: an
+S-seed iteration's phase times divided by S.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ import torch
 from docirl.config import get_budget
 from docirl.data.transitions import Transitions
 from docirl.envs import get_task, make_env
+from docirl.irl.batched import SeedBatchedIRL
 from docirl.irl.dynamics_cache import dynamics_factory
 from docirl.irl.methods import build_learner, method_config
 from docirl.reporting import REPO_ROOT, busy_cores, hardware_description
@@ -73,22 +80,45 @@ def load_data(dataset: str, budget: str, n_fallback: int, n_expert: int, expert_
         return data, Transitions.concatenate(parts), f"{data.meta['description']} (dataset unavailable: {exc})"
 
 
-def bench_method(method: str, dataset: str, budget: str, data, expert, iterations: int, fit_steps: int,
-                 overrides: dict) -> dict:
-    mc = method_config(method, dataset, budget)
-    if overrides:
-        from dataclasses import replace
+def per_seed_rows(batched_rows: list[list[dict]]) -> list[dict]:
+    """Rows of an S-seed batched run -> one row per iteration with the seeds' mean times and counts
+    (a seed's ``time_sac`` is already its 1/S share of the batched phase)."""
+    keys = PHASES + ("time_prepare", "rollout_transitions", "agent_traj_mean_length")
+    return [{k: float(np.mean([r.get(k, np.nan) for r in rows])) for k in keys} for rows in batched_rows]
 
-        mc = replace(mc, learner=replace(mc.learner, **overrides))
-    cls, config_for = dynamics_factory(mc.spec.model_kind)
-    model = cls(data.obs_dim, data.act_dim, config_for(budget, seed=0, **mc.dynamics_overrides))
+
+def bench_method(method: str, dataset: str, budget: str, data, expert, iterations: int, fit_steps: int,
+                 overrides: dict, variants: list[tuple[int, str]] = ((1, "fp32"),)) -> list[dict]:
+    from dataclasses import replace
+
+    mc0 = method_config(method, dataset, budget)
+    if overrides:
+        mc0 = replace(mc0, learner=replace(mc0.learner, **overrides))
+    cls, config_for = dynamics_factory(mc0.spec.model_kind)
+    model = cls(data.obs_dim, data.act_dim, config_for(budget, seed=0, **mc0.dynamics_overrides))
     t0 = time.perf_counter()
     model.fit(blind(data), steps=fit_steps, progress=False)
     fit_time = time.perf_counter() - t0
-    learner = build_learner(mc, blind(data), blind(expert), model, dataset.split("-")[0], seed=0)
-    rows = [learner.step() for _ in range(iterations)]
+    task, bdata, bexpert = dataset.split("-")[0], blind(data), blind(expert)
+    results = []
+    for seeds, precision in variants:
+        mc = replace(mc0, learner=replace(mc0.learner, sac=replace(mc0.learner.sac, precision=precision)))
+        if seeds == 1:
+            learner = build_learner(mc, bdata, bexpert, model, task, seed=0)
+            rows = [learner.step() for _ in range(iterations)]
+        else:
+            batched = SeedBatchedIRL.build(lambda s: build_learner(mc, bdata, bexpert, model, task, seed=s),
+                                           list(range(seeds)))
+            rows = per_seed_rows([batched.step() for _ in range(iterations)])
+        results.append(summarise(method, mc, rows, fit_steps, fit_time, seeds, precision))
+    return results
+
+
+def summarise(method: str, mc, rows: list[dict], fit_steps: int, fit_time: float, seeds: int,
+              precision: str) -> dict:
     later = rows[1:] or rows
-    out = {"method": method, "model": mc.spec.model_kind, "fit_steps": fit_steps, "fit_seconds": fit_time,
+    out = {"method": method, "model": mc.spec.model_kind, "seeds": seeds, "precision": precision,
+           "fit_steps": fit_steps, "fit_seconds": fit_time,
            "first_iteration": {k: rows[0][k] for k in PHASES + ("time_prepare",)},
            "per_iteration": {k: float(np.mean([r[k] for r in later])) for k in PHASES},
            "rollout_transitions": float(np.mean([r["rollout_transitions"] for r in later])),
@@ -110,11 +140,14 @@ def write_report(report: dict, out_dir: str, stem: str) -> None:
              f"{report['busy_cores_other']:.2f}",
              f"- torch {report['torch']}, threads {report['threads']}, python {report['python']}",
              f"- data: {report['data']}", f"- iterations timed: {report['iterations']} (mean over all but the first)",
-             "", "| method | model | rollouts (s) | SAC updates (s) | reward update (s) | total (s) "
-             "| model transitions | first-iteration prepare (s) |", "|---|---|---|---|---|---|---|---|"]
+             "- times per seed: an S-seed (batched) iteration's times divided by S",
+             "", "| method | model | seeds S | SAC precision | rollouts (s) | SAC updates (s) | reward update (s) "
+             "| total (s) | model transitions | first-iteration prepare (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in report["results"]:
         p = r["per_iteration"]
-        lines.append(f"| {r['method']} | {r['model']} | {p['time_rollout']:.2f} | {p['time_sac']:.2f} | "
+        lines.append(f"| {r['method']} | {r['model']} | {r.get('seeds', 1)} | {r.get('precision', 'fp32')} | "
+                     f"{p['time_rollout']:.2f} | {p['time_sac']:.2f} | "
                      f"{p['time_reward']:.2f} | {p['total']:.2f} | {r['rollout_transitions']:.0f} | "
                      f"{r['first_iteration']['time_prepare']:.2f} |")
     lines += ["", "Settings per method:", ""]
@@ -133,6 +166,8 @@ def main(argv=None) -> dict:
     p.add_argument("--fit-steps", type=int, default=2000)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--methods", default="mlirl,ours-stability")
+    p.add_argument("--seeds", default="1", help="comma-separated seed counts S (S > 1: seed-batched)")
+    p.add_argument("--precisions", default="fp32", help="comma-separated SAC precisions (fp32, bf16)")
     p.add_argument("--quick", action="store_true", help="tiny settings: checks the script in seconds")
     p.add_argument("--out", default=os.path.join(REPO_ROOT, "reports", "bench"))
     a = p.parse_args(argv)
@@ -145,15 +180,17 @@ def main(argv=None) -> dict:
     b = get_budget(budget)
     data, expert, desc = load_data(a.dataset, budget, 2000 if a.quick else b.dataset_transitions,
                                    b.expert_trajectories, b.expert_trajectory_length)
-    results = [bench_method(m, a.dataset, budget, data, expert, a.iterations, a.fit_steps, overrides)
-               for m in a.methods.split(",")]
+    variants = [(int(s), pr) for s in a.seeds.split(",") for pr in a.precisions.split(",")]
+    results = [r for m in a.methods.split(",")
+               for r in bench_method(m, a.dataset, budget, data, expert, a.iterations, a.fit_steps, overrides,
+                                     variants)]
     report = {"dataset": a.dataset, "budget": budget, "quick": a.quick, "iterations": a.iterations, "data": desc,
               "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
               "hardware": hardware_description("cpu"), "busy_cores_other": busy, "torch": torch.__version__, "threads": a.threads,
               "python": platform.python_version(), "results": results}
     write_report(report, a.out, "irl_iteration_quick" if a.quick else "irl_iteration")
     for r in results:
-        print(r["method"], {k: round(v, 3) for k, v in r["per_iteration"].items()})
+        print(r["method"], r["seeds"], r["precision"], {k: round(v, 3) for k, v in r["per_iteration"].items()})
     return report
 
 
