@@ -140,6 +140,7 @@ def write_report(report: dict, out_dir: str, stem: str) -> None:
              f"{report['busy_cores_other']:.2f}",
              f"- torch {report['torch']}, threads {report['threads']}, python {report['python']}",
              f"- data: {report['data']}", f"- iterations timed: {report['iterations']} (mean over all but the first)",
+             *([f"- command: `{report['command']}`"] if "command" in report else []),
              "- times per seed: an S-seed (batched) iteration's times divided by S",
              "", "| method | model | seeds S | SAC precision | rollouts (s) | SAC updates (s) | reward update (s) "
              "| total (s) | model transitions | first-iteration prepare (s) |",
@@ -170,6 +171,7 @@ def main(argv=None) -> dict:
     p.add_argument("--precisions", default="fp32", help="comma-separated SAC precisions (fp32, bf16)")
     p.add_argument("--quick", action="store_true", help="tiny settings: checks the script in seconds")
     p.add_argument("--out", default=os.path.join(REPO_ROOT, "reports", "bench"))
+    p.add_argument("--stem", default=None, help="report file name (default irl_iteration[_quick])")
     a = p.parse_args(argv)
     torch.set_num_threads(a.threads)
     busy = busy_cores()
@@ -188,7 +190,8 @@ def main(argv=None) -> dict:
               "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
               "hardware": hardware_description("cpu"), "busy_cores_other": busy, "torch": torch.__version__, "threads": a.threads,
               "python": platform.python_version(), "results": results}
-    write_report(report, a.out, "irl_iteration_quick" if a.quick else "irl_iteration")
+    report["command"] = "python bench/irl_iteration.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    write_report(report, a.out, a.stem or ("irl_iteration_quick" if a.quick else "irl_iteration"))
     for r in results:
         print(r["method"], r["seeds"], r["precision"], {k: round(v, 3) for k, v in r["per_iteration"].items()})
     return report
