@@ -1,6 +1,6 @@
 """SAC update throughput per seed: precision (fp32 / bf16) x seeds batched (1, 5, 10), side by side.
 
-    python bench/sac_throughput.py            # full run (about 4 minutes), writes reports/bench/
+    python bench/sac_throughput.py            # full run (about 2-3 minutes), writes reports/bench/
     python bench/sac_throughput.py --quick    # seconds; a smoke check, numbers not for citing
 
 For the SAC of docirl.rl (2x256 ReLU actor and twin critics, batch 256 per seed, obs 17 / act 6,
