@@ -80,8 +80,7 @@ behaviour-policies: $(VENV_STAMP)
 	done
 
 bench: $(VENV_STAMP)
-	$(PY) bench/sac_throughput.py
-	$(PY) bench/ray_overhead.py
+	for script in bench/*.py; do $(PY) $$script || exit 1; done
 
 # Removes build byproducts only; never results/ or reports/.
 clean:

@@ -24,6 +24,7 @@ from docirl.dynamics.base import (DynamicsModel, DynamicsNormalizers, check_tran
 from docirl.dynamics.edm import EDMDenoiser, edm_loss
 from docirl.dynamics.networks import ResidualDenoiser
 from docirl.dynamics.sampler import SamplerConfig, draw_sampler_noise, edm_sample, injected_noise_variance
+from docirl.nets import check_precision
 
 
 @dataclass(frozen=True)
@@ -105,6 +106,13 @@ class DDMConfig:
     0.05-1.0; Heun with 18 steps 1.03-1.07; ``tests/dynamics/test_sampler.py``)."""
     variance_sampler_steps: int = 18
     """Noise levels N of the variance sampler (EDM's default 18: 35 network evaluations)."""
+    precision: str = "fp32"
+    """Matmul precision of the network's forward passes (training and sampling): ``fp32``, or ``bf16``
+    (autocast: matmuls in bfloat16; weights, gradients, optimiser state and the output arithmetic
+    stay float32)."""
+
+    def __post_init__(self) -> None:
+        check_precision(self.precision, "DDMConfig.precision")
 
     def sampler_config(self) -> SamplerConfig:
         """The rollout sampler of ``sample`` (fast, biased towards the conditional mean)."""
@@ -154,7 +162,7 @@ class DDM(DynamicsModel):
             net = ResidualDenoiser(obs_dim, obs_dim + act_dim, config.hidden, config.emb_dim,
                                    config.bayesian, config.prior_sigma, config.init_sigma,
                                    config.block2_norm)
-        self.denoiser = EDMDenoiser(net, config.sigma_data).to(self.device)
+        self.denoiser = EDMDenoiser(net, config.sigma_data, config.precision).to(self.device)
         self.ema = copy.deepcopy(self.denoiser).requires_grad_(False)
         self.norm: Optional[DynamicsNormalizers] = None
         self.steps_done = 0
