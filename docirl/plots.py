@@ -63,3 +63,43 @@ def learning_curve(steps: Sequence[float], mean: Sequence[float], std: Sequence[
         ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+DIAGNOSTIC_PANELS = (
+    ("diag_model_error_ratio", "model error: policy's states / data"),
+    ("diag_u_ratio", "U: policy's states / data"),
+    ("diag_return_gap", "learned return: model − env"),
+)
+"""The panels of ``diagnostics_grid``: (metrics.csv column, y label); see ``docirl.irl.diagnostics``."""
+
+
+def diagnostics_grid(curves: dict, datasets: Sequence[str], methods: Sequence[str]):
+    """One row per dataset, one column per ``DIAGNOSTIC_PANELS`` entry: every seed as a thin line,
+    the mean thick, a colour per method. ``curves[(dataset, method, column)] = (iterations [T],
+    values [S, T])`` (``docirl.irl.report.learning_curve``); empty entries are skipped. The ratio
+    panels have a dashed line at 1 (on-data level) and a log y axis."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(datasets), len(DIAGNOSTIC_PANELS), squeeze=False,
+                             figsize=(4.6 * len(DIAGNOSTIC_PANELS), 3.2 * len(datasets)))
+    for r, ds in enumerate(datasets):
+        for c, (column, ylabel) in enumerate(DIAGNOSTIC_PANELS):
+            ax = axes[r][c]
+            for i, m in enumerate(methods):
+                it, values = curves.get((ds, m, column), (np.zeros(0), np.zeros((0, 0))))
+                if values.size == 0:
+                    continue
+                for v in values:
+                    ax.plot(it, v, color=f"C{i}", lw=0.7, alpha=0.5)
+                ax.plot(it, values.mean(0), color=f"C{i}", lw=2, label=m)
+            if column.endswith("_ratio"):
+                ax.axhline(1.0, color="k", ls="--", lw=0.8)
+                if ax.lines and all((np.asarray(line.get_ydata(), float) > 0).all() for line in ax.lines):
+                    ax.set_yscale("log")
+            else:
+                ax.axhline(0.0, color="k", ls="--", lw=0.8)
+            ax.set(title=f"{ds}", xlabel="IRL iteration", ylabel=ylabel)
+            if r == 0 and c == 0 and ax.lines:
+                ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig

@@ -160,6 +160,22 @@ fig.tight_layout()
 reporting.save_figure(fig, "irl-learning-curves", out_dir, meta)
 
 # %% [markdown]
+# ## Where the policy goes: model error, uncertainty and the model's optimism
+# At every evaluation the runner also measures, on the states and actions the policy visits in the
+# real environment (evaluation only, `docirl.irl.diagnostics`; the learner never sees them):
+# the model's one-step error there relative to its error on the offline data, the method's own
+# uncertainty U there relative to the data, and how much more learned reward the policy collects in
+# the model than in the environment over the same episodes. A penalty that can keep the policy where
+# the model is right has its U ratio rise with the error ratio; a growing model − env gap is the
+# policy exploiting the model. Thin lines are seeds, thick lines their mean.
+
+# %%
+diag_curves = {(ds, label, column): learning_curve(results, budget, ds, method, seeds, key=column)
+               for ds in datasets for label, method in METHODS.items() for column, _ in plots.DIAGNOSTIC_PANELS}
+fig = plots.diagnostics_grid(diag_curves, datasets, list(METHODS))
+reporting.save_figure(fig, "irl-diagnostics", out_dir, meta)
+
+# %% [markdown]
 # ## Learned vs true reward
 # On the expert demonstrations (evaluation only). IRL recovers a reward up to shaping and scale, so a
 # positive correlation, not equality, is what to look for.
