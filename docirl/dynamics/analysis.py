@@ -104,11 +104,45 @@ def sampling_throughput(model: Any, obs_dim: int, act_dim: int, batch: int = 50_
 
 
 PROBES = ("data", "random_actions", "perturbed_states")
+POLICY_PROBE = "other_policy"
+"""The probe of states and actions a *policy* visits, not the data's: see ``policy_probe``."""
+OTHER_POLICY = {"medium": ("expert", 0.0), "expert": ("medium", 0.0), "medium-expert": ("expert", 0.3)}
+"""Dataset level -> (behaviour policy whose visits probe it, Gaussian action noise). Medium-expert
+data hold both policies' visits, so a noisy expert (std 0.3) stands for a policy that drifts."""
 
 
-def probe_inputs(data: Transitions, task: str, rows: int, seed: int = 0
+def policy_probe(task: str, level: str, rows: int, seed: int = 0
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(obs, act, true next obs) of ``rows`` transitions that docirl's behaviour policy of another
+    level (``OTHER_POLICY``) visits in the real environment: states and actions where a policy
+    goes, not random perturbations, which is where a learned policy takes the model (evaluation
+    side: the real environment, as ``docirl.evaluate``)."""
+    from docirl import policies
+    from docirl.evaluate import evaluate_in_env
+
+    if level not in OTHER_POLICY:
+        raise KeyError(f"policy_probe: unknown level {level!r}; expected one of {sorted(OTHER_POLICY)}")
+    other, noise = OTHER_POLICY[level]
+    policy, rng = policies.load(task, other), np.random.default_rng(seed)
+
+    def act(obs):
+        a = np.asarray(policy.act(obs, deterministic=True), np.float32)
+        return np.clip(a + noise * rng.standard_normal(a.shape), -1, 1) if noise else a
+
+    parts, total, episode = [], 0, 0
+    while total < rows:
+        res = evaluate_in_env(act, task, episodes=1, seed=50_000 + 1000 * seed + episode, collect=True)
+        parts.append(res.transitions)
+        total, episode = total + len(res.transitions), episode + 1
+    visited = Transitions.concatenate(parts)
+    idx = rng.choice(len(visited), size=rows, replace=False)
+    return visited.observations[idx], visited.actions[idx], visited.next_observations[idx]
+
+
+def probe_inputs(data: Transitions, task: str, rows: int, seed: int = 0, level: Optional[str] = None
                  ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """{probe: (obs, act, true next obs)} for the in-distribution probe and two shifted ones.
+    """{probe: (obs, act, true next obs)} for the in-distribution probe, two shifted ones and, when
+    the dataset's ``level`` is given, the states and actions another policy visits (``policy_probe``).
 
     The true s' of every probe comes from the real simulator (``docirl.simulate``), so the
     off-data probes can be scored too.
@@ -119,6 +153,8 @@ def probe_inputs(data: Transitions, task: str, rows: int, seed: int = 0
     for k, kind in enumerate(PROBES):
         obs, act = shifted_inputs(data, kind, np.random.default_rng(seed + k), rows)
         out[kind] = (obs, act, simulate_next_observations(task, obs, act))
+    if level is not None:
+        out[POLICY_PROBE] = policy_probe(task, level, rows, seed)
     return out
 
 
@@ -135,9 +171,52 @@ def probe_uncertainties(model: Any, probes: dict, seed: int = 0, **kwargs) -> di
         terms = model.uncertainty(obs, act, generator=g, **kwargs) if takes_generator \
             else model.uncertainty(obs, act)
         pred = model.sample(obs, act, n=1, generator=g)[0].cpu().numpy()
-        out[name] = {"terms": {k: v.detach().cpu().numpy() for k, v in terms.items()},
-                     "error": (((pred - nxt) / scale) ** 2).mean(1)}
+        terms = {k: v.detach().cpu().numpy() for k, v in terms.items()}
+        if "aleatoric" in terms and "epistemic" in terms:  # the DDM's U of the Ours penalty (Eq. 8)
+            terms["U"] = terms["aleatoric"] + terms["epistemic"]
+        out[name] = {"terms": terms, "error": (((pred - nxt) / scale) ** 2).mean(1)}
     return out
+
+
+def ood_table(measured: dict[str, dict]):
+    """Median of every term (and of the actual error) per model and probe, with each term's ratio to
+    its on-data median. ``measured``: model kind -> ``probe_uncertainties`` output."""
+    import pandas as pd
+
+    rows = []
+    for kind, per_probe in measured.items():
+        probes = list(per_probe)
+        for term in per_probe["data"]["terms"]:
+            row = {"model": kind, "term": term}
+            base = np.median(per_probe["data"]["terms"][term])
+            for probe in probes:
+                row[probe] = np.median(per_probe[probe]["terms"][term])
+                if probe != "data":
+                    row[f"{probe} / data"] = row[probe] / base if base > 0 else float("nan")
+            rows.append(row)
+        rows.append({"model": kind, "term": "actual error",
+                     **{p: np.median(per_probe[p]["error"]) for p in probes},
+                     **{f"{p} / data": np.median(per_probe[p]["error"]) / np.median(per_probe["data"]["error"])
+                        for p in probes if p != "data"}})
+    return pd.DataFrame(rows).set_index(["model", "term"])
+
+
+def calibration_table(measured: dict[str, dict]):
+    """Spearman(term, actual one-sample error) per model, term and probe, and pooled over the probes
+    (what a penalty faces: it must rank off-data inputs above on-data ones)."""
+    import pandas as pd
+
+    rows = []
+    for kind, per_probe in measured.items():
+        probes = list(per_probe)
+        for term in per_probe["data"]["terms"]:
+            row = {"model": kind, "term": term}
+            for probe in probes:
+                row[probe] = spearman(per_probe[probe]["terms"][term], per_probe[probe]["error"])
+            row["pooled"] = spearman(np.concatenate([per_probe[p]["terms"][term] for p in probes]),
+                                     np.concatenate([per_probe[p]["error"] for p in probes]))
+            rows.append(row)
+    return pd.DataFrame(rows).set_index(["model", "term"])
 
 
 def spearman(a: np.ndarray, b: np.ndarray) -> float:

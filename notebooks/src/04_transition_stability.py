@@ -40,7 +40,7 @@ from docirl import plots, reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
-from docirl.dynamics.analysis import PROBES, prepare_models, probe_inputs, probe_uncertainties, tsr_table
+from docirl.dynamics.analysis import prepare_models, probe_inputs, probe_uncertainties, tsr_table
 
 plots.set_style()
 cfg = get_budget(budget)
@@ -52,7 +52,7 @@ data, heldout, models = prepare_models(dataset, budget, seed, ("ddm",), results,
 task = data.meta["task"]
 ddm = models["ddm"]
 meta = reporting.provenance(budget, source_label(data), [seed], device, dataset=dataset)
-probes = probe_inputs(heldout, task, rows=300 if budget == "smoke" else 2000, seed=seed)
+probes = probe_inputs(heldout, task, rows=300 if budget == "smoke" else 2000, seed=seed, level=data.meta["level"])
 measured = probe_uncertainties(ddm, probes, seed=seed)  # the variance sampler (the DDM's default)
 measured_fast = probe_uncertainties(ddm, probes, seed=seed, sampler=ddm.sampler_cfg)
 
@@ -79,7 +79,7 @@ axes[0].plot(v, np.exp(-v), label="literal: exp(−Var)")
 axes[0].plot(v, 1 - np.exp(-v), label="stability: 1 − exp(−Var)")
 axes[0].set(xscale="log", xlabel="Var[s'] (z-units)", ylabel="penalty per unit η", title="What each orientation penalises")
 axes[0].legend(fontsize=8)
-for i, probe in enumerate(PROBES):
+for i, probe in enumerate(probes):
     axes[1].hist(np.log10(measured[probe]["terms"]["tsr_var"] + 1e-12), bins=40, alpha=0.5, color=f"C{i}", label=probe)
 axes[1].hist(np.log10(measured_fast["data"]["terms"]["tsr_var"] + 1e-12), bins=40, histtype="step", color="k",
              label="data, rollout sampler")
