@@ -23,9 +23,12 @@ def return_histogram(returns: np.ndarray, title: str, reference: Optional[dict] 
 
     fig, ax = plt.subplots()
     ax.hist(returns, bins=min(bins, max(len(returns), 1)), color="C0", alpha=0.8)
-    styles = ("--", ":", "-.", (0, (5, 1, 1, 1)))
-    for i, (name, value) in enumerate((reference or {}).items()):  # a colour and a dash pattern each
-        ax.axvline(value, color=f"C{i + 1}", ls=styles[i % len(styles)], lw=1.6, label=f"{name}: {value:.0f}")
+    # a colour and a dash pattern each; colours far apart in the colour-blind palette (C1 / C3 are
+    # both orange there)
+    styles, colours = ("--", ":", "-.", (0, (5, 1, 1, 1))), ("C1", "C2", "C4", "C7")
+    for i, (name, value) in enumerate((reference or {}).items()):
+        ax.axvline(value, color=colours[i % len(colours)], ls=styles[i % len(styles)], lw=1.6,
+                   label=f"{name}: {value:.0f}")
     ax.set(xlabel="trajectory return (true reward, evaluation only)", ylabel="trajectories", title=title)
     if reference:
         ax.legend(fontsize=8)

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 import torch
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "irl"))
-from irl_helpers import DriftModel, random_hopper  # noqa: E402
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from irl_helpers import DriftModel  # noqa: E402
 
 import docirl.evaluate  # noqa: E402
 from docirl.runs import run_dir, run_experiment  # noqa: E402
@@ -37,14 +37,14 @@ class NoisyReward(gym.Wrapper):
         return obs, float(self.rng.normal(0.0, 100.0)), terminated, truncated, info
 
 
-@pytest.fixture(scope="module")
-def data():
-    return random_hopper(25, seed=1)
+@pytest.fixture
+def data(hopper_data):
+    return hopper_data
 
 
-@pytest.fixture(scope="module")
-def expert():
-    return random_hopper(5, seed=2, max_steps=40, scale=0.3)
+@pytest.fixture
+def expert(hopper_expert):
+    return hopper_expert
 
 
 def _run(tmp_path, method, data, expert, noisy: bool, monkeypatch):
