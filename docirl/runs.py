@@ -26,20 +26,21 @@ import json
 import math
 import os
 import time
-from contextlib import nullcontext
-from dataclasses import replace
-from typing import Any, Iterable, Optional
+from contextlib import ExitStack, nullcontext
+from dataclasses import dataclass, replace
+from typing import Any, Iterable, Mapping, Optional, Sequence
 
 import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from docirl.config import get_budget
+from docirl.config import Budget, get_budget
 from docirl.data.transitions import Transitions
 from docirl.evaluate import evaluate_in_env, reward_correlation
 from docirl.irl.diagnostics import policy_diagnostics
+from docirl.irl.batched import SeedBatchedIRL
 from docirl.irl.dynamics_cache import fit_cached_dynamics, load_or_train_dynamics, set_aside
-from docirl.irl.methods import build_learner, canonical_method, method_config
+from docirl.irl.methods import MethodConfig, build_learner, canonical_method, method_config
 from docirl.parallel import default_workers, resolve_backend, run_jobs
 from docirl.utils import (atomic_path, atomic_torch_save, atomic_write_json, directory_lock, load_torch_state,
                           read_json)
@@ -123,6 +124,123 @@ def _holding_run_lock(run: Any) -> Any:
     return locked
 
 
+@dataclass
+class _Run:
+    """One seed's run directory and what ``run_experiment`` derived from its arguments."""
+
+    name: str
+    """The canonical method name."""
+    dataset: str
+    budget: Budget
+    seed: int
+    mc: MethodConfig
+    """The method's config, ``overrides`` applied."""
+    task: str
+    expert: Transitions
+    """The expert demonstrations with TRUE rewards (evaluation only)."""
+    directory: str
+    config: dict
+    """What ``config.json`` holds: everything that determines the run."""
+    every: int
+    """Evaluate every ``every`` iterations (and at the last)."""
+
+    def path(self, file: str) -> str:
+        return os.path.join(self.directory, file)
+
+
+def _open_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str, dynamics: Any, data: Transitions,
+              expert: Transitions, overrides: Optional[dict], eval_every: Optional[int],
+              eval_episodes: Optional[int], replace_stale: bool) -> tuple[_Run, Optional[dict]]:
+    """The run of ``seed`` and, when it is complete with this configuration, its summary. Otherwise
+    its directory holds this ``config.json`` afterwards (a run with a different one raises, or is
+    set aside with ``replace_stale``)."""
+    name = canonical_method(method)
+    mc = method_config(name, dataset, b)
+    if overrides:
+        mc = replace(mc, learner=replace(mc.learner, **overrides))
+    cfg = mc.learner
+    task = data.meta.get("task") or dataset.split("-")[0]
+    directory = run_dir(out_dir, b.name, dataset, name, seed)
+    every = eval_every or max(1, cfg.iterations // 10)
+    config = _normalise({
+        "method": name, "dataset": dataset, "task": task, "budget": b.name,
+        "seed": seed, "method_config": mc.to_dict(), "eval_every": every,
+        "eval_episodes": eval_episodes or min(5, b.eval_episodes), "final_eval_episodes": b.eval_episodes,
+        "data": {"description": data.meta.get("description", ""), "n": len(data),
+                 "fingerprint": data.fingerprint()},
+        "expert": {"description": expert.meta.get("description", ""), "n": len(expert),
+                   "fingerprint": expert.fingerprint()},
+        "dynamics": (f"given: {type(dynamics).__name__}" if dynamics is not None
+                     else {"kind": mc.spec.model_kind, "overrides": mc.dynamics_overrides}),
+    })
+    run = _Run(name, dataset, b, seed, mc, task, expert, directory, config, every)
+    cfg_path, sum_path = run.path(CONFIG), run.path(SUMMARY)
+    if os.path.exists(cfg_path):
+        old = read_json(cfg_path, "the run's config.json")
+        if old != config:
+            changed = sorted(k for k in set(old) | set(config) if old.get(k) != config.get(k))
+            if not replace_stale:
+                raise ValueError(f"{cfg_path} holds a different configuration (differs in {changed}); use "
+                                 f"another out_dir, delete {directory}, or pass replace_stale=True to rerun")
+            set_aside(directory, f"its configuration differs in {changed}")
+        elif os.path.exists(sum_path):
+            return run, read_json(sum_path, "the run's summary.json")
+    os.makedirs(directory, exist_ok=True)
+    atomic_write_json(config, cfg_path)
+    return run, None
+
+
+def _run_dynamics(run: _Run, learner_data: Transitions, out_dir: str, device: str, progress: bool,
+                  replace_stale: bool) -> Any:
+    """The run's cached dynamics model of its method's kind (trained first if not cached)."""
+    kind = run.mc.spec.model_kind
+    return load_or_train_dynamics(kind, learner_data, run.budget, run.seed,
+                                  dynamics_dir(out_dir, run.budget.name, run.dataset, kind, run.seed),
+                                  device, run.mc.dynamics_overrides, progress, replace_stale=replace_stale)
+
+
+def _read_checkpoint(run: _Run) -> Optional[dict]:
+    """The run's checkpoint, None when it has none (loaded on the CPU: generator states must be CPU
+    tensors; the learner moves the rest)."""
+    path = run.path(CHECKPOINT)
+    if not os.path.exists(path):
+        return None
+    return load_torch_state(path, "an IRL learner checkpoint (docirl.runs)", keys=("name", "iteration", "sac", "reward"))
+
+
+def _record_iteration(run: _Run, learner, row: dict, rows: list, diagnostics: bool, checkpoint: Optional[Any]) -> None:
+    """Iteration ``learner.iteration``'s row, with the evaluation on evaluation iterations, appended
+    to ``rows``; with ``checkpoint`` (a callable giving the learner state), metrics.csv and then the
+    checkpoint written: a kill before the checkpoint only repeats this iteration on resume, whose
+    ``_read_rows`` drops the row past the checkpoint (checkpoint first would lose the row)."""
+    it = learner.iteration
+    if it % run.every == 0 or it == run.mc.learner.iterations:
+        t0 = time.perf_counter()
+        row.update(_evaluate(learner, run.task, run.expert, run.config["eval_episodes"], diagnostics))
+        row["time_eval"] = time.perf_counter() - t0
+    rows.append(row)
+    if checkpoint is not None:
+        _write_rows(run.path(METRICS), rows)
+        atomic_torch_save(checkpoint(), run.path(CHECKPOINT))
+
+
+def _finish_run(run: _Run, learner, rows: list, diagnostics: bool) -> dict:
+    """The final evaluation (the budget's ``eval_episodes``), reward.pt, policy.pt and, last,
+    summary.json of a run whose iterations are done."""
+    _write_rows(run.path(METRICS), rows)
+    final = _evaluate(learner, run.task, run.expert, run.budget.eval_episodes, diagnostics)
+    atomic_torch_save(learner.reward.state_dict(), run.path("reward.pt"))
+    atomic_torch_save(learner.sac.actor.state_dict(), run.path("policy.pt"))
+    timing = {k: float(np.nansum([r.get(k, math.nan) for r in rows]))
+              for k in ("time_prepare", "time_rollout", "time_sac", "time_reward", "time_eval")}
+    summary = {"method": run.name, "dataset": run.dataset, "budget": run.budget.name, "seed": run.seed,
+               "iterations": learner.iteration,
+               **{f"final_{k.removeprefix('eval_')}": v for k, v in final.items()},
+               **{f"total_{k}": v for k, v in timing.items()}}
+    atomic_write_json(summary, run.path(SUMMARY))
+    return summary
+
+
 @_holding_run_lock
 def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: str = "results",
                    dynamics: Any = None, device: str = "cpu", progress: bool = True, *,
@@ -145,87 +263,157 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     model's error and uncertainty on the policy's own states at each evaluation
     (``docirl.irl.diagnostics``; evaluation only). Returns the summary dict.
     A second process running the same run directory meanwhile gets ``AlreadyRunningError``.
+    Several seeds of one method and dataset: ``run_seed_batch`` (same files, batched updates).
     """
     b = get_budget(budget)
-    name = canonical_method(method)
-    mc = method_config(name, dataset, b)
-    if overrides:
-        mc = replace(mc, learner=replace(mc.learner, **overrides))
-    cfg = mc.learner
     data, expert = _load_data(dataset, b.name, data, expert)
-    task = data.meta.get("task") or dataset.split("-")[0]
-    directory = run_dir(out_dir, b.name, dataset, name, seed)
-    every = eval_every or max(1, cfg.iterations // 10)
-    config = _normalise({
-        "method": name, "dataset": dataset, "task": task, "budget": b.name,
-        "seed": seed, "method_config": mc.to_dict(), "eval_every": every,
-        "eval_episodes": eval_episodes or min(5, b.eval_episodes), "final_eval_episodes": b.eval_episodes,
-        "data": {"description": data.meta.get("description", ""), "n": len(data),
-                 "fingerprint": data.fingerprint()},
-        "expert": {"description": expert.meta.get("description", ""), "n": len(expert),
-                   "fingerprint": expert.fingerprint()},
-        "dynamics": (f"given: {type(dynamics).__name__}" if dynamics is not None
-                     else {"kind": mc.spec.model_kind, "overrides": mc.dynamics_overrides}),
-    })
-    cfg_path, sum_path = os.path.join(directory, CONFIG), os.path.join(directory, SUMMARY)
-    if os.path.exists(cfg_path):
-        old = read_json(cfg_path, "the run's config.json")
-        if old != config:
-            changed = sorted(k for k in set(old) | set(config) if old.get(k) != config.get(k))
-            if not replace_stale:
-                raise ValueError(f"{cfg_path} holds a different configuration (differs in {changed}); use "
-                                 f"another out_dir, delete {directory}, or pass replace_stale=True to rerun")
-            set_aside(directory, f"its configuration differs in {changed}")
-        elif os.path.exists(sum_path):
-            return read_json(sum_path, "the run's summary.json")
-    os.makedirs(directory, exist_ok=True)
-    atomic_write_json(config, cfg_path)
-
+    run, summary = _open_run(method, dataset, b, seed, out_dir, dynamics, data, expert, overrides, eval_every,
+                             eval_episodes, replace_stale)
+    if summary is not None:
+        return summary
+    cfg = run.mc.learner
     learner_data, learner_expert = blind(data), blind(expert)
     if dynamics is None:
-        dynamics = load_or_train_dynamics(mc.spec.model_kind, learner_data, b, seed,
-                                          dynamics_dir(out_dir, b.name, dataset, mc.spec.model_kind, seed),
-                                          device, mc.dynamics_overrides, progress, replace_stale=replace_stale)
-    learner = build_learner(mc, learner_data, learner_expert, dynamics, task, seed, device)
-    ckpt_path, metrics_path = os.path.join(directory, CHECKPOINT), os.path.join(directory, METRICS)
-    if os.path.exists(ckpt_path):
-        # on the CPU first: generator states must be CPU tensors; the learner moves the rest
-        learner.load_state_dict(load_torch_state(ckpt_path, "an IRL learner checkpoint (docirl.runs)",
-                                                 keys=("name", "iteration", "sac", "reward")))
-    rows = _read_rows(metrics_path, learner.iteration)
+        dynamics = _run_dynamics(run, learner_data, out_dir, device, progress, replace_stale)
+    learner = build_learner(run.mc, learner_data, learner_expert, dynamics, run.task, seed, device)
+    state = _read_checkpoint(run)
+    if state is not None:
+        learner.load_state_dict(state)
+    rows = _read_rows(run.path(METRICS), learner.iteration)
     done_now = 0
-    bar = tqdm(total=cfg.iterations, initial=learner.iteration, disable=not progress, desc=f"{name} {dataset}")
+    bar = tqdm(total=cfg.iterations, initial=learner.iteration, disable=not progress, desc=f"{run.name} {dataset}")
     while learner.iteration < cfg.iterations:
         row = learner.step()
         it = learner.iteration
-        if it % every == 0 or it == cfg.iterations:
-            t0 = time.perf_counter()
-            row.update(_evaluate(learner, task, expert, config["eval_episodes"], diagnostics))
-            row["time_eval"] = time.perf_counter() - t0
+        save = it % checkpoint_every == 0 or it == cfg.iterations
+        _record_iteration(run, learner, row, rows, diagnostics,
+                          (lambda: learner.state_dict(include_buffer=save_buffer)) if save else None)
+        if "eval_return_mean" in row:
             bar.set_postfix(ret=f"{row['eval_return_mean']:.0f}")
-        rows.append(row)
-        if it % checkpoint_every == 0 or it == cfg.iterations:
-            # rows first: a kill before the checkpoint only repeats this iteration on resume, whose
-            # _read_rows drops the row past the checkpoint (checkpoint first would lose the row)
-            _write_rows(metrics_path, rows)
-            atomic_torch_save(learner.state_dict(include_buffer=save_buffer), ckpt_path)
         bar.update(1)
         done_now += 1
         if stop_after_iterations is not None and done_now >= stop_after_iterations and it < cfg.iterations:
             bar.close()
             return None
     bar.close()
-    _write_rows(metrics_path, rows)
-    final = _evaluate(learner, task, expert, b.eval_episodes, diagnostics)
-    atomic_torch_save(learner.reward.state_dict(), os.path.join(directory, "reward.pt"))
-    atomic_torch_save(learner.sac.actor.state_dict(), os.path.join(directory, "policy.pt"))
-    timing = {k: float(np.nansum([r.get(k, math.nan) for r in rows]))
-              for k in ("time_prepare", "time_rollout", "time_sac", "time_reward", "time_eval")}
-    summary = {"method": name, "dataset": dataset, "budget": b.name, "seed": seed, "iterations": learner.iteration,
-               **{f"final_{k.removeprefix('eval_')}": v for k, v in final.items()},
-               **{f"total_{k}": v for k, v in timing.items()}}
-    atomic_write_json(summary, sum_path)
-    return summary
+    return _finish_run(run, learner, rows, diagnostics)
+
+
+def run_seed_batch(method: str, dataset: str, budget: str, seeds: Sequence[int], out_dir: str = "results",
+                   dynamics: Any = None, device: str = "cpu", progress: bool = True, *,
+                   data: Optional[Transitions] = None, expert: Optional[Transitions] = None,
+                   overrides: Optional[dict] = None, eval_every: Optional[int] = None,
+                   eval_episodes: Optional[int] = None, checkpoint_every: int = 1, save_buffer: bool = True,
+                   stop_after_iterations: Optional[int] = None, replace_stale: bool = False,
+                   diagnostics: bool = True) -> list[Optional[dict]]:
+    """``run_experiment`` of each of ``seeds`` (same arguments), the seeds trained as one
+    ``SeedBatchedIRL`` (their SAC updates batched); the summaries in the order of ``seeds``.
+
+    Each seed gets exactly the files ``run_experiment`` writes for it (run directory, config.json,
+    metrics.csv, checkpoint.pt, reward.pt, policy.pt, summary.json; the same stale-config rules),
+    so batched and single-seed runs resume each other; its numbers equal its single-seed run's up
+    to float rounding (``tests/test_batched_runs.py``). Every seed's run directory is locked for
+    the whole call. Complete seeds are read back; one seed left runs as ``run_experiment``. Seeds
+    whose checkpoints are at different iterations are lined up first: each lagging seed runs alone
+    (``run_experiment``) up to the most advanced one's iteration, then all go on batched.
+    ``dynamics``: one model for every seed, or ``{seed: model}``; default: each seed's own cached
+    model (``dynamics_dir``). ``stop_after_iterations`` counts batched iterations (None for every
+    seed not complete then).
+    """
+    seeds = list(dict.fromkeys(int(s) for s in seeds))
+    if not seeds:
+        raise ValueError("run_seed_batch: seeds is empty")
+    b = get_budget(budget)
+    data, expert = _load_data(dataset, b.name, data, expert)
+    models = dynamics if isinstance(dynamics, Mapping) else {s: dynamics for s in seeds}
+    missing = [s for s in seeds if s not in models] if isinstance(dynamics, Mapping) else []
+    if missing:
+        raise ValueError(f"run_seed_batch: dynamics has no model for seeds {missing} (keys: {sorted(models)})")
+    single = dict(budget=b.name, out_dir=out_dir, device=device, progress=progress, data=data, expert=expert,
+                  overrides=overrides, eval_every=eval_every, eval_episodes=eval_episodes,
+                  checkpoint_every=checkpoint_every, save_buffer=save_buffer, replace_stale=replace_stale,
+                  diagnostics=diagnostics)
+    if len(seeds) == 1:
+        return [run_experiment(method, dataset, seed=seeds[0], dynamics=models[seeds[0]],
+                               stop_after_iterations=stop_after_iterations, **single)]
+    summaries: dict[int, Optional[dict]] = {}
+    with ExitStack() as locks:
+        for s in seeds:
+            locks.enter_context(directory_lock(run_dir(out_dir, b.name, dataset, method, s), "IRL run"))
+        runs: dict[int, _Run] = {}
+        for s in seeds:
+            run, summary = _open_run(method, dataset, b, s, out_dir, models[s], data, expert, overrides, eval_every,
+                                     eval_episodes, replace_stale)
+            if summary is None:
+                runs[s] = run
+            else:
+                summaries[s] = summary
+        states = {s: _read_checkpoint(run) for s, run in runs.items()}
+        at = {s: 0 if st is None else int(st["iteration"]) for s, st in states.items()}
+        if len(set(at.values())) > 1:  # line the lagging seeds up with the most advanced one, alone
+            target = max(at.values())
+            for s in [s for s in runs if at[s] < target]:
+                alone = {**single, "checkpoint_every": 1, "replace_stale": False, "progress": False}
+                summary = run_experiment.__wrapped__(method, dataset, seed=s, dynamics=models[s],
+                                                     stop_after_iterations=target - at[s], **alone)
+                if summary is None:
+                    states[s] = _read_checkpoint(runs[s])
+                else:  # the most advanced seed had done every iteration: this one is complete now
+                    summaries[s] = summary
+                    del runs[s]
+        if len(runs) == 1:
+            (s,) = runs
+            summaries[s] = run_experiment.__wrapped__(method, dataset, seed=s, dynamics=models[s],
+                                                      stop_after_iterations=stop_after_iterations, **single)
+        elif runs:
+            _train_batched(list(runs.values()), models, {s: states[s] for s in runs}, data, expert, summaries,
+                           out_dir, device, progress, checkpoint_every, save_buffer, stop_after_iterations,
+                           replace_stale, diagnostics)
+    return [summaries.get(s) for s in seeds]
+
+
+def _train_batched(runs: list[_Run], models: Mapping[int, Any], states: Mapping[int, Optional[dict]],
+                   data: Transitions, expert: Transitions, summaries: dict, out_dir: str, device: str,
+                   progress: bool, checkpoint_every: int, save_buffer: bool, stop_after_iterations: Optional[int],
+                   replace_stale: bool, diagnostics: bool) -> None:
+    """``run_seed_batch``'s training of ``runs`` (seeds at one iteration) as one ``SeedBatchedIRL``:
+    per iteration one batched step, then per seed its evaluation, metrics row and checkpoint as in
+    ``run_experiment``; the complete seeds' summaries go into ``summaries``."""
+    learner_data, learner_expert = blind(data), blind(expert)  # one blinded copy, read by every seed
+    dyn = {run.seed: models[run.seed] if models[run.seed] is not None
+           else _run_dynamics(run, learner_data, out_dir, device, progress, replace_stale) for run in runs}
+    first = runs[0]
+    batched = SeedBatchedIRL.build(
+        lambda seed: build_learner(first.mc, learner_data, learner_expert, dyn[seed], first.task, seed, device),
+        [run.seed for run in runs])
+    if all(states[run.seed] is not None for run in runs):
+        batched.load_state_dicts([states[run.seed] for run in runs])
+    rows = [_read_rows(run.path(METRICS), batched.iteration) for run in runs]
+    iterations = first.mc.learner.iterations
+    done_now = 0
+    bar = tqdm(total=iterations, initial=batched.iteration, disable=not progress,
+               desc=f"{first.name} {first.dataset} seeds {[run.seed for run in runs]}")
+    while batched.iteration < iterations:
+        new_rows = batched.step()
+        batched._sync_actors()
+        it = batched.iteration
+        save = it % checkpoint_every == 0 or it == iterations
+        for s, (run, learner, row) in enumerate(zip(runs, batched.learners, new_rows)):
+            _record_iteration(run, learner, row, rows[s], diagnostics, None)
+        if save:
+            seed_states = batched.state_dicts(include_buffer=save_buffer)
+            for run, seed_rows, state in zip(runs, rows, seed_states):
+                _write_rows(run.path(METRICS), seed_rows)  # rows first, as in run_experiment
+                atomic_torch_save(state, run.path(CHECKPOINT))
+        bar.update(1)
+        done_now += 1
+        if stop_after_iterations is not None and done_now >= stop_after_iterations and it < iterations:
+            bar.close()
+            return
+    bar.close()
+    batched._sync_actors()
+    for run, learner, seed_rows in zip(runs, batched.learners, rows):
+        summaries[run.seed] = _finish_run(run, learner, seed_rows, diagnostics)
 
 
 def dynamics_job(method: str, dataset: str, budget: str, seed: int, out_dir: str = "results",
@@ -251,16 +439,24 @@ def _job_label(job: dict) -> str:
     return f"{job['method']} {job['dataset']} seed{job['seed']}"
 
 
+def _batch_label(job: dict) -> str:
+    return f"{job['method']} {job['dataset']} seeds {list(job['seeds'])}"
+
+
 def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: str = "results",
                     device: str = "cpu", workers: Optional[int] = None, replace_stale: bool = False,
-                    progress: bool = True, backend: Optional[str] = None) -> dict[tuple[str, str, int], dict]:
+                    progress: bool = True, backend: Optional[str] = None,
+                    batch_seeds: bool = True) -> dict[tuple[str, str, int], dict]:
     """Every ``(method, dataset, seed)`` of ``runs`` at ``budget``, ``workers`` processes at a time.
 
     First the distinct dynamics models the runs need are fitted (in parallel, each once), then
     the runs themselves; complete runs are read back, not recomputed, and interrupted ones resume.
     Each job uses one torch thread (``docirl.parallel``), so results do not depend on ``workers``
     (default: one per CPU core; one on a GPU) nor on ``backend`` (``local`` or ``ray``; default
-    ``docirl.parallel.resolve_backend``). A run listed twice (also under an alias, e.g. ``ours`` and
+    ``docirl.parallel.resolve_backend``). ``batch_seeds``: the seeds of one (method, dataset) run as
+    one job, ``run_seed_batch`` (their SAC updates batched; each seed's files and numbers, up to
+    float rounding, those of its ``run_experiment``); ``False``, or a cell with one seed: one
+    ``run_experiment`` job per seed. A run listed twice (also under an alias, e.g. ``ours`` and
     its canonical name ``ours-stability``: one run directory) runs once. Returns ``{(canonical
     method, dataset, seed): summary}``.
     """
@@ -272,12 +468,21 @@ def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: 
         job = dynamics_job(m, d, seed=s, **common)
         fits.setdefault(job["directory"], job)
     grid = dict(progress=progress, backend=backend, results_dir=out_dir)
-    jobs = [dict(method=m, dataset=d, seed=s, progress=False, **common) for m, d, s in runs]
+    cells: dict[tuple[str, str], list[int]] = {}
+    for m, d, s in runs:
+        cells.setdefault((m, d), []).append(s)
+    batched = batch_seeds and any(len(seeds) > 1 for seeds in cells.values())
     with _one_ray_session(backend):
         run_jobs(fit_cached_dynamics, list(fits.values()), workers, desc="dynamics models",
                  label=lambda j: j["directory"], **grid)
-        summaries = run_jobs(run_experiment, jobs, workers, desc="IRL runs", label=_job_label, **grid)
-    return dict(zip(runs, summaries))
+        if not batched:
+            jobs = [dict(method=m, dataset=d, seed=s, progress=False, **common) for m, d, s in runs]
+            return dict(zip(runs, run_jobs(run_experiment, jobs, workers, desc="IRL runs", label=_job_label, **grid)))
+        jobs = [dict(method=m, dataset=d, seeds=seeds, progress=False, **common) for (m, d), seeds in cells.items()]
+        per_cell = run_jobs(run_seed_batch, jobs, workers, desc="IRL runs (seed batches)", label=_batch_label, **grid)
+    out = {(job["method"], job["dataset"], s): summary
+           for job, summaries in zip(jobs, per_cell) for s, summary in zip(job["seeds"], summaries)}
+    return {r: out[r] for r in runs}
 
 
 def main(argv=None) -> None:
