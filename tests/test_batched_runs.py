@@ -16,7 +16,7 @@ import pytest
 import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "irl"))
-from irl_helpers import DriftModel, random_hopper  # noqa: E402
+from irl_helpers import DriftModel, random_hopper, tiny_ddm  # noqa: E402
 
 import docirl.runs as runs_module  # noqa: E402
 from docirl.runs import run_dir, run_experiment, run_experiments, run_seed_batch  # noqa: E402
@@ -65,7 +65,7 @@ def _assert_same_run(got_dir, want_dir, got_summary, want_summary, exact=False):
     with open(os.path.join(got_dir, "config.json")) as a, open(os.path.join(want_dir, "config.json")) as b:
         assert json.load(a) == json.load(b)
     got, want = _rows(got_dir), _rows(want_dir)
-    assert [r.keys() for r in got] == [r.keys() for r in want] and len(got) == 3
+    assert [r.keys() for r in got] == [r.keys() for r in want] and len(got) == want_summary["iterations"]
     for g, w in zip(got, want):
         for k, v in w.items():
             assert g[k] == pytest.approx(v, rel=rel, abs=abs_), (got_dir, g["iteration"], k)
@@ -94,6 +94,20 @@ def test_a_seed_batch_equals_its_seeds_run_alone(tmp_path, data, expert, method)
     model = DriftModel()
     assert run_seed_batch(method, DATASET, "smoke", seeds, str(tmp_path / "batch"), **{**kw, "dynamics": model}) == batch
     assert model.calls == 0
+
+
+def test_a_seed_batch_with_real_ddms_equals_its_seeds_run_alone(tmp_path, data, expert):
+    """The paper's method with a real (tiny, Bayesian) DDM (``dynamics={seed: model}``; one model
+    for both, to keep the test short): the DDM's samples and uncertainty draw from each seed's own
+    generator, so batching the seeds changes none of their numbers beyond float rounding."""
+    ddm = tiny_ddm(data)
+    models = {0: ddm, 1: ddm}
+    kw = dict(data=data, expert=expert, **{**KW, "overrides": {"iterations": 2}})
+    batch = run_seed_batch("ours", DATASET, "smoke", (0, 1), str(tmp_path / "batch"), dynamics=models, **kw)
+    for seed, summary in zip((0, 1), batch):
+        alone = run_experiment("ours", DATASET, "smoke", seed, str(tmp_path / "alone"), dynamics=models[seed], **kw)
+        _assert_same_run(run_dir(str(tmp_path / "batch"), "smoke", DATASET, "ours", seed),
+                         run_dir(str(tmp_path / "alone"), "smoke", DATASET, "ours", seed), summary, alone)
 
 
 def test_an_interrupted_batch_resumes_batched_as_if_uninterrupted(tmp_path, data, expert):

@@ -106,6 +106,23 @@ def test_a_job_whose_worker_died_is_retried_and_resumes_from_its_checkpoint(grid
     assert [r["iteration"] for r in _metrics(run_dir(out, "smoke", DATASET, "mlirl", 0))] == ["1.0", "2.0"]
 
 
+def test_a_seed_batch_runs_on_ray_as_its_seeds_run_alone(grids, tmp_path):
+    """``run_experiments(batch_seeds=True)`` on Ray: seeds 0 and 1 of ML-IRL as one batched job;
+    seed 0 ends as its single-seed run of the local grid (within float tolerance: batched matmuls)."""
+    local_dir, local = grids["local"]
+    out = str(tmp_path / "results")
+    shutil.copytree(os.path.join(local_dir, "smoke", "dynamics"), os.path.join(out, "smoke", "dynamics"))
+    runs = [("mlirl", DATASET, 0), ("mlirl", DATASET, 1)]
+    on_ray = run_experiments(runs, "smoke", out, progress=False, backend="ray")
+    assert list(on_ray) == runs and [s["seed"] for s in on_ray.values()] == [0, 1]
+    want, got = _no_timing(local[RUNS[0]]), _no_timing(on_ray[runs[0]])
+    assert got.keys() == want.keys()
+    for k, v in want.items():
+        assert got[k] == (pytest.approx(v, rel=1e-4, abs=1e-5) if isinstance(v, float) else v), k
+    assert on_ray[runs[1]]["iterations"] == want["iterations"]
+    assert on_ray[runs[1]]["final_return_mean"] != got["final_return_mean"]
+
+
 def test_a_worker_that_dies_every_time_fails_the_grid_by_name(local_ray, tmp_path):
     with pytest.raises(RuntimeError, match=r"demo: job exits failed"):
         run_jobs(os._exit, [{"status": 3}], backend="ray", desc="demo", progress=False,
