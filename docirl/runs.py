@@ -15,6 +15,10 @@ Layout (``out_dir`` is the results root, default ``results``)::
 
 The learner never sees the true reward: it receives copies of the dataset and of the expert
 demonstrations whose ``rewards`` are NaN (``blind``); only evaluation reads true rewards.
+
+``run_seed_batch`` runs several seeds of one method and dataset as one ``SeedBatchedIRL`` (their
+SAC updates batched, ``docirl.irl.batched``) into the same per-seed directories;
+``run_experiments`` does so by default for every (method, dataset) with several seeds.
 """
 
 from __future__ import annotations
@@ -307,7 +311,8 @@ def run_seed_batch(method: str, dataset: str, budget: str, seeds: Sequence[int],
                    stop_after_iterations: Optional[int] = None, replace_stale: bool = False,
                    diagnostics: bool = True) -> list[Optional[dict]]:
     """``run_experiment`` of each of ``seeds`` (same arguments), the seeds trained as one
-    ``SeedBatchedIRL`` (their SAC updates batched); the summaries in the order of ``seeds``.
+    ``SeedBatchedIRL`` (their SAC updates batched); the summaries in the order of ``seeds`` (a seed
+    listed twice runs, and is returned, once).
 
     Each seed gets exactly the files ``run_experiment`` writes for it (run directory, config.json,
     metrics.csv, checkpoint.pt, reward.pt, policy.pt, summary.json; the same stale-config rules),
@@ -377,7 +382,8 @@ def _train_batched(runs: list[_Run], models: Mapping[int, Any], states: Mapping[
                    progress: bool, checkpoint_every: int, save_buffer: bool, stop_after_iterations: Optional[int],
                    replace_stale: bool, diagnostics: bool) -> None:
     """``run_seed_batch``'s training of ``runs`` (seeds at one iteration) as one ``SeedBatchedIRL``:
-    per iteration one batched step, then per seed its evaluation, metrics row and checkpoint as in
+    per iteration one batched step (paper Sec. III-C's IRL iteration for every seed,
+    ``SeedBatchedIRL.step``), then per seed its evaluation, metrics row and checkpoint as in
     ``run_experiment``; the complete seeds' summaries go into ``summaries``."""
     learner_data, learner_expert = blind(data), blind(expert)  # one blinded copy, read by every seed
     dyn = {run.seed: models[run.seed] if models[run.seed] is not None
