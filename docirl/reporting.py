@@ -9,7 +9,7 @@ import os
 import platform
 from typing import Any, Iterable, Optional
 
-from docirl.utils import atomic_write_json, read_json
+from docirl.utils import atomic_path, atomic_write_json, read_json
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -84,11 +84,10 @@ def save_figure(fig, name: str, out_dir: str, meta: dict) -> None:
     """Save ``fig`` as ``figures/<name>.png`` and ``.pdf`` plus ``<name>.meta.json``."""
     base = os.path.join(out_dir, "figures", name)
     paths = []
-    for ext in ("png", "pdf"):
-        tmp = f"{base}.tmp.{ext}"
-        fig.savefig(tmp, dpi=150, bbox_inches="tight", format=ext,
-                    metadata={"CreationDate": None} if ext == "pdf" else None)
-        os.replace(tmp, f"{base}.{ext}")
+    for ext in ("png", "pdf"):  # unique temporaries: two notebooks saving one name never collide
+        with atomic_path(f"{base}.{ext}", suffix=f".{ext}") as tmp:
+            fig.savefig(tmp, dpi=150, bbox_inches="tight", format=ext,
+                        metadata={"CreationDate": None} if ext == "pdf" else None)
         paths.append(f"{base}.{ext}")
     atomic_write_json({**meta, "kind": "figure", "files": [os.path.basename(p) for p in paths]},
                       f"{base}.meta.json")
@@ -106,10 +105,8 @@ def save_table(df, name: str, out_dir: str, meta: dict, caption: str = "") -> No
     }
     paths = []
     for ext, text in outputs.items():
-        tmp = f"{base}.tmp.{ext}"
-        with open(tmp, "w") as f:
+        with atomic_path(f"{base}.{ext}", suffix=f".{ext}") as tmp, open(tmp, "w") as f:
             f.write(text)
-        os.replace(tmp, f"{base}.{ext}")
         paths.append(f"{base}.{ext}")
     atomic_write_json({**meta, "kind": "table", "caption": caption,
                        "files": [os.path.basename(p) for p in paths]}, f"{base}.meta.json")
