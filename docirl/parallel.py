@@ -20,11 +20,9 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import contextmanager
-from typing import Any, Callable, Iterator, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
-import torch
-from tqdm.auto import tqdm
+from docirl.job_grid import GridProgress, torch_threads  # noqa: F401 (also offered from here)
 
 
 BACKENDS = ("local", "ray")
@@ -43,52 +41,10 @@ def resolve_backend(backend: Optional[str] = None) -> str:
     return backend
 
 
-class GridProgress:
-    """One progress bar over a grid of jobs: jobs done as the bar, running and failed as its postfix."""
-
-    def __init__(self, total: int, desc: str, progress: bool):
-        self.bar = tqdm(total=total, desc=desc, disable=not progress)
-        self.running = self.failed = 0
-        self.last = ""
-
-    def _show(self) -> None:
-        last = f" | last: {self.last}" if self.last else ""
-        self.bar.set_postfix_str(f"running {self.running}, failed {self.failed}{last}")
-
-    def set_running(self, n: int) -> None:
-        if n != self.running:
-            self.running = n
-            self._show()
-
-    def done(self, label: str) -> None:
-        self.last = label
-        self.bar.update(1)
-        self._show()
-
-    def fail(self, label: str) -> None:
-        self.failed += 1
-        self.last = f"{label} FAILED"
-        self._show()
-
-    def close(self) -> None:
-        self.bar.close()
-
-
 def default_workers(device: str = "cpu", n_jobs: Optional[int] = None) -> int:
     """Processes to use: one per CPU core on the CPU, one on a GPU (jobs share the device)."""
     n = 1 if str(device).startswith("cuda") else max(1, os.cpu_count() or 1)
     return max(1, min(n, n_jobs)) if n_jobs else n
-
-
-@contextmanager
-def torch_threads(n: int) -> Iterator[None]:
-    """Run the block with ``n`` torch intra-op threads, restoring the previous count afterwards."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
 
 
 def _call(fn: Callable[..., Any], kwargs: dict, threads: int) -> Any:

@@ -35,7 +35,7 @@ from typing import Any, Callable, Iterator, Optional, Sequence
 
 import ray
 
-from docirl.parallel import GridProgress, torch_threads
+from docirl.job_grid import GridProgress, torch_threads
 
 GPUS_ENV = "DOCIRL_RAY_GPUS"
 """GPUs each job requests when its ``device`` is CUDA (a fraction packs several jobs on one GPU)."""

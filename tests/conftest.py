@@ -1,14 +1,44 @@
+import os
+import sys
+
 import numpy as np
 import pytest
 import torch
 
 torch.set_num_threads(1)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "irl"))
+from irl_helpers import random_hopper  # noqa: E402
 
 
 @pytest.fixture
 def rng() -> np.random.Generator:
     """A seeded numpy generator for tests."""
     return np.random.default_rng(0)
+
+
+@pytest.fixture(scope="session")
+def hopper_data():
+    """Real Hopper-v5 transitions of uniformly random actions, with their TRUE rewards (25 episodes):
+    the offline data of the IRL and runner tests (read-only)."""
+    return random_hopper(25, seed=1)
+
+
+@pytest.fixture(scope="session")
+def hopper_expert():
+    """Five short (40-step) Hopper-v5 episodes of small random actions standing for demonstrations."""
+    return random_hopper(5, seed=2, max_steps=40, scale=0.3)
+
+
+@pytest.fixture(scope="session")
+def data(hopper_data):
+    """``hopper_data`` under the runner tests' name."""
+    return hopper_data
+
+
+@pytest.fixture(scope="session")
+def expert(hopper_expert):
+    """``hopper_expert`` under the runner tests' name."""
+    return hopper_expert
 
 
 class _Payload:

@@ -16,7 +16,7 @@ import pytest
 import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "irl"))
-from irl_helpers import DriftModel, random_hopper, tiny_ddm  # noqa: E402
+from irl_helpers import DriftModel, tiny_ddm  # noqa: E402
 
 import docirl.runs as runs_module  # noqa: E402
 from docirl.runs import run_dir, run_experiment, run_experiments, run_seed_batch  # noqa: E402
@@ -26,16 +26,6 @@ DATASET = "hopper-medium-v2"
 KW = dict(progress=False, overrides={"iterations": 3}, eval_every=2, eval_episodes=1)
 REL, ABS = 1e-4, 1e-5
 FILES = ("config.json", "metrics.csv", "checkpoint.pt", "summary.json", "reward.pt", "policy.pt")
-
-
-@pytest.fixture(scope="module")
-def data():
-    return random_hopper(25, seed=1)
-
-
-@pytest.fixture(scope="module")
-def expert():
-    return random_hopper(5, seed=2, max_steps=40, scale=0.3)
 
 
 def _rows(directory):

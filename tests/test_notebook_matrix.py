@@ -27,6 +27,7 @@ import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from unittest import mock
 
 import pytest
 
@@ -95,9 +96,7 @@ def _prepare_sources(root) -> dict[str, dict]:
     minari_env = {**base, "MINARI_DATASETS_PATH": str(root / "minari")}
     for d in ("data", "results", "no-d4rl", "no-minari", "d4rl", "minari"):
         (root / d).mkdir()
-    saved = {k: os.environ.get(k) for k in base}
-    try:
-        os.environ.update(base)
+    with mock.patch.dict(os.environ, base):  # restored on exit
         for ds in ALL_DATASETS:
             load_dataset(ds, budget="smoke", seed=0)
         write_d4rl_file(root / "d4rl" / "hopper_medium_expert-v2.hdf5",
@@ -105,9 +104,6 @@ def _prepare_sources(root) -> dict[str, dict]:
         os.environ["MINARI_DATASETS_PATH"] = minari_env["MINARI_DATASETS_PATH"]
         make_minari("walker2d", "medium", [30, 30], [(True, False), (False, True)], seed=1)
         make_minari("walker2d", "expert", [40], [(False, True)], seed=2)
-    finally:
-        for k, v in saved.items():
-            os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
     return {"standin": base, "d4rl": d4rl, "minari": minari_env}
 
 

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "irl"))
-from irl_helpers import DriftModel, random_hopper, tiny_ddm  # noqa: E402
+from irl_helpers import DriftModel, tiny_ddm  # noqa: E402
 
 from docirl.data.transitions import Transitions  # noqa: E402
 from docirl.irl.clare import CLARE  # noqa: E402
@@ -24,16 +24,6 @@ import docirl.runs as runs_module  # noqa: E402
 from docirl.utils import AlreadyRunningError, FileFormatError, directory_lock, lock_path  # noqa: E402
 
 DATASET = "hopper-medium-v2"
-
-
-@pytest.fixture(scope="module")
-def data():
-    return random_hopper(25, seed=1)
-
-
-@pytest.fixture(scope="module")
-def expert():
-    return random_hopper(5, seed=2, max_steps=40, scale=0.3)
 
 
 @pytest.fixture(scope="module")

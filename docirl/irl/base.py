@@ -128,13 +128,14 @@ class ModelBasedIRL:
     def _randint(self, high: int, n: int) -> torch.Tensor:
         return torch.randint(high, (n,), generator=self.gen, device=self.gen.device).to(self.device)
 
-    def model_uncertainty(self, obs: torch.Tensor, act: torch.Tensor,
-                          kwargs: Optional[dict] = None) -> dict[str, torch.Tensor]:
+    def model_uncertainty(self, obs: torch.Tensor, act: torch.Tensor, kwargs: Optional[dict] = None,
+                          generator: Optional[torch.Generator] = None) -> dict[str, torch.Tensor]:
         """``model.uncertainty`` in chunks of ``uncertainty_batch`` rows: dict of ``[B]``; ``kwargs``
-        (default ``uncertainty_kwargs``) go to ``model.uncertainty``."""
+        (default ``uncertainty_kwargs``) go to ``model.uncertainty``, and so does ``generator``
+        (default the run's ``gen``; evaluation-side callers pass their own) when it takes one."""
         kw = dict(self.config.uncertainty_kwargs if kwargs is None else kwargs)
         if self._unc_takes_generator:
-            kw["generator"] = self.gen
+            kw["generator"] = self.gen if generator is None else generator
         out: dict[str, list[torch.Tensor]] = {}
         step = self.config.uncertainty_batch
         for i in range(0, obs.shape[0], step):

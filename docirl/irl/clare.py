@@ -31,8 +31,8 @@ so N_D / N_E = 2 and w- = -2. docirl's offline datasets are much larger than its
 (100k vs 10k at the cpu budget), which would make w- = -11 (about -100 at the paper's scale):
 ``diverse_tuples`` (None: N_E) draws that many tuples of the offline data, uniformly without
 replacement with the run's generator, as D_B. With a DDM the weights' U is estimated once per run with
-``weight_uncertainty_kwargs`` (more samples than the rollouts' cheap estimate, see
-``uncertainty_cv``).
+``weight_uncertainty_kwargs`` (more samples than the rollouts' cheap estimate; how stable that
+estimate is has not been measured yet).
 """
 
 from __future__ import annotations
@@ -118,14 +118,6 @@ def outer_iteration_ends(rounds: int, outer: int, first_epochs: int, later_epoch
         end = max(math.ceil(rounds * cum / total - 1e-9), (ends[-1] if ends else 0) + 1)
         ends.append(min(end, rounds - (outer - 1 - i)))  # leave a round for every later outer iteration
     return ends
-
-
-def uncertainty_cv(estimates: torch.Tensor) -> float:
-    """Median over tuples of the coefficient of variation std/mean of repeated uncertainty
-    estimates ``[R, N]`` (R independent estimates of N tuples' u): how noisy one estimate is."""
-    if estimates.dim() != 2 or estimates.shape[0] < 2:
-        raise ValueError(f"uncertainty_cv: need estimates [R >= 2, N], got {tuple(estimates.shape)}")
-    return float((estimates.std(0) / estimates.mean(0).abs().clamp_min(1e-12)).median())
 
 
 def clare_weights(u: torch.Tensor, is_expert: torch.Tensor, u0: float) -> tuple[torch.Tensor, dict[str, float]]:

@@ -40,13 +40,6 @@ def _u_config(learner: Any) -> Optional[PenaltyConfig]:
     return getattr(cfg, "weight_uncertainty", None)
 
 
-def _uncertainty(learner: Any, obs: torch.Tensor, act: torch.Tensor, gen: torch.Generator) -> dict:
-    kw = dict(learner.config.uncertainty_kwargs)
-    if getattr(learner, "_unc_takes_generator", False):
-        kw["generator"] = gen
-    return {k: torch.as_tensor(v).float().to(learner.device) for k, v in learner.model.uncertainty(obs, act, **kw).items()}
-
-
 def _error(learner: Any, obs, act, nxt, scale, gen) -> torch.Tensor:
     pred = torch.as_tensor(learner.model.sample(obs, act, n=1, generator=gen)[0]).to(learner.device)
     return (((pred - nxt) / scale) ** 2).mean(-1)  # [B]
@@ -95,7 +88,9 @@ def policy_diagnostics(learner: Any, visited: Transitions, data_rows: int = 2000
         out["diag_model_error_ratio"] = out["diag_model_error_policy"] / max(out["diag_model_error_data"], 1e-12)
         cfg = _u_config(learner)
         if cfg is not None and cfg.kind != "none":
-            unc_p, unc_d = _uncertainty(learner, p_obs, p_act, gen), _uncertainty(learner, d_obs, d_act, gen)
+            # the learner's own chunked call, with this private generator instead of the run's
+            unc_p = learner.model_uncertainty(p_obs, p_act, generator=gen)
+            unc_d = learner.model_uncertainty(d_obs, d_act, generator=gen)
             u_p, u_d = float(uncertainty_u(unc_p, cfg).mean()), float(uncertainty_u(unc_d, cfg).mean())
             out.update(diag_u_policy=u_p, diag_u_data=u_d, diag_u_ratio=u_p / max(u_d, 1e-12))
             if cfg is learner.config.penalty and cfg.active:

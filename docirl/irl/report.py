@@ -12,6 +12,7 @@ from typing import Iterable, Optional
 
 import numpy as np
 
+from docirl.irl.statistics import per_seed_frame
 from docirl.runs import SUMMARY, run_dir
 from docirl.utils import load_torch_state, read_json
 
@@ -94,13 +95,22 @@ def results_table(results: str, budget: str, datasets: Iterable[str], methods: d
     """DataFrame: one row per dataset, one column per method label; cells 'mean±std' over seeds."""
     import pandas as pd
 
-    rows = {}
-    for ds in datasets:
-        rows[ds] = {label: cell([(read_summary(results, budget, ds, m, s) or {}).get(key) for s in seeds], digits)
-                    for label, m in methods.items()}
+    datasets = list(datasets)
+    per_seed = per_seed_values(results, budget, datasets, methods, seeds, key)
+    values = per_seed.groupby(["dataset", "method"], sort=False)["value"].apply(list)
+    rows = {ds: {label: cell(values.get((ds, label), []), digits) for label in methods} for ds in datasets}
     df = pd.DataFrame(rows).T
     df.index.name = "dataset"
     return df
+
+
+def per_seed_values(results: str, budget: str, datasets: Iterable[str], methods: dict[str, str],
+                    seeds: Iterable[int], key: str = "final_return_mean"):
+    """``docirl.irl.statistics.per_seed_frame`` of the finished runs' ``key`` (from each run's
+    summary.json); ``methods``: label -> method name; a run that has not finished is NaN."""
+    seeds = list(seeds)
+    return per_seed_frame({(ds, label): {s: (read_summary(results, budget, ds, m, s) or {}).get(key) for s in seeds}
+                           for ds in datasets for label, m in methods.items()})
 
 
 def learning_curve(results: str, budget: str, dataset: str, method: str, seeds: Iterable[int],

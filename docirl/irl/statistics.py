@@ -139,26 +139,14 @@ def aggregate_comparison(scores: Mapping[str, np.ndarray], target: str, seed: in
         raise KeyError(f"aggregate_comparison: target {target!r} not among {sorted(scores)}")
     rows = []
     for m, s in scores.items():
+        runs, tasks = _matrix(s).shape
         iqm, lo, hi = iqm_interval(s, seed=seed)
-        row = {"method": m, "runs": _matrix(s).shape[0], "tasks": _matrix(s).shape[1], "iqm": iqm,
-               "iqm_low": lo, "iqm_high": hi}
+        row = {"method": m, "runs": runs, "tasks": tasks, "iqm": iqm, "iqm_low": lo, "iqm_high": hi}
         if m != target:
             p, plo, phi = probability_of_improvement(scores[target], s, seed=seed)
             row.update({f"P({target} > method)": p, "P_low": plo, "P_high": phi})
         rows.append(row)
     return pd.DataFrame(rows).set_index("method")
-
-
-def per_seed_values(results: str, budget: str, datasets: Iterable[str], methods: Mapping[str, str],
-                    seeds: Iterable[int], key: str = "final_return_mean"):
-    """``per_seed_frame`` of the finished runs' ``key`` (from each run's summary.json); ``methods``:
-    label -> method name; a run that has not finished is NaN."""
-    from docirl.irl.report import read_summary
-
-    seeds = list(seeds)
-    return per_seed_frame({(ds, label): {s: (read_summary(results, budget, ds, m, s) or {}).get(key)
-                                         for s in seeds}
-                           for ds in datasets for label, m in methods.items()})
 
 
 def score_matrices(per_seed) -> dict[str, np.ndarray]:

@@ -32,8 +32,8 @@ from docirl import plots, reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
-from docirl.irl.report import PAPER_TABLE3, TABLE3_ROWS, results_table
-from docirl.irl.statistics import per_seed_values, statistics_frame
+from docirl.irl.report import PAPER_TABLE3, TABLE3_ROWS, per_seed_values, results_table
+from docirl.irl.statistics import statistics_frame
 from docirl.runs import run_experiments
 
 plots.set_style()

@@ -8,17 +8,7 @@ import sys
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # pytest's import mode may not add it
-from irl_helpers import DriftModel, random_hopper, tiny_ddm, tiny_ensemble  # noqa: E402
-
-
-@pytest.fixture(scope="session")
-def hopper_data():
-    return random_hopper(25, seed=1)
-
-
-@pytest.fixture(scope="session")
-def hopper_expert():
-    return random_hopper(5, seed=2, max_steps=40, scale=0.3)
+from irl_helpers import DriftModel, tiny_ddm, tiny_ensemble  # noqa: E402
 
 
 @pytest.fixture

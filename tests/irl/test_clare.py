@@ -3,8 +3,7 @@ import math
 import pytest
 import torch
 
-from docirl.irl.clare import (CLARE, CLAREConfig, clare_reward_loss, clare_weights, outer_iteration_ends,
-                             uncertainty_cv)
+from docirl.irl.clare import CLARE, CLAREConfig, clare_reward_loss, clare_weights, outer_iteration_ends
 from docirl.irl.penalty import PenaltyConfig
 from docirl.irl.reward import RewardConfig, RewardNet
 from docirl.rl.sac import SACConfig
@@ -149,12 +148,3 @@ def test_weights_use_their_own_uncertainty_samples(hopper_data, hopper_expert):
     CLARE(hopper_data, hopper_expert, Recording(), "hopper", cfg, seed=0).compute_weights()
     assert seen and set(seen) == {(8, 8)}
 
-
-def test_uncertainty_cv_measures_the_spread_of_repeated_estimates():
-    g = torch.Generator().manual_seed(0)
-    mean = torch.rand(500, generator=g) + 1.0
-    noisy = mean * (1 + 0.2 * torch.randn(200, 500, generator=g))
-    assert uncertainty_cv(noisy) == pytest.approx(0.2, rel=0.1)
-    assert uncertainty_cv(mean.repeat(3, 1)) == 0.0
-    with pytest.raises(ValueError, match="R >= 2"):
-        uncertainty_cv(mean[None])

@@ -37,16 +37,6 @@ class NoisyReward(gym.Wrapper):
         return obs, float(self.rng.normal(0.0, 100.0)), terminated, truncated, info
 
 
-@pytest.fixture
-def data(hopper_data):
-    return hopper_data
-
-
-@pytest.fixture
-def expert(hopper_expert):
-    return hopper_expert
-
-
 def _run(tmp_path, method, data, expert, noisy: bool, monkeypatch):
     real_make_env = docirl.evaluate.make_env
     if noisy:
