@@ -1,7 +1,7 @@
 """Budgets: the scale of everything, defined once (DESIGN.md "Budgets").
 
 ``smoke`` is what tests and nbval run (seconds to a minute per notebook); ``cpu`` is the default
-of ``make paper``, sized for a 2-core laptop (about two hours in all); ``paper`` is the paper's
+of ``make paper``, sized for a 2-core laptop (``CPU_RUN_TIME``); ``paper`` is the paper's
 scale, meant for a GPU. Each module turns a budget into its own config with a small function
 (e.g. ``docirl.dynamics.ddm_config_for(budget)``); the numbers that several modules share live here.
 """
@@ -44,6 +44,9 @@ class Budget:
     """Datasets of the ablation (Table III; the paper: Ant / HalfCheetah / Walker2d medium-expert)."""
     ablation_seeds: tuple[int, ...] = (0,)
     """Seeds of the ablation runs."""
+    measured_run_time: str = ""
+    """How long ``make paper`` at this budget last took, as measured (README and the index quote it);
+    empty when never measured."""
 
     def table1_datasets(self) -> tuple[str, ...]:
         """The datasets notebook 02 (Table I, Fig. 2, Fig. 3) runs on by default."""
@@ -55,6 +58,10 @@ ALL_DATASETS: tuple[str, ...] = tuple(
     for task in ("ant", "halfcheetah", "hopper", "walker2d")
     for level in ("medium", "expert", "medium-expert")
 )
+
+CPU_RUN_TIME = ("2 h 1 min, measured 2026-12-14 on the idle 2-core machine; not re-measured since the "
+                "changes of 2026-12-15")
+"""The one measured wall time of ``make paper`` at the ``cpu`` budget."""
 
 BUDGETS: dict[str, Budget] = {
     "smoke": Budget(
@@ -69,6 +76,7 @@ BUDGETS: dict[str, Budget] = {
         expert_trajectory_length=200, eval_episodes=10, dynamics_train_steps=10_000,
         irl_iterations=100, ablation_datasets=("halfcheetah-medium-v2",), ablation_seeds=(0,),
         dynamics_datasets=("hopper-medium-v2", "halfcheetah-medium-v2", "walker2d-medium-v2", "ant-medium-v2"),
+        measured_run_time=CPU_RUN_TIME,
     ),
     "paper": Budget(
         name="paper", dataset_transitions=1_000_000, seeds=(0, 1, 2, 3, 4),

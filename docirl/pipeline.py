@@ -154,10 +154,27 @@ def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device
     problem = argument_error(budget, datasets, dataset, stem, device)
     if problem:
         raise ValueError(f"pipeline run: {problem}")
+    from docirl.provenance import make_command, run_environment
+
     spec = _spec(stem)
-    params = {"budget": budget, "device": device, "out_dir": report_dir(budget),
+    # out_dir relative to the kernel's cwd (notebooks/): no machine's absolute path in the notebook
+    params = {"budget": budget, "device": device,
+              "out_dir": os.path.relpath(report_dir(budget), os.path.join(REPO_ROOT, "notebooks")),
               "dataset": dataset or datasets[0], "datasets": notebook_datasets(spec, budget, datasets)}
-    return execute(stem, output_path(spec, budget, dataset, datasets), params)
+    out = output_path(spec, budget, dataset, datasets)
+    command = make_command(budget, [] if is_default_selection(budget, datasets) else datasets)
+    command += f" DEVICE={device}" if device != "cpu" else ""
+    env = run_environment(os.path.relpath(out, REPO_ROOT), command)
+    saved = {key: os.environ.get(key) for key in env}
+    os.environ.update(env)  # the kernel inherits these: every meta.json records them
+    try:
+        return execute(stem, out, params)
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 def execute(stem: str, out: str, parameters: dict) -> str:
@@ -188,9 +205,25 @@ def strip(path: str) -> None:
             cell.metadata.pop(key, None)
         if cell.cell_type == "code":  # progress-bar widgets: meaningless without the widget state
             cell.outputs = [o for o in cell.outputs
-                            if "application/vnd.jupyter.widget-view+json" not in o.get("data", {})]
+                            if "application/vnd.jupyter.widget-view+json" not in o.get("data", {})
+                            and not _is_cache_notice(o, path)]
     with atomic_path(path) as tmp:
         nbformat.write(nb, tmp)
+
+
+def _is_cache_notice(output: dict, notebook: str) -> bool:
+    """Whether ``output`` is a stderr stream of only ``StaleResultWarning`` notices (a cached result
+    moved aside; about the machine's cache, not the results). They are printed here, for whoever
+    runs ``make paper``, instead of being committed inside the notebook."""
+    from docirl.irl.dynamics_cache import StaleResultWarning
+
+    if output.get("output_type") != "stream" or output.get("name") != "stderr":
+        return False
+    text = "".join(output.get("text", ""))
+    if StaleResultWarning.__name__ not in text:
+        return False
+    print(f"{os.path.basename(notebook)}: {text.strip()}", file=sys.stderr)
+    return True
 
 
 def build(source: str, out: str | None = None) -> str:
@@ -267,31 +300,58 @@ def makefile(budget: str, datasets: list[str], device: str) -> str:
 
 
 def write_index(budget: str) -> str:
-    """``reports/index.md``: one section per budget, linking every notebook, figure and table."""
+    """``reports/index-<budget>.md``: every notebook, figure and table of the budget with its
+    provenance (commit, notebook, wall-clock time, command) and whether it is up to date with the
+    code (``docirl.provenance.stale_reason``). First writes the budget's side-by-side Tables II/III
+    (``docirl.side_by_side``) and its claims page (``docirl.claims``) from the result files there."""
+    from docirl.claims import write_claims
+    from docirl.config import get_budget
+    from docirl.provenance import NOT_RECORDED, PAPER_SOURCE, PUBLISHED, stale_reason
+    from docirl.side_by_side import write_side_by_side
+
     problem = argument_error(budget)
     if problem:
         raise ValueError(f"pipeline index: {problem}")
+    root = report_dir(budget)
+    reports = os.path.join(REPO_ROOT, "reports")
+    if os.path.isdir(os.path.join(root, "tables")):
+        write_side_by_side(root, budget)
+    claims = write_claims(root, budget) if os.path.isdir(root) else None
+    measured = get_budget(budget).measured_run_time
     lines = [f"# docirl reports ({budget} budget)", "",
              f"Generated {_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M UTC} on "
              f"{hardware_description()}. Each entry lists the budget, data source and seeds that "
-             "produced it.", ""]
-    root = report_dir(budget)
+             "produced it, the commit, notebook and command that regenerate it, and whether the code "
+             "changed since (then `make paper` would recompute it).", ""]
+    if measured:
+        lines += [f"`make paper BUDGET={budget}` took {measured}.", ""]
+    if claims:
+        lines += [f"**[Claims of the paper, checked]({os.path.relpath(claims, reports)})**", ""]
     lines += ["## Executed notebooks", ""]
     for nb in sorted(glob.glob(os.path.join(root, "notebooks", "*.ipynb"))):
         if nb.endswith(".partial.ipynb"):
             continue
-        lines.append(f"- [{os.path.basename(nb)}]({os.path.relpath(nb, os.path.join(REPO_ROOT, 'reports'))})")
+        lines.append(f"- [{os.path.basename(nb)}]({os.path.relpath(nb, reports)})")
     for kind in ("tables", "figures"):
-        lines += ["", f"## {kind.capitalize()}", "", "| output | budget | data source | seeds | hardware | date |",
-                  "|---|---|---|---|---|---|"]
+        lines += ["", f"## {kind.capitalize()}", "",
+                  "| output | budget | data source | seeds | hardware | date | commit | notebook | wall clock | "
+                  "regenerate | up to date? |", "|---|---|---|---|---|---|---|---|---|---|---|"]
         for meta_path in sorted(glob.glob(os.path.join(root, kind, "*.meta.json"))):
             m = read_meta(meta_path)
             first = os.path.join(os.path.dirname(meta_path), m["files"][0])
-            link = os.path.relpath(first, os.path.join(REPO_ROOT, "reports"))
             name = os.path.basename(meta_path)[: -len(".meta.json")]
-            lines.append(f"| [{name}]({link}) | {m['budget']} | {m['data_source']} | {m['seeds']} | "
-                         f"{m['hardware']} | {m['date']} |")
-    index = os.path.join(REPO_ROOT, "reports", f"index-{budget}.md")
+            notebook = m.get("notebook", NOT_RECORDED)
+            source = (f"notebooks/{os.path.basename(notebook).split('-')[0].removesuffix('.ipynb')}.ipynb"
+                      if notebook.startswith("reports/") else None)
+            wall = m.get("wall_clock_s", NOT_RECORDED)
+            wall = f"{wall:.0f} s" if isinstance(wall, (int, float)) else wall
+            stale = stale_reason(m, source) or "yes"
+            if m.get("data_source") == PAPER_SOURCE:  # the paper's numbers: neither our seeds nor our machine
+                m = {**m, "seeds": PUBLISHED, "hardware": PUBLISHED}
+            lines.append(f"| [{name}]({os.path.relpath(first, reports)}) | {m['budget']} | {m['data_source']} | "
+                         f"{m['seeds']} | {m['hardware']} | {m['date']} | {m.get('commit', NOT_RECORDED)} | "
+                         f"{notebook} | {wall} | `{m.get('command', NOT_RECORDED)}` | {stale} |")
+    index = os.path.join(reports, f"index-{budget}.md")
     text = "\n".join(lines) + "\n"
     with atomic_path(index) as tmp, open(tmp, "w") as f:
         f.write(text)
@@ -300,10 +360,19 @@ def write_index(budget: str) -> str:
 
 
 def _write_top_index() -> None:
-    pages = sorted(glob.glob(os.path.join(REPO_ROOT, "reports", "index-*.md")))
-    lines = ["# docirl reports", "", "One page per budget (see README for what each budget means):", ""]
-    lines += [f"- [{os.path.basename(p)[6:-3]}]({os.path.basename(p)})" for p in pages]
-    path = os.path.join(REPO_ROOT, "reports", "index.md")
+    """``reports/index.md``: each budget's claims page first, then its index, then the benchmarks."""
+    reports = os.path.join(REPO_ROOT, "reports")
+    pages = sorted(glob.glob(os.path.join(reports, "index-*.md")))
+    budgets = [os.path.basename(p)[6:-3] for p in pages]
+    lines = ["# docirl reports", "", "Claims of the paper, checked one by one (generated from the result files):", ""]
+    lines += [f"- [{b}](" + f"{b}/claims.md)" for b in budgets if os.path.exists(os.path.join(reports, b, "claims.md"))]
+    lines += ["", "Every output, one page per budget (see README for what each budget means):", ""]
+    lines += [f"- [{b}](index-{b}.md)" for b in budgets]
+    bench = sorted(glob.glob(os.path.join(reports, "bench", "*.md")))
+    if bench:
+        lines += ["", "Benchmarks (`make bench`, [reports/bench/](bench/)):", ""]
+        lines += [f"- [{os.path.basename(p)[:-3]}](bench/{os.path.basename(p)})" for p in bench]
+    path = os.path.join(reports, "index.md")
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write("\n".join(lines) + "\n")
 

@@ -81,7 +81,11 @@ def provenance(budget: str, data_source: str, seeds: Iterable[int], device: str 
 
 
 def save_figure(fig, name: str, out_dir: str, meta: dict) -> None:
-    """Save ``fig`` as ``figures/<name>.png`` and ``.pdf`` plus ``<name>.meta.json``."""
+    """Save ``fig`` as ``figures/<name>.png`` and ``.pdf`` plus ``<name>.meta.json`` (``meta``
+    completed by ``docirl.provenance.complete``: commit, notebook, command, wall-clock time)."""
+    from docirl.provenance import complete
+
+    meta = complete(meta)
     base = os.path.join(out_dir, "figures", name)
     paths = []
     for ext in ("png", "pdf"):  # unique temporaries: two notebooks saving one name never collide
@@ -94,10 +98,17 @@ def save_figure(fig, name: str, out_dir: str, meta: dict) -> None:
 
 
 def save_table(df, name: str, out_dir: str, meta: dict, caption: str = "") -> None:
-    """Save a pandas DataFrame as ``tables/<name>.md``, ``.tex`` and ``.csv`` plus metadata."""
+    """Save a pandas DataFrame as ``tables/<name>.md``, ``.tex`` and ``.csv`` plus metadata
+    (``meta`` completed by ``docirl.provenance.complete``)."""
+    from docirl.provenance import PAPER_SOURCE, complete
+
+    meta = complete(meta)
     base = os.path.join(out_dir, "tables", name)
-    note = (f"Budget `{meta['budget']}`, data: {meta['data_source']}, seeds {meta['seeds']}, "
-            f"{meta['hardware']}, {meta['date']}.")
+    if meta.get("data_source") == PAPER_SOURCE:
+        note = f"Published numbers: {meta['data_source']}; copied at budget `{meta['budget']}`, {meta['date']}."
+    else:
+        note = (f"Budget `{meta['budget']}`, data: {meta['data_source']}, seeds {meta['seeds']}, "
+                f"{meta['hardware']}, {meta['date']}, commit {meta['commit']}; regenerate: `{meta['command']}`.")
     outputs = {
         "md": (f"{caption}\n\n" if caption else "") + _markdown(df) + f"\n\n{note}\n",
         "tex": _latex(df, caption or name),

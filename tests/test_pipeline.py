@@ -209,3 +209,78 @@ def test_make_paper_with_a_bad_budget_ends_with_the_reason_and_leaves_no_tmp():
                      r"\['cpu', 'paper', 'smoke'\]", last), out.stderr
     after = set(os.listdir(build))
     assert not [f for f in after - before if "nope" in f], after - before  # no .mk.tmp, no .mk
+
+
+def test_strip_moves_stale_cache_notices_out_of_the_notebook(tmp_path, capsys):
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1")])
+    notice = nbformat.v4.new_output("stream", name="stderr", text=(
+        "docirl/irl/dynamics_cache.py:107: StaleResultWarning: results/cpu/dynamics/x: holds a model fit on "
+        "other data; moved to results/cpu/dynamics/x.stale-1 and recomputing\n"))
+    other = nbformat.v4.new_output("stream", name="stderr", text="a real problem\n")
+    nb.cells[0].outputs = [notice, other]
+    path = tmp_path / "a.ipynb"
+    nbformat.write(nb, str(path))
+    pipeline.strip(str(path))
+    outputs = nbformat.read(str(path), as_version=4).cells[0].outputs
+    assert [o["text"] for o in outputs] == ["a real problem\n"]
+    assert "moved to results/cpu/dynamics/x.stale-1" in capsys.readouterr().err  # told to whoever ran make
+
+
+def test_run_passes_a_relative_out_dir_and_the_provenance_environment(tmp_path, monkeypatch):
+    import papermill
+
+    from docirl import provenance
+
+    seen = {}
+
+    def fake_execute(source, out, parameters, **kwargs):
+        seen.update(parameters=parameters, env={k: os.environ.get(k) for k in
+                                                (provenance.ENV_NOTEBOOK, provenance.ENV_COMMAND)})
+        nbformat.write(nbformat.v4.new_notebook(), out)
+
+    monkeypatch.setattr(papermill, "execute_notebook", fake_execute)
+    monkeypatch.setattr(pipeline, "report_dir", lambda b: os.path.join(ROOT, "reports", "interactive", "pipeline-test"))
+    monkeypatch.delenv(provenance.ENV_COMMAND, raising=False)
+    out = pipeline.run("01_aleatoric_bounds", "smoke", None, ["hopper-medium-v2"])
+    try:
+        assert not os.path.isabs(seen["parameters"]["out_dir"])  # no machine's path in the notebook
+        assert os.path.normpath(os.path.join(ROOT, "notebooks", seen["parameters"]["out_dir"])) == \
+            os.path.dirname(os.path.dirname(out))
+        assert seen["env"][provenance.ENV_COMMAND] == "make paper BUDGET=smoke"
+        assert seen["env"][provenance.ENV_NOTEBOOK].endswith("notebooks/01_aleatoric_bounds.ipynb")
+        assert provenance.ENV_COMMAND not in os.environ  # restored after the run
+    finally:
+        os.remove(out)
+    pipeline.run("01_aleatoric_bounds", "smoke", None, ["walker2d-medium-v2"])
+    assert seen["env"][provenance.ENV_COMMAND] == 'make paper BUDGET=smoke DATASETS="walker2d-medium-v2"'
+
+
+def test_index_rows_carry_commit_and_command_and_the_top_index_links_claims_and_benchmarks(tmp_path, monkeypatch):
+    monkeypatch.setattr(pipeline, "REPO_ROOT", str(tmp_path))
+    monkeypatch.setattr(pipeline, "report_dir", lambda b: str(tmp_path / "reports" / b))
+    out = str(tmp_path / "reports" / "cpu")
+    os.makedirs(os.path.join(out, "tables"))
+    os.makedirs(tmp_path / "reports" / "bench")
+    (tmp_path / "reports" / "bench" / "sac_throughput.md").write_text("x\n")
+    meta = reporting.provenance("cpu", "standin", [0, 1])
+    reporting.save_table(pd.DataFrame({"a": [1.5]}, index=["row"]), "t1", out, {**meta, "commit": "abc1234"})
+    reporting.save_table(pd.DataFrame({"a": ["1"]}, index=["row"]), "t1-paper", out,
+                         {**meta, "data_source": "the paper (D4RL)"})
+    text = open(pipeline.write_index("cpu")).read()
+    assert "| abc1234 |" in text and "`make paper BUDGET=cpu`" in text
+    assert get_budget("cpu").measured_run_time in text
+    assert "[Claims of the paper, checked](cpu/claims.md)" in text and os.path.exists(os.path.join(out, "claims.md"))
+    paper_row = next(line for line in text.splitlines() if line.startswith("| [t1-paper]"))
+    assert "| published | published |" in paper_row
+    top = open(tmp_path / "reports" / "index.md").read()
+    assert top.index("cpu/claims.md") < top.index("index-cpu.md") < top.index("bench/sac_throughput.md")
+
+
+def test_readme_config_and_index_state_one_cpu_run_time():
+    from docirl.config import CPU_RUN_TIME
+
+    readme = open(os.path.join(ROOT, "README.md")).read()
+    assert get_budget("cpu").measured_run_time == CPU_RUN_TIME
+    assert CPU_RUN_TIME in readme, "README must quote docirl.config.CPU_RUN_TIME"
+    assert CPU_RUN_TIME in open(os.path.join(ROOT, "reports", "index-cpu.md")).read()
+    assert not re.search(r"about (2\.5|two) hours", readme + open(os.path.join(ROOT, "docirl", "config.py")).read())

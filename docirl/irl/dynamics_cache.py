@@ -47,16 +47,23 @@ def _config_key(config: dict) -> Any:
     return _normalise(config)
 
 
+class StaleResultWarning(UserWarning):
+    """A cached result no longer matched its inputs and was moved aside (``set_aside``)."""
+
+
 def set_aside(directory: str, why: str) -> str:
     """Rename a stale result ``directory`` to ``<directory>.stale-<UTC time>`` (nothing is deleted)
-    and warn; returns the new name."""
+    and warn (``StaleResultWarning``, paths relative to the repository); returns the new name."""
     import datetime
     import warnings
+
+    from docirl.provenance import display_path
 
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%S%f")
     target = f"{directory.rstrip(os.sep)}.stale-{stamp}"
     os.replace(directory, target)
-    warnings.warn(f"{directory}: {why}; moved to {target} and recomputing", stacklevel=3)
+    warnings.warn(f"{display_path(directory)}: {why}; moved to {display_path(target)} and recomputing",
+                  StaleResultWarning, stacklevel=3)
     return target
 
 

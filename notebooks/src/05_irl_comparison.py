@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 import matplotlib.pyplot as plt
 
-from docirl import envs, plots, reporting
+from docirl import envs, plots, provenance, reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
@@ -80,9 +80,9 @@ summaries = run_experiments([(method, ds, seed) for ds in datasets for method in
 table2 = results_table(results, budget, datasets, METHODS, seeds, key="final_return_mean")
 normalised = results_table(results, budget, datasets, METHODS, seeds, key="final_normalized_mean")
 paper = paper_table2(datasets)
-reporting.save_table(table2, "table2-irl", out_dir, meta, caption="Table II (ours): raw return, mean±sample std over seeds")
+reporting.save_table(table2, "table2-irl", out_dir, meta, caption=f"Table II (ours): raw return, {provenance.seeds_phrase(seeds)}")
 reporting.save_table(normalised, "table2-irl-normalized", out_dir, meta, caption="Table II (ours): D4RL-normalised score")
-reporting.save_table(paper, "table2-paper", out_dir, {**meta, "data_source": "the paper (D4RL)"},
+reporting.save_table(paper, "table2-paper", out_dir, provenance.published(meta, datasets),
                      caption="Table II as published (D4RL raw returns), for comparison only")
 table2
 
@@ -194,4 +194,4 @@ for r, ds in enumerate(datasets):
         ax.scatter(true, learned, s=3, alpha=0.4)
         ax.set(title=f"{ds}\n{label}: r={np.corrcoef(true, learned)[0, 1]:.2f}", xlabel="true reward", ylabel="learned reward")
 fig.tight_layout()
-reporting.save_figure(fig, "irl-reward-scatter", out_dir, meta)
+reporting.save_figure(fig, "irl-reward-scatter", out_dir, {**meta, "seeds": seeds[:1]})  # one seed's reward

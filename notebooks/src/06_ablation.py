@@ -28,7 +28,7 @@ workers = None                # parallel runs (None: one per CPU core, one on a 
 # %%
 import pandas as pd
 
-from docirl import plots, reporting
+from docirl import plots, provenance, reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
@@ -58,7 +58,7 @@ summaries = run_experiments([(method, ds, seed) for ds in datasets for method in
 table3 = results_table(results, budget, datasets, TABLE3_ROWS, seeds, key="final_return_mean").T
 table3.index.name = "ablation"
 reporting.save_table(table3, "table3-ablation", out_dir, meta,
-                     caption="Table III (ours): raw return, mean±sample std over seeds; TSR in both orientations")
+                     caption=f"Table III (ours): raw return, {provenance.seeds_phrase(seeds)}; TSR in both orientations")
 table3
 
 # %% [markdown]
@@ -77,6 +77,7 @@ ablation_stats
 # %%
 paper3 = pd.DataFrame(PAPER_TABLE3).T
 paper3.index.name = "ablation (paper, D4RL)"
-reporting.save_table(paper3, "table3-paper", out_dir, {**meta, "data_source": "the paper (D4RL)"},
+reporting.save_table(paper3, "table3-paper", out_dir,
+                     provenance.published(meta, [f"{task}-medium-expert-v2" for task in paper3.columns]),
                      caption="Table III as published (D4RL medium-expert)")
 paper3

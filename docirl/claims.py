@@ -1,0 +1,678 @@
+"""The claims page ``reports/<budget>/claims.md``: every claim of the paper, the paper's number
+beside ours, and a verdict, computed from the committed result files (never typed).
+
+Claims: Table I's orderings (DDM vs ensemble per task and metric), Fig. 2 (model sizes), Fig. 3
+(convergence), every Table II comparison (Ours vs ML-IRL and vs CLARE per dataset), every Table III
+comparison (each ablation step per task), Theorems 1-4 and Eq. 6-9. Each row reads one output of
+``make paper`` (``tables/*.csv`` with its ``.meta.json``; Fig. 2 the executed notebook 02 when no
+table holds the counts) and says which one.
+
+Verdicts (``compare`` / ``check``): *reproduced* when our result points the same way as the paper's
+(the same sign of the difference; equal means equal at the paper's printed precision), *not
+reproduced* when it does not, *not run* when the output or the cell is missing, *not checked* when the
+output exists but holds no number the claim can be tested with. The sign of a difference of means
+over 1-2 seeds is not a significance test: a row notes when our difference is within the seeds' spread.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from typing import Iterable, Optional
+
+from docirl.data.registry import parse_dataset_name
+from docirl.irl.report import PAPER_TABLE2, PAPER_TABLE3
+from docirl.side_by_side import PAPER_TABLE3_LEVEL, PAPER_TABLE3_ROWS, method_of
+
+REPRODUCED = "reproduced"
+NOT_REPRODUCED = "not reproduced"
+NOT_RUN = "not run"
+NOT_CHECKED = "not checked"
+VERDICTS = (REPRODUCED, NOT_REPRODUCED, NOT_RUN, NOT_CHECKED)
+
+TASKS = ("halfcheetah", "walker2d", "hopper", "ant")
+"""Table I's tasks in the paper's column order."""
+
+
+@dataclass
+class Cell:
+    """A table cell read back: mean, std (None when not given) and number of seeds (None when not said)."""
+
+    mean: float
+    std: Optional[float] = None
+    n: Optional[int] = None
+
+
+_CELL = re.compile(r"^\s*(-?\d+(?:\.\d+)?(?:e-?\d+)?)\s*(?:±\s*(\d+(?:\.\d+)?))?\s*(?:\((\d+) seeds?\))?\s*$")
+
+
+def parse_cell(text) -> Optional[Cell]:
+    """'1476.9±847.5 (2 seeds)', '15.5 (1 seed)', '0.240±0.006' or a number -> ``Cell``;
+    'not run', empty or NaN -> None. Anything else raises ``ValueError`` naming the text."""
+    if text is None or (isinstance(text, float) and math.isnan(text)):
+        return None
+    if isinstance(text, (int, float)):
+        return Cell(float(text))
+    text = str(text).strip()
+    if text in ("", "not run", "nan"):
+        return None
+    m = _CELL.match(text)
+    if not m:
+        raise ValueError(f"table cell {text!r}: expected 'mean', 'mean±std' or 'mean±std (n seeds)'")
+    return Cell(float(m.group(1)), float(m.group(2)) if m.group(2) else None, int(m.group(3)) if m.group(3) else None)
+
+
+def _sign(diff: float, tol: float) -> int:
+    return 0 if abs(diff) <= tol else (1 if diff > 0 else -1)
+
+
+def compare(paper_a: float, paper_b: float, ours_a: Optional[float], ours_b: Optional[float],
+            tol: float = 0.0) -> str:
+    """Verdict of an ordering claim "A vs B": reproduced when ours orders A and B as the paper does
+    (A above, below, or within ``tol`` of B: equal at the paper's printed precision); not run when
+    either of our values is missing."""
+    if ours_a is None or ours_b is None or not (math.isfinite(ours_a) and math.isfinite(ours_b)):
+        return NOT_RUN
+    return REPRODUCED if _sign(paper_a - paper_b, tol) == _sign(ours_a - ours_b, tol) else NOT_REPRODUCED
+
+
+def check(holds: Optional[bool]) -> str:
+    """Verdict of a claim tested by one condition on our numbers (None: nothing to test it on)."""
+    return NOT_RUN if holds is None else (REPRODUCED if holds else NOT_REPRODUCED)
+
+
+def majority(paper_hits: int, paper_total: int, our_hits: int, our_total: int) -> str:
+    """Verdict of "A beats B on most datasets": reproduced when more than half of our datasets and
+    more than half of the paper's agree (or both at most half); not run without datasets of ours."""
+    if our_total == 0:
+        return NOT_RUN
+    return REPRODUCED if (our_hits * 2 > our_total) == (paper_hits * 2 > paper_total) else NOT_REPRODUCED
+
+
+@dataclass
+class Claim:
+    """One row of the claims page."""
+
+    section: str
+    """Where the paper makes it: "Table I", "Fig. 2", "Theorem 2", "Eq. 9", ..."""
+    claim: str
+    """The claim, in the paper's direction."""
+    paper: str
+    """The paper's number(s)."""
+    ours: str
+    """Our number(s)."""
+    difference: str
+    """Ours minus the paper's (of the compared quantity), or why there is none."""
+    verdict: str
+    """One of ``VERDICTS``."""
+    output: str = ""
+    """The output that shows it, relative to ``reports/<budget>/``."""
+    data: str = ""
+    """Same data as the paper, or a stand-in (and which dataset where it differs)."""
+    budget: str = ""
+    """Our budget as a fraction of the paper's scale."""
+    seeds: str = ""
+    """Our seeds."""
+    commit: str = ""
+    """The commit that produced our number."""
+    note: str = ""
+    """Anything a reader needs to weigh the verdict (spread, orientation, substitutions)."""
+
+
+@dataclass
+class Output:
+    """A result table read back with its metadata (``table``: a DataFrame; ``None`` when not rendered)."""
+
+    name: str
+    table: object = None
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def exists(self) -> bool:
+        return self.table is not None
+
+
+def read_output(root: str, name: str) -> Output:
+    """``tables/<name>.csv`` (first column as index, cells as text) and its meta.json under ``root``."""
+    import pandas as pd
+
+    csv = os.path.join(root, "tables", f"{name}.csv")
+    if not os.path.exists(csv):
+        return Output(name)
+    meta_path = os.path.join(root, "tables", f"{name}.meta.json")
+    meta = {}
+    if os.path.exists(meta_path):
+        with open(meta_path) as f:
+            meta = json.load(f)
+    return Output(name, pd.read_csv(csv, index_col=0, dtype=str).fillna(""), meta)
+
+
+# ---------------------------------------------------------------------------------------------
+# Row context: data, budget, seeds, commit of an output
+
+
+def data_label(meta: dict, extra: str = "") -> str:
+    """'same data (D4RL)' or 'stand-in (not D4RL)' from an output's ``data_source``."""
+    source = str(meta.get("data_source", ""))
+    if not source:
+        return "not run"
+    if "analytic" in source:
+        text = "no data (analytic)"
+    elif "D4RL" in source and "not D4RL" not in source:
+        text = "same data (D4RL)"
+    else:
+        text = "stand-in (not D4RL)"
+    return f"{text}; {extra}" if extra else text
+
+
+def budget_fraction(budget: str, kind: str) -> str:
+    """Our ``budget`` against docirl's ``paper`` budget (the paper's scale): data and training."""
+    from docirl.config import get_budget
+
+    if kind == "analytic":
+        return "n/a (closed forms)"
+    b, p = get_budget(budget), get_budget("paper")
+    pct = lambda x: f"{100 * x:.2g}%"
+    data = f"data {pct(b.dataset_transitions / p.dataset_transitions)}"
+    if kind == "dynamics":
+        return f"{data}, steps {pct(b.dynamics_train_steps / p.dynamics_train_steps)}"
+    return f"{data}, IRL iterations {pct(b.irl_iterations / p.irl_iterations)}"
+
+
+def _commit(meta: dict) -> str:
+    from docirl.provenance import NOT_RECORDED
+
+    return str(meta.get("commit", NOT_RECORDED)) if meta else NOT_RECORDED
+
+
+def _seeds(meta: dict) -> str:
+    seeds = meta.get("seeds") if meta else None
+    return ", ".join(map(str, seeds)) if isinstance(seeds, list) else str(seeds or "")
+
+
+def _context(out: Output, budget: str, kind: str, extra: str = "") -> dict:
+    return dict(output=f"tables/{out.name}.md" if out.exists else "", data=data_label(out.meta, extra),
+                budget=budget_fraction(budget, kind),
+                seeds="none (analytic)" if kind == "analytic" else _seeds(out.meta), commit=_commit(out.meta))
+
+
+def _fmt(x: Optional[float], digits: int = 3) -> str:
+    return "—" if x is None else f"{x:.{digits}f}"
+
+
+def _spread_note(a: Optional[Cell], b: Optional[Cell]) -> str:
+    if a is None or b is None:
+        return ""
+    if a.std is None or b.std is None:
+        return "one seed: no spread measured"
+    if abs(a.mean - b.mean) < math.hypot(a.std, b.std):
+        return "our difference is within the seeds' spread"
+    return ""
+
+
+# ---------------------------------------------------------------------------------------------
+# Table I, Fig. 2, Fig. 3
+
+
+def _paper_table1(out: Output) -> dict:
+    """(model, task) -> (rmsd Cell, pearson Cell) from ``table1-paper`` ('rmsd / pearson' cells)."""
+    values = {}
+    for label in out.table.index:
+        model = "ddm" if "Diffusion" in label else "ensemble"
+        for column in out.table.columns:
+            rmsd, pearson = str(out.table.loc[label, column]).split("/")
+            values[model, column.strip().lower()] = (parse_cell(rmsd), parse_cell(pearson))
+    return values
+
+
+def _our_table1(out: Output) -> dict:
+    """(model, task) -> {'rmsd': Cell, 'pearson': Cell}: the task's medium dataset when there is one."""
+    t = out.table.reset_index()
+    rmsd = next(c for c in t.columns if "RMSD" in c)
+    pearson = next((c for c in t.columns if "Pearson s'" in c), None) or next(c for c in t.columns if "Pearson" in c)
+    values = {}
+    for _, row in t.iterrows():
+        task, level = parse_dataset_name(row["dataset"])
+        model = "ddm" if "Diffusion" in row["method"] else "ensemble"
+        if (model, task) in values and level != "medium":
+            continue
+        values[model, task] = {"rmsd": parse_cell(row[rmsd]), "pearson": parse_cell(row[pearson]),
+                               "dataset": row["dataset"]}
+    return values
+
+
+def table1_claims(root: str, budget: str) -> list[Claim]:
+    """Per task and metric, which model the paper's Table I has ahead, and whether ours agrees."""
+    ours_out, paper_out = read_output(root, "table1-dynamics"), read_output(root, "table1-paper")
+    paper = _paper_table1(paper_out) if paper_out.exists else {}
+    ours = _our_table1(ours_out) if ours_out.exists else {}
+    claims = []
+    for task in TASKS:
+        for i, (metric, better) in enumerate((("rmsd", "lower"), ("pearson", "higher"))):
+            if ("ddm", task) not in paper:  # notebook 02 not rendered: no paper table, no ours
+                claims.append(Claim("Table I", f"{task}: DDM vs ensemble, {metric.upper() if metric == 'rmsd' else 'Pearson'}",
+                                    "table1-paper not rendered", "not run", "—", NOT_RUN, data="—", seeds="—",
+                                    budget=budget_fraction(budget, "dynamics")))
+                continue
+            pd_, pe = paper["ddm", task][i].mean, paper["ensemble", task][i].mean
+            sign = -1 if better == "lower" else 1  # "DDM better" as a positive number
+            p = _sign(sign * (pd_ - pe), 0.0005)
+            claim = {1: f"DDM {better} {metric.upper() if metric == 'rmsd' else 'Pearson'} than the ensemble",
+                     -1: f"ensemble {better} {metric.upper() if metric == 'rmsd' else 'Pearson'} than DDM",
+                     0: f"DDM and ensemble equal in {metric.upper() if metric == 'rmsd' else 'Pearson'}"}[p]
+            od = ours.get(("ddm", task), {}).get(metric)
+            oe = ours.get(("ensemble", task), {}).get(metric)
+            verdict = compare(sign * pd_, sign * pe, None if od is None else sign * od.mean,
+                              None if oe is None else sign * oe.mean, tol=0.0005)
+            dataset = ours.get(("ddm", task), {}).get("dataset", f"{task} (not run)")
+            note = "Pearson on flattened s' (ours also reports Δs)" if metric == "pearson" else "held-out, raw units"
+            spread = _spread_note(od, oe)
+            claims.append(Claim(
+                "Table I", f"{task}: {claim}", f"DDM {_fmt(pd_)} vs ensemble {_fmt(pe)}",
+                f"DDM {_fmt(od and od.mean)} vs ensemble {_fmt(oe and oe.mean)}",
+                _diff_of_diffs(pd_ - pe, None if od is None or oe is None else od.mean - oe.mean, 3),
+                verdict, note="; ".join(x for x in (note, spread) if x),
+                **_context(ours_out, budget, "dynamics", f"ours {dataset}, the paper's level not stated")))
+    return claims
+
+
+def _diff_of_diffs(paper_diff: float, our_diff: Optional[float], digits: int) -> str:
+    if our_diff is None:
+        return "—"
+    return f"DDM − ensemble: paper {paper_diff:+.{digits}f}, ours {our_diff:+.{digits}f}"
+
+
+_COUNTS_ROW = re.compile(r"^(\S+-v2)\s+(\d+)\s+(\d+)\s*$")
+
+
+def parameter_counts(root: str) -> tuple[Optional[dict], str]:
+    """dataset -> (DDM, ensemble) parameter counts and where they were read: ``tables/fig2-parameters.csv``
+    when rendered, else the table notebook 02 prints beside the figure (its executed copy)."""
+    out = read_output(root, "fig2-parameters")
+    if out.exists:
+        ddm = next(c for c in out.table.columns if "DDM" in c or "Diffusion" in c)
+        ens = next(c for c in out.table.columns if "Ensemble" in c)
+        return {ds: (int(float(out.table.loc[ds, ddm])), int(float(out.table.loc[ds, ens]))) for ds in out.table.index}, \
+            "tables/fig2-parameters.md"
+    notebook = os.path.join(root, "notebooks", "02_dynamics_models.ipynb")
+    if not os.path.exists(notebook):
+        return None, ""
+    with open(notebook) as f:
+        nb = json.load(f)
+    for cell in nb.get("cells", []):
+        for o in cell.get("outputs", []):
+            text = "".join(o.get("text", ""))
+            if "Diffusion (DDM)" in text and "Ensemble" in text:
+                header = text.splitlines()[0]
+                ddm_first = header.index("Diffusion") < header.index("Ensemble")
+                counts = {}
+                for line in text.splitlines():
+                    m = _COUNTS_ROW.match(line.strip())
+                    if m:
+                        a, b = int(m.group(2)), int(m.group(3))
+                        counts[m.group(1)] = (a, b) if ddm_first else (b, a)
+                if counts:
+                    return counts, "notebooks/02_dynamics_models.ipynb"
+    return None, ""
+
+
+def figure_claims(root: str, budget: str) -> list[Claim]:
+    """Fig. 2 (the ensemble is much larger than one DDM) and Fig. 3 (convergence)."""
+    fig2_meta = _figure_meta(root, "fig2-parameters")
+    counts, where = parameter_counts(root)
+    ctx = dict(data=data_label(fig2_meta), budget=budget_fraction(budget, "dynamics"), seeds=_seeds(fig2_meta),
+               commit=_commit(fig2_meta))
+    if counts:
+        ratios = {ds: e / d for ds, (d, e) in counts.items()}
+        ours = "; ".join(f"{ds.split('-')[0]} {d:,} vs {e:,}" for ds, (d, e) in counts.items())
+        fig2 = Claim("Fig. 2", "the ensemble (all members) has many more parameters than one DDM",
+                     "figure only (no numbers printed); ensemble = one model × ensemble size", f"DDM vs ensemble: {ours}",
+                     f"ensemble / DDM: {min(ratios.values()):.2f}–{max(ratios.values()):.2f}×",
+                     check(all(r > 1 for r in ratios.values())), output=f"{where}; figures/fig2-parameters.png",
+                     note="'significantly larger' is the paper's word; the ratio is ours", **ctx)
+    else:
+        fig2 = Claim("Fig. 2", "the ensemble (all members) has many more parameters than one DDM", "figure only",
+                     "—", "—", NOT_RUN, **ctx)
+    ours1 = read_output(root, "table1-dynamics")
+    ours = _our_table1(ours1) if ours1.exists else {}
+    end = {t: (ours.get(("ddm", t), {}).get("pearson"), ours.get(("ensemble", t), {}).get("pearson"))
+           for t in ("ant", "walker2d")}
+    higher = None if any(v is None for pair in end.values() for v in pair) else all(d.mean > e.mean for d, e in end.values())
+    fig3_meta = _figure_meta(root, "fig3-convergence")
+    ctx3 = dict(data=data_label(fig3_meta), budget=budget_fraction(budget, "dynamics"), seeds=_seeds(fig3_meta),
+                commit=_commit(fig3_meta))
+    fig3_end = Claim(
+        "Fig. 3", "DDM converges to a higher Pearson than the ensemble on Ant (≈0.9 vs ≈0.7) and Walker2d",
+        "Ant 0.884 vs 0.695, Walker2d 0.979 vs 0.966 (Table I)",
+        "; ".join(f"{t} {_fmt(d and d.mean)} vs {_fmt(e and e.mean)}" for t, (d, e) in end.items()),
+        "—", check(higher), output="figures/fig3-convergence.png; tables/table1-dynamics.md",
+        note="final held-out Pearson (s') of the fitted models, read from Table I", **ctx3)
+    fig3_speed = Claim(
+        "Fig. 3", "DDM reaches stable accuracy in fewer training steps on Hopper and HalfCheetah",
+        "figure only", "figure only: no committed table gives steps to convergence", "—",
+        NOT_CHECKED if fig3_meta else NOT_RUN, output="figures/fig3-convergence.png" if fig3_meta else "",
+        note="look at the figure; a table of steps-to-plateau would make this checkable", **ctx3)
+    return [fig2, fig3_end, fig3_speed]
+
+
+def _figure_meta(root: str, name: str) -> dict:
+    path = os.path.join(root, "figures", f"{name}.meta.json")
+    if not os.path.exists(path):
+        return {}
+    with open(path) as f:
+        return json.load(f)
+
+
+# ---------------------------------------------------------------------------------------------
+# Table II and III
+
+
+def _ours_by_method(table) -> dict:
+    """Column label -> docirl method name (None for a column docirl does not know)."""
+    return {label: method_of(label) for label in table.columns}
+
+
+def table2_claims(root: str, budget: str) -> list[Claim]:
+    """Per dataset of the paper's Table II: Ours vs ML-IRL and Ours vs CLARE, and the overall count."""
+    out = read_output(root, "table2-irl")
+    ours = {}
+    if out.exists:
+        methods = _ours_by_method(out.table)
+        for ds in out.table.index:
+            for label, method in methods.items():
+                if method:
+                    ours[ds, method] = parse_cell(out.table.loc[ds, label])
+    claims, wins = [], {"paper": [0, 0], "ours": [0, 0]}
+    for level in ("medium", "medium-expert", "expert"):
+        for task in ("ant", "halfcheetah", "hopper", "walker2d"):
+            ds = f"{task}-{level}-v2"
+            published = {m: parse_cell(v) for m, v in PAPER_TABLE2[(level, task)].items()}
+            for rival, name in (("mlirl", "Off. ML-IRL"), ("clare", "CLARE")):
+                p_ours, p_rival = published["ours"].mean, published[rival].mean
+                o_ours, o_rival = ours.get((ds, "ours-stability")), ours.get((ds, rival))
+                verdict = compare(p_ours, p_rival, o_ours and o_ours.mean, o_rival and o_rival.mean)
+                direction = "above" if p_ours > p_rival else "below"
+                if rival == "mlirl":
+                    wins["paper"][0] += p_ours > p_rival
+                    wins["paper"][1] += 1
+                    if verdict != NOT_RUN:
+                        wins["ours"][0] += o_ours.mean > o_rival.mean
+                        wins["ours"][1] += 1
+                our_diff = None if verdict == NOT_RUN else o_ours.mean - o_rival.mean
+                claims.append(Claim(
+                    "Table II", f"{ds}: Ours {direction} {name}",
+                    f"{p_ours:.1f} vs {p_rival:.1f} ({p_ours - p_rival:+.1f})",
+                    "not run" if verdict == NOT_RUN else f"{o_ours.mean:.1f} vs {o_rival.mean:.1f} ({our_diff:+.1f})",
+                    "—" if our_diff is None else f"{our_diff - (p_ours - p_rival):+.1f} (ours − paper, of the gap)",
+                    verdict, note=_spread_note(o_ours, o_rival) if verdict != NOT_RUN else "",
+                    **(_context(out, budget, "irl") if verdict != NOT_RUN else
+                       dict(output=f"tables/{out.name}.md" if out.exists else "", data="—", seeds="—",
+                            budget=budget_fraction(budget, "irl")))))
+    claims.append(Claim(
+        "Eq. 8", "the penalised backup of Eq. 8 (−δU − ηZ, DDM) beats ML-IRL's ensemble penalty on most datasets",
+        f"Ours > ML-IRL on {wins['paper'][0]} of {wins['paper'][1]} datasets",
+        f"Ours > ML-IRL on {wins['ours'][0]} of {wins['ours'][1]} datasets run" if wins["ours"][1] else "not run",
+        "—", majority(*wins["paper"], *wins["ours"]),
+        note="counts over Table II; docirl's Ours adds a BC term (README)", **_context(out, budget, "irl")))
+    return claims
+
+
+TABLE3_STEPS = (
+    ("Off. ML-IRL+DDM", "Off. ML-IRL original", "the DDM improves ML-IRL"),
+    ("Ours", "Off. ML-IRL+DDM", "TSR improves ML-IRL + DDM (Ours = ML-IRL + DDM + TSR)"),
+    ("Ours", "Off. ML-IRL original", "Ours improves on ML-IRL"),
+    ("CLARE+DDM", "CLARE original", "the DDM improves CLARE"),
+    ("CLARE+DDM+TSR", "CLARE+DDM", "TSR improves CLARE + DDM"),
+    ("CLARE+DDM+TSR", "CLARE original", "DDM + TSR improve CLARE (the paper's largest gain)"),
+)
+"""Table III's comparisons: (row A, row B, what "A above B" means)."""
+
+
+def table3_claims(root: str, budget: str) -> list[Claim]:
+    """Each ablation step per task of the paper's Table III, on our ablation dataset of that task."""
+    out = read_output(root, "table3-ablation")
+    ours = {}  # (task, method) -> (Cell, dataset)
+    if out.exists:
+        for ds in out.table.columns:
+            task, level = parse_dataset_name(ds)
+            for label in out.table.index:
+                method = method_of(label)
+                if method and ((task, method) not in ours or level == PAPER_TABLE3_LEVEL):
+                    ours[task, method] = (parse_cell(out.table.loc[label, ds]), ds)
+    claims = []
+    for a, b, meaning in TABLE3_STEPS:
+        for task in ("ant", "halfcheetah", "walker2d"):
+            pa, pb = parse_cell(PAPER_TABLE3[a][task]).mean, parse_cell(PAPER_TABLE3[b][task]).mean
+            (oa, ds), (ob, _) = ours.get((task, PAPER_TABLE3_ROWS[a]), (None, None)), \
+                ours.get((task, PAPER_TABLE3_ROWS[b]), (None, None))
+            verdict = compare(pa, pb, oa and oa.mean, ob and ob.mean)
+            extra = ""
+            if ds and parse_dataset_name(ds)[1] != PAPER_TABLE3_LEVEL:
+                extra = f"ours on {ds}, the paper on {task}-{PAPER_TABLE3_LEVEL}-v2"
+            ctx = _context(out, budget, "irl", extra) if verdict != NOT_RUN else \
+                dict(output=f"tables/{out.name}.md" if out.exists else "", data="—", seeds="—",
+                     budget=budget_fraction(budget, "irl"))
+            diff = None if verdict == NOT_RUN else oa.mean - ob.mean
+            claims.append(Claim(
+                "Table III", f"{task}: {meaning} ({a} {'above' if pa > pb else 'below'} {b})",
+                f"{pa:.1f} vs {pb:.1f} ({pa - pb:+.1f})",
+                "not run" if diff is None else f"{oa.mean:.1f} vs {ob.mean:.1f} ({diff:+.1f})",
+                "—" if diff is None else f"{diff - (pa - pb):+.1f} (ours − paper, of the gap)", verdict,
+                note="; ".join(x for x in (_spread_note(oa, ob) if diff is not None else "",
+                                           "TSR in docirl's stability orientation; ML-IRL + DDM and Ours with docirl's BC term"
+                                           if diff is not None else "") if x), **ctx))
+    return claims
+
+
+# ---------------------------------------------------------------------------------------------
+# Theorems 1-4 and Eq. 6, 7, 9
+
+
+def _bounds(out: Output) -> list[dict]:
+    """Rows of ``aleatoric-bounds``: family (VE / VP / sub-VP), label, closed form, quadrature, sup g²."""
+    rows = []
+    for label in out.table.index:
+        family = "sub-VP" if label.startswith("sub-VP") else label.split()[0]
+        r = out.table.loc[label]
+        rows.append({"family": family, "label": label, "closed": float(r["closed form"]),
+                     "quad": float(r["quadrature"]), "sup": float(r["sup g²"])})
+    return rows
+
+
+def theorem_claims(root: str, budget: str) -> list[Claim]:
+    """Theorems 1-4 (the bounds of Eq. 6 for VE, VP and sub-VP SDEs, T = 1) against notebook 01's
+    closed forms and quadrature."""
+    out = read_output(root, "aleatoric-bounds")
+    ctx = _context(out, budget, "analytic")
+    if not out.exists:
+        return [Claim(f"Theorem {i}", text, "", "not run", "—", NOT_RUN, **ctx)
+                for i, text in enumerate(("∫g² ≤ κ²T", "VE bound in [0, 1]", "VP: ∫β ≤ MT", "sub-VP: g² ≤ 1"), 1)]
+    rows = _bounds(out)
+    exact = max(abs(r["closed"] - r["quad"]) / max(abs(r["quad"]), 1e-12) for r in rows)
+    bounded = all(r["quad"] <= r["sup"] * 1.0 + 1e-9 for r in rows)
+    ve = [r for r in rows if r["family"] == "VE"]
+    vp = [r for r in rows if r["family"] == "VP"]
+    sub = [r for r in rows if r["family"] == "sub-VP"]
+    first = lambda rs: rs[0] if rs else None
+    claims = [
+        Claim("Theorem 1", "bounded g ⇒ U_aleatoric = ∫₀ᵀ g² ≤ κ²T (Eq. 6, 12)", "proof, no number",
+              f"∫g² ≤ sup g² · T on all {len(rows)} schedules; closed forms match quadrature to {exact:.1e}", "—",
+              check(bounded and exact < 1e-6), **ctx),
+        Claim("Theorem 2", "VE: ∫₀¹ g² = σ_min²((σ_max/σ_min)² − 1) (Eq. 21)", "Eq. 21 (a formula)",
+              "; ".join(f"{r['label']}: {r['closed']:.4g}" for r in ve[:3]), "—",
+              check(bool(ve) and all(abs(r["closed"] - r["quad"]) <= 1e-6 * max(1, r["quad"]) for r in ve)), **ctx),
+        Claim("Theorem 2", "VE: the aleatoric uncertainty is bounded within [0, 1]", "within [0, 1]",
+              f"{first(ve)['label']}: {first(ve)['closed']:.6g}" if ve else "not run",
+              f"{first(ve)['closed'] - 1:+.6g} above 1" if ve else "—",
+              check(all(r["closed"] <= 1 for r in ve) if ve else None),
+              note="only σ_max ≤ 1 gives ≤ 1; the derivation itself gives σ_max² − σ_min²", **ctx),
+        Claim("Theorem 3", "VP: ∫₀ᵀ β ≤ M·T (Eq. 22)", "proof, no number",
+              "; ".join(f"{r['label']}: {r['closed']:.4g} ≤ {r['sup']:.4g}" for r in vp[:2]), "—",
+              check(all(r["closed"] <= r["sup"] + 1e-9 for r in vp) if vp else None), **ctx),
+        Claim("Theorem 4", "sub-VP: g(t)² ≤ 1 (Eq. 26)", "g² ≤ 1",
+              f"sup g² = {first(sub)['sup']:.4g} ({first(sub)['label']})" if sub else "not run",
+              f"{first(sub)['sup'] - 1:+.4g} above 1" if sub else "—",
+              check(all(r["sup"] <= 1 for r in sub) if sub else None),
+              note="the true bound is g² ≤ β(t) ≤ β_max", **ctx),
+        Claim("Theorem 4", "sub-VP: ∫₀ᵀ g² ≤ M·T (Eq. 27)", "proof, no number",
+              "; ".join(f"{r['label']}: {r['closed']:.4g} ≤ {r['sup']:.4g}" for r in sub[:2]), "—",
+              check(all(r["closed"] <= r["sup"] + 1e-9 for r in sub) if sub else None), **ctx),
+    ]
+    return claims
+
+
+SHIFTED = ("random_actions", "perturbed_states")
+"""The probes of notebooks 03 and 04 that leave the data: uniformly random actions, perturbed states."""
+
+
+def _datasets_with(root: str, prefix: str) -> list[str]:
+    names = sorted(os.path.basename(p)[len(prefix) + 1: -len(".csv")]
+                   for p in glob.glob(os.path.join(root, "tables", f"{prefix}-*.csv")))
+    return names
+
+
+def uncertainty_claims(root: str, budget: str) -> list[Claim]:
+    """Eq. 6 (a function of (s, a)?), Eq. 7 (epistemic variance rises off the data), the DDM's U
+    against ensemble heuristics (Sec. III-B), and Eq. 9 (which transitions TSR penalises), per dataset."""
+    claims = []
+    datasets = _datasets_with(root, "uncertainty-ood") or [None]
+    for ds in datasets:
+        ood = read_output(root, f"uncertainty-ood-{ds}") if ds else Output("uncertainty-ood")
+        cal = read_output(root, f"uncertainty-calibration-{ds}") if ds else Output("uncertainty-calibration")
+        ctx = _context(ood, budget, "dynamics", f"ours {ds}" if ds else "")
+        label = ds or "no dataset"
+        if not ood.exists:
+            claims += [Claim("Eq. 6", "U_aleatoric enters U(s, a)", "", "not run", "—", NOT_RUN, **ctx),
+                       Claim("Eq. 7", "U_epistemic is higher off the data", "", "not run", "—", NOT_RUN, **ctx)]
+            continue
+        t = ood.table.reset_index()
+        probes = [c for c in SHIFTED if c in t.columns]
+        row = lambda model, term: t[(t["model"] == model) & (t["term"] == term)]
+        bound = row("ddm", "aleatoric_bound")
+        if len(bound):
+            vals = [float(bound.iloc[0][c]) for c in ["data", *probes]]
+            claims.append(Claim(
+                "Eq. 6", f"{label}: U_aleatoric (Eq. 6) is part of the per-transition uncertainty U(s, a) of Eq. 8",
+                "U = U_aleatoric + U_epistemic, a function of (s, a)",
+                "Eq. 6 on data / " + " / ".join(probes) + ": " + " / ".join(f"{v:.4g}" for v in vals), "—",
+                check(len(set(vals)) > 1), note="∫g² does not depend on (s, a): it cannot rank transitions; "
+                                                "docirl's Ours uses a state-dependent aleatoric term instead", **ctx))
+        epi = row("ddm", "epistemic")
+        if len(epi):
+            ratios = {c: float(epi.iloc[0][f"{c} / data"]) for c in probes}
+            claims.append(Claim(
+                "Eq. 7", f"{label}: U_epistemic (Eq. 7, BNN variance) is higher where the model lacks data",
+                "qualitative", "median ratio to data: " + ", ".join(f"{c} {v:.2f}×" for c, v in ratios.items()),
+                "—", check(all(v > 1 for v in ratios.values())), **ctx))
+        if cal.exists:
+            c = cal.table.reset_index()
+            ddm = c[(c["model"] == "ddm") & c["term"].isin(["aleatoric", "epistemic", "U"])]
+            ens = c[c["model"] == "ensemble"]
+            score = lambda frame: max(((float(v), term) for v, term in zip(frame["pooled"], frame["term"]) if v != ""),
+                                      default=(None, None))
+            (d, dterm), (e, eterm) = score(ddm), score(ens)
+            claims.append(Claim(
+                "Sec. III-B", f"{label}: the DDM's uncertainty (Eq. 6–7) ranks model errors better than ensemble heuristics",
+                "qualitative (no number)",
+                f"Spearman with the error, pooled: DDM {dterm} {_fmt(d)} vs ensemble {eterm} {_fmt(e)}",
+                "—" if d is None or e is None else f"{d - e:+.3f} (DDM − ensemble)",
+                check(None if d is None or e is None else d >= e), note="best term of each model",
+                **{**_context(cal, budget, "dynamics", f"ours {ds}")}))
+    for ds in _datasets_with(root, "tsr") or [None]:
+        tsr = read_output(root, f"tsr-{ds}") if ds else Output("tsr")
+        ctx = _context(tsr, budget, "dynamics", f"ours {ds}" if ds else "")
+        if not tsr.exists:
+            claims.append(Claim("Eq. 9", "TSR penalises unstable transitions", "", "not run", "—", NOT_RUN, **ctx))
+            continue
+        t = tsr.table.reset_index()
+        sampler_note = ""
+        if "sampler" in t.columns:  # one block per sampler: the first is the one Ours' penalty uses
+            sampler = t["sampler"].iloc[0]
+            t, sampler_note = t[t["sampler"] == sampler], f"sampler {sampler}; "
+        t = t.set_index("probe")
+        var = next(c for c in t.columns if "Var[s']" in c and "median" in c)
+        literal = next(c for c in t.columns if "literal" in c)
+        stability = next(c for c in t.columns if "stability" in c and "/" not in c)
+        t = t.loc[[p for p in ("data", *SHIFTED) if p in t.index]]
+        shifted = [p for p in t.index if p != "data"]
+        v = {p: float(t.loc[p, var]) for p in t.index}
+        lit = {p: float(t.loc[p, literal]) for p in t.index}
+        stab = {p: float(t.loc[p, stability]) for p in t.index}
+        claims.append(Claim(
+            "Eq. 9", f"{ds}: the DDM's Var[s'] (TSR) is larger on shifted inputs than on the data", "qualitative",
+            "median Var[s']: " + ", ".join(f"{p} {v[p]:.4g}" for p in t.index), "—",
+            check(all(v[p] > v["data"] for p in shifted)), note=sampler_note.rstrip("; "), **ctx))
+        claims.append(Claim(
+            "Eq. 8–9", f"{ds}: −ηZ with Z = exp(−Var[s']) as printed penalises unstable transitions more",
+            "penalise the variance (text)", "mean Z per unit η: " + ", ".join(f"{p} {lit[p]:.4f}" for p in t.index),
+            "—", check(all(lit[p] > lit["data"] for p in shifted)),
+            note=(sampler_note + "1 − exp(−Var) (docirl's default 'stability'): " + ", ".join(f"{p} {stab[p]:.4f}" for p in t.index)),
+            **ctx))
+    return claims
+
+
+# ---------------------------------------------------------------------------------------------
+# The page
+
+
+def all_claims(root: str, budget: str) -> list[Claim]:
+    """Every claim, in the paper's order."""
+    return (table1_claims(root, budget) + figure_claims(root, budget) + table2_claims(root, budget)
+            + table3_claims(root, budget) + theorem_claims(root, budget) + uncertainty_claims(root, budget))
+
+
+def _md(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+COLUMNS = ("section", "claim", "paper", "ours", "difference", "data", "budget", "seeds", "verdict", "output",
+           "commit", "note")
+
+
+def render(claims: Iterable[Claim], budget: str) -> str:
+    """The Markdown page: a summary of verdicts, how to read it, then one row per claim."""
+    from docirl.provenance import NOT_RECORDED
+
+    claims = list(claims)
+    counts = {v: sum(c.verdict == v for c in claims) for v in VERDICTS}
+    unrecorded = sum(c.commit == NOT_RECORDED for c in claims if c.verdict != NOT_RUN)
+    lines = [f"# Claims of the paper, checked at the `{budget}` budget", "",
+             "Generated by `docirl.claims` from the result files under this folder (`python -m docirl.pipeline "
+             f"index --budget {budget}`, the last step of `make paper BUDGET={budget}`); nothing here is typed.", "",
+             "**Summary:** " + ", ".join(f"{n} {v}" for v, n in counts.items()) + f" ({len(claims)} claims).", "",
+             "How to read it: *reproduced* = our result points the same way as the paper's (same sign of the "
+             "difference; equal = equal at the paper's printed precision); *not reproduced* = it does not; "
+             "*not run* = the output or the cell is missing at this budget; *not checked* = the output exists "
+             "but holds no number the claim can be tested on. With 1–2 seeds the sign of a difference is not a "
+             "significance test: the note says when our difference is within the seeds' spread. "
+             "**Stand-in data is not D4RL**: its returns and errors are not comparable to the paper's digit by "
+             "digit, only their directions are. *budget* is ours as a fraction of the paper's scale "
+             "(docirl's `paper` budget).", ""]
+    if unrecorded:
+        lines += [f"**Provenance:** {unrecorded} rows come from outputs rendered before docirl recorded the commit "
+                  "in each output (`commit: not recorded`); their date and seeds are in each output's "
+                  "`.meta.json`.", ""]
+    lines += ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    for c in claims:
+        cells = [getattr(c, k) for k in COLUMNS]
+        cells[COLUMNS.index("verdict")] = f"**{c.verdict}**"
+        if c.output:
+            links = [f"[{p.strip()}]({p.strip()})" for p in c.output.split(";")]
+            cells[COLUMNS.index("output")] = ", ".join(links)
+        lines.append("| " + " | ".join(_md(x) for x in cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_claims(root: str, budget: str) -> str:
+    """Write ``<root>/claims.md`` (``root``: ``reports/<budget>``) atomically; returns its path."""
+    from docirl.utils import atomic_path
+
+    path = os.path.join(root, "claims.md")
+    text = render(all_claims(root, budget), budget)
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
+        f.write(text)
+    return path

@@ -1,0 +1,133 @@
+"""Where an output came from: the git commit, the notebook, the wall-clock time and the command that
+regenerates it. ``docirl.reporting.save_table`` / ``save_figure`` add these fields to every
+``.meta.json`` (``complete``); ``docirl.pipeline`` passes the notebook and the command to the
+notebook's kernel through the environment (``run_environment``) and reads them back for the index.
+
+Nothing here fails when git or ``.git`` is missing (a tarball of the repository): the commit is then
+``NOT_RECORDED``.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import time
+from typing import Iterable, Optional
+
+from docirl.reporting import REPO_ROOT
+
+NOT_RECORDED = "not recorded"
+"""What a field says when the run that wrote an output did not record it (older outputs, no git)."""
+
+PUBLISHED = "published"
+"""Seeds and hardware of a table of the paper's own numbers: they are the paper's, not ours."""
+
+PAPER_SOURCE = "the paper (D4RL)"
+"""``data_source`` of every table that holds the paper's published numbers."""
+
+ENV_NOTEBOOK = "DOCIRL_NOTEBOOK"
+"""Environment variable: the executed notebook (repo-relative path) a kernel writes."""
+ENV_COMMAND = "DOCIRL_COMMAND"
+"""Environment variable: the ``make`` command that regenerates the notebook's outputs."""
+ENV_STARTED = "DOCIRL_STARTED"
+"""Environment variable: the notebook's start, seconds since the epoch."""
+
+_IMPORTED_AT = time.time()  # the start of an interactive session (no ENV_STARTED)
+
+CODE_PATHS = ("docirl", "pyproject.toml", "requirements.txt")
+"""What every output depends on besides its notebook (the Makefile's ``PKG_SOURCES``, policy assets
+and the venv's requirements)."""
+
+EXCLUDED_FROM_DIRTY = ("reports", "results", "behaviour_runs")
+"""Paths whose changes do not make a commit "dirty": outputs being written are not code changes."""
+
+
+def _git(*args: str, root: str = REPO_ROOT) -> Optional[str]:
+    """``git -C root <args>``'s stdout, or None when git or the repository is missing or it fails."""
+    try:
+        done = subprocess.run(["git", "-C", root, *args], capture_output=True, text=True, timeout=20)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout.strip() if done.returncode == 0 else None
+
+
+def git_commit(root: str = REPO_ROOT) -> str:
+    """The short sha of ``HEAD``, with ``-dirty`` when tracked code (not reports/ or results/)
+    differs from it; ``NOT_RECORDED`` without git or a repository."""
+    sha = _git("rev-parse", "--short", "HEAD", root=root)
+    if not sha:
+        return NOT_RECORDED
+    status = _git("status", "--porcelain", "--untracked-files=no", "--", ".",
+                  *[f":(exclude){p}" for p in EXCLUDED_FROM_DIRTY], root=root)
+    return f"{sha}-dirty" if status else sha
+
+
+def make_command(budget: str, datasets: Iterable[str] = ()) -> str:
+    """The ``make paper`` command line for ``budget`` and a dataset selection (empty: the budget's own)."""
+    datasets = " ".join(datasets)
+    return f"make paper BUDGET={budget}" + (f' DATASETS="{datasets}"' if datasets else "")
+
+
+def run_environment(notebook: str, command: str) -> dict[str, str]:
+    """The environment variables ``docirl.pipeline`` sets for a notebook's kernel."""
+    return {ENV_NOTEBOOK: notebook, ENV_COMMAND: command, ENV_STARTED: f"{time.time():.3f}"}
+
+
+def display_path(path: str, root: str = REPO_ROOT) -> str:
+    """``path`` relative to the repository when it lies inside it, else unchanged (what messages
+    that end up in committed notebooks print: no machine's absolute paths)."""
+    absolute = os.path.abspath(path)
+    inside = os.path.commonpath([absolute, os.path.abspath(root)]) == os.path.abspath(root)
+    return os.path.relpath(absolute, root) if inside else path
+
+
+def complete(meta: dict) -> dict:
+    """``meta`` plus what every ``.meta.json`` records: ``commit``, ``notebook``, ``command`` and
+    ``wall_clock_s`` (seconds from the notebook's start to this output). Fields already in ``meta``
+    are kept. A table of the paper's numbers (``data_source`` = ``PAPER_SOURCE``) gets ``PUBLISHED``
+    as its seeds, hardware and device: none of them is ours."""
+    out = dict(meta)
+    out.setdefault("commit", git_commit())
+    out.setdefault("notebook", os.environ.get(ENV_NOTEBOOK, "interactive (not run by make paper)"))
+    out.setdefault("command", os.environ.get(ENV_COMMAND) or make_command(str(out.get("budget", "cpu"))))
+    started = float(os.environ.get(ENV_STARTED) or _IMPORTED_AT)
+    out.setdefault("wall_clock_s", round(time.time() - started, 1))
+    if out.get("data_source") == PAPER_SOURCE:
+        out.update(seeds=PUBLISHED, hardware=PUBLISHED, device=PUBLISHED)
+        out.pop("wall_clock_s", None)
+    return out
+
+
+def published(meta: dict, datasets: Iterable[str]) -> dict:
+    """The metadata of a table of the paper's numbers on the paper's ``datasets`` (``complete``
+    then marks its seeds and hardware as published)."""
+    return {**meta, "data_source": PAPER_SOURCE, "datasets": list(datasets)}
+
+
+def seeds_phrase(seeds: Iterable[int]) -> str:
+    """How a caption names what its cells are: one seed's value, or mean ± sample std over n seeds."""
+    seeds = list(seeds)
+    if len(seeds) == 1:
+        return f"one seed ({seeds[0]}), no std"
+    return f"mean ± sample std over {len(seeds)} seeds ({', '.join(map(str, seeds))})"
+
+
+def stale_reason(meta: dict, notebook_source: Optional[str], root: str = REPO_ROOT) -> Optional[str]:
+    """Why an output may be out of date with the code, or None when it is up to date: the code
+    (``CODE_PATHS``) or its notebook (``notebook_source``, repo-relative) changed since the commit
+    recorded in ``meta``. Says so when that cannot be told (no commit recorded, no git)."""
+    commit = str(meta.get("commit") or NOT_RECORDED)
+    if commit == NOT_RECORDED:
+        return "unknown: commit not recorded"
+    sha = commit.removesuffix("-dirty")
+    if _git("cat-file", "-e", f"{sha}^{{commit}}", root=root) is None:
+        return f"unknown: commit {sha} not in this repository (or no git)"
+    paths = list(CODE_PATHS) + ([notebook_source] if notebook_source else [])
+    changed = _git("diff", "--name-only", sha, "--", *paths, root=root)
+    if changed is None:
+        return f"unknown: git diff against {sha} failed"
+    if changed:
+        files = changed.splitlines()
+        more = f" and {len(files) - 3} more" if len(files) > 3 else ""
+        return f"stale: {', '.join(files[:3])}{more} changed since {sha}"
+    return "unknown: rendered from uncommitted code" if commit.endswith("-dirty") else None

@@ -1,0 +1,193 @@
+"""The claims page: cell parsing, the verdict rules, and each claim family on small synthetic result
+tables whose numbers flip the verdict; the committed pages match what the code generates."""
+
+import json
+import os
+
+import pandas as pd
+import pytest
+
+from docirl import claims, reporting
+from docirl.claims import NOT_CHECKED, NOT_REPRODUCED, NOT_RUN, REPRODUCED
+
+ROOT = reporting.REPO_ROOT
+
+
+def _table(root, name, df, meta=None):
+    os.makedirs(os.path.join(root, "tables"), exist_ok=True)
+    df.to_csv(os.path.join(root, "tables", f"{name}.csv"))
+    meta = {"budget": "smoke", "data_source": "docirl stand-in (not D4RL)", "seeds": [0, 1], "commit": "abc1234",
+            "files": [f"{name}.md"], **(meta or {})}
+    with open(os.path.join(root, "tables", f"{name}.meta.json"), "w") as f:
+        json.dump(meta, f)
+
+
+def _by_claim(rows, text):
+    found = [r for r in rows if text in r.claim]
+    assert len(found) == 1, f"{text!r}: {[r.claim for r in rows]}"
+    return found[0]
+
+
+def test_parse_cell_reads_every_cell_format_and_names_a_bad_one():
+    assert claims.parse_cell("1476.9±847.5 (2 seeds)") == claims.Cell(1476.9, 847.5, 2)
+    assert claims.parse_cell("15.5 (1 seed)") == claims.Cell(15.5, None, 1)
+    assert claims.parse_cell("0.240±0.006") == claims.Cell(0.24, 0.006, None)
+    assert claims.parse_cell("-865") == claims.Cell(-865.0)
+    assert claims.parse_cell("not run") is None and claims.parse_cell("") is None
+    with pytest.raises(ValueError, match="'about 3'"):
+        claims.parse_cell("about 3")
+
+
+def test_compare_follows_the_papers_direction_and_ties():
+    assert claims.compare(2.0, 1.0, 5.0, 4.0) == REPRODUCED
+    assert claims.compare(2.0, 1.0, 4.0, 5.0) == NOT_REPRODUCED
+    assert claims.compare(1.0, 2.0, 4.0, 5.0) == REPRODUCED
+    assert claims.compare(0.998, 0.998, 0.9952, 0.9950, tol=0.0005) == REPRODUCED  # equal at 3 digits
+    assert claims.compare(0.998, 0.998, 0.994, 0.995, tol=0.0005) == NOT_REPRODUCED
+    assert claims.compare(2.0, 1.0, None, 4.0) == NOT_RUN
+    assert claims.compare(2.0, 1.0, float("nan"), 4.0) == NOT_RUN
+    assert claims.check(True) == REPRODUCED and claims.check(False) == NOT_REPRODUCED and claims.check(None) == NOT_RUN
+    assert claims.majority(9, 12, 2, 3) == REPRODUCED
+    assert claims.majority(9, 12, 1, 2) == NOT_REPRODUCED  # half is not most
+    assert claims.majority(9, 12, 0, 0) == NOT_RUN
+
+
+@pytest.mark.parametrize("ours, mlirl, verdict", [(2000.0, 1500.0, REPRODUCED), (1500.0, 2000.0, NOT_REPRODUCED)])
+def test_table2_verdict_flips_with_our_numbers(tmp_path, ours, mlirl, verdict):
+    # the paper: hopper-medium Ours 2089.00 above ML-IRL 1592.11, below CLARE 3015.37
+    df = pd.DataFrame({"Off. ML-IRL": [f"{mlirl}±10.0 (2 seeds)"], "CLARE": ["100.0±5.0 (2 seeds)"],
+                       "Ours (+BC)": [f"{ours}±300.0 (2 seeds)"]}, index=pd.Index(["hopper-medium-v2"], name="dataset"))
+    _table(str(tmp_path), "table2-irl", df)
+    rows = claims.table2_claims(str(tmp_path), "smoke")
+    row = _by_claim(rows, "hopper-medium-v2: Ours above Off. ML-IRL")
+    assert row.verdict == verdict and row.commit == "abc1234" and row.seeds == "0, 1"
+    assert row.output == "tables/table2-irl.md" and row.data.startswith("stand-in")
+    assert row.note == ""  # |500| > hypot(10, 300): outside the seeds' spread
+    assert _by_claim(rows, "hopper-medium-v2: Ours below CLARE").verdict == NOT_REPRODUCED
+    assert _by_claim(rows, "walker2d-medium-v2: Ours above Off. ML-IRL").verdict == NOT_RUN
+    eq8 = _by_claim(rows, "Eq. 8")
+    assert eq8.verdict == (REPRODUCED if ours > mlirl else NOT_REPRODUCED)
+    assert "9 of 12" in eq8.paper
+
+
+def test_table2_accepts_the_labels_of_reports_rendered_before_the_bc_labels(tmp_path):
+    df = pd.DataFrame({"Off. ML-IRL": ["1.0 (1 seed)"], "CLARE": ["3.0 (1 seed)"], "Ours": ["2.0 (1 seed)"]},
+                      index=pd.Index(["hopper-medium-v2"], name="dataset"))
+    _table(str(tmp_path), "table2-irl", df)
+    rows = claims.table2_claims(str(tmp_path), "smoke")
+    assert _by_claim(rows, "hopper-medium-v2: Ours above Off. ML-IRL").verdict == REPRODUCED
+    assert _by_claim(rows, "hopper-medium-v2: Ours above Off. ML-IRL").note == "one seed: no spread measured"
+
+
+def test_table3_verdicts_name_the_level_substitution(tmp_path):
+    rows_ = ["Ours (TSR stability, +BC)", "Off. ML-IRL original", "Off. ML-IRL+DDM (+BC)", "CLARE original",
+             "CLARE+DDM", "CLARE+DDM+TSR (stability)"]
+    values = [10.0, 5.0, 7.0, 1.0, 3.0, 2.0]  # CLARE+DDM+TSR below CLARE+DDM: the paper has it above
+    df = pd.DataFrame({"halfcheetah-medium-v2": [f"{v} (1 seed)" for v in values]}, index=pd.Index(rows_, name="ablation"))
+    _table(str(tmp_path), "table3-ablation", df, {"seeds": [0]})
+    rows = claims.table3_claims(str(tmp_path), "smoke")
+    assert _by_claim(rows, "halfcheetah: the DDM improves ML-IRL").verdict == REPRODUCED
+    tsr = _by_claim(rows, "halfcheetah: TSR improves CLARE + DDM")
+    assert tsr.verdict == NOT_REPRODUCED and "halfcheetah-medium-expert-v2" in tsr.data
+    assert _by_claim(rows, "ant: the DDM improves CLARE").verdict == NOT_RUN
+    assert len(rows) == 6 * 3
+
+
+def _table1(root, ddm_rmsd):
+    paper = pd.DataFrame({"Halfcheetah": ["0.710±0.045 / 0.989±0.001", "0.669±0.031 / 0.990±0.001"],
+                          "Walker2D": ["0.535±0.026 / 0.979±0.002", "0.680±0.030 / 0.966±0.003"],
+                          "Hopper": ["0.136±0.007 / 0.998±0.001", "0.116±0.015 / 0.998±0.001"],
+                          "Ant": ["0.452±0.010 / 0.884±0.004", "0.852±0.014 / 0.695±0.010"]},
+                         index=pd.Index(["Diffusion (paper, D4RL)", "Ensemble (paper, D4RL)"], name="RMSD / Pearson"))
+    _table(root, "table1-paper", paper, {"data_source": "the paper (D4RL)"})
+    ours = pd.DataFrame({"method": ["Diffusion (DDM)", "Ensemble"], "RMSD ↓": [f"{ddm_rmsd}±0.01", "0.5±0.01"],
+                         "Pearson s' ↑": ["0.99±0.001", "0.95±0.001"], "Pearson Δs ↑": ["0.9±0.0", "0.8±0.0"]},
+                        index=pd.Index(["ant-medium-v2", "ant-medium-v2"], name="dataset"))
+    _table(root, "table1-dynamics", ours)
+
+
+@pytest.mark.parametrize("ddm_rmsd, verdict", [(0.4, REPRODUCED), (0.6, NOT_REPRODUCED)])
+def test_table1_ordering_flips_with_our_rmsd(tmp_path, ddm_rmsd, verdict):
+    _table1(str(tmp_path), ddm_rmsd)
+    rows = claims.table1_claims(str(tmp_path), "smoke")
+    assert _by_claim(rows, "ant: DDM lower RMSD").verdict == verdict
+    assert _by_claim(rows, "ant: DDM higher Pearson").verdict == REPRODUCED
+    assert _by_claim(rows, "hopper: DDM and ensemble equal in Pearson").verdict == NOT_RUN
+    fig3 = _by_claim(claims.figure_claims(str(tmp_path), "smoke"), "converges to a higher Pearson")
+    assert fig3.verdict == NOT_RUN  # walker2d not run
+
+
+def test_fig2_reads_the_counts_from_the_executed_notebook(tmp_path):
+    text = ("                       Diffusion (DDM)  Ensemble\ndataset\n"
+            "hopper-medium-v2                712990    896176\n")
+    nb = {"cells": [{"cell_type": "code", "outputs": [{"output_type": "stream", "name": "stdout", "text": text}]}]}
+    os.makedirs(tmp_path / "notebooks")
+    (tmp_path / "notebooks" / "02_dynamics_models.ipynb").write_text(json.dumps(nb))
+    assert claims.parameter_counts(str(tmp_path))[0] == {"hopper-medium-v2": (712990, 896176)}
+    assert claims.figure_claims(str(tmp_path), "smoke")[0].verdict == REPRODUCED
+    nb["cells"][0]["outputs"][0]["text"] = text.replace("896176", "612990")
+    (tmp_path / "notebooks" / "02_dynamics_models.ipynb").write_text(json.dumps(nb))
+    assert claims.figure_claims(str(tmp_path), "smoke")[0].verdict == NOT_REPRODUCED
+
+
+@pytest.mark.parametrize("ve_closed, verdict", [(0.999996, REPRODUCED), (2499.9999, NOT_REPRODUCED)])
+def test_theorem2_unit_interval_flips_with_the_closed_form(tmp_path, ve_closed, verdict):
+    df = pd.DataFrame({"closed form": [ve_closed, 10.05, 9.55], "quadrature": [ve_closed, 10.05, 9.55],
+                       "sup g²": [12.4, 20.0, 19.99], "relative error": [0.0, 0.0, 0.0]},
+                      index=pd.Index(["VE (σ 0.01→50)", "VP (β 0.1→20)", "sub-VP (β 0.1→20)"], name="SDE"))
+    _table(str(tmp_path), "aleatoric-bounds", df, {"data_source": "analytic (no data)"})
+    rows = claims.theorem_claims(str(tmp_path), "smoke")
+    assert _by_claim(rows, "within [0, 1]").verdict == verdict
+    assert _by_claim(rows, "g(t)² ≤ 1").verdict == NOT_REPRODUCED
+    assert _by_claim(rows, "VP: ∫₀ᵀ β").verdict == REPRODUCED
+    assert {r.section for r in rows} == {"Theorem 1", "Theorem 2", "Theorem 3", "Theorem 4"}
+    assert rows[0].seeds == "none (analytic)" and rows[0].budget == "n/a (closed forms)"
+
+
+@pytest.mark.parametrize("perturbed_var, verdict", [(0.03, REPRODUCED), (0.005, NOT_REPRODUCED)])
+def test_eq9_verdicts_flip_with_the_variance_on_shifted_inputs(tmp_path, perturbed_var, verdict):
+    import math
+
+    probes = {"data": 0.01, "random_actions": 0.02, "perturbed_states": perturbed_var}
+    df = pd.DataFrame({"median Var[s']": probes, "literal exp(-Var)": {p: math.exp(-v) for p, v in probes.items()},
+                       "stability 1-exp(-Var)": {p: 1 - math.exp(-v) for p, v in probes.items()},
+                       "Spearman(Var, error)": {p: 0.5 for p in probes}})
+    df.index.name = "probe"
+    _table(str(tmp_path), "tsr-hopper-medium-v2", df)
+    rows = claims.uncertainty_claims(str(tmp_path), "smoke")
+    assert _by_claim(rows, "Var[s'] (TSR) is larger").verdict == verdict
+    # exp(-Var) as printed is largest where Var is smallest: never the intent whichever way Var goes
+    assert _by_claim(rows, "as printed penalises").verdict == NOT_REPRODUCED
+
+
+def test_uncertainty_claims_flip_with_the_ratios_and_the_rank_correlations(tmp_path):
+    ood = pd.DataFrame({"model": ["ddm", "ddm"], "term": ["aleatoric_bound", "epistemic"], "data": [0.5, 1.0],
+                        "random_actions": [0.5, 1.2], "random_actions / data": [None, 1.2],
+                        "perturbed_states": [0.5, 0.9], "perturbed_states / data": [None, 0.9]})
+    _table(str(tmp_path), "uncertainty-ood-hopper-medium-v2", ood.set_index("model"))
+    cal = pd.DataFrame({"model": ["ddm", "ensemble"], "term": ["epistemic", "ensemble_std"], "data": [0.5, 0.5],
+                        "random_actions": [0.5, 0.5], "perturbed_states": [0.5, 0.5], "pooled": [0.8, 0.7]})
+    _table(str(tmp_path), "uncertainty-calibration-hopper-medium-v2", cal.set_index("model"))
+    rows = claims.uncertainty_claims(str(tmp_path), "smoke")
+    assert _by_claim(rows, "U_aleatoric (Eq. 6)").verdict == NOT_REPRODUCED  # the same on every input
+    assert _by_claim(rows, "U_epistemic (Eq. 7").verdict == NOT_REPRODUCED  # 0.9x on perturbed states
+    assert _by_claim(rows, "ranks model errors better").verdict == REPRODUCED  # 0.8 vs 0.7
+
+
+def test_the_page_covers_every_claim_family_even_with_nothing_rendered(tmp_path):
+    page = claims.render(claims.all_claims(str(tmp_path), "smoke"), "smoke")
+    for section in ("Table I", "Fig. 2", "Fig. 3", "Table II", "Table III", "Theorem 1", "Theorem 2",
+                    "Theorem 3", "Theorem 4", "Eq. 6", "Eq. 7", "Eq. 8", "Eq. 9"):
+        assert f"| {section} |" in page, section
+    assert NOT_CHECKED not in page.split("| section |")[1]  # nothing rendered: every row is not run
+    path = claims.write_claims(str(tmp_path), "smoke")
+    assert open(path).read() == page
+
+
+@pytest.mark.parametrize("budget", ["cpu", "smoke"])
+def test_committed_claims_pages_are_what_the_code_generates_from_the_committed_results(budget):
+    root = os.path.join(ROOT, "reports", budget)
+    committed = os.path.join(root, "claims.md")
+    assert os.path.exists(committed), f"{committed} missing: run python -m docirl.pipeline index --budget {budget}"
+    assert open(committed).read() == claims.render(claims.all_claims(root, budget), budget), (
+        f"{committed} is stale: run python -m docirl.pipeline index --budget {budget}")
