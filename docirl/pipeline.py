@@ -332,6 +332,7 @@ def write_index(budget: str) -> str:
         if nb.endswith(".partial.ipynb"):
             continue
         lines.append(f"- [{os.path.basename(nb)}]({os.path.relpath(nb, reports)})")
+    staleness: dict = {}
     for kind in ("tables", "figures"):
         lines += ["", f"## {kind.capitalize()}", "",
                   "| output | budget | data source | seeds | hardware | date | commit | notebook | wall clock | "
@@ -345,7 +346,10 @@ def write_index(budget: str) -> str:
                       if notebook.startswith("reports/") else None)
             wall = m.get("wall_clock_s", NOT_RECORDED)
             wall = f"{wall:.0f} s" if isinstance(wall, (int, float)) else wall
-            stale = stale_reason(m, source) or "yes"
+            key = (m.get("commit"), source)  # one git diff per commit and notebook, not per output
+            if key not in staleness:
+                staleness[key] = stale_reason(m, source) or "yes"
+            stale = staleness[key]
             if m.get("data_source") == PAPER_SOURCE:  # the paper's numbers: neither our seeds nor our machine
                 m = {**m, "seeds": PUBLISHED, "hardware": PUBLISHED}
             lines.append(f"| [{name}]({os.path.relpath(first, reports)}) | {m['budget']} | {m['data_source']} | "

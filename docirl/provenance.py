@@ -14,7 +14,8 @@ import subprocess
 import time
 from typing import Iterable, Optional
 
-from docirl.reporting import REPO_ROOT
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+"""The repository (or unpacked tarball) this package runs from."""
 
 NOT_RECORDED = "not recorded"
 """What a field says when the run that wrote an output did not record it (older outputs, no git)."""
@@ -120,10 +121,9 @@ def stale_reason(meta: dict, notebook_source: Optional[str], root: str = REPO_RO
     if commit == NOT_RECORDED:
         return "unknown: commit not recorded"
     sha = commit.removesuffix("-dirty")
-    if _git("cat-file", "-e", f"{sha}^{{commit}}", root=root) is None:
+    if not _known_commit(sha, root):
         return f"unknown: commit {sha} not in this repository (or no git)"
-    paths = list(CODE_PATHS) + ([notebook_source] if notebook_source else [])
-    changed = _git("diff", "--name-only", sha, "--", *paths, root=root)
+    changed = _changed_since(sha, notebook_source, root)
     if changed is None:
         return f"unknown: git diff against {sha} failed"
     if changed:
@@ -131,3 +131,13 @@ def stale_reason(meta: dict, notebook_source: Optional[str], root: str = REPO_RO
         more = f" and {len(files) - 3} more" if len(files) > 3 else ""
         return f"stale: {', '.join(files[:3])}{more} changed since {sha}"
     return "unknown: rendered from uncommitted code" if commit.endswith("-dirty") else None
+
+
+def _known_commit(sha: str, root: str) -> bool:
+    return _git("cat-file", "-e", f"{sha}^{{commit}}", root=root) is not None
+
+
+def _changed_since(sha: str, notebook_source: Optional[str], root: str) -> Optional[str]:
+    """The code files (and ``notebook_source``) that differ between ``sha`` and the working tree."""
+    paths = list(CODE_PATHS) + ([notebook_source] if notebook_source else [])
+    return _git("diff", "--name-only", sha, "--", *paths, root=root)

@@ -1,6 +1,7 @@
 """The notebook pipeline: percent-source conversion, stripping, Make rules, the index, and the
 README / Makefile staying in step."""
 
+import glob
 import json
 import os
 import re
@@ -284,3 +285,10 @@ def test_readme_config_and_index_state_one_cpu_run_time():
     assert CPU_RUN_TIME in readme, "README must quote docirl.config.CPU_RUN_TIME"
     assert CPU_RUN_TIME in open(os.path.join(ROOT, "reports", "index-cpu.md")).read()
     assert not re.search(r"about (2\.5|two) hours", readme + open(os.path.join(ROOT, "docirl", "config.py")).read())
+
+
+@pytest.mark.parametrize("path", sorted(glob.glob(os.path.join(ROOT, "reports", "smoke", "notebooks", "*.ipynb"))))
+def test_committed_smoke_notebooks_carry_no_absolute_paths_or_warnings(path):
+    text = open(path).read()
+    for marker in (ROOT, "/work/", "/home/", "/tmp/", "Warning:"):
+        assert marker not in text, f"{path}: contains {marker!r}"
