@@ -12,7 +12,7 @@ VENV_STAMP := $(VENV)/.installed
 BUDGET ?= cpu
 DATASETS ?=
 DEVICE ?= cpu
-# where the job grid runs (docirl.parallel): reaches the notebooks' kernels through the environment;
+# where the job grid runs (docirl.experiments.parallel): reaches the notebooks' kernels through the environment;
 # results do not depend on it, so it is not part of the rules' file name
 BACKEND ?= $(or $(DOCIRL_BACKEND),$(if $(RAY_ADDRESS),ray,local))
 export DOCIRL_BACKEND := $(BACKEND)

@@ -27,7 +27,7 @@ from docirl.dynamics.analysis import heldout_metrics, sampling_throughput  # noq
 from docirl.dynamics.ddm import DDM, ddm_config_for  # noqa: E402
 from docirl.dynamics.ensemble import EnsembleDynamics, ensemble_config_for  # noqa: E402
 from docirl.dynamics.sampler import network_evaluations  # noqa: E402
-from docirl.reporting import REPO_ROOT, busy_cores, hardware_description  # noqa: E402
+from docirl.experiments.reporting import REPO_ROOT, busy_cores, hardware_description  # noqa: E402
 from docirl.utils import atomic_write_json  # noqa: E402
 
 

@@ -34,10 +34,10 @@ from docirl.config import get_budget
 from docirl.data.transitions import Transitions
 from docirl.envs import get_task, make_env
 from docirl.irl.batched import SeedBatchedIRL
-from docirl.irl.dynamics_cache import dynamics_factory
+from docirl.dynamics.store import dynamics_factory
 from docirl.irl.methods import build_learner, method_config
-from docirl.reporting import REPO_ROOT, busy_cores, hardware_description
-from docirl.runs import blind
+from docirl.experiments.reporting import REPO_ROOT, busy_cores, hardware_description
+from docirl.experiments.runs import blind
 from docirl.utils import atomic_write_json
 
 PHASES = ("time_rollout", "time_sac", "time_reward")

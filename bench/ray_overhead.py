@@ -7,10 +7,10 @@ Three measurements, each repeated (``--repeats``) with the two backends alternat
 
 1. starting and shutting down a local Ray instance (``ray.init(address="local")``, what
    ``run_jobs(backend="ray")`` does when no Ray is running and ``$RAY_ADDRESS`` is unset);
-2. a grid of trivial jobs (``dict(a=i)``) through ``docirl.parallel.run_jobs``: the local pool (one
+2. a grid of trivial jobs (``dict(a=i)``) through ``docirl.experiments.parallel.run_jobs``: the local pool (one
    worker process per core, started for the grid), Ray with the instance already running (the
    cluster case), and Ray starting its own local instance (the ``make paper BACKEND=ray`` case);
-3. the real smoke grid of ``docirl.runs.run_experiments`` (ML-IRL and CLARE on hopper-medium-v2, seed
+3. the real smoke grid of ``docirl.experiments.runs.run_experiments`` (ML-IRL and CLARE on hopper-medium-v2, seed
    0: one ensemble fit and two IRL runs at the smoke budget, into a fresh results directory each time),
    on each backend.
 
@@ -33,8 +33,8 @@ import time
 
 import torch
 
-from docirl.parallel import default_workers, run_jobs
-from docirl.reporting import busy_cores, hardware_description
+from docirl.experiments.parallel import default_workers, run_jobs
+from docirl.experiments.reporting import busy_cores, hardware_description
 from docirl.utils import atomic_write_json
 
 RUNS = [("mlirl", "hopper-medium-v2", 0), ("clare", "hopper-medium-v2", 0)]
@@ -64,7 +64,7 @@ def trivial_grid(n_jobs: int, mode: str) -> float:
         return _timed(lambda: run_jobs(dict, jobs, workers=default_workers(), progress=False, backend="local"))
     if mode == "ray-cold":
         return _timed(lambda: run_jobs(dict, jobs, progress=False, backend="ray"))
-    from docirl.parallel_ray import ray_session
+    from docirl.experiments.parallel_ray import ray_session
 
     with ray_session():
         run_jobs(dict, jobs[:1], progress=False, backend="ray")  # warm: the workers are up
@@ -73,7 +73,7 @@ def trivial_grid(n_jobs: int, mode: str) -> float:
 
 def smoke_grid(backend: str) -> tuple[float, dict]:
     """Seconds for the smoke grid ``RUNS`` on ``backend`` into a fresh results directory, and its summaries."""
-    from docirl.runs import run_experiments
+    from docirl.experiments.runs import run_experiments
 
     out = tempfile.mkdtemp(prefix=f"ray-overhead-{backend}-")
     try:

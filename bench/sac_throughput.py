@@ -34,7 +34,7 @@ from torch.utils.flop_counter import FlopCounterMode
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from docirl.rl.batched_sac import SeedBatchedSAC  # noqa: E402
 from docirl.rl.sac import SAC, SACConfig  # noqa: E402
-from docirl.reporting import busy_cores, cpu_model  # noqa: E402
+from docirl.experiments.reporting import busy_cores, cpu_model  # noqa: E402
 from docirl.utils import atomic_write_json  # noqa: E402
 
 OBS, ACT, BATCH, HIDDEN = 17, 6, 256, 256
@@ -378,7 +378,7 @@ def reading(r: dict) -> list[str]:
         "",
         f"Two threads: today's SAC runs {by[('SAC', 'fp32', 1, 2)]['updates_per_s_per_seed'] / base['updates_per_s_per_seed']:.2f}x "
         "its one-thread wall rate on two threads; with two cores, seed batching on one thread per "
-        "process and one process per core (docirl.parallel) uses both better.",
+        "process and one process per core (docirl.experiments.parallel) uses both better.",
         "",
     ]
     return out

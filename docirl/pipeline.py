@@ -25,7 +25,7 @@ import re
 import sys
 from dataclasses import dataclass
 
-from docirl.reporting import REPO_ROOT, hardware_description, read_meta
+from docirl.experiments.reporting import REPO_ROOT, hardware_description, read_meta
 from docirl.utils import atomic_path
 
 
@@ -343,7 +343,7 @@ def main(argv=None) -> None:
             sys.exit(f"docirl.pipeline {args.cmd}: {problem}")
     if args.cmd in ("makefile", "run"):
         datasets = args.datasets.split() or list(get_budget(args.budget).datasets)
-        from docirl.parallel import resolve_backend  # the notebooks' job grids read it: fail before any runs
+        from docirl.experiments.parallel import resolve_backend  # the notebooks' job grids read it: fail before any runs
 
         try:
             resolve_backend()

@@ -79,7 +79,7 @@ DIAGNOSTIC_PANELS = (
 def diagnostics_grid(curves: dict, datasets: Sequence[str], methods: Sequence[str]):
     """One row per dataset, one column per ``DIAGNOSTIC_PANELS`` entry: every seed as a thin line,
     the mean thick, a colour per method. ``curves[(dataset, method, column)] = (iterations [T],
-    values [S, T])`` (``docirl.irl.report.learning_curve``); empty entries are skipped. The ratio
+    values [S, T])`` (``docirl.experiments.report.learning_curve``); empty entries are skipped. The ratio
     panels have a dashed line at 1 (on-data level) and a log y axis."""
     import matplotlib.pyplot as plt
 

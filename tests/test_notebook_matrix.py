@@ -31,7 +31,7 @@ from unittest import mock
 
 import pytest
 
-from docirl import reporting
+from docirl.experiments import reporting
 from docirl.config import ALL_DATASETS, get_budget
 from docirl.envs import TASKS
 

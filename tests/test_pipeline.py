@@ -11,7 +11,8 @@ import nbformat
 import pandas as pd
 import pytest
 
-from docirl import pipeline, reporting
+from docirl import pipeline
+from docirl.experiments import reporting
 from docirl.config import ALL_DATASETS, BUDGETS, get_budget
 
 ROOT = reporting.REPO_ROOT

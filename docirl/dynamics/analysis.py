@@ -237,7 +237,7 @@ def prepare_models(dataset: str, budget: str, seed: int, kinds: Iterable[str], r
     from docirl.config import get_budget
     from docirl.data import load_dataset
     from docirl.data.registry import train_heldout_split
-    from docirl.irl.dynamics_cache import load_or_train_dynamics
+    from docirl.dynamics.store import load_or_train_dynamics
 
     b = get_budget(budget)
     data = load_dataset(dataset, budget=b.name, seed=0)

@@ -2,8 +2,9 @@
 
 * ``reward``: the reward net r(s, a; θ); ``penalty``: Eq. 8's δU + ηZ and the MOPO penalties;
 * ``rollout``: branched model rollouts and the model buffer; ``base``: the shared loop;
-* ``mlirl`` / ``clare``: the two learners; ``methods``: the named methods of Tables II-III;
-* ``dynamics_cache``: dynamics models trained once per (dataset, kind, seed).
+* ``mlirl`` / ``clare``: the two learners; ``methods``: the named methods of Tables II-III.
+
+The dynamics models they use are fitted once and cached by ``docirl.dynamics.store``.
 """
 
 from docirl.irl.clare import CLARE, CLAREConfig, clare_reward_loss, clare_weights

@@ -29,7 +29,8 @@ datasets = None               # the datasets of this run (used by global noteboo
 import numpy as np
 import pandas as pd
 
-from docirl import envs, plots, reporting
+from docirl import envs, plots
+from docirl.experiments import reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import behaviour_returns, source_label, state_statistics, summary

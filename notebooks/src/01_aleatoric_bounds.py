@@ -34,7 +34,8 @@ import pandas as pd
 import torch
 import matplotlib.pyplot as plt
 
-from docirl import plots, reporting
+from docirl import plots
+from docirl.experiments import reporting
 from docirl.config import get_budget
 from docirl.dynamics.score_sde import VESDE, VPSDE, SubVPSDE, forward_sde_moments, theorem_checks
 from docirl.dynamics.sampler import SamplerConfig, injected_noise_variance

@@ -32,16 +32,17 @@ import os
 import pandas as pd
 import matplotlib.pyplot as plt
 
-from docirl import plots, reporting
+from docirl import plots
+from docirl.experiments import reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
 from docirl.data.registry import train_heldout_split
 from docirl.dynamics.analysis import accuracy_vs_nfe, heldout_metrics, mean_pm_std
 from docirl.dynamics.sampler import SamplerConfig
-from docirl.irl.dynamics_cache import fit_cached_dynamics, load_or_train_dynamics
-from docirl.parallel import default_workers, run_jobs
-from docirl.runs import dynamics_dir
+from docirl.dynamics.store import fit_cached_dynamics, load_or_train_dynamics
+from docirl.experiments.parallel import default_workers, run_jobs
+from docirl.experiments.runs import dynamics_dir
 
 plots.set_style()
 cfg = get_budget(budget)

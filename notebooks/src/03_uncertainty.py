@@ -36,7 +36,8 @@ import numpy as np
 import pandas as pd
 import matplotlib.pyplot as plt
 
-from docirl import plots, reporting
+from docirl import plots
+from docirl.experiments import reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label

@@ -43,16 +43,17 @@ import numpy as np
 import pandas as pd
 import matplotlib.pyplot as plt
 
-from docirl import envs, plots, reporting
+from docirl import envs, plots
+from docirl.experiments import reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
 from docirl.data.registry import expert_demonstrations, parse_dataset_name
 from docirl.evaluate import random_policy_return
 from docirl.irl.statistics import aggregate_comparison, score_matrices, statistics_frame
-from docirl.irl.report import (TABLE2_METHODS, learned_vs_true_reward, learning_curve, paper_table2, per_seed_values,
+from docirl.experiments.report import (TABLE2_METHODS, learned_vs_true_reward, learning_curve, paper_table2, per_seed_values,
                                read_summary, results_table)
-from docirl.runs import run_experiments
+from docirl.experiments.runs import run_experiments
 
 plots.set_style()
 cfg = get_budget(budget)

@@ -28,13 +28,14 @@ workers = None                # parallel runs (None: one per CPU core, one on a 
 # %%
 import pandas as pd
 
-from docirl import plots, reporting
+from docirl import plots
+from docirl.experiments import reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
-from docirl.irl.report import PAPER_TABLE3, TABLE3_ROWS, per_seed_values, results_table
+from docirl.experiments.report import PAPER_TABLE3, TABLE3_ROWS, per_seed_values, results_table
 from docirl.irl.statistics import statistics_frame
-from docirl.runs import run_experiments
+from docirl.experiments.runs import run_experiments
 
 plots.set_style()
 cfg = get_budget(budget)

@@ -1,4 +1,4 @@
-"""Fixtures of the IRL tests (the helpers live in ``irl_helpers.py``, shared with tests/test_runs.py)."""
+"""Fixtures of the IRL tests (the helpers live in ``irl_helpers.py``, shared with tests/experiments/test_runs.py)."""
 
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ import pytest
 from docirl.irl.clare import CLAREConfig
 from docirl.irl.methods import ALIASES, METHODS, canonical_method, method_config
 from docirl.irl.mlirl import MLIRLConfig
-from docirl.runs import run_experiment
+from docirl.experiments.runs import run_experiment
 
 
 def test_names_aliases_and_unknown_names():
@@ -45,7 +45,7 @@ def test_ddm_methods_and_clare_variants():
     base, control = (method_config(m, "halfcheetah-medium-v2", "cpu") for m in ("mlirl", "mlirl+bc"))
     assert control.spec.model_kind == "ensemble" and control.learner.sac.bc_weight == 0.25
     assert replace(control.learner, sac=base.learner.sac) == base.learner
-    from docirl.irl.report import TABLE2_METHODS, TABLE3_ROWS
+    from docirl.experiments.report import TABLE2_METHODS, TABLE3_ROWS
     for labels in (TABLE2_METHODS, TABLE3_ROWS):  # every ML-IRL label with docirl's BC term says so
         for label, m in labels.items():  # (CLARE's BC term is CLARE's own)
             mc = method_config(m, "hopper-medium-v2", "cpu")

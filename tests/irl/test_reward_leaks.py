@@ -1,4 +1,4 @@
-"""The IRL learner never sees a reward it could learn from: not the dataset's (tests/test_runs.py,
+"""The IRL learner never sees a reward it could learn from: not the dataset's (tests/experiments/test_runs.py,
 every method), and not the environment's, which the runner reads for evaluation only.
 
 Here the real environment's reward is replaced by noise during a whole run, evaluations included:
@@ -19,7 +19,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from irl_helpers import DriftModel  # noqa: E402
 
 import docirl.evaluate  # noqa: E402
-from docirl.runs import run_dir, run_experiment  # noqa: E402
+from docirl.experiments.runs import run_dir, run_experiment  # noqa: E402
 
 DATASET = "hopper-medium-v2"
 KW = dict(progress=False, overrides={"iterations": 3}, eval_every=1, eval_episodes=1)

@@ -55,7 +55,7 @@ def test_committed_training_checkpoints_load_as_state_only():
     tensors, numbers, strings, lists and dicts: they resume without a migration."""
     import glob
 
-    from docirl.reporting import REPO_ROOT
+    from docirl.experiments.reporting import REPO_ROOT
     from docirl.utils import load_torch_state
 
     for path in sorted(glob.glob(os.path.join(REPO_ROOT, "behaviour_runs", "*", "checkpoint.pt"))):

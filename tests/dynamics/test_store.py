@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from docirl.data.transitions import Transitions
-from docirl.irl.dynamics_cache import load_or_train_dynamics
+from docirl.dynamics.store import load_or_train_dynamics
 
 TINY = {"members": 3, "elites": 2, "hidden": (8, 8), "weight_decays": (1e-5, 1e-5, 1e-5), "max_steps": 5}
 

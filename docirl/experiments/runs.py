@@ -1,6 +1,6 @@
 """Run one configured IRL experiment into its own directory, resumably.
 
-    python -m docirl.runs --method ours --dataset hopper-medium-v2 --budget cpu --seed 0
+    python -m docirl.experiments.runs --method ours --dataset hopper-medium-v2 --budget cpu --seed 0
 
 Layout (``out_dir`` is the results root, default ``results``)::
 
@@ -43,9 +43,9 @@ from docirl.data.transitions import Transitions
 from docirl.evaluate import evaluate_in_env, reward_correlation
 from docirl.irl.diagnostics import policy_diagnostics
 from docirl.irl.batched import SeedBatchedIRL
-from docirl.irl.dynamics_cache import fit_cached_dynamics, load_or_train_dynamics, set_aside
+from docirl.dynamics.store import fit_cached_dynamics, load_or_train_dynamics, set_aside
 from docirl.irl.methods import MethodConfig, build_learner, canonical_method, method_config
-from docirl.parallel import default_workers, resolve_backend, run_jobs
+from docirl.experiments.parallel import default_workers, resolve_backend, run_jobs
 from docirl.utils import (atomic_path, atomic_torch_save, atomic_write_json, directory_lock, load_torch_state,
                           read_json)
 
@@ -209,7 +209,7 @@ def _read_checkpoint(run: _Run) -> Optional[dict]:
     path = run.path(CHECKPOINT)
     if not os.path.exists(path):
         return None
-    return load_torch_state(path, "an IRL learner checkpoint (docirl.runs)", keys=("name", "iteration", "sac", "reward"))
+    return load_torch_state(path, "an IRL learner checkpoint (docirl.experiments.runs)", keys=("name", "iteration", "sac", "reward"))
 
 
 def _record_iteration(run: _Run, learner, row: dict, rows: list, diagnostics: bool, checkpoint: Optional[Any]) -> None:
@@ -317,7 +317,7 @@ def run_seed_batch(method: str, dataset: str, budget: str, seeds: Sequence[int],
     Each seed gets exactly the files ``run_experiment`` writes for it (run directory, config.json,
     metrics.csv, checkpoint.pt, reward.pt, policy.pt, summary.json; the same stale-config rules),
     so batched and single-seed runs resume each other; its numbers equal its single-seed run's up
-    to float rounding (``tests/test_batched_runs.py``). Every seed's run directory is locked for
+    to float rounding (``tests/experiments/test_batched_runs.py``). Every seed's run directory is locked for
     the whole call. Complete seeds are read back; one seed left runs as ``run_experiment``. Seeds
     whose checkpoints are at different iterations are lined up first: each lagging seed runs alone
     (``run_experiment``) up to the most advanced one's iteration, then all go on batched.
@@ -436,7 +436,7 @@ def _one_ray_session(backend: Optional[str]):
     """On the Ray backend, one Ray connection (or local instance) for both stages of a grid."""
     if resolve_backend(backend) != "ray":
         return nullcontext()
-    from docirl.parallel_ray import ray_session
+    from docirl.experiments.parallel_ray import ray_session
 
     return ray_session()
 
@@ -457,9 +457,9 @@ def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: 
 
     First the distinct dynamics models the runs need are fitted (in parallel, each once), then
     the runs themselves; complete runs are read back, not recomputed, and interrupted ones resume.
-    Each job uses one torch thread (``docirl.parallel``), so results do not depend on ``workers``
+    Each job uses one torch thread (``docirl.experiments.parallel``), so results do not depend on ``workers``
     (default: one per CPU core; one on a GPU) nor on ``backend`` (``local`` or ``ray``; default
-    ``docirl.parallel.resolve_backend``). ``batch_seeds``: the seeds of one (method, dataset) run as
+    ``docirl.experiments.parallel.resolve_backend``). ``batch_seeds``: the seeds of one (method, dataset) run as
     one job, ``run_seed_batch`` (their SAC updates batched; each seed's files and numbers, up to
     float rounding, those of its ``run_experiment``); ``False``, or a cell with one seed: one
     ``run_experiment`` job per seed. A run listed twice (also under an alias, e.g. ``ours`` and

@@ -1,4 +1,4 @@
-"""docirl.parallel_ray: the same jobs give the same results on Ray as in the local pool, a job whose
+"""docirl.experiments.parallel_ray: the same jobs give the same results on Ray as in the local pool, a job whose
 worker died is retried and resumes from its checkpoint, and an unreachable results directory is named.
 
 Every test here uses one local Ray instance started by the module fixture (2 CPUs, no dashboard)."""
@@ -14,10 +14,10 @@ import torch
 
 ray = pytest.importorskip("ray")  # pinned in requirements.txt: present under `make test`
 
-from docirl.parallel import run_jobs  # noqa: E402
-from docirl.parallel_ray import (  # noqa: E402
+from docirl.experiments.parallel import run_jobs  # noqa: E402
+from docirl.experiments.parallel_ray import (  # noqa: E402
     JobResources, check_shared_dir, results_roots, run_on_worker, write_token)
-from docirl.runs import run_dir, run_experiment, run_experiments  # noqa: E402
+from docirl.experiments.runs import run_dir, run_experiment, run_experiments  # noqa: E402
 
 DATASET = "hopper-medium-v2"
 RUNS = [("mlirl", DATASET, 0), ("clare", DATASET, 0)]

@@ -11,7 +11,7 @@ from typing import Any, Iterable, Optional
 
 from docirl.utils import atomic_path, atomic_write_json, read_json
 
-REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def cpu_model() -> str:

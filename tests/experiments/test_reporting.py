@@ -8,7 +8,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 
-from docirl import reporting  # noqa: E402
+from docirl.experiments import reporting  # noqa: E402
 
 
 def _meta():

@@ -1,6 +1,6 @@
-"""What every backend of ``docirl.parallel`` shares: the per-job torch thread count and the one
-progress bar over a grid of jobs (the local pool of ``docirl.parallel``, Ray in
-``docirl.parallel_ray``); a leaf module, so neither backend imports the other."""
+"""What every backend of ``docirl.experiments.parallel`` shares: the per-job torch thread count and the one
+progress bar over a grid of jobs (the local pool of ``docirl.experiments.parallel``, Ray in
+``docirl.experiments.parallel_ray``); a leaf module, so neither backend imports the other."""
 
 from __future__ import annotations
 

@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 import torch
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "irl"))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "irl"))
 from irl_helpers import DriftModel, tiny_ddm  # noqa: E402
 
 from docirl.data.transitions import Transitions  # noqa: E402
 from docirl.irl.clare import CLARE  # noqa: E402
-from docirl.irl.dynamics_cache import load_or_train_dynamics  # noqa: E402
+from docirl.dynamics.store import load_or_train_dynamics  # noqa: E402
 from docirl.irl.methods import METHODS, build_learner, method_config  # noqa: E402
 from docirl.irl.mlirl import MLIRL  # noqa: E402
-from docirl.runs import blind, run_dir, run_experiment, run_experiments  # noqa: E402
-import docirl.runs as runs_module  # noqa: E402
+from docirl.experiments.runs import blind, run_dir, run_experiment, run_experiments  # noqa: E402
+import docirl.experiments.runs as runs_module  # noqa: E402
 from docirl.utils import AlreadyRunningError, FileFormatError, directory_lock, lock_path  # noqa: E402
 
 DATASET = "hopper-medium-v2"

@@ -1,6 +1,6 @@
 """Collecting IRL runs into Table II / III, learning curves and reward scatters (notebooks 05-06).
 
-Reads only what ``docirl.runs.run_experiment`` wrote; evaluation-side code, so it may read true
+Reads only what ``docirl.experiments.runs.run_experiment`` wrote; evaluation-side code, so it may read true
 rewards (the learner never does).
 """
 
@@ -13,7 +13,7 @@ from typing import Iterable, Optional
 import numpy as np
 
 from docirl.irl.statistics import per_seed_frame
-from docirl.runs import SUMMARY, run_dir
+from docirl.experiments.runs import SUMMARY, run_dir
 from docirl.utils import load_torch_state, read_json
 
 # Table II of the paper (raw returns on D4RL), keyed by (level, task) then method.

@@ -1,4 +1,4 @@
-"""docirl.parallel: order, thread count, and errors that name the job, in this process and in workers;
+"""docirl.experiments.parallel: order, thread count, and errors that name the job, in this process and in workers;
 the backend choice, and that the local pool never imports Ray (the Ray backend: test_parallel_ray.py)."""
 
 import os
@@ -8,7 +8,7 @@ import sys
 import pytest
 import torch
 
-from docirl.parallel import GridProgress, default_workers, resolve_backend, run_jobs, torch_threads
+from docirl.experiments.parallel import GridProgress, default_workers, resolve_backend, run_jobs, torch_threads
 
 
 @pytest.mark.parametrize("workers", [1, 2])
@@ -56,8 +56,8 @@ def test_backend_selection(monkeypatch):
 def test_the_local_pool_never_imports_ray(tmp_path):
     """The default path (pool of two workers, and the runner and pipeline modules) leaves Ray unimported."""
     code = ("import sys\n"
-            "import docirl.runs, docirl.pipeline\n"
-            "from docirl.parallel import run_jobs\n"
+            "import docirl.experiments.runs, docirl.pipeline\n"
+            "from docirl.experiments.parallel import run_jobs\n"
             "assert run_jobs(dict, [{'a': 1}, {'a': 2}], workers=2, progress=False) == [{'a': 1}, {'a': 2}]\n"
             "print('ray' in sys.modules)\n")
     env = {k: v for k, v in os.environ.items() if k not in ("DOCIRL_BACKEND", "RAY_ADDRESS")}

@@ -10,7 +10,7 @@ Workers are started with ``spawn`` (forking a process that already runs torch th
 deadlock); ``fn`` must therefore be importable (a module-level function of a package).
 
 Backends: ``local`` (this process pool, the default) or ``ray`` (each job a Ray task on a local Ray
-instance or the cluster at ``$RAY_ADDRESS``; ``docirl.parallel_ray``). ``run_jobs(backend=None)``
+instance or the cluster at ``$RAY_ADDRESS``; ``docirl.experiments.parallel_ray``). ``run_jobs(backend=None)``
 takes ``$DOCIRL_BACKEND``, else ``ray`` when ``$RAY_ADDRESS`` is set, else ``local``; the local
 path never imports Ray.
 """
@@ -22,7 +22,7 @@ import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any, Callable, Optional, Sequence
 
-from docirl.job_grid import GridProgress, torch_threads  # noqa: F401 (also offered from here)
+from docirl.experiments.job_grid import GridProgress, torch_threads  # noqa: F401 (also offered from here)
 
 
 BACKENDS = ("local", "ray")
@@ -63,7 +63,7 @@ def run_jobs(fn: Callable[..., Any], jobs: Sequence[dict], workers: Optional[int
 
     ``backend``: ``local`` or ``ray`` (default ``resolve_backend()``). On Ray, ``workers`` is
     ignored (the cluster's resources decide how many jobs run at once), each job requests
-    ``resources`` (a ``docirl.parallel_ray.JobResources``; default ``JobResources.for_jobs``),
+    ``resources`` (a ``docirl.experiments.parallel_ray.JobResources``; default ``JobResources.for_jobs``),
     every job runs to its end before the failures are raised together, and ``results_dir`` (default:
     the jobs' ``out_dir`` / ``directory``) is checked to be the driver's, reachable from each worker.
     """
@@ -71,7 +71,7 @@ def run_jobs(fn: Callable[..., Any], jobs: Sequence[dict], workers: Optional[int
         raise ValueError(f"run_jobs: threads must be >= 1, got {threads}")
     jobs = list(jobs)
     if resolve_backend(backend) == "ray":
-        from docirl.parallel_ray import run_jobs_ray
+        from docirl.experiments.parallel_ray import run_jobs_ray
 
         return run_jobs_ray(fn, jobs, threads=threads, desc=desc, progress=progress, label=label,
                             resources=resources, results_dir=results_dir)

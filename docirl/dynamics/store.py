@@ -106,7 +106,7 @@ def load_or_train_dynamics(kind: str, data: Transitions, budget: "str | Budget",
 def fit_cached_dynamics(kind: str, dataset: str, budget: "str | Budget", seed: int, directory: str,
                         device: str = "cpu", overrides: dict | None = None, replace_stale: bool = False) -> str:
     """Make sure ``directory`` holds the ``kind`` model of registry dataset ``dataset`` (fit it if
-    not); returns ``directory``. The picklable job that ``docirl.parallel.run_jobs`` runs in a
+    not); returns ``directory``. The picklable job that ``docirl.experiments.parallel.run_jobs`` runs in a
     worker process: it loads the data itself and hands back only the path."""
     from docirl.data.registry import load_dataset
 

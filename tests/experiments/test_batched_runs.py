@@ -1,4 +1,4 @@
-"""``docirl.runs.run_seed_batch``: S seeds of one cell trained as one ``SeedBatchedIRL`` write, per
+"""``docirl.experiments.runs.run_seed_batch``: S seeds of one cell trained as one ``SeedBatchedIRL`` write, per
 seed, the files and numbers of that seed's ``run_experiment`` (up to float rounding), and the two
 resume each other; ``run_experiments(batch_seeds=True)`` submits one batched job per cell.
 
@@ -15,11 +15,11 @@ import sys
 import pytest
 import torch
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "irl"))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "irl"))
 from irl_helpers import DriftModel, tiny_ddm  # noqa: E402
 
-import docirl.runs as runs_module  # noqa: E402
-from docirl.runs import run_dir, run_experiment, run_experiments, run_seed_batch  # noqa: E402
+import docirl.experiments.runs as runs_module  # noqa: E402
+from docirl.experiments.runs import run_dir, run_experiment, run_experiments, run_seed_batch  # noqa: E402
 from docirl.utils import AlreadyRunningError, directory_lock  # noqa: E402
 
 DATASET = "hopper-medium-v2"

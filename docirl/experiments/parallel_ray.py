@@ -1,4 +1,4 @@
-"""The Ray backend of ``docirl.parallel.run_jobs``: every job a Ray task with a resource request.
+"""The Ray backend of ``docirl.experiments.parallel.run_jobs``: every job a Ray task with a resource request.
 
 ``run_jobs(fn, jobs, backend="ray")`` (or ``$DOCIRL_BACKEND=ray``, or ``$RAY_ADDRESS`` set) submits
 ``fn(**job)`` for each job as one Ray task. It uses the Ray this process is already connected to,
@@ -17,10 +17,10 @@ fails with an error naming the directory.
 
 A worker that dies (killed, out of memory, its node lost) is retried by Ray up to
 ``JobResources.max_retries`` times; jobs that checkpoint (IRL runs checkpoint every iteration,
-``docirl.runs.run_experiment``) resume from their checkpoint. A job that raises is not retried: the
+``docirl.experiments.runs.run_experiment``) resume from their checkpoint. A job that raises is not retried: the
 others run to their end, then ``run_jobs`` raises a ``RuntimeError`` naming every failed job.
 
-Importing this module imports Ray; ``docirl.parallel`` imports it only when the backend is ``ray``.
+Importing this module imports Ray; ``docirl.experiments.parallel`` imports it only when the backend is ``ray``.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from typing import Any, Callable, Iterator, Optional, Sequence
 
 import ray
 
-from docirl.job_grid import GridProgress, torch_threads
+from docirl.experiments.job_grid import GridProgress, torch_threads
 
 GPUS_ENV = "DOCIRL_RAY_GPUS"
 """GPUs each job requests when its ``device`` is CUDA (a fraction packs several jobs on one GPU)."""
