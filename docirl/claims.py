@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from typing import Iterable, Optional
 
 from docirl.data.registry import parse_dataset_name
-from docirl.irl.report import PAPER_TABLE2, PAPER_TABLE3
+from docirl.experiments.report import PAPER_TABLE2, PAPER_TABLE3
 from docirl.side_by_side import PAPER_TABLE3_LEVEL, PAPER_TABLE3_ROWS, method_of
 
 REPRODUCED = "reproduced"

@@ -25,7 +25,7 @@ import re
 import sys
 from dataclasses import dataclass
 
-from docirl.reporting import REPO_ROOT, hardware_description, read_meta
+from docirl.experiments.reporting import REPO_ROOT, hardware_description, read_meta
 from docirl.utils import atomic_path
 
 
@@ -215,7 +215,7 @@ def _is_cache_notice(output: dict, notebook: str) -> bool:
     """Whether ``output`` is a stderr stream of only ``StaleResultWarning`` notices (a cached result
     moved aside; about the machine's cache, not the results). They are printed here, for whoever
     runs ``make paper``, instead of being committed inside the notebook."""
-    from docirl.irl.dynamics_cache import StaleResultWarning
+    from docirl.dynamics.store import StaleResultWarning
 
     if output.get("output_type") != "stream" or output.get("name") != "stderr":
         return False
@@ -416,7 +416,7 @@ def main(argv=None) -> None:
             sys.exit(f"docirl.pipeline {args.cmd}: {problem}")
     if args.cmd in ("makefile", "run"):
         datasets = args.datasets.split() or list(get_budget(args.budget).datasets)
-        from docirl.parallel import resolve_backend  # the notebooks' job grids read it: fail before any runs
+        from docirl.experiments.parallel import resolve_backend  # the notebooks' job grids read it: fail before any runs
 
         try:
             resolve_backend()

@@ -1,5 +1,5 @@
 """Where an output came from: the git commit, the notebook, the wall-clock time and the command that
-regenerates it. ``docirl.reporting.save_table`` / ``save_figure`` add these fields to every
+regenerates it. ``docirl.experiments.reporting.save_table`` / ``save_figure`` add these fields to every
 ``.meta.json`` (``complete``); ``docirl.pipeline`` passes the notebook and the command to the
 notebook's kernel through the environment (``run_environment``) and reads them back for the index.
 

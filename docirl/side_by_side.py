@@ -2,7 +2,7 @@
 
 ``make paper``'s index step (``docirl.pipeline.write_index``) writes them from
 ``tables/table2-irl.csv`` / ``tables/table3-ablation.csv`` and the paper's numbers
-(``docirl.irl.report.PAPER_TABLE2`` / ``PAPER_TABLE3``), so they exist for every rendered budget
+(``docirl.experiments.report.PAPER_TABLE2`` / ``PAPER_TABLE3``), so they exist for every rendered budget
 without recomputing anything. The ``*-paper`` tables stay as extras.
 """
 
@@ -12,7 +12,7 @@ import os
 from typing import Optional
 
 from docirl.data.registry import parse_dataset_name
-from docirl.irl.report import PAPER_TABLE2, PAPER_TABLE3, TABLE2_METHODS, TABLE3_ROWS
+from docirl.experiments.report import PAPER_TABLE2, PAPER_TABLE3, TABLE2_METHODS, TABLE3_ROWS
 
 NOT_IN_PAPER = "—"
 """A cell of the paper's column where the paper has no such row or dataset."""
@@ -111,7 +111,7 @@ def write_side_by_side(report_root: str, budget: str) -> list[str]:
     tables there; a table that was not rendered is skipped. Returns the names written."""
     import pandas as pd
 
-    from docirl import reporting
+    from docirl.experiments import reporting
 
     written = []
     specs = (("table2-irl", "table2-vs-paper", table2_side_by_side, "Table II",

@@ -7,7 +7,8 @@ import os
 import pandas as pd
 import pytest
 
-from docirl import claims, reporting
+from docirl import claims
+from docirl.experiments import reporting
 from docirl.claims import NOT_CHECKED, NOT_REPRODUCED, NOT_RUN, REPRODUCED
 
 ROOT = reporting.REPO_ROOT

@@ -12,7 +12,8 @@ import nbformat
 import pandas as pd
 import pytest
 
-from docirl import pipeline, reporting
+from docirl import pipeline
+from docirl.experiments import reporting
 from docirl.config import ALL_DATASETS, BUDGETS, get_budget
 
 ROOT = reporting.REPO_ROOT
@@ -215,7 +216,7 @@ def test_make_paper_with_a_bad_budget_ends_with_the_reason_and_leaves_no_tmp():
 def test_strip_moves_stale_cache_notices_out_of_the_notebook(tmp_path, capsys):
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1")])
     notice = nbformat.v4.new_output("stream", name="stderr", text=(
-        "docirl/irl/dynamics_cache.py:107: StaleResultWarning: results/cpu/dynamics/x: holds a model fit on "
+        "docirl/dynamics/store.py:107: StaleResultWarning: results/cpu/dynamics/x: holds a model fit on "
         "other data; moved to results/cpu/dynamics/x.stale-1 and recomputing\n"))
     other = nbformat.v4.new_output("stream", name="stderr", text="a real problem\n")
     nb.cells[0].outputs = [notice, other]
