@@ -29,7 +29,7 @@ import torch
 from docirl.data.transitions import Transitions
 from docirl.dynamics.base import check_transitions
 from docirl.envs import termination_fn
-from docirl.irl.penalty import PenaltyConfig, penalty_terms, uncertainty_u
+from docirl.irl.penalty import PenaltyConfig, floored_penalized_reward, penalty_terms, tsr_z, uncertainty_u
 from docirl.irl.reward import RewardConfig, RewardNet, make_reward_optimizer
 from docirl.irl.rollout import ModelBuffer, branched_rollout
 from docirl.rl.sac import SAC, SACConfig
@@ -68,7 +68,7 @@ class ModelIRLConfig:
     uncertainty_batch: int = 8192
     """Rows per ``model.uncertainty`` call (memory bound)."""
     penalty_scale_rows: int = 10_000
-    """Offline rows used to compute ``u_scale`` when ``penalty.u_scale == 'data_mean'``."""
+    """Offline rows used to compute ``u_scale`` / ``z_scale`` when the penalty scales by the data mean."""
 
     def __post_init__(self) -> None:
         for name in ("iterations", "horizon", "rollout_batch", "model_buffer_iterations",
@@ -91,10 +91,11 @@ def _tensors(data: Transitions, device: torch.device) -> dict[str, torch.Tensor]
 
 
 def penalized_rewards(reward: RewardNet, obs: torch.Tensor, act: torch.Tensor,
-                      penalty: torch.Tensor) -> torch.Tensor:
-    """The SAC reward of Eq. 8: r_θ(s, a) - penalty ``[B]`` (penalty 0 for real transitions)."""
+                      penalty: torch.Tensor, floor: Optional[float] = None) -> torch.Tensor:
+    """The SAC reward of Eq. 8: r_θ(s, a) - penalty ``[B]`` (penalty 0 for real transitions),
+    lowered by the penalty to no less than ``floor`` (``PenaltyConfig.reward_floor``)."""
     with torch.no_grad():
-        return reward(obs, act) - penalty
+        return floored_penalized_reward(reward(obs, act), penalty, floor)
 
 
 class ModelBasedIRL:
@@ -122,6 +123,7 @@ class ModelBasedIRL:
         self.buffer = ModelBuffer(config.model_buffer_iterations)
         self.iteration = 0
         self.u_scale: Optional[float] = None
+        self.z_scale: Optional[float] = None
         self._unc_takes_generator = "generator" in inspect.signature(model.uncertainty).parameters
 
     # ------------------------------------------------------------------------------ helpers
@@ -147,17 +149,23 @@ class ModelBasedIRL:
         cfg = self.config.penalty
         if not cfg.active:
             return None
-        return lambda obs, act: penalty_terms(self.model_uncertainty(obs, act), cfg, self.u_scale)
+        return lambda obs, act: penalty_terms(self.model_uncertainty(obs, act), cfg, self.u_scale, self.z_scale)
 
     def _compute_u_scale(self) -> None:
+        """``u_scale`` / ``z_scale``: the means of U / Z on ``penalty_scale_rows`` offline rows (one
+        ``model.uncertainty`` call for both)."""
         cfg = self.config.penalty
-        if cfg.active and cfg.u_scale == "data_mean" and self.u_scale is None:
+        want_u = cfg.active and cfg.coef > 0 and cfg.u_scale == "data_mean" and self.u_scale is None
+        want_z = cfg.active and cfg.tsr_coef > 0 and cfg.z_scale == "data_mean" and self.z_scale is None
+        if want_u or want_z:
             n = len(self.data["observations"])
             idx = torch.randperm(n, generator=self.gen, device=self.gen.device)[:self.config.penalty_scale_rows]
             idx = idx.to(self.device)
-            u = uncertainty_u(self.model_uncertainty(self.data["observations"][idx],
-                                                     self.data["actions"][idx]), cfg)
-            self.u_scale = max(float(u.mean()), 1e-12)
+            unc = self.model_uncertainty(self.data["observations"][idx], self.data["actions"][idx])
+            if want_u:
+                self.u_scale = max(float(uncertainty_u(unc, cfg).mean()), 1e-12)
+            if want_z:
+                self.z_scale = max(float(tsr_z(unc, cfg).mean()), 1e-12)
 
     def start_states(self, n: int) -> torch.Tensor:
         """``n`` start states ``[n, obs_dim]`` drawn uniformly from the configured source."""
@@ -181,6 +189,13 @@ class ModelBasedIRL:
         self.buffer.add(batch)
         stats.update(penalty_mean=float(batch.penalty.mean()), penalty_max=float(batch.penalty.max()),
                      buffer_size=float(len(self.buffer)))
+        if self.config.penalty.active:  # survival-bias diagnostics, from the learned reward only
+            with torch.no_grad():
+                r = self.reward(batch.observations, batch.actions)  # [N]
+            stats.update(model_reward_mean=float(r.mean()),
+                         penalized_negative_fraction=float((r - batch.penalty < 0).float().mean()),
+                         penalized_reward_mean=float(floored_penalized_reward(
+                             r, batch.penalty, self.config.penalty.reward_floor).mean()))
         for k in ("u", "z"):
             if k in batch.extras:
                 stats[f"{k}_mean"] = float(batch.extras[k].mean())
@@ -195,7 +210,8 @@ class ModelBasedIRL:
         batch = {k: torch.cat([self.data[k][idx], getattr(model, k)]) for k in
                  ("observations", "actions", "next_observations", "terminals")}
         penalty = torch.cat([torch.zeros(n_real, device=self.device), model.penalty])  # [B]
-        batch["rewards"] = penalized_rewards(self.reward, batch["observations"], batch["actions"], penalty)
+        batch["rewards"] = penalized_rewards(self.reward, batch["observations"], batch["actions"], penalty,
+                                             self.config.penalty.reward_floor)
         return batch, penalty
 
     def sac_phase(self) -> dict[str, float]:
@@ -233,10 +249,13 @@ class ModelBasedIRL:
         metrics.update(self.reward_phase())
         t4 = time.perf_counter()
         metrics.update(time_prepare=t1 - t0, time_rollout=t2 - t1, time_sac=t3 - t2, time_reward=t4 - t3)
-        if self.u_scale is not None:
-            metrics["u_scale"] = self.u_scale
+        metrics.update(self.scale_metrics())
         self.iteration += 1
         return metrics
+
+    def scale_metrics(self) -> dict[str, float]:
+        """``u_scale`` / ``z_scale`` for the metrics row, where computed."""
+        return {k: v for k, v in (("u_scale", self.u_scale), ("z_scale", self.z_scale)) if v is not None}
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Deterministic action tanh(μ(s)) for a numpy observation (or batch) in [-1, 1]."""
@@ -254,6 +273,7 @@ class ModelBasedIRL:
         return {"name": self.name, "iteration": self.iteration, "sac": self.sac.state_dict(),
                 "reward": self.reward.state_dict(), "reward_opt": self.reward_opt.state_dict(),
                 "gen": self.gen.get_state(), "torch_rng": torch.get_rng_state(), "u_scale": self.u_scale,
+                "z_scale": self.z_scale,
                 "cuda_rng": torch.cuda.get_rng_state(self.device) if self.device.type == "cuda" else None,
                 "buffer": self.buffer.state_dict() if include_buffer else None, **self.extra_state()}
 
@@ -269,6 +289,7 @@ class ModelBasedIRL:
         if state.get("cuda_rng") is not None and self.device.type == "cuda":
             torch.cuda.set_rng_state(state["cuda_rng"], self.device)
         self.u_scale = state["u_scale"]
+        self.z_scale = state.get("z_scale")
         self.load_extra_state(state)
         if state.get("buffer") is not None:
             self.buffer.load_state_dict(state["buffer"], self.device)

@@ -114,8 +114,7 @@ class SeedBatchedIRL:
             t0 = time.perf_counter()
             row.update(L.reward_phase())
             row.update(time_sac=time_sac, time_reward=time.perf_counter() - t0)
-            if L.u_scale is not None:
-                row["u_scale"] = L.u_scale
+            row.update(L.scale_metrics())
             L.iteration += 1
             L.sac.num_updates = self.sac.num_updates
         self.iteration += 1

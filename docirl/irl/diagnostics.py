@@ -94,8 +94,8 @@ def policy_diagnostics(learner: Any, visited: Transitions, data_rows: int = 2000
             u_p, u_d = float(uncertainty_u(unc_p, cfg).mean()), float(uncertainty_u(unc_d, cfg).mean())
             out.update(diag_u_policy=u_p, diag_u_data=u_d, diag_u_ratio=u_p / max(u_d, 1e-12))
             if cfg is learner.config.penalty and cfg.active:
-                pen_p = float(penalty_terms(unc_p, cfg, learner.u_scale)["penalty"].mean())
-                pen_d = float(penalty_terms(unc_d, cfg, learner.u_scale)["penalty"].mean())
+                pen_p = float(penalty_terms(unc_p, cfg, learner.u_scale, learner.z_scale)["penalty"].mean())
+                pen_d = float(penalty_terms(unc_d, cfg, learner.u_scale, learner.z_scale)["penalty"].mean())
                 out.update(diag_penalty_policy=pen_p, diag_penalty_data=pen_d)
         slices = visited.episode_slices()
         lengths = [s.stop - s.start for s in slices]

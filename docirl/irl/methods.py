@@ -14,8 +14,13 @@ name                       learner  model     conservative terms
 
 ``<tsr>`` is ``stability`` (Z = 1 - exp(-Var[s']), the text's intent) or ``literal``
 (Z = exp(-Var[s']), Eq. 9 as printed). ``ours`` and ``clare+ddm+tsr`` are aliases of the
-``stability`` variants. The paper gives no δ, η: docirl uses δ = 1 on U divided by its mean on the
-offline data (unit-free) and η = 1. The DDM is Bayesian (epistemic term) with a few-step Euler
+``stability`` variants. The paper gives no δ, η; docirl's rule (``ddm_penalty_coefficients``):
+U and Z are each divided by their mean on the offline data (unit-free), and δ = η = ρ · c with c
+the reward's output bound (ML-IRL's clamp, 10) and ρ = ``PENALTY_SHARE`` = 0.1, so on data-like
+transitions each term costs on average a tenth of the reward bound (δ = 1 as before; before
+2026-12-16 Z was not rescaled and η = 1 made TSR about 0.01-0.04 per step, a near constant). On the
+terminating tasks every penalised method clips the penalised reward at 0 (``reward_floor``, the
+survival-bias guard of ``docirl.irl.penalty``). The DDM is Bayesian (epistemic term) with a few-step Euler
 sampler (speed, REFERENCES §3).
 
 **BC term (a docirl addition, not in the paper).** ML-IRL's SAC gets CLARE's behaviour-cloning
@@ -86,7 +91,9 @@ MLIRL_SETTINGS: dict[str, tuple[int, float, str, int]] = {
 DEFAULT_SETTING = (10, 1.0, "mopo_max_sigma", 1000)
 """Used where the public configs have none (Ant; the expert datasets fall back to the task's
 medium-expert settings when they exist)."""
-DDM_DELTA, DDM_ETA = 1.0, 1.0
+PENALTY_SHARE = 0.1
+"""ρ of the penalty rule: each of δ U / mean(U) and η Z / mean(Z) costs ρ · (reward bound) on
+average over the offline data (module docstring; δ = 1 as before at the default bound 10)."""
 DDM_BC_WEIGHT = CLAREConfig().sac.bc_weight
 """CLARE's BC weight (0.25), given to ML-IRL's SAC when the model is the DDM (see the module docstring)."""
 TSR_ORIENTATIONS = ("stability", "literal")
@@ -199,6 +206,20 @@ def reward_output(dataset: str) -> str:
     return "sigmoid" if dataset.split("-")[0] in TERMINATING_TASKS else "clamp"
 
 
+def ddm_penalty_coefficients(reward: RewardConfig, share: float = PENALTY_SHARE) -> tuple[float, float]:
+    """(δ, η) of Eq. 8 by docirl's rule: δ = η = ρ · c, c the reward's output bound
+    (``RewardConfig.clamp``), for U and Z each divided by its mean on the offline data."""
+    if share < 0:
+        raise ValueError(f"ddm_penalty_coefficients: share must be >= 0, got {share}")
+    return share * reward.clamp, share * reward.clamp
+
+
+def reward_floor(dataset: str) -> Optional[float]:
+    """0 on tasks that terminate (the penalty may not make a transition worth less than ending the
+    episode: ``docirl.irl.penalty``), None (Eq. 8 unclipped) otherwise."""
+    return 0.0 if dataset.split("-")[0] in TERMINATING_TASKS else None
+
+
 def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConfig:
     """The configs of method ``name`` on ``dataset`` at ``budget``."""
     spec, b = method_spec(name), get_budget(budget)
@@ -212,14 +233,17 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
     sac_common = dict(hidden=s["sac_hidden"], batch_size=s["sac_batch"])
     common = dict(iterations=iterations, horizon=s["horizon"], rollout_batch=s["rollout_batch"],
                   sac_updates_per_iteration=s["sac_updates"], uncertainty_kwargs=unc_kwargs)
+    floor = reward_floor(dataset)
     if spec.learner == "mlirl":
+        reward = RewardConfig(hidden=s["reward_hidden"], output=reward_output(dataset))
         if ddm:
-            penalty = PenaltyConfig(kind="ddm", coef=DDM_DELTA, tsr_coef=DDM_ETA if spec.tsr else 0.0,
-                                    tsr=spec.tsr or "stability", u_scale="data_mean")
+            delta, eta = ddm_penalty_coefficients(reward)
+            penalty = PenaltyConfig(kind="ddm", coef=delta, tsr_coef=eta if spec.tsr else 0.0,
+                                    tsr=spec.tsr or "stability", u_scale="data_mean",
+                                    z_scale="data_mean" if spec.tsr else "none", reward_floor=floor)
         else:
-            penalty = PenaltyConfig(kind=kind, coef=lam)
-        learner = MLIRLConfig(**common, penalty=penalty,
-                              reward=RewardConfig(hidden=s["reward_hidden"], output=reward_output(dataset)),
+            penalty = PenaltyConfig(kind=kind, coef=lam, reward_floor=floor)
+        learner = MLIRLConfig(**common, penalty=penalty, reward=reward,
                               sac=SACConfig(**sac_common, target_entropy_scale=0.5,
                                             bc_weight=DDM_BC_WEIGHT if ddm or spec.name == "mlirl+bc" else 0.0),
                               agent_trajectory_length=b.expert_trajectory_length)
@@ -227,7 +251,9 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
         base = CLAREConfig()
         penalty = PenaltyConfig(kind="none")
         if spec.tsr:
-            penalty = PenaltyConfig(kind="ddm", coef=0.0, tsr_coef=DDM_ETA, tsr=spec.tsr)
+            _, eta = ddm_penalty_coefficients(base.reward)
+            penalty = PenaltyConfig(kind="ddm", coef=0.0, tsr_coef=eta, tsr=spec.tsr, z_scale="data_mean",
+                                    reward_floor=floor)
         learner = CLAREConfig(
             **common, penalty=penalty,
             reward=replace(base.reward, hidden=s["reward_hidden"] * 2 if b.name == "smoke" else base.reward.hidden,

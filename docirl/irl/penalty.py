@@ -19,7 +19,16 @@ get penalty 0. Kinds:
 * ``none``: no penalty (CLARE's conservatism lives in its reward weights).
 
 Optionally U is divided by its mean over the offline data (``u_scale="data_mean"``), which makes
-δ unit-free; the scale is computed once per run and kept in the learner's state.
+δ unit-free, and likewise Z (``z_scale="data_mean"``, η unit-free); the scales are computed once
+per run and kept in the learner's state. With both, the mean penalty on the offline data is δ + η
+in units of the reward: ``docirl.irl.methods.ddm_penalty_coefficients`` sets them by that rule.
+
+**Survival bias.** On tasks that terminate, a model transition whose penalised reward r_θ - penalty
+is negative is worth less than ending the episode, so SAC learns to fall. ``reward_floor`` caps
+how far the penalty may lower a reward: r̃ = max(r_θ - penalty, min(r_θ, floor)) (Eq. 8 with the
+penalty clipped; ``None`` is Eq. 8 as printed). With floor 0 and a non-negative reward (the
+sigmoid output) no transition is worth less than terminating, and a reward already below the floor
+is left as it is (the penalty never raises a reward).
 """
 
 from __future__ import annotations
@@ -56,14 +65,20 @@ class PenaltyConfig:
     """Key of Var[s'] (the TSR input) in the uncertainty dict."""
     u_scale: str = "none"
     """``none`` or ``data_mean`` (U divided by its mean on the offline data, computed once)."""
+    z_scale: str = "none"
+    """``none`` or ``data_mean`` (Z divided by its mean on the offline data, computed once)."""
+    reward_floor: Optional[float] = None
+    """The penalty lowers no reward below this (None: unclipped, Eq. 8 as printed); 0 on
+    terminating tasks removes the survival bias (module docstring)."""
 
     def __post_init__(self) -> None:
         if self.kind not in PENALTY_KINDS:
             raise ValueError(f"PenaltyConfig.kind must be one of {PENALTY_KINDS}, got {self.kind!r}")
         if self.tsr not in TSR_KINDS:
             raise ValueError(f"PenaltyConfig.tsr must be one of {TSR_KINDS}, got {self.tsr!r}")
-        if self.u_scale not in ("none", "data_mean"):
-            raise ValueError(f"PenaltyConfig.u_scale must be 'none' or 'data_mean', got {self.u_scale!r}")
+        for name in ("u_scale", "z_scale"):
+            if getattr(self, name) not in ("none", "data_mean"):
+                raise ValueError(f"PenaltyConfig.{name} must be 'none' or 'data_mean', got {getattr(self, name)!r}")
         if self.coef < 0 or self.tsr_coef < 0:
             raise ValueError(f"PenaltyConfig: coef and tsr_coef must be >= 0, got {self.coef}, {self.tsr_coef}")
         if self.tsr_coef > 0 and self.kind != "ddm":
@@ -92,11 +107,24 @@ def uncertainty_u(unc: Mapping[str, torch.Tensor], config: PenaltyConfig) -> tor
     raise ValueError(f"uncertainty_u: penalty kind {config.kind!r} has no uncertainty term")
 
 
-def penalty_terms(unc: Mapping[str, torch.Tensor], config: PenaltyConfig,
-                  u_scale: Optional[float] = None) -> dict[str, torch.Tensor]:
-    """``{"u", "z", "penalty"}``, each ``[B]``: penalty = coef · u / u_scale + tsr_coef · Z.
+def tsr_z(unc: Mapping[str, torch.Tensor], config: PenaltyConfig) -> torch.Tensor:
+    """The (unscaled) TSR term Z ``[B]`` of Eq. 9 in the config's orientation."""
+    return tsr(_lookup(unc, (config.tsr_key,), "tsr").float(), config.tsr)
 
-    ``u_scale`` divides U (``None`` or 1: unscaled). ``z`` is Z (zeros without TSR).
+
+def _positive(value: Optional[float], name: str) -> float:
+    scale = 1.0 if value is None else float(value)
+    if scale <= 0:
+        raise ValueError(f"penalty_terms: {name} must be > 0, got {scale}")
+    return scale
+
+
+def penalty_terms(unc: Mapping[str, torch.Tensor], config: PenaltyConfig,
+                  u_scale: Optional[float] = None, z_scale: Optional[float] = None) -> dict[str, torch.Tensor]:
+    """``{"u", "z", "penalty"}``, each ``[B]``: penalty = coef · u / u_scale + tsr_coef · Z / z_scale.
+
+    ``u_scale`` / ``z_scale`` divide U / Z (``None`` or 1: unscaled). ``u`` and ``z`` are returned
+    unscaled (``z``: zeros without TSR).
     """
     if config.kind == "none":
         first = next(iter(unc.values()))
@@ -105,10 +133,15 @@ def penalty_terms(unc: Mapping[str, torch.Tensor], config: PenaltyConfig,
     u = uncertainty_u(unc, config)
     if torch.isnan(u).any():
         raise ValueError("penalty_terms: the model's uncertainty contains NaN")
-    scale = 1.0 if u_scale is None else float(u_scale)
-    if scale <= 0:
-        raise ValueError(f"penalty_terms: u_scale must be > 0, got {scale}")
-    z = torch.zeros_like(u)
-    if config.tsr_coef > 0:
-        z = tsr(_lookup(unc, (config.tsr_key,), "tsr").float(), config.tsr)
-    return {"u": u, "z": z, "penalty": config.coef * u / scale + config.tsr_coef * z}
+    su, sz = _positive(u_scale, "u_scale"), _positive(z_scale, "z_scale")
+    z = tsr_z(unc, config) if config.tsr_coef > 0 else torch.zeros_like(u)
+    return {"u": u, "z": z, "penalty": config.coef * u / su + config.tsr_coef * z / sz}
+
+
+def floored_penalized_reward(reward: torch.Tensor, penalty: torch.Tensor,
+                             floor: Optional[float]) -> torch.Tensor:
+    """r̃ = r - penalty, or with a floor max(r - penalty, min(r, floor)) ``[B]`` (module docstring)."""
+    out = reward - penalty
+    if floor is None:
+        return out
+    return torch.maximum(out, torch.clamp(reward, max=float(floor)))

@@ -4,9 +4,10 @@ import pytest
 import torch
 
 from docirl.irl.base import penalized_rewards
-from docirl.irl.methods import method_config
+from docirl.irl.methods import ddm_penalty_coefficients, method_config
 from docirl.irl.mlirl import MLIRL, MLIRLConfig
-from docirl.irl.penalty import PenaltyConfig, penalty_terms
+from docirl.irl.penalty import PenaltyConfig, floored_penalized_reward, penalty_terms
+from docirl.irl.reward import RewardConfig
 from docirl.rl.sac import SACConfig
 
 UNC = {"mopo_max_std": torch.tensor([0.1, 0.4]), "ensemble_var": torch.tensor([0.04, 0.25]),
@@ -83,3 +84,54 @@ def test_ours_uses_a_unit_free_ddm_penalty(hopper_data, hopper_expert, drift_mod
     u = drift_model.uncertainty(hopper_data.observations, hopper_data.actions)
     expect = float((u["aleatoric"] + u["epistemic"]).mean())
     assert math.isclose(learner.u_scale, expect, rel_tol=1e-5)
+
+    z = 1 - torch.exp(-u["tsr_var"])  # literal's complement: the literal Z is exp(-Var)
+    assert math.isclose(learner.z_scale, float((1 - z).mean()), rel_tol=1e-5)
+
+
+def test_z_scale_divides_the_tsr_term_only():
+    cfg = PenaltyConfig(kind="ddm", coef=2.0, tsr_coef=0.5, tsr="stability")
+    u = UNC["aleatoric"] + UNC["epistemic"]
+    out = penalty_terms(UNC, cfg, u_scale=4.0, z_scale=0.25)
+    torch.testing.assert_close(out["penalty"], 2.0 * u / 4.0 + 0.5 * (1 - torch.exp(-UNC["tsr_var"])) / 0.25)
+    torch.testing.assert_close(out["z"], 1 - torch.exp(-UNC["tsr_var"]))  # returned unscaled
+    with pytest.raises(ValueError, match="z_scale"):
+        penalty_terms(UNC, cfg, z_scale=0.0)
+    with pytest.raises(ValueError, match="z_scale"):
+        PenaltyConfig(kind="ddm", z_scale="data_median")
+
+
+def test_reward_floor_caps_the_penalty_and_never_raises_a_reward():
+    r, p = torch.tensor([5.0, 0.5, -1.0, 0.2]), torch.tensor([1.0, 2.0, 1.0, 0.0])
+    torch.testing.assert_close(floored_penalized_reward(r, p, None), r - p)
+    # 5 - 1 stays; 0.5 - 2 stops at the floor 0; -1 (already below) is left at -1, not lowered or raised
+    torch.testing.assert_close(floored_penalized_reward(r, p, 0.0), torch.tensor([4.0, 0.0, -1.0, 0.2]))
+
+
+def test_floor_reaches_the_sac_batch_and_the_survival_diagnostics(hopper_data, hopper_expert, drift_model):
+    cfg = MLIRLConfig(iterations=1, horizon=3, rollout_batch=20, sac_updates_per_iteration=1, real_ratio=0.25,
+                      sac=SACConfig(hidden=(16, 16), batch_size=16),
+                      penalty=PenaltyConfig(kind="ddm", coef=50.0, reward_floor=0.0),
+                      reward=RewardConfig(hidden=(16, 16), output="sigmoid"))
+    learner = MLIRL(hopper_data, hopper_expert, drift_model, "hopper", cfg, seed=0)
+    stats = learner.rollout_phase()
+    assert stats["penalized_negative_fraction"] > 0.5  # a huge δ: most model rewards would go negative
+    assert stats["model_reward_mean"] > 0 and stats["penalized_reward_mean"] >= 0.0  # sigmoid reward, floor 0
+    batch, penalty = learner.sac_batch()
+    r = learner.reward(batch["observations"], batch["actions"]).detach()
+    torch.testing.assert_close(batch["rewards"], torch.maximum(r - penalty, r.clamp(max=0.0)))
+    assert bool((batch["rewards"] >= 0).all())
+
+
+def test_penalty_rule_and_survival_guard_per_task():
+    for name in ("ours", "mlirl+ddm", "mlirl", "clare+ddm+tsr"):
+        hop = method_config(name, "hopper-medium-v2", "cpu").learner.penalty
+        cheetah = method_config(name, "halfcheetah-medium-v2", "cpu").learner.penalty
+        assert hop.reward_floor == 0.0 and cheetah.reward_floor is None, name
+    ours = method_config("ours", "hopper-medium-v2", "cpu").learner
+    delta, eta = ddm_penalty_coefficients(ours.reward)
+    assert (ours.penalty.coef, ours.penalty.tsr_coef) == (delta, eta) == (1.0, 1.0)
+    assert ours.penalty.u_scale == ours.penalty.z_scale == "data_mean"
+    assert ddm_penalty_coefficients(ours.reward, share=0.2) == (2.0, 2.0)
+    plain = method_config("mlirl+ddm", "hopper-medium-v2", "cpu").learner.penalty
+    assert plain.tsr_coef == 0.0 and plain.coef == delta  # the +TSR step of Table III adds η only

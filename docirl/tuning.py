@@ -1,0 +1,150 @@
+"""Tuning runs: hyperparameters are chosen on seeds that no reported number uses.
+
+The reported numbers use a budget's ``seeds`` and ``ablation_seeds`` (0-4). Tuning uses
+``TUNING_SEEDS`` (100+); ``check_tuning_seeds`` refuses any overlap, so a tuned value can never
+have been chosen on a reported run. Each tuning table (``<results>/<budget>/tuning/*.csv``) records
+the variants tried, their seeds and what the learner logged; what was chosen from it is written
+in the docstring of the value (e.g. ``docirl.irl.methods.PENALTY_SHARE``).
+
+``run_penalty_tuning`` runs one method under several penalty variants (``PENALTY_VARIANTS``: the
+penalty of Eq. 8 as docirl configured it before the survival-bias guard and the penalty rule,
+that plus the guard, and the current rule) on tuning seeds; each variant is an ordinary
+``run_experiment`` in its own results root ``<out>/<budget>/tuning/<variant>`` (resumable; the
+dynamics model is fitted once per seed in ``<out>`` and shared by all variants)::
+
+    python -m docirl.tuning --method ours --dataset hopper-medium-v2 --budget cpu --seeds 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from dataclasses import replace
+from typing import Callable, Iterable, Optional, Sequence
+
+import numpy as np
+import pandas as pd
+
+from docirl.config import Budget, get_budget
+from docirl.irl.methods import method_config
+from docirl.irl.penalty import PenaltyConfig
+from docirl.utils import atomic_path
+
+TUNING_SEEDS: tuple[int, ...] = (100, 101, 102)
+"""Seeds of tuning runs: disjoint from every budget's reported seeds."""
+
+
+def check_tuning_seeds(seeds: Iterable[int], budget: "str | Budget") -> tuple[int, ...]:
+    """``seeds`` as a tuple; ``ValueError`` naming the seeds when any is a reported seed of ``budget``."""
+    b, out = get_budget(budget), tuple(int(s) for s in seeds)
+    reported = set(b.seeds) | set(b.ablation_seeds)
+    clash = sorted(set(out) & reported)
+    if clash:
+        raise ValueError(f"tuning seeds {clash} are reported seeds of budget {b.name!r} ({sorted(reported)}); "
+                         f"tune on seeds such as {TUNING_SEEDS}")
+    if not out:
+        raise ValueError("check_tuning_seeds: no seeds given")
+    return out
+
+
+def _before(p: PenaltyConfig) -> PenaltyConfig:
+    """docirl's Eq. 8 penalty until 2026-12-15: δ = 1 on U / mean(U), η = 1 on unscaled Z, no floor."""
+    return replace(p, coef=1.0 if p.coef > 0 else 0.0, tsr_coef=1.0 if p.tsr_coef > 0 else 0.0,
+                   z_scale="none", reward_floor=None)
+
+
+def _before_with_floor(p: PenaltyConfig) -> PenaltyConfig:
+    return replace(_before(p), reward_floor=0.0)
+
+
+PENALTY_VARIANTS: dict[str, tuple[str, Callable[[PenaltyConfig], PenaltyConfig]]] = {
+    "before": ("δ = 1 on U/mean(U), η = 1 on unscaled Z, no reward floor (until 2026-12-15)", _before),
+    "before+floor": ("as 'before', penalised reward floored at 0 (survival-bias guard)", _before_with_floor),
+    "rule": ("the default: δ = η = ρ·c on U/mean(U) and Z/mean(Z), floor 0 on terminating tasks",
+             lambda p: p),
+}
+
+
+def penalty_variant(name: str, base: PenaltyConfig) -> PenaltyConfig:
+    """The penalty of variant ``name`` derived from the method's default ``base``."""
+    if name not in PENALTY_VARIANTS:
+        raise KeyError(f"unknown penalty variant {name!r}; expected one of {sorted(PENALTY_VARIANTS)}")
+    return PENALTY_VARIANTS[name][1](base)
+
+
+def summarise_run(variant: str, seed: int, rows: pd.DataFrame, summary: dict) -> dict:
+    """One tuning-table row from a run's metrics (``rows``) and summary: the final and peak
+    evaluation return, the final's share of the peak, the final episode length, and the learner's
+    own survival-bias statistics (share of model transitions whose penalised reward was negative,
+    mean penalised model reward) averaged over the run."""
+    evals = rows["eval_return_mean"].dropna() if "eval_return_mean" in rows else pd.Series(dtype=float)
+    peak = float(evals.max()) if len(evals) else float("nan")
+    final = float(summary["final_return_mean"])
+    out = {"variant": variant, "seed": int(seed), "final_return": final, "final_return_std":
+           float(summary["final_return_std"]), "peak_eval_return": peak,
+           "final_over_peak": final / peak if peak > 0 else float("nan"),
+           "final_length": float(summary.get("final_length_mean", float("nan")))}
+    for col in ("penalized_negative_fraction", "penalized_reward_mean", "model_reward_mean", "penalty_mean"):
+        out[f"{col}_run_mean"] = float(rows[col].mean()) if col in rows else float("nan")
+    return out
+
+
+def run_penalty_tuning(method: str, dataset: str, budget: "str | Budget", seeds: Sequence[int],
+                       variants: Sequence[str] = tuple(PENALTY_VARIANTS), out_dir: str = "results",
+                       device: str = "cpu", progress: bool = True,
+                       iterations: Optional[int] = None) -> pd.DataFrame:
+    """The tuning table of ``method`` on ``dataset``: one row per (variant, seed), written
+    atomically to ``<out_dir>/<budget>/tuning/penalty-<method>-<dataset>.csv``. ``iterations``
+    (tests) shortens every run."""
+    from docirl.runs import METRICS, blind, dynamics_job, run_dir, run_experiment
+    from docirl.data.registry import load_dataset
+    from docirl.irl.dynamics_cache import load_or_train_dynamics
+
+    b = get_budget(budget)
+    seeds = check_tuning_seeds(seeds, b)
+    for v in variants:
+        penalty_variant(v, PenaltyConfig())  # unknown names fail before any work
+    base = method_config(method, dataset, b).learner
+    data = load_dataset(dataset, budget=b.name, seed=0)
+    rows = []
+    for seed in seeds:
+        job = dynamics_job(method, dataset, b.name, seed, out_dir=out_dir, device=device)
+        model = load_or_train_dynamics(job["kind"], blind(data), b, seed, job["directory"], device,
+                                       job["overrides"], progress=progress)
+        for v in variants:
+            overrides = {"penalty": penalty_variant(v, base.penalty)}
+            if iterations is not None:
+                overrides["iterations"] = int(iterations)
+            root = os.path.join(out_dir, b.name, "tuning", v)
+            summary = run_experiment(method, dataset, b.name, seed, root, dynamics=model, device=device,
+                                     progress=progress, data=data, overrides=overrides)
+            metrics = pd.read_csv(os.path.join(run_dir(root, b.name, dataset, method, seed), METRICS))
+            rows.append(summarise_run(v, seed, metrics, summary))
+    table = pd.DataFrame(rows)
+    path = os.path.join(out_dir, b.name, "tuning", f"penalty-{method}-{dataset}.csv")
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with atomic_path(path) as tmp:
+        table.to_csv(tmp, index=False)
+    return table
+
+
+def main(argv=None) -> None:
+    import torch
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--method", default="ours")
+    p.add_argument("--dataset", default="hopper-medium-v2")
+    p.add_argument("--budget", default="cpu")
+    p.add_argument("--seeds", type=int, nargs="+", default=[TUNING_SEEDS[0]])
+    p.add_argument("--variants", nargs="+", default=list(PENALTY_VARIANTS))
+    p.add_argument("--out", default="results", help="results root")
+    p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    a = p.parse_args(argv)
+    torch.set_num_threads(a.threads)
+    table = run_penalty_tuning(a.method, a.dataset, a.budget, a.seeds, a.variants, a.out)
+    with pd.option_context("display.width", 200, "display.max_columns", 20):
+        print(table.to_string(index=False, float_format=lambda x: f"{x:.3g}" if np.isfinite(x) else "nan"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,48 @@
+"""Tuning runs never use a reported seed, and the tuning table says what each variant did."""
+
+import os
+
+import pandas as pd
+import pytest
+
+from docirl.config import get_budget
+from docirl.irl.methods import method_config
+from docirl.tuning import TUNING_SEEDS, check_tuning_seeds, penalty_variant, run_penalty_tuning
+
+
+def test_tuning_seeds_are_disjoint_from_every_budgets_reported_seeds():
+    for name in ("smoke", "cpu", "paper"):
+        b = get_budget(name)
+        assert not set(TUNING_SEEDS) & (set(b.seeds) | set(b.ablation_seeds))
+        assert check_tuning_seeds(TUNING_SEEDS, name) == TUNING_SEEDS
+    with pytest.raises(ValueError, match=r"\[0\].*reported seeds of budget 'cpu'"):
+        check_tuning_seeds([100, 0], "cpu")
+
+
+def test_penalty_variants_change_only_what_they_say():
+    base = method_config("ours", "hopper-medium-v2", "cpu").learner.penalty
+    before = penalty_variant("before", base)
+    assert (before.coef, before.tsr_coef, before.z_scale, before.reward_floor) == (1.0, 1.0, "none", None)
+    assert penalty_variant("before+floor", base).reward_floor == 0.0
+    assert penalty_variant("rule", base) == base
+    plain = method_config("mlirl+ddm", "hopper-medium-v2", "cpu").learner.penalty
+    assert penalty_variant("before", plain).tsr_coef == 0.0  # no TSR stays no TSR
+    with pytest.raises(KeyError, match="unknown penalty variant 'bogus'"):
+        penalty_variant("bogus", base)
+
+
+def test_run_penalty_tuning_writes_one_row_per_variant_and_seed(tmp_path, monkeypatch):
+    monkeypatch.setenv("DOCIRL_DATA", str(tmp_path / "data"))
+    table = run_penalty_tuning("ours", "hopper-medium-v2", "smoke", [100], ("before", "rule"),
+                               out_dir=str(tmp_path / "results"), progress=False, iterations=1)
+    assert list(table["variant"]) == ["before", "rule"] and set(table["seed"]) == {100}
+    written = pd.read_csv(tmp_path / "results" / "smoke" / "tuning" / "penalty-ours-hopper-medium-v2.csv")
+    pd.testing.assert_frame_equal(written, table, check_dtype=False)
+    # the variants ran with their own penalties: different mean penalties, same learned-reward scale
+    assert table["penalty_mean_run_mean"].nunique() == 2
+    assert (table["penalized_negative_fraction_run_mean"].between(0, 1)).all()
+    for v in ("before", "rule"):  # one results root per variant, the dynamics model shared
+        assert os.path.isdir(tmp_path / "results" / "smoke" / "tuning" / v)
+    assert len(os.listdir(tmp_path / "results" / "smoke" / "dynamics" / "hopper-medium-v2" / "ddm")) == 1
+    with pytest.raises(ValueError, match="reported seeds"):
+        run_penalty_tuning("ours", "hopper-medium-v2", "smoke", [0], out_dir=str(tmp_path / "r2"))
