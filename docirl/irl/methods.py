@@ -17,8 +17,8 @@ name                       learner  model     conservative terms
 ``stability`` variants. The paper gives no δ, η; docirl's rule (``ddm_penalty_coefficients``):
 U and Z are each divided by their mean on the offline data (unit-free), and δ = η = ρ · c with c
 the reward's output bound (ML-IRL's clamp, 10) and ρ = ``PENALTY_SHARE`` = 0.1, so on data-like
-transitions each term costs on average a tenth of the reward bound (δ = 1 as before; before
-2026-12-16 Z was not rescaled and η = 1 made TSR about 0.01-0.04 per step, a near constant). On the
+transitions each term costs on average a tenth of the reward bound (δ = 1 as before; until
+2026-12-15 Z was not rescaled and η = 1 made TSR about 0.01-0.04 per step, a near constant). On the
 terminating tasks every penalised method clips the penalised reward at 0 (``reward_floor``, the
 survival-bias guard of ``docirl.irl.penalty``). The DDM is Bayesian (epistemic term) with a few-step Euler
 sampler (speed, REFERENCES §3).
