@@ -7,7 +7,7 @@ import pytest
 
 from docirl.config import get_budget
 from docirl.irl.methods import method_config
-from docirl.tuning import TUNING_SEEDS, check_tuning_seeds, penalty_variant, run_penalty_tuning
+from docirl.experiments.tuning import TUNING_SEEDS, check_tuning_seeds, penalty_variant, run_penalty_tuning
 
 
 def test_tuning_seeds_are_disjoint_from_every_budgets_reported_seeds():

@@ -12,7 +12,7 @@ that plus the guard, and the current rule) on tuning seeds; each variant is an o
 ``run_experiment`` in its own results root ``<out>/<budget>/tuning/<variant>`` (resumable; the
 dynamics model is fitted once per seed in ``<out>`` and shared by all variants)::
 
-    python -m docirl.tuning --method ours --dataset hopper-medium-v2 --budget cpu --seeds 100
+    python -m docirl.experiments.tuning --method ours --dataset hopper-medium-v2 --budget cpu --seeds 100
 """
 
 from __future__ import annotations
@@ -96,9 +96,9 @@ def run_penalty_tuning(method: str, dataset: str, budget: "str | Budget", seeds:
     """The tuning table of ``method`` on ``dataset``: one row per (variant, seed), written
     atomically to ``<out_dir>/<budget>/tuning/penalty-<method>-<dataset>.csv``. ``iterations``
     (tests) shortens every run."""
-    from docirl.runs import METRICS, blind, dynamics_job, run_dir, run_experiment
+    from docirl.experiments.runs import METRICS, blind, dynamics_job, run_dir, run_experiment
     from docirl.data.registry import load_dataset
-    from docirl.irl.dynamics_cache import load_or_train_dynamics
+    from docirl.dynamics.store import load_or_train_dynamics
 
     b = get_budget(budget)
     seeds = check_tuning_seeds(seeds, b)
