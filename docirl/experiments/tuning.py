@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
-from dataclasses import replace
+from dataclasses import asdict, dataclass, replace
 from typing import Callable, Iterable, Optional, Sequence
 
 import numpy as np
@@ -45,6 +45,54 @@ def check_tuning_seeds(seeds: Iterable[int], budget: "str | Budget") -> tuple[in
     if not out:
         raise ValueError("check_tuning_seeds: no seeds given")
     return out
+
+
+@dataclass(frozen=True)
+class TunedValue:
+    """One value that was chosen by looking at results, and on which runs."""
+
+    name: str
+    """The setting (where it lives in the code)."""
+    value: str
+    """The value in use."""
+    chosen_on: str
+    """Datasets, budget and seeds of the runs it was chosen from."""
+    seeds: tuple[int, ...]
+    """The seeds of those runs."""
+    tuning_runs: str
+    """Where the runs are recorded (a docstring or a tuning table)."""
+
+    def follows_protocol(self, budget: "str | Budget" = "cpu") -> bool:
+        """Whether every seed it was chosen on is a tuning seed (none is reported at ``budget``)."""
+        b = get_budget(budget)
+        return bool(self.seeds) and not set(self.seeds) & (set(b.seeds) | set(b.ablation_seeds))
+
+
+TUNED_VALUES: tuple[TunedValue, ...] = (
+    TunedValue("SAC BC term of ML-IRL with the DDM (methods.DDM_BC_WEIGHT)", "0.25 (CLARE's weight)",
+               "halfcheetah-medium-v2, cpu, true returns of ours with and without it", (0, 1),
+               "docirl/irl/methods.py module docstring"),
+    TunedValue("non-negative reward output on terminating tasks (methods.reward_output)", "sigmoid",
+               "hopper-medium-v2, cpu, mlirl, clamp vs sigmoid", (0,), "methods.reward_output docstring"),
+    TunedValue("reward steps per iteration at cpu (ModelIRLConfig.reward_updates_per_iteration)", "1",
+               "halfcheetah-medium-v2, cpu, mlirl, 1 vs 10 steps", (0,), "docirl/irl/methods.py module docstring"),
+    TunedValue("δ of Eq. 8 (methods.PENALTY_SHARE ρ, δ = ρ·c)", "ρ = 0.1 (δ = 1)",
+               "halfcheetah-medium-v2, cpu, ours without BC, δ = 1 / 3 / 10", (0,),
+               "docirl/irl/methods.py module docstring; re-check: tuning table penalty-ours-hopper-medium-v2"),
+)
+"""Every value chosen from results so far. Those chosen on reported seeds break the protocol and
+are listed as such (``tuning_record``) until re-chosen on ``TUNING_SEEDS``."""
+
+
+def tuning_record(budget: "str | Budget" = "cpu") -> pd.DataFrame:
+    """``TUNED_VALUES`` as a table, with whether each follows the protocol at ``budget``."""
+    rows = []
+    for t in TUNED_VALUES:
+        row = asdict(t)
+        row["seeds"] = ", ".join(str(s) for s in t.seeds)
+        row["follows_protocol"] = "yes" if t.follows_protocol(budget) else "no: chosen on reported seeds"
+        rows.append(row)
+    return pd.DataFrame(rows)
 
 
 def _before(p: PenaltyConfig) -> PenaltyConfig:

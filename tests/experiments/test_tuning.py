@@ -7,7 +7,8 @@ import pytest
 
 from docirl.config import get_budget
 from docirl.irl.methods import method_config
-from docirl.experiments.tuning import TUNING_SEEDS, check_tuning_seeds, penalty_variant, run_penalty_tuning
+from docirl.experiments.tuning import (TUNED_VALUES, TUNING_SEEDS, TunedValue, check_tuning_seeds, penalty_variant,
+                                       run_penalty_tuning, tuning_record)
 
 
 def test_tuning_seeds_are_disjoint_from_every_budgets_reported_seeds():
@@ -46,3 +47,12 @@ def test_run_penalty_tuning_writes_one_row_per_variant_and_seed(tmp_path, monkey
     assert len(os.listdir(tmp_path / "results" / "smoke" / "dynamics" / "hopper-medium-v2" / "ddm")) == 1
     with pytest.raises(ValueError, match="reported seeds"):
         run_penalty_tuning("ours", "hopper-medium-v2", "smoke", [0], out_dir=str(tmp_path / "r2"))
+
+
+def test_tuning_record_flags_values_chosen_on_reported_seeds():
+    table = tuning_record("cpu")
+    assert len(table) == len(TUNED_VALUES)
+    assert set(table["follows_protocol"]) <= {"yes", "no: chosen on reported seeds"}
+    assert TunedValue("x", "1", "d", (100,), "t").follows_protocol("cpu")
+    assert not TunedValue("x", "1", "d", (100, 1), "t").follows_protocol("cpu")
+    assert not TunedValue("x", "1", "d", (), "t").follows_protocol("cpu")  # unknown seeds: not ok
