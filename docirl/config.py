@@ -1,14 +1,62 @@
-"""Budgets: the scale of everything, defined once (DESIGN.md "Budgets").
+"""Budgets: the scale of everything, defined once (the README's "Budgets" table).
 
 ``smoke`` is what tests and nbval run (seconds to a minute per notebook); ``cpu`` is the default
 of ``make paper``, sized for a 2-core laptop (about two hours in all); ``paper`` is the paper's
 scale, meant for a GPU. Each module turns a budget into its own config with a small function
-(e.g. ``docirl.dynamics.ddm_config_for(budget)``); the numbers that several modules share live here.
+(e.g. ``docirl.dynamics.ddm_config_for(budget)``) that reads the sizes from the budget's fields:
+no code branches on a budget's name.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Optional
+
+EXPERIMENTS = ("irl", "dynamics", "ablation")
+"""What a notebook runs, for its default datasets and seeds (``Budget.default_datasets``)."""
+
+
+@dataclass(frozen=True)
+class IRLSizes:
+    """The budget-dependent sizes of every IRL method's inner loop (``docirl.irl.methods``)."""
+
+    sac_updates: int
+    """SAC gradient steps per IRL iteration."""
+    sac_hidden: tuple[int, ...]
+    """Hidden widths of SAC's actor and critics."""
+    sac_batch: int
+    """SAC minibatch size."""
+    reward_hidden: tuple[int, ...]
+    """Hidden widths of ML-IRL's reward net."""
+    reward_batch: int
+    """CLARE's reward minibatch size."""
+    uncertainty_samples: tuple[int, int]
+    """(K posterior weight samples, M sampler runs) of the DDM's penalty U (Eq. 7)."""
+    weight_uncertainty_samples: tuple[int, int]
+    """(K, M) of the DDM's uncertainty in CLARE's data weights."""
+    rollout_transitions: int = 0
+    """Model transitions per iteration: ``rollout_transitions / horizon`` start states."""
+    rollout_round_up: bool = True
+    """Round that quotient up (else down, at least 1)."""
+    rollout_starts: Optional[int] = None
+    """Start states per iteration whatever the horizon (overrides ``rollout_transitions``)."""
+    horizon_cap: Optional[int] = None
+    """Longest model-rollout horizon (None: the method's own)."""
+    clare_reward_hidden: Optional[tuple[int, ...]] = None
+    """Hidden widths of CLARE's reward net (None: CLARE's own, ``CLAREConfig``)."""
+
+    def horizon(self, horizon: int) -> int:
+        """The rollout horizon used for a method whose own is ``horizon``."""
+        return horizon if self.horizon_cap is None else min(horizon, self.horizon_cap)
+
+    def rollout_batch(self, horizon: int) -> int:
+        """Start states of the model rollouts per iteration at rollout horizon ``horizon``."""
+        if self.rollout_starts is not None:
+            return self.rollout_starts
+        if self.rollout_round_up:
+            return math.ceil(self.rollout_transitions / horizon)
+        return max(1, self.rollout_transitions // horizon)
 
 
 @dataclass(frozen=True)
@@ -44,10 +92,44 @@ class Budget:
     """Datasets of the ablation (Table III; the paper: Ant / HalfCheetah / Walker2d medium-expert)."""
     ablation_seeds: tuple[int, ...] = (0,)
     """Seeds of the ablation runs."""
+    irl: Optional[IRLSizes] = None
+    """Sizes of the IRL methods' inner loops."""
+    ddm_hidden: int = 256
+    """Width of the DDM's residual denoiser (App. F: 256)."""
+    ddm_emb_dim: int = 64
+    """Width of the DDM's noise-level embedding."""
+    ddm_sampler_steps: int = 3
+    """Euler steps of the DDM's rollout sampler."""
+    score_sde_hidden: int = 256
+    """Width of the score-SDE models' network."""
+    score_sde_emb_dim: int = 64
+    """Width of their time embedding."""
+    score_sde_sampler_steps: int = 50
+    """Their reverse-SDE sampler steps."""
+    score_sde_eval_rows: int = 2_000
+    """Held-out rows of their evaluation during fitting."""
+    probe_rows: int = 2_000
+    """Inputs per probe of the uncertainty and TSR measurements (notebooks 03-04)."""
 
-    def table1_datasets(self) -> tuple[str, ...]:
-        """The datasets notebook 02 (Table I, Fig. 2, Fig. 3) runs on by default."""
-        return self.dynamics_datasets or self.datasets
+    def default_datasets(self, experiment: str = "irl") -> tuple[str, ...]:
+        """The datasets ``experiment`` (one of ``EXPERIMENTS``) runs on by default; the one place
+        this is decided (the notebooks' ``docirl.experiments.setup`` and ``make paper`` read it):
+        ``irl`` (notebooks 00, 03-05) ``datasets``; ``dynamics`` (notebook 02: Table I, Fig. 2,
+        Fig. 3) ``dynamics_datasets``, else ``datasets``; ``ablation`` (notebook 06)
+        ``ablation_datasets``."""
+        if experiment not in EXPERIMENTS:
+            raise KeyError(f"unknown experiment {experiment!r}; expected one of {EXPERIMENTS}")
+        if experiment == "dynamics":
+            return self.dynamics_datasets or self.datasets
+        if experiment == "ablation":
+            return self.ablation_datasets
+        return self.datasets
+
+    def default_seeds(self, experiment: str = "irl") -> tuple[int, ...]:
+        """The seeds ``experiment`` runs by default: ``ablation_seeds`` for the ablation, else ``seeds``."""
+        if experiment not in EXPERIMENTS:
+            raise KeyError(f"unknown experiment {experiment!r}; expected one of {EXPERIMENTS}")
+        return self.ablation_seeds if experiment == "ablation" else self.seeds
 
 
 ALL_DATASETS: tuple[str, ...] = tuple(
@@ -62,6 +144,11 @@ BUDGETS: dict[str, Budget] = {
         datasets=("hopper-medium-v2",), expert_trajectories=5, expert_trajectory_length=50,
         eval_episodes=2, dynamics_train_steps=200, irl_iterations=2, monte_carlo_paths=4_000,
         ablation_datasets=("hopper-medium-v2",), ablation_seeds=(0,),
+        irl=IRLSizes(sac_updates=8, sac_hidden=(32, 32), sac_batch=64, reward_hidden=(32, 32), reward_batch=128,
+                     uncertainty_samples=(2, 2), weight_uncertainty_samples=(2, 2), rollout_transitions=256,
+                     rollout_round_up=False, horizon_cap=5, clare_reward_hidden=(32, 32, 32, 32)),
+        ddm_hidden=64, ddm_emb_dim=32, score_sde_hidden=64, score_sde_emb_dim=32, score_sde_sampler_steps=20,
+        score_sde_eval_rows=500, probe_rows=300,
     ),
     "cpu": Budget(
         name="cpu", dataset_transitions=100_000, seeds=(0, 1),
@@ -69,6 +156,9 @@ BUDGETS: dict[str, Budget] = {
         expert_trajectory_length=200, eval_episodes=10, dynamics_train_steps=10_000,
         irl_iterations=100, ablation_datasets=("halfcheetah-medium-v2",), ablation_seeds=(0,),
         dynamics_datasets=("hopper-medium-v2", "halfcheetah-medium-v2", "walker2d-medium-v2", "ant-medium-v2"),
+        irl=IRLSizes(sac_updates=400, sac_hidden=(256, 256), sac_batch=256, reward_hidden=(256, 256),
+                     reward_batch=5000, uncertainty_samples=(2, 2), weight_uncertainty_samples=(8, 8),
+                     rollout_transitions=5_000),
     ),
     "paper": Budget(
         name="paper", dataset_transitions=1_000_000, seeds=(0, 1, 2, 3, 4),
@@ -76,6 +166,10 @@ BUDGETS: dict[str, Budget] = {
         eval_episodes=10, dynamics_train_steps=1_000_000, irl_iterations=1_000, monte_carlo_paths=200_000,
         ablation_datasets=("ant-medium-expert-v2", "halfcheetah-medium-expert-v2", "walker2d-medium-expert-v2"),
         ablation_seeds=(0, 1, 2, 3, 4),
+        irl=IRLSizes(sac_updates=1000, sac_hidden=(256, 256, 256), sac_batch=256, reward_hidden=(256, 256),
+                     reward_batch=5000, uncertainty_samples=(4, 4), weight_uncertainty_samples=(8, 8),
+                     rollout_starts=50_000),
+        ddm_sampler_steps=4,
     ),
 }
 

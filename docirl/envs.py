@@ -66,7 +66,7 @@ def make_env(name: str, **kwargs) -> gym.Env:
 
 
 def normalized_score(name: str, returns):
-    """D4RL normalised score 100·(R - min)/(max - min) (REFERENCES §5)."""
+    """D4RL normalised score 100·(R - min)/(max - min) (D4RL, Fu et al. 2020)."""
     spec = get_task(name)
     return 100.0 * (returns - spec.ref_min_score) / (spec.ref_max_score - spec.ref_min_score)
 

@@ -99,7 +99,7 @@ def is_default_selection(budget: str, datasets: list[str]) -> bool:
     """Whether ``datasets`` is the budget's own dataset list (what ``make paper`` selects by default)."""
     from docirl.config import get_budget
 
-    return list(datasets) == list(get_budget(budget).datasets)
+    return list(datasets) == list(get_budget(budget).default_datasets("irl"))
 
 
 def notebook_datasets(spec: NotebookSpec, budget: str, datasets: list[str]) -> list[str] | None:
@@ -118,7 +118,8 @@ def used_datasets(budget: str, datasets: list[str]) -> list[str]:
     out = list(datasets)
     if is_default_selection(budget, datasets):
         b = get_budget(budget)
-        out += [d for d in dict.fromkeys(b.table1_datasets() + b.ablation_datasets) if d not in out]
+        own = b.default_datasets("dynamics") + b.default_datasets("ablation")
+        out += [d for d in dict.fromkeys(own) if d not in out]
     return out
 
 

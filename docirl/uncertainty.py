@@ -1,11 +1,12 @@
-"""Model-agnostic uncertainty penalties: TSR (paper Eq. 9), delta U + eta Z (Eq. 8), MOPO heuristics.
+"""Model-agnostic uncertainty penalties: TSR (paper Eq. 9) and the MOPO heuristics; Eq. 8's
+delta U + eta Z is ``docirl.irl.penalty.penalty_terms``.
 
 Sign convention: every function here returns a *penalty* (larger = less trusted); the
 conservative Bellman target of Eq. 8 is
 
     Q(s, a) <- r(s, a; theta) + alpha H(pi(.|s)) - delta U(s, a) - eta Z(s, a) + gamma E[V(s')],
 
-i.e. ``reward - penalty(...)``. U = U_aleatoric + U_epistemic (Sec. III-B).
+i.e. ``reward - penalty``. U = U_aleatoric + U_epistemic (Sec. III-B).
 
 TSR. The paper writes Z(s, a) = exp(-Var[s'], s' ~ T_hat(s, a)) (Eq. 9) and subtracts eta Z.
 Taken literally (``tsr_literal``) that penalises the *most stable* transitions hardest (Z = 1 at
@@ -17,11 +18,10 @@ per-sample variance ``[B]`` (e.g. ``uncertainty(...)["tsr_var"]``, mean over sta
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
-
 import torch
 
 TSR_KINDS = ("stability", "literal")
+"""The two orientations of TSR: ``stability`` 1 - exp(-Var) (the text's intent) and ``literal`` exp(-Var)."""
 
 
 def _check_var(var: torch.Tensor, name: str = "var") -> torch.Tensor:
@@ -52,34 +52,9 @@ def tsr(var: torch.Tensor, kind: str = "stability") -> torch.Tensor:
     raise ValueError(f"tsr: kind must be one of {TSR_KINDS}, got {kind!r}")
 
 
-def penalty(terms: Mapping[str, torch.Tensor], delta: float = 1.0, eta: float = 0.0,
-            u_keys: Sequence[str] = ("aleatoric", "epistemic"), z_key: str = "tsr_var",
-            tsr_kind: str = "stability") -> torch.Tensor:
-    """delta U + eta Z ``[B]`` from named terms (the dict returned by ``model.uncertainty``).
-
-    U = sum of ``terms[k]`` for k in ``u_keys``; Z = ``tsr(terms[z_key], tsr_kind)`` (skipped
-    when eta = 0). Subtract the result from the reward (Eq. 8).
-    """
-    needed = list(u_keys) if delta != 0 else []
-    needed += [z_key] if eta != 0 else []
-    missing = [k for k in needed if k not in terms]
-    if missing:
-        raise KeyError(f"penalty: terms lacks {missing}; it has {sorted(terms)}")
-    if not needed:
-        first = next(iter(terms.values()))
-        return torch.zeros_like(torch.as_tensor(first, dtype=torch.float32))
-    total = 0.0
-    if delta != 0:
-        u = sum(_check_var(terms[k], f"terms[{k!r}]") for k in u_keys)
-        total = total + delta * u
-    if eta != 0:
-        total = total + eta * tsr(terms[z_key], tsr_kind)
-    return total
-
-
 def ensemble_heuristics(means: torch.Tensor, stds: torch.Tensor, unbiased: bool = False
                         ) -> dict[str, torch.Tensor]:
-    """MOPO-family penalties of a Gaussian ensemble (REFERENCES §1), each ``[B]``.
+    """MOPO-family penalties of a Gaussian ensemble (MOPO, Yu et al. 2020, as the public Offline ML-IRL code uses them), each ``[B]``.
 
     ``means``, ``stds``: member predictions ``[E, B, d]`` (in the units the penalty is wanted in).
 

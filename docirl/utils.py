@@ -54,6 +54,22 @@ def atomic_write_json(obj: Any, path: str) -> None:
             f.write("\n")
 
 
+def json_normalised(obj: Any) -> Any:
+    """``obj`` as it reads back from JSON (keys sorted, tuples as lists, other objects as ``str``): the
+    form in which configs are compared with the ones saved beside a result."""
+    return json.loads(json.dumps(obj, sort_keys=True, default=str))
+
+
+def mean_pm_std(values: Iterable[float], digits: int = 3, ddof: int = 0) -> str:
+    """'mean±std' of ``values`` (std with ``ddof``), or 'value (1 seed)' for a single one."""
+    import numpy as np
+
+    v = np.asarray(list(values), dtype=float)
+    if len(v) == 1:
+        return f"{v[0]:.{digits}f} (1 seed)"
+    return f"{v.mean():.{digits}f}±{v.std(ddof=ddof):.{digits}f}"
+
+
 def require_keys(obj: Any, keys: Iterable[str], origin: str, expected: str) -> None:
     """Raise ``FileFormatError`` naming ``origin`` unless ``obj`` is a mapping holding ``keys``."""
     keys = list(keys)

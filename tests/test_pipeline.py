@@ -106,10 +106,10 @@ def test_ablation_keeps_its_own_datasets_unless_the_user_selects_some():
     # so does Table I (notebook 02), which covers all four environments at cpu
     dynamics = pipeline._spec("02_dynamics_models")
     assert pipeline.notebook_datasets(dynamics, "cpu", list(cpu.datasets)) is None
-    assert {d.split("-")[0] for d in cpu.table1_datasets()} == {"hopper", "halfcheetah", "walker2d", "ant"}
+    assert {d.split("-")[0] for d in cpu.default_datasets("dynamics")} == {"hopper", "halfcheetah", "walker2d", "ant"}
     # a budget without its own Table I datasets (paper, smoke) runs Table I on its datasets
     for name in ("paper", "smoke"):
-        assert get_budget(name).table1_datasets() == get_budget(name).datasets
+        assert get_budget(name).default_datasets("dynamics") == get_budget(name).datasets
     # notebook 00 documents those datasets too; the per-dataset analyses stay on the selection
     rules = pipeline.makefile("cpu", list(cpu.datasets), "cpu").splitlines()[0]
     assert "reports/cpu/notebooks/00_datasets-walker2d-medium-v2.ipynb" in rules

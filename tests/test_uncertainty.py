@@ -1,11 +1,11 @@
-"""TSR (Eq. 9), the delta U + eta Z penalty (Eq. 8) and the ensemble heuristics."""
+"""TSR (Eq. 9) and the ensemble heuristics (Eq. 8's delta U + eta Z: tests/irl/test_penalty.py)."""
 
 import math
 
 import pytest
 import torch
 
-from docirl.uncertainty import ensemble_heuristics, penalty, tsr, tsr_literal, tsr_stability_penalty
+from docirl.uncertainty import ensemble_heuristics, tsr, tsr_literal, tsr_stability_penalty
 
 
 def test_tsr_orientation():
@@ -24,22 +24,6 @@ def test_tsr_orientation():
         tsr_literal(torch.tensor([float("nan")]))
     with pytest.raises(ValueError, match=">= 0"):
         tsr_stability_penalty(torch.tensor([-0.1]))
-
-
-def test_penalty_combines_named_terms():
-    terms = {"aleatoric": torch.tensor([0.1, 0.2]), "epistemic": torch.tensor([0.3, 0.0]),
-             "tsr_var": torch.tensor([0.0, 2.0])}
-    p = penalty(terms, delta=2.0, eta=0.5)
-    expected = 2.0 * torch.tensor([0.4, 0.2]) + 0.5 * (1 - torch.exp(-torch.tensor([0.0, 2.0])))
-    assert torch.allclose(p, expected)
-    assert torch.allclose(penalty(terms, delta=0.0, eta=1.0, tsr_kind="literal"), torch.exp(-terms["tsr_var"]))
-    assert torch.allclose(penalty(terms, delta=1.0, eta=0.0, u_keys=("epistemic",)), terms["epistemic"])
-    assert torch.equal(penalty(terms, delta=0.0, eta=0.0), torch.zeros(2))
-    with pytest.raises(KeyError, match="lacks"):
-        penalty({"aleatoric": torch.zeros(2)}, delta=1.0)
-    # the reward is lowered: more uncertain transitions end with a smaller penalised reward
-    r = torch.zeros(2)
-    assert (r - penalty(terms, 1.0, 0.0))[0] < (r - penalty(terms, 1.0, 0.0))[1]
 
 
 def test_ensemble_heuristics():

@@ -109,3 +109,18 @@ def test_a_directory_in_use_is_refused_and_a_stale_lock_taken_over(tmp_path):
         with directory_lock(run):
             raise RuntimeError("boom")
     assert not os.path.exists(lock_path(run))
+
+
+def test_mean_pm_std_formats_population_or_sample_std():
+    from docirl.utils import mean_pm_std
+
+    assert mean_pm_std([1.0, 3.0]) == "2.000±1.000"  # population std (ddof 0)
+    assert mean_pm_std([1.0, 3.0], digits=1, ddof=1) == "2.0±1.4"
+    assert mean_pm_std([2.5], digits=2) == "2.50 (1 seed)"
+
+
+def test_json_normalised_is_what_json_reads_back():
+    from docirl.utils import json_normalised
+
+    assert json_normalised({"b": (1, 2), "a": {"x": 1.5}}) == {"a": {"x": 1.5}, "b": [1, 2]}
+    assert json_normalised({"p": object}) == {"p": str(object)}

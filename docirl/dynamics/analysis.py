@@ -1,6 +1,6 @@
 """Measurements of dynamics models behind Table I, Fig. 2-3 and notebooks 02-04.
 
-Metric conventions (REFERENCES §3): every number scores ONE sampled next state per input
+Metric conventions (as the paper's Table I magnitudes suggest): every number scores ONE sampled next state per input
 (``n_average=1``; for the ensemble a random elite's Gaussian sample, for the DDM one sampler run)
 unless ``n_average`` says otherwise. RMSD is over raw (unnormalised) state entries; Pearson is over
 the flattened entries of s' and, because s' ≈ s inflates it, also over the flattened Δs = s' - s.
@@ -32,14 +32,6 @@ def heldout_metrics(model: Any, heldout: Transitions, rows: Optional[int] = None
     g = torch.Generator(device=model.device).manual_seed(seed)
     pred = model.sample(obs, act, n=n_average, generator=g).mean(dim=0)  # [B, d]
     return prediction_metrics(pred, obs, nxt)
-
-
-def mean_pm_std(values: Iterable[float], digits: int = 3) -> str:
-    """'mean±std' over seeds (population std; '±nan' never printed for one seed)."""
-    v = np.asarray(list(values), dtype=float)
-    if len(v) == 1:
-        return f"{v[0]:.{digits}f} (1 seed)"
-    return f"{v.mean():.{digits}f}±{v.std():.{digits}f}"
 
 
 @torch.no_grad()
@@ -225,27 +217,6 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
 
     a = np.asarray(a)
     return float("nan") if np.allclose(a, a.flat[0]) else float(spearmanr(a, b).statistic)
-
-
-def prepare_models(dataset: str, budget: str, seed: int, kinds: Iterable[str], results: str,
-                   device: str = "cpu"):
-    """(data, held-out split, {kind: model}) for the notebooks: the dataset, the held-out
-    trajectories of ``seed``'s split and the budget's cached (or freshly trained) models, from
-    ``results/<budget>/dynamics/<dataset>/<kind>/seed<k>/`` (shared with the IRL runs)."""
-    import os
-
-    from docirl.config import get_budget
-    from docirl.data import load_dataset
-    from docirl.data.registry import train_heldout_split
-    from docirl.dynamics.store import load_or_train_dynamics
-
-    b = get_budget(budget)
-    data = load_dataset(dataset, budget=b.name, seed=0)
-    _, heldout = train_heldout_split(data, b, seed)
-    models = {kind: load_or_train_dynamics(kind, data, b, seed,
-                                           os.path.join(results, b.name, "dynamics", dataset, kind, f"seed{seed}"),
-                                           device, progress=False) for kind in kinds}
-    return data, heldout, models
 
 
 def tsr_table(measured_by_sampler: dict[str, dict]):

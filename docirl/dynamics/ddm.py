@@ -50,7 +50,7 @@ class DDMConfig:
     rho: float = 7.0
     """EDM schedule curvature."""
     sampler: str = "euler"
-    """``euler`` or ``heun`` (Heun with <= 3 steps diverges, REFERENCES §3)."""
+    """``euler`` or ``heun`` (Heun with <= 3 steps diverges: ``docirl.dynamics.sampler``)."""
     sampler_steps: int = 4
     """Noise levels N of the sampler."""
     S_churn: float = 0.0
@@ -133,11 +133,11 @@ def ddm_config_for(budget: "str | Budget", **overrides: Any) -> DDMConfig:
     """
     b = get_budget(budget)
     steps = b.dynamics_train_steps
-    base = DDMConfig(hidden=64 if b.name == "smoke" else 256, emb_dim=32 if b.name == "smoke" else 64,
+    base = DDMConfig(hidden=b.ddm_hidden, emb_dim=b.ddm_emb_dim,
                      train_steps=steps, eval_every=max(1, steps // 20),
                      ema_decay=0.99 if steps < 5000 else 0.999,
                      # the paper's DDM has Bayesian layers (Sec. III-B); few-step Euler for speed
-                     bayesian=True, sampler="euler", sampler_steps=4 if b.name == "paper" else 3)
+                     bayesian=True, sampler="euler", sampler_steps=b.ddm_sampler_steps)
     return replace(base, **overrides)
 
 

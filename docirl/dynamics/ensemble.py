@@ -38,7 +38,7 @@ from docirl.uncertainty import ensemble_heuristics
 
 @dataclass(frozen=True)
 class EnsembleConfig:
-    """Hyper-parameters of the Gaussian ensemble (REFERENCES §1 defaults)."""
+    """Hyper-parameters of the Gaussian ensemble (defaults of the public Offline ML-IRL code, Zeng et al. 2023)."""
 
     members: int = 7
     """Ensemble size E."""

@@ -9,8 +9,9 @@ d = (x_hat - D(x_hat; t_hat)) / t_hat; x_{i+1} = x_hat + (t_{i+1} - t_hat) d; fo
 t_{i+1} != 0 the second-order correction x_{i+1} = x_hat + (t_{i+1} - t_hat)(d + d')/2 with
 d' = (x_{i+1} - D(x_{i+1}; t_{i+1})) / t_{i+1}. The last step (to t_N = 0) is always Euler.
 S_churn = 0 gives the deterministic ODE sampler (EDM Algorithm 1): the only randomness left is x_0.
-``euler`` skips every correction (N network evaluations instead of 2N - 1); REFERENCES §3 notes
-that Heun with N <= 3 diverges while Euler with N = 3-5 is close to 18-step Heun.
+``euler`` skips every correction (N network evaluations instead of 2N - 1). Heun with N <= 3
+diverges while Euler with N = 3-5 is close to 18-step Heun (notebook 02's accuracy-vs-NFE sweep,
+``ddm-nfe-<dataset>``, measures it).
 
 All randomness is pre-drawn as :class:`SamplerNoise` from an explicit generator, so the same noise
 can be reused across several weight draws of a Bayesian denoiser (common random numbers, Eq. 7).

@@ -38,7 +38,7 @@ class ScoreSDEConfig:
     """Hyper-parameters of the score-SDE dynamics model."""
 
     sde: str = "vp"
-    """Forward SDE: ``"ve"``, ``"vp"`` or ``"subvp"`` (REFERENCES §4 defaults below)."""
+    """Forward SDE: ``"ve"``, ``"vp"`` or ``"subvp"`` (defaults below from Song et al. 2021's score_sde code)."""
     sigma_min: float = 0.01
     """VE: smallest noise scale."""
     sigma_max: float = 50.0
@@ -118,9 +118,9 @@ def score_sde_config_for(budget: "str | Budget", **overrides) -> ScoreSDEConfig:
     b = get_budget(budget)
     steps = b.dynamics_train_steps
     base: dict[str, Any] = {"train_steps": steps, "eval_every": max(1, steps // 20),
-                            "ema_decay": 0.99 if steps < 5000 else 0.999}
-    if b.name == "smoke":
-        base.update(hidden=64, emb_dim=32, sampler_steps=20, eval_rows=500)
+                            "ema_decay": 0.99 if steps < 5000 else 0.999, "hidden": b.score_sde_hidden,
+                            "emb_dim": b.score_sde_emb_dim, "sampler_steps": b.score_sde_sampler_steps,
+                            "eval_rows": b.score_sde_eval_rows}
     return ScoreSDEConfig(**{**base, **overrides})
 
 

@@ -1,5 +1,8 @@
 """Dynamics models for IRL, trained once per (dataset, model kind, seed) and cached on disk.
 
+The store owns where a model lives, ``dynamics_dir``: ``<results>/<budget>/dynamics/<dataset>/<kind>/seed<k>/``
+(shared by the notebooks and the IRL runs, so nothing is fit twice), and the fit job,
+``fit_job`` (the arguments of ``fit_cached_dynamics``, run side by side by the job grid).
 ``load_or_train_dynamics(kind, data, budget, seed, directory, ...)`` loads the model saved in
 ``directory`` when its ``model.json`` exists with the same config, else fits one on a by-trajectory
 train / held-out split of ``data`` (``docirl.data.registry.train_heldout_split``) and saves it
@@ -9,16 +12,32 @@ model) plus ``fit_history.json``. A cached model with a different config is refu
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import asdict
 from typing import Any, Callable
 
 from docirl.config import Budget, get_budget
 from docirl.data.transitions import Transitions
-from docirl.utils import atomic_write_json, read_json
+from docirl.utils import atomic_write_json, json_normalised, read_json
 
 DYNAMICS_KINDS = ("ensemble", "ddm")
+
+
+def dynamics_dir(results: str, budget: "str | Budget", dataset: str, kind: str, seed: int) -> str:
+    """``<results>/<budget>/dynamics/<dataset>/<kind>/seed<k>``: the cached dynamics model."""
+    return os.path.join(results, get_budget(budget).name, "dynamics", dataset, kind, f"seed{seed}")
+
+
+def fit_job(kind: str, dataset: str, budget: "str | Budget", seed: int, results: str = "results",
+            device: str = "cpu", overrides: dict | None = None, replace_stale: bool = False,
+            variant: str | None = None) -> dict:
+    """The ``fit_cached_dynamics`` arguments that fit (or find) the ``kind`` model of ``dataset``
+    at ``budget`` with ``seed`` in its ``dynamics_dir``; ``variant`` names the directory of a
+    model with ``overrides`` kept beside the budget's own (default ``kind``)."""
+    name = get_budget(budget).name
+    return dict(kind=kind, dataset=dataset, budget=name, seed=int(seed),
+                directory=dynamics_dir(results, name, dataset, variant or kind, seed), device=device,
+                overrides=dict(overrides or {}), replace_stale=replace_stale)
 
 
 def dynamics_factory(kind: str) -> tuple[type, Callable[..., Any]]:
@@ -34,17 +53,13 @@ def dynamics_factory(kind: str) -> tuple[type, Callable[..., Any]]:
     raise KeyError(f"unknown dynamics kind {kind!r}; expected one of {DYNAMICS_KINDS}")
 
 
-def _normalise(obj: Any) -> Any:
-    return json.loads(json.dumps(obj, sort_keys=True, default=str))
-
-
 def _config_key(config: dict) -> Any:
     """A model config as compared with a cached one: ``precision`` at its default ``fp32`` left out,
     so models cached before the option existed (fp32 computes bit for bit as then) stay valid."""
     config = dict(config or {})
     if config.get("precision") == "fp32":
         del config["precision"]
-    return _normalise(config)
+    return json_normalised(config)
 
 
 def set_aside(directory: str, why: str) -> str:
@@ -114,3 +129,13 @@ def fit_cached_dynamics(kind: str, dataset: str, budget: "str | Budget", seed: i
     load_or_train_dynamics(kind, data, budget, seed, directory, device, overrides, progress=False,
                            replace_stale=replace_stale)
     return directory
+
+
+
+def cached_model(kind: str, dataset: str, data: Transitions, budget: "str | Budget", seed: int,
+                 results: str = "results", device: str = "cpu", overrides: dict | None = None,
+                 variant: str | None = None):
+    """The ``kind`` model of registry dataset ``dataset`` (its data ``data``) from its ``dynamics_dir``
+    (``variant``: as in ``fit_job``), fit there first when it is not cached yet."""
+    return load_or_train_dynamics(kind, data, budget, seed, dynamics_dir(results, budget, dataset, variant or kind, seed),
+                                  device, overrides, progress=False)

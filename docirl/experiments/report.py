@@ -14,7 +14,7 @@ import numpy as np
 
 from docirl.irl.statistics import per_seed_frame
 from docirl.experiments.runs import SUMMARY, run_dir
-from docirl.utils import load_torch_state, read_json
+from docirl.utils import load_torch_state, mean_pm_std, read_json
 
 # Table II of the paper (raw returns on D4RL), keyed by (level, task) then method.
 PAPER_TABLE2 = {
@@ -82,12 +82,10 @@ def read_summary(results: str, budget: str, dataset: str, method: str, seed: int
 
 def cell(values: Iterable[float], digits: int = 1) -> str:
     """'mean±std (n seeds)', std the sample std (ddof = 1), or 'not run' when there are no values."""
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    v = [x for x in values if x is not None and np.isfinite(x)]
     if len(v) == 0:
         return "not run"
-    if len(v) == 1:
-        return f"{v[0]:.{digits}f} (1 seed)"
-    return f"{v.mean():.{digits}f}±{v.std(ddof=1):.{digits}f} ({len(v)} seeds)"
+    return mean_pm_std(v, digits, ddof=1) + ("" if len(v) == 1 else f" ({len(v)} seeds)")
 
 
 def results_table(results: str, budget: str, datasets: Iterable[str], methods: dict[str, str],

@@ -43,11 +43,11 @@ from docirl.data.transitions import Transitions
 from docirl.evaluate import evaluate_in_env, reward_correlation
 from docirl.irl.diagnostics import policy_diagnostics
 from docirl.irl.batched import SeedBatchedIRL
-from docirl.dynamics.store import fit_cached_dynamics, load_or_train_dynamics, set_aside
+from docirl.dynamics.store import dynamics_dir, fit_cached_dynamics, fit_job, load_or_train_dynamics, set_aside
 from docirl.irl.methods import MethodConfig, build_learner, canonical_method, method_config
 from docirl.experiments.parallel import default_workers, resolve_backend, run_jobs
-from docirl.utils import (atomic_path, atomic_torch_save, atomic_write_json, directory_lock, load_torch_state,
-                          read_json)
+from docirl.utils import (atomic_path, atomic_torch_save, atomic_write_json, directory_lock, json_normalised,
+                          load_torch_state, read_json)
 
 CONFIG, METRICS, SUMMARY, CHECKPOINT = "config.json", "metrics.csv", "summary.json", "checkpoint.pt"
 
@@ -57,20 +57,11 @@ def run_dir(out_dir: str, budget: str, dataset: str, method: str, seed: int) -> 
     return os.path.join(out_dir, budget, "irl", dataset, canonical_method(method), f"seed{seed}")
 
 
-def dynamics_dir(out_dir: str, budget: str, dataset: str, kind: str, seed: int) -> str:
-    """``<out_dir>/<budget>/dynamics/<dataset>/<kind>/seed<k>``: the cached dynamics model."""
-    return os.path.join(out_dir, budget, "dynamics", dataset, kind, f"seed{seed}")
-
-
 def blind(data: Transitions) -> Transitions:
     """A copy of ``data`` whose ``rewards`` are NaN: what the IRL learner is given."""
     return Transitions(data.observations.copy(), data.actions.copy(), data.next_observations.copy(),
                        np.full(len(data), np.nan, np.float32), data.terminals.copy(), data.timeouts.copy(),
                        meta={**data.meta, "rewards": "removed (NaN): the IRL learner never sees them"})
-
-
-def _normalise(obj: Any) -> Any:
-    return json.loads(json.dumps(obj, sort_keys=True, default=str))
 
 
 def _read_rows(path: str, up_to: int) -> list[dict[str, float]]:
@@ -166,7 +157,7 @@ def _open_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str, dyn
     task = data.meta.get("task") or dataset.split("-")[0]
     directory = run_dir(out_dir, b.name, dataset, name, seed)
     every = eval_every or max(1, cfg.iterations // 10)
-    config = _normalise({
+    config = json_normalised({
         "method": name, "dataset": dataset, "task": task, "budget": b.name,
         "seed": seed, "method_config": mc.to_dict(), "eval_every": every,
         "eval_episodes": eval_episodes or min(5, b.eval_episodes), "final_eval_episodes": b.eval_episodes,
@@ -426,10 +417,7 @@ def dynamics_job(method: str, dataset: str, budget: str, seed: int, out_dir: str
                  device: str = "cpu", replace_stale: bool = False) -> dict:
     """The ``fit_cached_dynamics`` job that fits the model ``run_experiment`` of ``method`` will load."""
     mc = method_config(method, dataset, budget)
-    kind = mc.spec.model_kind
-    return dict(kind=kind, dataset=dataset, budget=get_budget(budget).name, seed=int(seed),
-                directory=dynamics_dir(out_dir, get_budget(budget).name, dataset, kind, seed), device=device,
-                overrides=dict(mc.dynamics_overrides), replace_stale=replace_stale)
+    return fit_job(mc.spec.model_kind, dataset, budget, seed, out_dir, device, mc.dynamics_overrides, replace_stale)
 
 
 def _one_ray_session(backend: Optional[str]):

@@ -1,6 +1,6 @@
 """The loop shared by offline ML-IRL and CLARE: rollouts, SAC in the model, reward updates.
 
-One iteration (REFERENCES §1, paper Sec. III-C):
+One iteration (Offline ML-IRL, Zeng et al. 2023; paper Sec. III-C):
 
 (a) branched rollouts of horizon h from start states with the stochastic policy in the frozen
     dynamics model, each transition carrying its conservative penalty (Eq. 8), into a model buffer

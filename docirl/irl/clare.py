@@ -1,4 +1,4 @@
-"""CLARE (Yue et al., ICLR 2023): conservative model-based reward learning (REFERENCES §2).
+"""CLARE (Yue et al., ICLR 2023): conservative model-based reward learning.
 
 Data D = D_E ∪ D_B (expert demonstrations and the "diverse" offline data). Once per run, every
 tuple of D gets an uncertainty u (ensemble: max_k ||σ_k(s, a)||_2; with a DDM: U = U_al + U_ep),
@@ -51,7 +51,7 @@ from docirl.rl.sac import SACConfig
 
 @dataclass(frozen=True)
 class CLAREConfig(ModelIRLConfig):
-    """CLARE (defaults from REFERENCES §2)."""
+    """CLARE (defaults from CLARE's paper and public code)."""
 
     iterations: int = 10
     """Rounds of the loop (rollouts + ``sac_updates_per_iteration`` SAC updates each); they are split

@@ -16,7 +16,7 @@ name                       learner  model     conservative terms
 (Z = exp(-Var[s']), Eq. 9 as printed). ``ours`` and ``clare+ddm+tsr`` are aliases of the
 ``stability`` variants. The paper gives no δ, η: docirl uses δ = 1 on U divided by its mean on the
 offline data (unit-free) and η = 1. The DDM is Bayesian (epistemic term) with a few-step Euler
-sampler (speed, REFERENCES §3).
+sampler (speed, ``docirl.dynamics.sampler``).
 
 **BC term (a docirl addition, not in the paper).** ML-IRL's SAC gets CLARE's behaviour-cloning
 term (weight ``DDM_BC_WEIGHT`` = 0.25 on -log π(a_E|s_E) of expert pairs) whenever its model is
@@ -62,7 +62,6 @@ policy collapsed to about -220 (random: about -280).
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Optional
 
@@ -73,8 +72,9 @@ from docirl.irl.mlirl import MLIRL, MLIRLConfig
 from docirl.irl.penalty import PenaltyConfig
 from docirl.irl.reward import RewardConfig
 from docirl.rl.sac import SACConfig
+from docirl.uncertainty import TSR_KINDS
 
-# dataset -> (horizon h, penalty coefficient λ, penalty kind, iterations at paper scale); REFERENCES §1
+# dataset -> (horizon h, penalty coefficient λ, penalty kind, iterations at paper scale): the public Offline ML-IRL configs
 MLIRL_SETTINGS: dict[str, tuple[int, float, str, int]] = {
     "halfcheetah-medium-expert-v2": (5, 4.56, "mopo_max_sigma", 1000),
     "halfcheetah-medium-v2": (6, 5.92, "ensemble_var", 1000),
@@ -89,7 +89,6 @@ medium-expert settings when they exist)."""
 DDM_DELTA, DDM_ETA = 1.0, 1.0
 DDM_BC_WEIGHT = CLAREConfig().sac.bc_weight
 """CLARE's BC weight (0.25), given to ML-IRL's SAC when the model is the DDM (see the module docstring)."""
-TSR_ORIENTATIONS = ("stability", "literal")
 
 
 @dataclass(frozen=True)
@@ -117,7 +116,7 @@ def _specs() -> dict[str, MethodSpec]:
         "mlirl+ddm": MethodSpec("mlirl+ddm", "mlirl", "ddm", None, "Offline ML-IRL + DDM (δU) + BC"),
         "clare+ddm": MethodSpec("clare+ddm", "clare", "ddm", None, "CLARE + DDM (weights from U)"),
     }
-    for o in TSR_ORIENTATIONS:
+    for o in TSR_KINDS:
         out[f"ours-{o}"] = MethodSpec(f"ours-{o}", "mlirl", "ddm", o, f"Ours: ML-IRL + DDM + U + TSR ({o}) + BC")
         out[f"clare+ddm+tsr-{o}"] = MethodSpec(f"clare+ddm+tsr-{o}", "clare", "ddm", o,
                                                f"CLARE + DDM + TSR ({o})")
@@ -141,7 +140,7 @@ def method_spec(name: str) -> MethodSpec:
 
 
 def mlirl_setting(dataset: str) -> tuple[int, float, str, int]:
-    """(h, λ, penalty kind, paper iterations) of ``dataset`` (REFERENCES §1, else a fallback)."""
+    """(h, λ, penalty kind, paper iterations) of ``dataset`` (the public Offline ML-IRL configs, else a fallback)."""
     if dataset in MLIRL_SETTINGS:
         return MLIRL_SETTINGS[dataset]
     task = dataset.split("-")[0]
@@ -170,18 +169,14 @@ class MethodConfig:
 
 
 def _scale(b: Budget, horizon: int) -> dict[str, Any]:
-    """Budget-dependent sizes shared by every method."""
-    if b.name == "smoke":
-        h = min(horizon, 5)
-        return dict(horizon=h, rollout_batch=max(1, 256 // h), sac_updates=8, sac_hidden=(32, 32), sac_batch=64,
-                    reward_hidden=(32, 32), reward_batch=128, unc=dict(K=2, M=2), weight_unc=dict(K=2, M=2))
-    if b.name == "cpu":
-        return dict(horizon=horizon, rollout_batch=math.ceil(5_000 / horizon), sac_updates=400,
-                    sac_hidden=(256, 256), sac_batch=256, reward_hidden=(256, 256), reward_batch=5000,
-                    unc=dict(K=2, M=2), weight_unc=dict(K=8, M=8))
-    return dict(horizon=horizon, rollout_batch=50_000, sac_updates=1000, sac_hidden=(256, 256, 256),
-                sac_batch=256, reward_hidden=(256, 256), reward_batch=5000, unc=dict(K=4, M=4),
-                weight_unc=dict(K=8, M=8))
+    """Budget-dependent sizes shared by every method (``Budget.irl``)."""
+    z = b.irl
+    if z is None:
+        raise ValueError(f"budget {b.name!r} has no IRL sizes (Budget.irl)")
+    h = z.horizon(horizon)
+    return dict(horizon=h, rollout_batch=z.rollout_batch(h), sac_updates=z.sac_updates, sac_hidden=z.sac_hidden,
+                sac_batch=z.sac_batch, reward_hidden=z.reward_hidden, reward_batch=z.reward_batch,
+                unc=dict(zip("KM", z.uncertainty_samples)), weight_unc=dict(zip("KM", z.weight_uncertainty_samples)))
 
 
 TERMINATING_TASKS = ("hopper", "walker2d", "ant")
@@ -230,7 +225,7 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
             penalty = PenaltyConfig(kind="ddm", coef=0.0, tsr_coef=DDM_ETA, tsr=spec.tsr)
         learner = CLAREConfig(
             **common, penalty=penalty,
-            reward=replace(base.reward, hidden=s["reward_hidden"] * 2 if b.name == "smoke" else base.reward.hidden,
+            reward=replace(base.reward, hidden=b.irl.clare_reward_hidden or base.reward.hidden,
                            output=reward_output(dataset)),
             reward_batch_size=s["reward_batch"],
             sac=replace(base.sac, **sac_common),

@@ -4,8 +4,8 @@ Policy improvement: SAC in the dynamics model on the conservative MDP of Eq. 8,
 Q(s, a) <- r_θ(s, a) + αH(π(·|s)) - δU(s, a) - ηZ(s, a) + γ E_{s'~T̂}[V(s')], with soft policy
 iteration π_k ∝ exp Q (Eq. 10); ``docirl.irl.base`` runs rollouts and SAC.
 
-Reward optimisation, every iteration (the public code's one step every 20 iterations is a defect,
-REFERENCES §1): the ML-IRL gradient (Eq. 11)
+Reward optimisation, every iteration (the public code's one step every 20 iterations is a defect
+of that code): the ML-IRL gradient (Eq. 11)
 
     ∇θ J(θ) = E_{(s,a)~D^E}[∇θ r(s, a; θ)] - E_{(s,a)~π}[∇θ r(s, a; θ)],
 
@@ -30,7 +30,7 @@ from docirl.rl.sac import SACConfig
 
 @dataclass(frozen=True)
 class MLIRLConfig(ModelIRLConfig):
-    """Offline ML-IRL (defaults: the public configs' values, REFERENCES §1)."""
+    """Offline ML-IRL (defaults: the public configs' values, Zeng et al. 2023)."""
 
     sac: SACConfig = field(default_factory=lambda: SACConfig(hidden=(256, 256, 256),
                                                              target_entropy_scale=0.5))

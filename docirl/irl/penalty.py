@@ -7,7 +7,7 @@ Sign convention (paper Eq. 8, MOPO): the Bellman target of a *model* transition 
 so a larger penalty always lowers the target by exactly that amount. Real (dataset) transitions
 get penalty 0. Kinds:
 
-* ensemble (REFERENCES §1): ``mopo_max_sigma`` (max_i ||σ_i||_2, MOPO's default),
+* ensemble (MOPO's heuristics, as in the public Offline ML-IRL code): ``mopo_max_sigma`` (max_i ||σ_i||_2, MOPO's default),
   ``ensemble_var`` (mean_d[mean_i σ²_{i,d} + Var_i μ_{i,d}]) or ``ensemble_std`` (its sqrt);
   penalty = λ u with λ = ``coef``;
 * ``ddm`` (Eq. 8): U = U_aleatoric + U_epistemic (the keys in ``u_keys``; DDM's per-sample

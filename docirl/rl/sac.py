@@ -5,7 +5,7 @@
 ``reward_fn(obs, act, next_obs) -> [B]`` callable, which is how IRL plugs in a learned reward: the
 true reward never has to be in the batch.
 
-Critic target (correct form; CLARE's public code multiplies by ``done`` instead, REFERENCES §2):
+Critic target (correct form; CLARE's public code multiplies by ``done`` instead):
     y = r + γ (1 - terminal) [min_i Q̄_i(s', a') - α log π(a'|s')],  a' ~ π(·|s').
 """
 

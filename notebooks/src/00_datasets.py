@@ -29,16 +29,11 @@ datasets = None               # the datasets of this run (used by global noteboo
 import numpy as np
 import pandas as pd
 
-from docirl import envs, plots
-from docirl.experiments import reporting
-from docirl.config import get_budget
-from docirl.data import load_dataset
-from docirl.data.stats import behaviour_returns, source_label, state_statistics, summary
+from docirl import plots
+from docirl.experiments import (behaviour_returns, get_task, load_dataset, normalized_score, reporting, setup,
+                                source_label, state_statistics, summary)
 
-plots.set_style()
-cfg = get_budget(budget)
-seeds = list(cfg.seeds) if seeds is None else list(seeds)
-out_dir = reporting.resolve_out_dir(out_dir, budget)
+cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir)
 data = load_dataset(dataset, budget=budget, seed=seeds[0])
 task = data.meta["task"]
 meta = reporting.provenance(budget, source_label(data), seeds, device, dataset=dataset)
@@ -59,12 +54,12 @@ for key in ("trajectories", "terminals", "timeouts", "mean_length"):  # depend o
 
 # %%
 returns = data.episode_returns()
-reference = {"D4RL random": envs.get_task(task).ref_min_score, "D4RL expert": envs.get_task(task).ref_max_score,
+reference = {"D4RL random": get_task(task).ref_min_score, "D4RL expert": get_task(task).ref_max_score,
              **behaviour_returns(data)}  # stand-in only: one line per behaviour policy (two for medium-expert)
 fig = plots.return_histogram(returns, f"{dataset} ({data.meta['source']})", reference)
 reporting.save_figure(fig, f"returns-{dataset}", out_dir, meta)
 print(f"return {returns.mean():.1f} ± {returns.std():.1f} over {len(returns)} trajectories; "
-      f"D4RL-normalised {envs.normalized_score(task, returns.mean()):.1f}")
+      f"D4RL-normalised {normalized_score(task, returns.mean()):.1f}")
 
 # %% [markdown]
 # ## State statistics
@@ -87,13 +82,12 @@ stats.head()
 # A policy marked *provisional* was taken from a run that had not finished.
 
 # %%
-from docirl import policies
-from docirl.policies.curves import learning_curve
+from docirl.experiments import behaviour_curve, behaviour_policy
 
-curve, marks = learning_curve(task)
+curve, marks = behaviour_curve(task)
 if curve is not None:
     fig = plots.learning_curve(curve["step"], curve["return_mean"], curve["return_std"],
-                               f"SAC on {envs.get_task(task).gym_id}", marks)
+                               f"SAC on {get_task(task).gym_id}", marks)
     reporting.save_figure(fig, f"behaviour-curve-{task}", out_dir, meta)
-pd.DataFrame({level: policies.load(task, level).info for level in ("medium", "expert")}).T[
+pd.DataFrame({level: behaviour_policy(task, level).info for level in ("medium", "expert")}).T[
     ["training_steps", "return_mean", "return_std", "eval_episodes", "provisional"]]

@@ -35,15 +35,11 @@ import torch
 import matplotlib.pyplot as plt
 
 from docirl import plots
-from docirl.experiments import reporting
-from docirl.config import get_budget
-from docirl.dynamics.score_sde import VESDE, VPSDE, SubVPSDE, forward_sde_moments, theorem_checks
+from docirl.dynamics.score_sde import VESDE, VPSDE, SubVPSDE, forward_sde_moments, theorem_checks  # what 01 teaches
 from docirl.dynamics.sampler import SamplerConfig, injected_noise_variance
+from docirl.experiments import reporting, setup
 
-plots.set_style()
-cfg = get_budget(budget)
-seeds = list(cfg.seeds) if seeds is None else list(seeds)
-out_dir = reporting.resolve_out_dir(out_dir, budget)
+cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir)
 meta = reporting.provenance(budget, "analytic (no data)", seeds, device)
 SDES = {"VE (σ 0.01→50)": VESDE(0.01, 50.0), "VP (β 0.1→20)": VPSDE(0.1, 20.0), "sub-VP (β 0.1→20)": SubVPSDE(0.1, 20.0)}
 

@@ -14,7 +14,7 @@
 # because s' ≈ s inflates it, also over flattened Δs = s' − s. Mean ± std over seeds.
 # The paper's numbers are on D4RL; ours are on the data source printed below.
 #
-# **Datasets.** The budget's `dynamics_datasets`, else its `datasets` (`Budget.table1_datasets()`):
+# **Datasets.** The budget's `dynamics_datasets`, else its `datasets` (`Budget.default_datasets("dynamics")`):
 # at `cpu` the medium datasets of all four environments (fitting is cheap next to IRL), at `smoke`
 # hopper only. The NFE sweep and the s'/Δs comparison use the first of them.
 
@@ -33,23 +33,10 @@ import pandas as pd
 import matplotlib.pyplot as plt
 
 from docirl import plots
-from docirl.experiments import reporting
-from docirl.config import get_budget
-from docirl.data import load_dataset
-from docirl.data.stats import source_label
-from docirl.data.registry import train_heldout_split
-from docirl.dynamics.analysis import accuracy_vs_nfe, heldout_metrics, mean_pm_std
-from docirl.dynamics.sampler import SamplerConfig
-from docirl.dynamics.store import fit_cached_dynamics, load_or_train_dynamics
-from docirl.experiments.parallel import default_workers, run_jobs
-from docirl.experiments.runs import dynamics_dir
+from docirl.experiments import (SamplerConfig, accuracy_vs_nfe, cached_model, fit_job, fit_models, heldout_metrics,
+                                load_dataset, mean_pm_std, reporting, setup, source_label, train_heldout_split)
 
-plots.set_style()
-cfg = get_budget(budget)
-seeds = list(cfg.seeds) if seeds is None else list(seeds)
-datasets = list(datasets or cfg.table1_datasets())
-out_dir = reporting.resolve_out_dir(out_dir, budget)
-results = reporting.results_root(results_dir)
+cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir, experiment="dynamics")
 KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}
 
 # %% [markdown]
@@ -59,13 +46,11 @@ KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}
 
 # %%
 # Fit whatever is not cached yet, side by side (one process per core, one torch thread each), then load.
-fit_jobs = [dict(kind=kind, dataset=ds, budget=budget, seed=seed, device=device, replace_stale=True,
-                 directory=dynamics_dir(results, budget, ds, kind, seed)) for ds in datasets for kind in KINDS for seed in seeds]
-fit_jobs += [dict(kind="ddm", dataset=datasets[0], budget=budget, seed=seed, device=device, replace_stale=True,
-                  overrides={"target": "next"}, directory=dynamics_dir(results, budget, datasets[0], "ddm-next", seed))
-             for seed in seeds]  # the s'-target variant compared below
-run_jobs(fit_cached_dynamics, fit_jobs, default_workers(device, len(fit_jobs)), desc="dynamics models",
-         label=lambda job: job["directory"])
+fit_jobs = [fit_job(kind, ds, cfg, seed, results, device, replace_stale=True)
+            for ds in datasets for kind in KINDS for seed in seeds]
+fit_jobs += [fit_job("ddm", datasets[0], cfg, seed, results, device, overrides={"target": "next"}, replace_stale=True,
+                     variant="ddm-next") for seed in seeds]  # the s'-target variant compared below
+fit_models(fit_jobs, device)
 
 models, heldouts, sources = {}, {}, {}
 for ds in datasets:
@@ -74,8 +59,7 @@ for ds in datasets:
     for seed in seeds:
         _, heldouts[ds, seed] = train_heldout_split(data, cfg, seed)
         for kind in KINDS:
-            models[ds, kind, seed] = load_or_train_dynamics(kind, data, cfg, seed, dynamics_dir(results, budget, ds, kind, seed),
-                                                            device, progress=False)
+            models[ds, kind, seed] = cached_model(kind, ds, data, cfg, seed, results, device)
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
 print({ds: src for ds, src in sources.items()})
 
@@ -176,8 +160,8 @@ nfe
 target_rows = []
 for seed in seeds:
     data = load_dataset(ds0, budget=budget, seed=0)
-    ddm_next = load_or_train_dynamics("ddm", data, cfg, seed, dynamics_dir(results, budget, ds0, "ddm-next", seed),
-                                      device, overrides={"target": "next"}, progress=False)
+    ddm_next = cached_model("ddm", ds0, data, cfg, seed, results, device, overrides={"target": "next"},
+                            variant="ddm-next")
     for name, model in (("Δs (default)", models[ds0, "ddm", seed]), ("s'", ddm_next)):
         target_rows.append({"target": name, "seed": seed,
                             **heldout_metrics(model, heldouts[ds0, seed], rows=10_000, seed=seed)})

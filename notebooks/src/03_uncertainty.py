@@ -37,24 +37,15 @@ import pandas as pd
 import matplotlib.pyplot as plt
 
 from docirl import plots
-from docirl.experiments import reporting
-from docirl.config import get_budget
-from docirl.data import load_dataset
-from docirl.data.stats import source_label
-from docirl.dynamics.analysis import (POLICY_PROBE, calibration_table, ood_table, prepare_models, probe_inputs,
-                                      probe_uncertainties)
+from docirl.experiments import (POLICY_PROBE, calibration_table, ood_table, prepare_models, probe_inputs,
+                                probe_uncertainties, reporting, setup, source_label)
 
-plots.set_style()
-cfg = get_budget(budget)
-seeds = list(cfg.seeds) if seeds is None else list(seeds)
-out_dir = reporting.resolve_out_dir(out_dir, budget)
-results = reporting.results_root(results_dir)
+cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir)
 seed = seeds[0]
 data, heldout, models = prepare_models(dataset, budget, seed, ("ddm", "ensemble"), results, device)
 task = data.meta["task"]
 meta = reporting.provenance(budget, source_label(data), [seed], device, dataset=dataset)
-rows = 300 if budget == "smoke" else 2000
-probes = probe_inputs(heldout, task, rows=rows, seed=seed, level=data.meta["level"])
+probes = probe_inputs(heldout, task, rows=cfg.probe_rows, seed=seed, level=data.meta["level"])
 measured = {kind: probe_uncertainties(m, probes, seed=seed) for kind, m in models.items()}
 
 # %% [markdown]

@@ -37,23 +37,15 @@ import torch
 import matplotlib.pyplot as plt
 
 from docirl import plots
-from docirl.experiments import reporting
-from docirl.config import get_budget
-from docirl.data import load_dataset
-from docirl.data.stats import source_label
-from docirl.dynamics.analysis import prepare_models, probe_inputs, probe_uncertainties, tsr_table
+from docirl.experiments import prepare_models, probe_inputs, probe_uncertainties, reporting, setup, source_label, tsr_table
 
-plots.set_style()
-cfg = get_budget(budget)
-seeds = list(cfg.seeds) if seeds is None else list(seeds)
-out_dir = reporting.resolve_out_dir(out_dir, budget)
-results = reporting.results_root(results_dir)
+cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir)
 seed = seeds[0]
 data, heldout, models = prepare_models(dataset, budget, seed, ("ddm",), results, device)
 task = data.meta["task"]
 ddm = models["ddm"]
 meta = reporting.provenance(budget, source_label(data), [seed], device, dataset=dataset)
-probes = probe_inputs(heldout, task, rows=300 if budget == "smoke" else 2000, seed=seed, level=data.meta["level"])
+probes = probe_inputs(heldout, task, rows=cfg.probe_rows, seed=seed, level=data.meta["level"])
 measured = probe_uncertainties(ddm, probes, seed=seed)  # the variance sampler (the DDM's default)
 measured_fast = probe_uncertainties(ddm, probes, seed=seed, sampler=ddm.sampler_cfg)
 

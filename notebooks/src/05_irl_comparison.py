@@ -43,24 +43,13 @@ import numpy as np
 import pandas as pd
 import matplotlib.pyplot as plt
 
-from docirl import envs, plots
-from docirl.experiments import reporting
-from docirl.config import get_budget
-from docirl.data import load_dataset
-from docirl.data.stats import source_label
-from docirl.data.registry import expert_demonstrations, parse_dataset_name
-from docirl.evaluate import random_policy_return
-from docirl.irl.statistics import aggregate_comparison, score_matrices, statistics_frame
-from docirl.experiments.report import (TABLE2_METHODS, learned_vs_true_reward, learning_curve, paper_table2, per_seed_values,
-                               read_summary, results_table)
-from docirl.experiments.runs import run_experiments
+from docirl import plots
+from docirl.experiments import (TABLE2_METHODS, aggregate_comparison, expert_demonstrations, get_task,
+                                learned_vs_true_reward, learning_curve, load_dataset, paper_table2, parse_dataset_name,
+                                per_seed_values, random_policy_return, read_summary, reporting, results_table,
+                                run_experiments, score_matrices, setup, source_label, statistics_frame)
 
-plots.set_style()
-cfg = get_budget(budget)
-seeds = list(cfg.seeds) if seeds is None else list(seeds)
-datasets = list(cfg.datasets) if not datasets else list(datasets)
-out_dir = reporting.resolve_out_dir(out_dir, budget)
-results = reporting.results_root(results_dir)
+cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir, experiment="irl")
 METHODS = TABLE2_METHODS  # label -> method; "+BC": docirl's BC term, "ML-IRL+BC" its control
 sources = {ds: source_label(load_dataset(ds, budget=budget)) for ds in datasets}
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
@@ -128,7 +117,7 @@ gap_rows = []
 for ds in datasets:
     task, _ = parse_dataset_name(ds)
     expert_data = load_dataset(f"{task}-expert-v2", budget=budget)
-    expert_return = (expert_data.meta.get("policy_info") or {}).get("return_mean", envs.get_task(task).ref_max_score)
+    expert_return = (expert_data.meta.get("policy_info") or {}).get("return_mean", get_task(task).ref_max_score)
     random_return = random_policy_return(task).return_mean
     for label, method in METHODS.items():
         for seed in seeds:

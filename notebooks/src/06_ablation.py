@@ -29,20 +29,10 @@ workers = None                # parallel runs (None: one per CPU core, one on a 
 import pandas as pd
 
 from docirl import plots
-from docirl.experiments import reporting
-from docirl.config import get_budget
-from docirl.data import load_dataset
-from docirl.data.stats import source_label
-from docirl.experiments.report import PAPER_TABLE3, TABLE3_ROWS, per_seed_values, results_table
-from docirl.irl.statistics import statistics_frame
-from docirl.experiments.runs import run_experiments
+from docirl.experiments import (PAPER_TABLE3, TABLE3_ROWS, load_dataset, per_seed_values, reporting, results_table,
+                                run_experiments, setup, source_label, statistics_frame)
 
-plots.set_style()
-cfg = get_budget(budget)
-seeds = list(cfg.ablation_seeds) if seeds is None else list(seeds)
-datasets = list(cfg.ablation_datasets) if not datasets else list(datasets)
-out_dir = reporting.resolve_out_dir(out_dir, budget)
-results = reporting.results_root(results_dir)
+cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir, experiment="ablation")
 sources = {ds: source_label(load_dataset(ds, budget=budget)) for ds in datasets}
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
 

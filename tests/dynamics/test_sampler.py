@@ -32,7 +32,7 @@ def test_heun_recovers_gaussian_mean_and_variance(churn):
 
 
 def test_few_step_euler_keeps_the_mean_but_shrinks_the_spread():
-    # measured behaviour (REFERENCES §3 analogue): Euler at 4 steps gets the mean, not the variance
+    # measured behaviour (EDM's few-step samplers): Euler at 4 steps gets the mean, not the variance
     cfg = SamplerConfig(kind="euler", steps=4, sigma_max=80.0)
     x = edm_sample(exact_denoiser, (20000, 1), cfg, torch.Generator().manual_seed(0))
     assert abs(float(x.mean()) - MU) < 0.02

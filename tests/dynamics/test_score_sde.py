@@ -41,7 +41,7 @@ def test_closed_forms_are_the_papers_expressions():
 @pytest.mark.parametrize("t", [1e-3, 0.2, 0.7, 1.0])
 def test_vp_subvp_kernel_formulas(t):
     b0, b1 = 0.1, 20.0
-    m = -t ** 2 * (b1 - b0) / 4 - t * b0 / 2  # REFERENCES §4
+    m = -t ** 2 * (b1 - b0) / 4 - t * b0 / 2  # VP's mean exponent (Song et al. 2021)
     vp, sub = VPSDE(b0, b1), SubVPSDE(b0, b1)
     for sde in (vp, sub):
         assert float(sde.marginal_mean_coef(t)) == pytest.approx(math.exp(m), rel=1e-10)

@@ -36,3 +36,33 @@ def test_model_cached_before_the_precision_option_still_loads_for_fp32(tmp_path)
     with pytest.raises(ValueError, match="different config"):
         load_or_train_dynamics("ensemble", data, "smoke", 0, d, overrides={**TINY, "precision": "bf16"},
                                progress=False)
+
+
+def test_the_store_owns_the_model_path_and_the_fit_job(tmp_path):
+    from docirl.config import get_budget
+    from docirl.dynamics.store import dynamics_dir, fit_job
+
+    root = str(tmp_path)
+    expected = os.path.join(root, "smoke", "dynamics", "hopper-medium-v2", "ddm", "seed3")
+    assert dynamics_dir(root, "smoke", "hopper-medium-v2", "ddm", 3) == expected
+    assert dynamics_dir(root, get_budget("smoke"), "hopper-medium-v2", "ddm", 3) == expected
+    job = fit_job("ddm", "hopper-medium-v2", get_budget("smoke"), 3, root)
+    assert job == dict(kind="ddm", dataset="hopper-medium-v2", budget="smoke", seed=3, directory=expected,
+                       device="cpu", overrides={}, replace_stale=False)
+    variant = fit_job("ddm", "hopper-medium-v2", "smoke", 0, root, overrides={"target": "next"}, variant="ddm-next")
+    assert variant["directory"].endswith(os.path.join("hopper-medium-v2", "ddm-next", "seed0"))
+    assert variant["overrides"] == {"target": "next"}
+
+
+def test_cached_model_fits_once_into_its_directory_then_loads(tmp_path):
+    from docirl.dynamics.store import cached_model, dynamics_dir
+
+    data = _data()
+    m1 = cached_model("ensemble", "hopper-medium-v2", data, "smoke", 0, str(tmp_path), overrides=TINY)
+    d = dynamics_dir(str(tmp_path), "smoke", "hopper-medium-v2", "ensemble", 0)
+    assert os.path.exists(os.path.join(d, "model.json"))
+    stamp = os.path.getmtime(os.path.join(d, "model.json"))
+    m2 = cached_model("ensemble", "hopper-medium-v2", data, "smoke", 0, str(tmp_path), overrides=TINY)
+    assert os.path.getmtime(os.path.join(d, "model.json")) == stamp  # loaded, not refit
+    obs, act = data.observations[:5], data.actions[:5]
+    assert np.allclose(m1.predict_members(obs, act)[0].detach().numpy(), m2.predict_members(obs, act)[0].detach().numpy())
