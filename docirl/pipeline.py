@@ -343,7 +343,7 @@ def main(argv=None) -> None:
         if problem:
             sys.exit(f"docirl.pipeline {args.cmd}: {problem}")
     if args.cmd in ("makefile", "run"):
-        datasets = args.datasets.split() or list(get_budget(args.budget).datasets)
+        datasets = args.datasets.split() or list(get_budget(args.budget).default_datasets("irl"))
         from docirl.experiments.parallel import resolve_backend  # the notebooks' job grids read it: fail before any runs
 
         try:
