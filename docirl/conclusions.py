@@ -1,0 +1,348 @@
+"""The closing "what we see" cells of notebooks 02-06, written from the computed tables.
+
+Each builder takes the numbers a notebook has just computed and returns Markdown sentences, so a
+conclusion stays true when the numbers change: which model or method comes out ahead, by how much,
+and whether that is the paper's ordering. They compare means; with few seeds a difference smaller
+than the seeds' spread is called so. Nothing here reads files or trains anything.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Iterable, Mapping, Optional
+
+import numpy as np
+
+TIE = 0.01
+"""Relative difference below which two numbers are called "about equal"."""
+
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def leading_number(cell) -> float:
+    """The first number of a table cell: ``"0.136±0.007"`` -> 0.136, ``"812.5 (1 seed)"`` -> 812.5,
+    a number -> itself, ``"not run"`` / None / NaN -> NaN."""
+    if cell is None:
+        return math.nan
+    if isinstance(cell, (int, float, np.floating, np.integer)):
+        return float(cell)
+    match = _NUMBER.search(str(cell))
+    return float(match.group()) if match else math.nan
+
+
+def _f(v: float, digits: int = 3) -> str:
+    if v is None or not np.isfinite(v):
+        return "n/a"
+    a = abs(v)
+    if a >= 1000:
+        return f"{v:,.0f}"
+    if a >= 100:
+        return f"{v:.0f}"
+    return f"{v:.{digits}g}"
+
+
+def _relative(a: float, b: float) -> float:
+    """(a - b) / |b| (NaN when b is 0 or either is not finite)."""
+    if not (np.isfinite(a) and np.isfinite(b)) or b == 0:
+        return math.nan
+    return (a - b) / abs(b)
+
+
+def compare(a: float, b: float, higher_is_better: bool, tie: float = TIE) -> int:
+    """+1 if ``a`` is better than ``b``, -1 if worse, 0 if within ``tie`` (relative) or undefined."""
+    r = _relative(a, b)
+    if not np.isfinite(r) or abs(r) < tie:
+        return 0
+    return 1 if (r > 0) == higher_is_better else -1
+
+
+def _task(dataset: str) -> str:
+    return dataset.split("-")[0]
+
+
+# ----------------------------------------------------------------------------------------------
+# Notebook 02: Table I, Fig. 2, Fig. 3
+# ----------------------------------------------------------------------------------------------
+
+def dynamics_accuracy(table, paper_rmsd: Optional[Mapping[str, Mapping[str, float]]] = None,
+                      budget: str = "", source: str = "") -> str:
+    """Table I in sentences. ``table``: DataFrame indexed by (dataset, kind) with kinds ``ddm`` and
+    ``ensemble`` and numeric columns ``rmsd`` and ``pearson_delta`` (means over seeds);
+    ``paper_rmsd``: task -> {"ddm": RMSD, "ensemble": RMSD} of the paper's Table I (D4RL)."""
+    lines, wins, agree, compared = [], 0, 0, 0
+    datasets = list(dict.fromkeys(table.index.get_level_values(0)))
+    for ds in datasets:
+        d, e = table.loc[(ds, "ddm")], table.loc[(ds, "ensemble")]
+        c = compare(d["rmsd"], e["rmsd"], higher_is_better=False)
+        wins += c > 0
+        who = {1: "the DDM is more accurate", -1: "the ensemble is more accurate", 0: "the two are about equal"}[c]
+        gap = "" if c == 0 else f" ({abs(_relative(d['rmsd'], e['rmsd'])):.0%} RMSD difference)"
+        text = (f"- **{ds}**: RMSD {_f(d['rmsd'])} (DDM) vs {_f(e['rmsd'])} (ensemble): {who}{gap}; "
+                f"Pearson on Δs {_f(d['pearson_delta'])} vs {_f(e['pearson_delta'])}.")
+        paper = (paper_rmsd or {}).get(_task(ds))
+        if paper:
+            pc = compare(paper["ddm"], paper["ensemble"], higher_is_better=False)
+            compared += 1
+            agree += pc == c
+            paper_who = {1: "the DDM", -1: "the ensemble", 0: "neither"}[pc]
+            text += (f" The paper (D4RL) has {paper_who} ahead ({_f(paper['ddm'])} vs {_f(paper['ensemble'])}): "
+                     f"{'same ordering' if pc == c else 'a different ordering'}.")
+        lines.append(text)
+    head = f"The DDM has the lower held-out RMSD on {wins} of {len(datasets)} dataset(s)"
+    if compared:
+        head += f"; the paper's ordering is reproduced on {agree} of {compared}"
+    head += f" ({budget} budget, {source})." if budget or source else "."
+    return "\n".join([head, *lines])
+
+
+def model_size(counts) -> str:
+    """Fig. 2 in sentences. ``counts``: DataFrame indexed by dataset with ``ddm``, ``ensemble`` and
+    optionally ``ddm_means`` (``docirl.report_inputs.parameter_counts``)."""
+    ratio = counts["ensemble"] / counts["ddm"]
+    smaller = bool((ratio > 1).all())
+    text = (f"The ensemble has {ratio.min():.2f}–{ratio.max():.2f}× the parameters of the DDM as stored "
+            f"(the DDM: {_f(float(counts['ddm'].min()))}–{_f(float(counts['ddm'].max()))})")
+    if "ddm_means" in counts:
+        means = counts["ensemble"] / counts["ddm_means"]
+        text += f", {means.min():.2f}–{means.max():.2f}× counting only the DDM's weight means"
+    if smaller:
+        text += ". The DDM is the smaller model on every dataset, as the paper's Fig. 2 says."
+    else:
+        larger = [str(ds) for ds in counts.index[ratio <= 1]]
+        text += f". **Not the paper's Fig. 2**: the DDM is at least as large as the ensemble on {', '.join(larger)}."
+    return text
+
+
+def convergence(histories: Mapping, datasets: Iterable[str], fraction: float = 0.95) -> str:
+    """Fig. 3 in sentences. ``histories[(dataset, kind)] = (steps [T], values [S, T], seeds)``
+    (``docirl.report_inputs.fit_histories``): the final held-out Pearson of each model (mean over
+    seeds) and the first step at which the mean reaches ``fraction`` of it."""
+    lines = []
+    for ds in datasets:
+        final, reach = {}, {}
+        for kind in ("ddm", "ensemble"):
+            if (ds, kind) not in histories:
+                continue
+            steps, values, _ = histories[ds, kind]
+            if np.size(values) == 0:
+                continue
+            mean = np.asarray(values, float).mean(0)
+            final[kind] = float(mean[-1])
+            reach[kind] = float(steps[int(np.argmax(mean >= fraction * mean[-1]))]) if mean[-1] > 0 else math.nan
+        if len(final) < 2:
+            lines.append(f"- **{ds}**: not both models have a fit history.")
+            continue
+        c = compare(final["ddm"], final["ensemble"], higher_is_better=True)
+        ahead = {1: "the DDM ends higher", -1: "the ensemble ends higher", 0: "both end about equal"}[c]
+        faster = ("the DDM" if reach["ddm"] < reach["ensemble"] else
+                  "the ensemble" if reach["ensemble"] < reach["ddm"] else "neither")
+        lines.append(f"- **{ds}**: final Pearson (Δs) {_f(final['ddm'])} (DDM) vs {_f(final['ensemble'])} "
+                     f"(ensemble): {ahead}; {fraction:.0%} of its final value after {_f(reach['ddm'])} vs "
+                     f"{_f(reach['ensemble'])} steps ({faster} gets there first).")
+    return "\n".join(["Fig. 3 (the paper: the DDM converges faster on Hopper and HalfCheetah and higher on "
+                      "Walker2d and Ant):", *lines])
+
+
+# ----------------------------------------------------------------------------------------------
+# Notebook 03: uncertainty
+# ----------------------------------------------------------------------------------------------
+
+DDM_PENALTY = ("ddm", "U")
+ENSEMBLE_HEURISTICS = ("mopo_max_std", "ensemble_var", "ensemble_std")
+
+
+def uncertainty_ranking(calibration, ood, probe: str, dataset: str = "") -> str:
+    """Sec. III-B in sentences: does the DDM's U rank the model's error at least as well as the
+    ensemble's heuristics, and does it rise off the data as much as the error does?
+
+    ``calibration``: Spearman(term, error) indexed by (model, term) with a column per probe and
+    ``pooled`` (``docirl.dynamics.analysis.calibration_table``); ``ood``: medians with ``<probe> /
+    data`` columns and ``actual error`` rows (``ood_table``)."""
+    heuristics = [t for t in ENSEMBLE_HEURISTICS if ("ensemble", t) in calibration.index]
+    if DDM_PENALTY not in calibration.index or not heuristics:
+        raise KeyError(f"uncertainty_ranking: calibration needs the row {DDM_PENALTY} and one of "
+                       f"{[('ensemble', t) for t in ENSEMBLE_HEURISTICS]}; got {list(calibration.index)}")
+    where = f" on {dataset}" if dataset else ""
+    lines = []
+    for column, name in (("pooled", "pooled over all probes"), (probe, f"on `{probe}`")):
+        if column not in calibration.columns:
+            continue
+        u = float(calibration.loc[DDM_PENALTY, column])
+        best = max(heuristics, key=lambda t: calibration.loc[("ensemble", t), column])
+        h = float(calibration.loc[("ensemble", best), column])
+        c = compare(u, h, higher_is_better=True, tie=0.02)
+        verdict = {1: "the DDM's U ranks its model's error **better** than the ensemble's heuristics rank theirs",
+                   -1: "the ensemble's heuristics rank their model's error **better** than the DDM's U ranks its",
+                   0: "the DDM's U and the ensemble's best heuristic rank their errors about equally well"}[c]
+        lines.append(f"- {name.capitalize()}{where}: {verdict} (Spearman {_f(u, 2)} for U vs {_f(h, 2)} for `{best}`).")
+    col = f"{probe} / data"
+    if col in ood.columns and ("ddm", "actual error") in ood.index and DDM_PENALTY in ood.index:
+        err, rise = float(ood.loc[("ddm", "actual error"), col]), float(ood.loc[DDM_PENALTY, col])
+        keeps = rise >= err
+        lines.append(f"- From the data to `{probe}` the DDM's median error grows {_f(err, 3)}× and its U {_f(rise, 3)}×: "
+                     + ("U rises at least as much as the error." if keeps else
+                        "U does **not** keep up with the error, so a penalty δU under-charges the states a policy visits."))
+        if ("ensemble", "actual error") in ood.index:
+            best = max(heuristics, key=lambda t: ood.loc[("ensemble", t), col])
+            lines.append(f"- The ensemble's error grows {_f(float(ood.loc[('ensemble', 'actual error'), col]), 3)}×, "
+                         f"its largest-rising heuristic `{best}` {_f(float(ood.loc[('ensemble', best), col]), 3)}×.")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------------------
+# Notebook 04: TSR
+# ----------------------------------------------------------------------------------------------
+
+def tsr_orientation(tsr_summary, sampler: str) -> str:
+    """Eq. 8-9 in sentences: on which probes Var[s'] is larger than on the data, hence which of
+    them the ``stability`` orientation penalises more (and ``literal`` less). ``tsr_summary``:
+    ``docirl.dynamics.analysis.tsr_table`` (index (sampler, probe)); ``sampler``: one of its labels."""
+    rows = tsr_summary.loc[sampler]
+    if "data" not in rows.index:
+        raise KeyError(f"tsr_orientation: sampler {sampler!r} has no 'data' probe; got {list(rows.index)}")
+    on_data = float(rows.loc["data", "median Var[s']"])
+    lines = []
+    for probe in rows.index:
+        if probe == "data":
+            continue
+        ratio = float(rows.loc[probe, "stability / on data"])
+        var = float(rows.loc[probe, "median Var[s']"])
+        more = ratio > 1 + TIE
+        lines.append(f"- `{probe}`: median Var[s'] {_f(var)} (data {_f(on_data)}); the stability penalty is "
+                     f"{_f(ratio, 3)}× its on-data value, so `stability` "
+                     + ("charges these transitions more and `literal` charges them less (a bonus for leaving the data)."
+                        if more else "does **not** charge them more than the data: Var[s'] does not flag this shift."))
+    rank = rows["Spearman(Var, error)"].astype(float)
+    lines.append(f"- Spearman(Var[s'], one-step error) ranges {_f(float(rank.min()), 2)} to {_f(float(rank.max()), 2)} "
+                 f"over the probes (sampler: {sampler}).")
+    return "\n".join(lines)
+
+
+def sampler_spread(tsr_summary, variance_sampler: str, rollout_sampler: str) -> str:
+    """How much of the spread of s' the rollout sampler keeps, on the data probe."""
+    v = float(tsr_summary.loc[(variance_sampler, "data"), "median Var[s']"])
+    r = float(tsr_summary.loc[(rollout_sampler, "data"), "median Var[s']"])
+    return (f"On the data the rollout sampler's median Var[s'] is {_f(r)} against {_f(v)} for the variance sampler "
+            f"({_f(r / v if v else math.nan, 2)}×): "
+            + ("the few-step sampler shrinks the spread, which is why TSR uses the variance sampler."
+               if r < v * (1 - TIE) else "the few-step sampler keeps the spread here."))
+
+
+# ----------------------------------------------------------------------------------------------
+# Notebooks 05-06: Table II, Table III
+# ----------------------------------------------------------------------------------------------
+
+def _means(per_seed) -> dict:
+    """(dataset, label) -> (mean, sample std or NaN, n) over the finite per-seed values."""
+    out = {}
+    for (ds, m), g in per_seed.groupby(["dataset", "method"], sort=False):
+        v = g["value"].to_numpy(float)
+        v = v[np.isfinite(v)]
+        out[ds, m] = (float(v.mean()) if len(v) else math.nan, float(v.std(ddof=1)) if len(v) > 1 else math.nan, len(v))
+    return out
+
+
+def _difference(a: tuple, b: tuple) -> str:
+    """'+123 (larger than the seeds' spread)' for two (mean, std, n)."""
+    d = a[0] - b[0]
+    spread = np.nanmax([a[1], b[1]]) if np.isfinite(a[1]) or np.isfinite(b[1]) else math.nan
+    if not np.isfinite(spread):
+        note = "one seed: no spread to compare with"
+    elif abs(d) > spread:
+        note = "larger than the seeds' std"
+    else:
+        note = "within the seeds' std"
+    return f"{d:+,.0f} ({note})"
+
+
+def irl_comparison(per_seed, target: str, baselines: Mapping[str, str],
+                   paper: Optional[Mapping[str, Mapping[str, float]]] = None,
+                   references: Optional[Mapping[str, Mapping[str, float]]] = None) -> str:
+    """Table II in sentences. ``per_seed``: long frame (dataset, method, seed, value) of final raw
+    returns (``docirl.irl.report.per_seed_values``) with table labels as ``method``; ``target``:
+    the label of Ours; ``baselines``: label -> the paper's method key (``mlirl`` / ``clare``), or ""
+    for a docirl-only control; ``paper[dataset][key]`` the paper's mean (keys ``ours`` and the
+    baselines'); ``references[dataset]``: ``random policy`` / ``expert`` returns."""
+    means = _means(per_seed)
+    datasets = list(dict.fromkeys(per_seed["dataset"]))
+    lines, beaten, paper_beaten, agree, compared = [], 0, 0, 0, 0
+    for ds in datasets:
+        ours = means.get((ds, target))
+        if ours is None or not np.isfinite(ours[0]):
+            lines.append(f"- **{ds}**: {target} has no finished run.")
+            continue
+        ranked = sorted((m for m in [target, *baselines] if np.isfinite(means.get((ds, m), (math.nan,))[0])),
+                        key=lambda m: -means[ds, m][0])
+        parts = [f"- **{ds}**: best is {ranked[0]} ({_f(means[ds, ranked[0]][0])})"]
+        for label, key in baselines.items():
+            other = means.get((ds, label))
+            if other is None or not np.isfinite(other[0]):
+                continue
+            c = compare(ours[0], other[0], higher_is_better=True)
+            sentence = f"{target} − {label}: {_difference(ours, other)}"
+            pv = (paper or {}).get(ds) or {}
+            if key and key in pv and "ours" in pv:
+                pc = compare(pv["ours"], pv[key], higher_is_better=True)
+                compared += 1
+                agree += pc == c
+                paper_beaten += pc > 0
+                sentence += f" (paper {pv['ours'] - pv[key]:+,.0f}: {'same sign' if pc == c else 'different sign'})"
+            beaten += (c > 0) and bool(key)
+            parts.append(sentence)
+        ref = (references or {}).get(ds) or {}
+        if ref.get("expert") and np.isfinite(ref.get("random policy", math.nan)):
+            lo, hi = ref["random policy"], ref["expert"]
+            parts.append(f"{target} reaches {(ours[0] - lo) / (hi - lo):.0%} of the way from a random policy "
+                         f"({_f(lo)}) to the expert ({_f(hi)})")
+        lines.append("; ".join(parts) + ".")
+    head = "Computed from the per-seed final returns above (mean over seeds)."
+    if compared:
+        head += (f" Against the paper's baselines, Ours is ahead in {beaten} of {compared} comparison(s) here and in "
+                 f"{paper_beaten} of {compared} in the paper; the sign of the difference matches the paper's in "
+                 f"{agree} of {compared}.")
+    return "\n".join([head, *lines])
+
+
+ABLATION_STEPS = (
+    ("Off. ML-IRL original", "Off. ML-IRL+BC (control)", "the BC term alone (docirl's control)", None),
+    ("Off. ML-IRL+BC (control)", "Off. ML-IRL+DDM (+BC)", "the DDM instead of the ensemble (both with BC)", None),
+    ("Off. ML-IRL original", "Off. ML-IRL+DDM (+BC)", "the DDM (and BC), the paper's ML-IRL → ML-IRL+DDM",
+     ("Off. ML-IRL original", "Off. ML-IRL+DDM")),
+    ("Off. ML-IRL+DDM (+BC)", "Ours (TSR stability, +BC)", "U and TSR (stability) on top of ML-IRL+DDM",
+     ("Off. ML-IRL+DDM", "Ours")),
+    ("CLARE original", "CLARE+DDM", "the DDM in CLARE", ("CLARE original", "CLARE+DDM")),
+    ("CLARE+DDM", "CLARE+DDM+TSR (stability)", "TSR (stability) in CLARE+DDM", ("CLARE+DDM", "CLARE+DDM+TSR")),
+    ("Ours (TSR literal, +BC)", "Ours (TSR stability, +BC)", "TSR's orientation in Ours: literal → stability", None),
+    ("CLARE+DDM+TSR (literal)", "CLARE+DDM+TSR (stability)", "TSR's orientation in CLARE: literal → stability", None),
+)
+"""Table III read as steps: (from row, to row, what changes, the paper's (from, to) rows or None)."""
+
+
+def ablation_steps(per_seed, paper: Optional[Mapping[str, Mapping[str, float]]] = None,
+                   steps=ABLATION_STEPS) -> str:
+    """Table III in sentences: what each step of ``steps`` changes in the mean final return, per
+    dataset, beside the paper's change. ``per_seed``: long frame (dataset, method, seed, value)
+    with Table III row labels as ``method``; ``paper[row][task]``: the paper's mean per row label."""
+    means = _means(per_seed)
+    datasets = list(dict.fromkeys(per_seed["dataset"]))
+    lines, helped, total = [], 0, 0
+    for a, b, what, paper_rows in steps:
+        parts = []
+        for ds in datasets:
+            x, y = means.get((ds, a)), means.get((ds, b))
+            if x is None or y is None or not (np.isfinite(x[0]) and np.isfinite(y[0])):
+                continue
+            total += 1
+            helped += compare(y[0], x[0], higher_is_better=True) > 0
+            text = f"{ds} {_f(x[0])} → {_f(y[0])}, {_difference(y, x)}"
+            pv = paper or {}
+            if paper_rows and all(r in pv and _task(ds) in pv[r] for r in paper_rows):
+                text += f"; paper {pv[paper_rows[1]][_task(ds)] - pv[paper_rows[0]][_task(ds)]:+,.0f}"
+            parts.append(text)
+        if parts:
+            lines.append(f"- {what}: " + "; ".join(parts) + ".")
+    head = (f"Each line is one change between two rows of the table above (mean final return over seeds). "
+            f"A step raised the return in {helped} of {total} (step, dataset) pair(s); the paper reports a rise at every "
+            f"step it shows.")
+    return "\n".join([head, *lines])

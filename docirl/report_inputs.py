@@ -1,0 +1,174 @@
+"""What the report figures and conclusions read from the result files (notebooks 02, 05, 06).
+
+The notebooks call these instead of building job lists or opening result files by path:
+
+* ``irl_jobs``: the (method, dataset, seed) grid of ``docirl.runs.run_experiments``;
+* ``fit_histories``: the dynamics models' fit histories (paper Fig. 3);
+* ``parameter_counts``: the model sizes of paper Fig. 2, with what a Bayesian layer counts;
+* ``curves_with_final``: IRL learning curves whose last point is the run's final evaluation, the
+  number of Tables II / III;
+* ``reference_returns`` / ``expert_gap_table``: the random, behaviour-data and expert returns a
+  learned policy is read against.
+
+Evaluation-side code: it may read true rewards and returns (the learner never does).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Iterable, Optional
+
+import numpy as np
+
+from docirl.utils import read_json
+
+FIT_HISTORY = "fit_history.json"
+
+
+def irl_jobs(methods: Iterable[str], datasets: Iterable[str], seeds: Iterable[int]) -> list[tuple[str, str, int]]:
+    """(method, dataset, seed) for every combination, dataset-major (the order of the tables)."""
+    methods, seeds = list(methods), list(seeds)
+    return [(m, ds, s) for ds in datasets for m in methods for s in seeds]
+
+
+def fit_histories(results: str, budget: str, datasets: Iterable[str], kinds: Iterable[str], seeds: Iterable[int],
+                  key: str = "heldout_pearson_delta") -> dict:
+    """``{(dataset, kind): (steps [T], values [S, T], seeds)}`` of ``key`` in each cached model's
+    ``fit_history.json`` (``docirl.irl.dynamics_cache``), on the steps every seed has; a model
+    without the file, or whose history lacks ``key``, is left out (and a (dataset, kind) with no
+    seed at all)."""
+    from docirl.runs import dynamics_dir
+
+    out = {}
+    for ds in datasets:
+        for kind in kinds:
+            per_seed = {}
+            for seed in seeds:
+                path = os.path.join(dynamics_dir(results, budget, ds, kind, seed), FIT_HISTORY)
+                if not os.path.exists(path):
+                    continue
+                hist = read_json(path, "a dynamics model's fit history (docirl.irl.dynamics_cache)", keys=("step",))
+                if key in hist:
+                    if len(hist[key]) != len(hist["step"]):
+                        raise ValueError(f"{path}: '{key}' has {len(hist[key])} entries, 'step' {len(hist['step'])}")
+                    per_seed[seed] = dict(zip(hist["step"], hist[key]))
+            if per_seed:
+                steps = sorted(set.intersection(*(set(v) for v in per_seed.values())))
+                out[ds, kind] = (np.asarray(steps, float),
+                                 np.asarray([[v[t] for t in steps] for v in per_seed.values()], float),
+                                 list(per_seed))
+    return out
+
+
+def parameter_counts(models: dict, datasets: Iterable[str], seed: int):
+    """DataFrame indexed by dataset with ``ddm`` (all stored parameters of the Bayesian DDM: μ and
+    ρ of every Bayesian weight, LayerNorms once), ``ddm_means`` (without the ρ's: the size of a
+    non-Bayesian copy) and ``ensemble`` (all members); ``models[(dataset, kind, seed)]``."""
+    import pandas as pd
+
+    rows = {}
+    for ds in datasets:
+        row = {}
+        for kind in ("ddm", "ensemble"):
+            if (ds, kind, seed) not in models:
+                continue
+            model = models[ds, kind, seed]
+            row[kind] = model.num_parameters()
+            if kind == "ddm":
+                scales = sum(p.numel() for m in model.modules_to_count() for name, p in m.named_parameters()
+                             if name.endswith("_rho"))
+                row["ddm_means"] = row[kind] - scales
+        rows[ds] = row
+    df = pd.DataFrame(rows).T
+    df.index.name = "dataset"
+    return df[[c for c in ("ddm", "ddm_means", "ensemble") if c in df.columns]]
+
+
+def curves_with_final(results: str, budget: str, dataset: str, method: str, seeds: Iterable[int],
+                      key: str = "eval_return_mean", final_key: str = "final_return_mean"):
+    """(iterations [T], values [S, T], seeds) of a run's learning curve where the point at the
+    run's last iteration is its **final evaluation** (``summary.json``'s ``final_key``: the
+    budget's full number of episodes, the value of Tables II / III) instead of the shorter periodic
+    evaluation logged at that iteration. Seeds without ``metrics.csv`` are left out; a seed that has
+    not finished keeps its periodic points. Iterations are those every kept seed has."""
+    from docirl.irl.report import learning_curve, read_summary
+
+    per_seed = {}
+    for seed in seeds:
+        it, values = learning_curve(results, budget, dataset, method, [seed], key=key)
+        if values.size == 0:
+            continue
+        curve = dict(zip(it.tolist(), values[0].tolist()))
+        summary = read_summary(results, budget, dataset, method, seed)
+        if summary and summary.get(final_key) is not None:
+            curve[int(summary.get("iterations", max(curve)))] = float(summary[final_key])
+        per_seed[seed] = curve
+    if not per_seed:
+        return np.zeros(0), np.zeros((0, 0)), []
+    common = sorted(set.intersection(*(set(c) for c in per_seed.values())))
+    return (np.asarray(common, float), np.asarray([[c[t] for t in common] for c in per_seed.values()], float),
+            list(per_seed))
+
+
+def reference_returns(dataset: str, budget: str, random_episodes: int = 10) -> dict[str, Optional[float]]:
+    """The returns a learned policy on ``dataset`` is read against: ``random policy`` (uniform
+    random actions in the environment, ``random_episodes`` episodes), ``behaviour data`` (the mean
+    trajectory return of the offline dataset; truncated trajectories count as they are) and
+    ``expert`` (the return of the policy behind the task's expert data: its behaviour policy for
+    the stand-in, D4RL's reference expert score otherwise)."""
+    from docirl import envs
+    from docirl.data import load_dataset
+    from docirl.data.registry import parse_dataset_name
+    from docirl.evaluate import random_policy_return
+
+    task, _ = parse_dataset_name(dataset)
+    data = load_dataset(dataset, budget=budget)
+    expert_data = load_dataset(f"{task}-expert-v2", budget=budget)
+    expert = (expert_data.meta.get("policy_info") or {}).get("return_mean", envs.get_task(task).ref_max_score)
+    return {"random policy": float(random_policy_return(task, episodes=random_episodes).return_mean),
+            "behaviour data": float(np.mean(data.episode_returns())),
+            "expert": float(expert)}
+
+
+def expert_gap_table(results: str, budget: str, datasets: Iterable[str], methods: dict[str, str],
+                     seeds: Iterable[int], references: dict[str, dict]):
+    """Mean over seeds of each finished run's final return, beside the random and expert returns
+    of ``references[dataset]`` (``reference_returns``) and the fraction of the expert's return;
+    empty when no run has finished. ``methods``: label -> method name."""
+    import pandas as pd
+
+    from docirl.irl.report import read_summary
+
+    rows = []
+    seeds = list(seeds)
+    for ds in datasets:
+        ref = references[ds]
+        for label, method in methods.items():
+            for seed in seeds:
+                s = read_summary(results, budget, ds, method, seed)
+                if s:
+                    rows.append({"dataset": ds, "method": label, "seed": seed, "return": s["final_return_mean"],
+                                 "random return": ref["random policy"], "expert return": ref["expert"],
+                                 "fraction of expert": s["final_return_mean"] / ref["expert"]})
+    if not rows:
+        return pd.DataFrame()
+    cols = ["return", "random return", "expert return", "fraction of expert"]
+    return pd.DataFrame(rows).groupby(["dataset", "method"], sort=False)[cols].mean()
+
+
+def dynamics_fit_jobs(results: str, budget: str, datasets: list[str], kinds: Iterable[str], seeds: Iterable[int],
+                      device: str, variants: Optional[dict[str, dict[str, Any]]] = None) -> list[dict]:
+    """Keyword arguments of ``docirl.irl.dynamics_cache.fit_cached_dynamics`` for every (dataset,
+    kind, seed), plus, on the first dataset, each ``variants`` entry (directory name -> DDM config
+    overrides, e.g. ``{"ddm-next": {"target": "next"}}``)."""
+    from docirl.runs import dynamics_dir
+
+    seeds = list(seeds)
+    jobs = [dict(kind=kind, dataset=ds, budget=budget, seed=seed, device=device, replace_stale=True,
+                 directory=dynamics_dir(results, budget, ds, kind, seed))
+            for ds in datasets for kind in kinds for seed in seeds]
+    for name, overrides in (variants or {}).items():
+        jobs += [dict(kind="ddm", dataset=datasets[0], budget=budget, seed=seed, device=device, replace_stale=True,
+                      overrides=dict(overrides), directory=dynamics_dir(results, budget, datasets[0], name, seed))
+                 for seed in seeds]
+    return jobs

@@ -1,0 +1,143 @@
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from docirl import conclusions as cc
+
+
+def test_leading_number_reads_table_cells():
+    assert cc.leading_number("0.136±0.007") == pytest.approx(0.136)
+    assert cc.leading_number("812.5 (1 seed)") == pytest.approx(812.5)
+    assert cc.leading_number("-20.5±3.0 (2 seeds)") == pytest.approx(-20.5)
+    assert cc.leading_number(3) == 3.0
+    assert math.isnan(cc.leading_number("not run")) and math.isnan(cc.leading_number(None))
+
+
+def test_compare_calls_small_differences_a_tie():
+    assert cc.compare(1.0, 2.0, higher_is_better=False) == 1
+    assert cc.compare(1.0, 2.0, higher_is_better=True) == -1
+    assert cc.compare(1.0, 1.005, higher_is_better=True) == 0
+    assert cc.compare(math.nan, 1.0, higher_is_better=True) == 0
+
+
+def _table1(ddm_rmsd, ens_rmsd):
+    index = pd.MultiIndex.from_tuples([("hopper-medium-v2", "ddm"), ("hopper-medium-v2", "ensemble")])
+    return pd.DataFrame({"rmsd": [ddm_rmsd, ens_rmsd], "pearson_delta": [0.8, 0.7]}, index=index)
+
+
+def test_dynamics_accuracy_flips_with_the_numbers_and_checks_the_paper_ordering():
+    paper = {"hopper": {"ddm": 0.136, "ensemble": 0.116}}  # the paper: the ensemble ahead on hopper
+    ddm_better = cc.dynamics_accuracy(_table1(0.10, 0.20), paper)
+    assert "the DDM is more accurate" in ddm_better and "a different ordering" in ddm_better
+    assert ddm_better.startswith("The DDM has the lower held-out RMSD on 1 of 1")
+    assert "reproduced on 0 of 1" in ddm_better
+    ens_better = cc.dynamics_accuracy(_table1(0.30, 0.20), paper)
+    assert "the ensemble is more accurate" in ens_better and "same ordering" in ens_better
+    assert "reproduced on 1 of 1" in ens_better and "50% RMSD difference" in ens_better
+    assert "about equal" in cc.dynamics_accuracy(_table1(0.2, 0.2))
+
+
+def test_model_size_says_when_the_paper_figure_does_not_hold():
+    counts = pd.DataFrame({"ddm": [700_000.0], "ddm_means": [360_000.0], "ensemble": [900_000.0]},
+                          index=pd.Index(["hopper-medium-v2"], name="dataset"))
+    holds = cc.model_size(counts)
+    assert "as the paper's Fig. 2 says" in holds and "1.29" in holds and "2.50" in holds
+    counts["ensemble"] = 500_000.0
+    fails = cc.model_size(counts)
+    assert "Not the paper's Fig. 2" in fails and "hopper-medium-v2" in fails
+
+
+def test_convergence_reports_the_final_value_and_who_gets_there_first():
+    steps = np.array([1.0, 2.0, 3.0, 4.0])
+    hist = {("hopper-medium-v2", "ddm"): (steps, np.array([[0.5, 0.9, 0.95, 0.96]]), [0]),
+            ("hopper-medium-v2", "ensemble"): (steps, np.array([[0.2, 0.4, 0.6, 0.8]]), [0])}
+    text = cc.convergence(hist, ["hopper-medium-v2"])
+    assert "the DDM ends higher" in text and "the DDM gets there first" in text
+    hist["hopper-medium-v2", "ensemble"] = (steps, np.array([[0.99, 0.99, 0.99, 0.99]]), [0])
+    flipped = cc.convergence(hist, ["hopper-medium-v2"])
+    assert "the ensemble ends higher" in flipped and "the ensemble gets there first" in flipped
+    assert "not both models" in cc.convergence({}, ["hopper-medium-v2"])
+
+
+def _calibration(u_pooled, u_probe):
+    index = pd.MultiIndex.from_tuples([("ddm", "U"), ("ddm", "epistemic"), ("ensemble", "mopo_max_std"),
+                                       ("ensemble", "ensemble_var")], names=["model", "term"])
+    return pd.DataFrame({"other_policy": [u_probe, 0.1, 0.6, 0.5], "pooled": [u_pooled, 0.2, 0.7, 0.89]}, index=index)
+
+
+def _ood(u_rise, err_rise):
+    index = pd.MultiIndex.from_tuples([("ddm", "U"), ("ddm", "actual error"), ("ensemble", "mopo_max_std"),
+                                       ("ensemble", "ensemble_var"), ("ensemble", "actual error")],
+                                      names=["model", "term"])
+    return pd.DataFrame({"other_policy / data": [u_rise, err_rise, 1.5, 3.0, 4.0]}, index=index)
+
+
+def test_uncertainty_ranking_names_the_better_ranker_and_flips():
+    worse = cc.uncertainty_ranking(_calibration(0.70, 0.3), _ood(1.2, 5.0), "other_policy", "halfcheetah-medium-v2")
+    assert "heuristics rank their model's error **better**" in worse
+    assert "0.7 for U vs 0.89 for `ensemble_var`" in worse  # the best heuristic pooled
+    assert "0.3 for U vs 0.6 for `mopo_max_std`" in worse  # the best on the probe
+    assert "does **not** keep up" in worse and "`ensemble_var` 3×" in worse
+    better = cc.uncertainty_ranking(_calibration(0.95, 0.9), _ood(6.0, 5.0), "other_policy")
+    assert "U ranks its model's error **better**" in better and "at least as much as the error" in better
+    with pytest.raises(KeyError, match="U"):
+        cc.uncertainty_ranking(_calibration(0.7, 0.3).drop(index=[("ddm", "U")]), _ood(1, 1), "other_policy")
+
+
+def _tsr(ratio):
+    index = pd.MultiIndex.from_tuples([("variance", "data"), ("variance", "perturbed_states"),
+                                       ("rollout", "data"), ("rollout", "perturbed_states")], names=["sampler", "probe"])
+    return pd.DataFrame({"median Var[s']": [0.01, 0.02, 0.002, 0.004], "stability / on data": [1.0, ratio, 1.0, ratio],
+                         "Spearman(Var, error)": [0.3, 0.5, 0.2, 0.4]}, index=index)
+
+
+def test_tsr_orientation_follows_the_stability_ratio():
+    assert "`literal` charges them less" in cc.tsr_orientation(_tsr(1.8), "variance")
+    assert "does **not** charge them more" in cc.tsr_orientation(_tsr(0.9), "variance")
+    assert "shrinks the spread" in cc.sampler_spread(_tsr(1.8), "variance", "rollout")
+    with pytest.raises(KeyError, match="data"):
+        cc.tsr_orientation(_tsr(1.0).drop(index=[("variance", "data")]), "variance")
+
+
+def _per_seed(values):
+    rows = [{"dataset": ds, "method": m, "seed": s, "value": v}
+            for (ds, m), vs in values.items() for s, v in enumerate(vs)]
+    return pd.DataFrame(rows, columns=["dataset", "method", "seed", "value"])
+
+
+def test_irl_comparison_compares_with_the_paper_and_flips():
+    paper = {"hopper-medium-v2": {"ours": 2089.0, "mlirl": 1592.0, "clare": 3015.0}}
+    refs = {"hopper-medium-v2": {"random policy": 0.0, "expert": 3000.0}}
+    baselines = {"ML-IRL": "mlirl", "CLARE": "clare", "ML-IRL+BC": ""}
+    text = cc.irl_comparison(_per_seed({("hopper-medium-v2", "Ours"): [1000.0, 1200.0],
+                                        ("hopper-medium-v2", "ML-IRL"): [400.0, 600.0],
+                                        ("hopper-medium-v2", "CLARE"): [100.0, 100.0],
+                                        ("hopper-medium-v2", "ML-IRL+BC"): [1100.0, 1300.0]}),
+                             "Ours", baselines, paper, refs)
+    assert "best is ML-IRL+BC (1,200)" in text
+    assert "Ours − ML-IRL: +600 (larger than the seeds' std) (paper +497: same sign)" in text
+    assert "Ours − CLARE: +1,000" in text and "(paper -926: different sign)" in text
+    assert "ahead in 2 of 2 comparison(s) here and in 1 of 2 in the paper" in text
+    assert "37% of the way from a random policy" in text
+    flipped = cc.irl_comparison(_per_seed({("hopper-medium-v2", "Ours"): [100.0],
+                                           ("hopper-medium-v2", "ML-IRL"): [600.0]}), "Ours", {"ML-IRL": "mlirl"}, paper)
+    assert "Ours − ML-IRL: -500 (one seed: no spread to compare with) (paper +497: different sign)" in flipped
+    assert "ahead in 0 of 1" in flipped
+    assert "has no finished run" in cc.irl_comparison(
+        _per_seed({("hopper-medium-v2", "Ours"): [math.nan], ("hopper-medium-v2", "ML-IRL"): [1.0]}),
+        "Ours", {"ML-IRL": "mlirl"})
+
+
+def test_ablation_steps_reads_each_change_beside_the_paper():
+    paper = {"CLARE original": {"hopper": 100.0}, "CLARE+DDM": {"hopper": 300.0}}
+    steps = (("CLARE original", "CLARE+DDM", "the DDM in CLARE", ("CLARE original", "CLARE+DDM")),
+             ("CLARE+DDM", "missing row", "never run", None))
+    up = cc.ablation_steps(_per_seed({("hopper-medium-v2", "CLARE original"): [500.0],
+                                      ("hopper-medium-v2", "CLARE+DDM"): [800.0]}), paper, steps)
+    assert "the DDM in CLARE: hopper-medium-v2 500 → 800, +300" in up and "paper +200" in up
+    assert "raised the return in 1 of 1" in up and "never run" not in up
+    down = cc.ablation_steps(_per_seed({("hopper-medium-v2", "CLARE original"): [800.0],
+                                        ("hopper-medium-v2", "CLARE+DDM"): [500.0]}), paper, steps)
+    assert "-300" in down and "raised the return in 0 of 1" in down
