@@ -42,6 +42,18 @@ def _f(v: float, digits: int = 3) -> str:
     return f"{v:.{digits}g}"
 
 
+def _signed(d: float) -> str:
+    """A difference with its sign: '+1,234', '+12.3', '-0.042'."""
+    a = abs(d)
+    return f"{d:+,.0f}" if a >= 100 else f"{d:+.1f}" if a >= 1 else f"{d:+.2g}"
+
+
+def _span(values, fmt) -> str:
+    """'a–b' of the smallest and largest of ``values``, or one value when they are equal."""
+    lo, hi = fmt(float(np.min(values))), fmt(float(np.max(values)))
+    return lo if lo == hi else f"{lo}–{hi}"
+
+
 def _relative(a: float, b: float) -> float:
     """(a - b) / |b| (NaN when b is 0 or either is not finite)."""
     if not (np.isfinite(a) and np.isfinite(b)) or b == 0:
@@ -101,11 +113,11 @@ def model_size(counts) -> str:
     optionally ``ddm_means`` (``docirl.report_inputs.parameter_counts``)."""
     ratio = counts["ensemble"] / counts["ddm"]
     smaller = bool((ratio > 1).all())
-    text = (f"The ensemble has {ratio.min():.2f}–{ratio.max():.2f}× the parameters of the DDM as stored "
-            f"(the DDM: {_f(float(counts['ddm'].min()))}–{_f(float(counts['ddm'].max()))})")
+    times = lambda v: f"{v:.2f}×"  # noqa: E731
+    text = (f"The ensemble has {_span(ratio, times)} the parameters of the DDM as stored "
+            f"(the DDM: {_span(counts['ddm'], _f)}; the ensemble: {_span(counts['ensemble'], _f)})")
     if "ddm_means" in counts:
-        means = counts["ensemble"] / counts["ddm_means"]
-        text += f", {means.min():.2f}–{means.max():.2f}× counting only the DDM's weight means"
+        text += f", {_span(counts['ensemble'] / counts['ddm_means'], times)} counting only the DDM's weight means"
     if smaller:
         text += ". The DDM is the smaller model on every dataset, as the paper's Fig. 2 says."
     else:
@@ -180,13 +192,14 @@ def uncertainty_ranking(calibration, ood, probe: str, dataset: str = "") -> str:
     if col in ood.columns and ("ddm", "actual error") in ood.index and DDM_PENALTY in ood.index:
         err, rise = float(ood.loc[("ddm", "actual error"), col]), float(ood.loc[DDM_PENALTY, col])
         keeps = rise >= err
-        lines.append(f"- From the data to `{probe}` the DDM's median error grows {_f(err, 3)}× and its U {_f(rise, 3)}×: "
-                     + ("U rises at least as much as the error." if keeps else
+        lines.append(f"- From the data to `{probe}` the DDM's median error changes by a factor {_f(err, 3)} and its U by "
+                     f"{_f(rise, 3)}: "
+                     + ("U grows at least as much as the error." if keeps else
                         "U does **not** keep up with the error, so a penalty δU under-charges the states a policy visits."))
         if ("ensemble", "actual error") in ood.index:
             best = max(heuristics, key=lambda t: ood.loc[("ensemble", t), col])
-            lines.append(f"- The ensemble's error grows {_f(float(ood.loc[('ensemble', 'actual error'), col]), 3)}×, "
-                         f"its largest-rising heuristic `{best}` {_f(float(ood.loc[('ensemble', best), col]), 3)}×.")
+            lines.append(f"- The ensemble's error changes by a factor {_f(float(ood.loc[('ensemble', 'actual error'), col]), 3)}, "
+                         f"its largest-rising heuristic `{best}` by {_f(float(ood.loc[('ensemble', best), col]), 3)}.")
     return "\n".join(lines)
 
 
@@ -210,7 +223,7 @@ def tsr_orientation(tsr_summary, sampler: str) -> str:
         var = float(rows.loc[probe, "median Var[s']"])
         more = ratio > 1 + TIE
         lines.append(f"- `{probe}`: median Var[s'] {_f(var)} (data {_f(on_data)}); the stability penalty is "
-                     f"{_f(ratio, 3)}× its on-data value, so `stability` "
+                     f"{ratio:.2f}× its on-data value, so `stability` "
                      + ("charges these transitions more and `literal` charges them less (a bonus for leaving the data)."
                         if more else "does **not** charge them more than the data: Var[s'] does not flag this shift."))
     rank = rows["Spearman(Var, error)"].astype(float)
@@ -253,7 +266,7 @@ def _difference(a: tuple, b: tuple) -> str:
         note = "larger than the seeds' std"
     else:
         note = "within the seeds' std"
-    return f"{d:+,.0f} ({note})"
+    return f"{_signed(d)} ({note})"
 
 
 def irl_comparison(per_seed, target: str, baselines: Mapping[str, str],
@@ -287,7 +300,7 @@ def irl_comparison(per_seed, target: str, baselines: Mapping[str, str],
                 compared += 1
                 agree += pc == c
                 paper_beaten += pc > 0
-                sentence += f" (paper {pv['ours'] - pv[key]:+,.0f}: {'same sign' if pc == c else 'different sign'})"
+                sentence += f" (paper {_signed(pv['ours'] - pv[key])}: {'same sign' if pc == c else 'different sign'})"
             beaten += (c > 0) and bool(key)
             parts.append(sentence)
         ref = (references or {}).get(ds) or {}
@@ -296,7 +309,7 @@ def irl_comparison(per_seed, target: str, baselines: Mapping[str, str],
             parts.append(f"{target} reaches {(ours[0] - lo) / (hi - lo):.0%} of the way from a random policy "
                          f"({_f(lo)}) to the expert ({_f(hi)})")
         lines.append("; ".join(parts) + ".")
-    head = "Computed from the per-seed final returns above (mean over seeds)."
+    head = f"Computed from the per-seed final returns above (mean over seeds; within {TIE:.0%} counts as a tie)."
     if compared:
         head += (f" Against the paper's baselines, Ours is ahead in {beaten} of {compared} comparison(s) here and in "
                  f"{paper_beaten} of {compared} in the paper; the sign of the difference matches the paper's in "
@@ -338,11 +351,11 @@ def ablation_steps(per_seed, paper: Optional[Mapping[str, Mapping[str, float]]] 
             text = f"{ds} {_f(x[0])} → {_f(y[0])}, {_difference(y, x)}"
             pv = paper or {}
             if paper_rows and all(r in pv and _task(ds) in pv[r] for r in paper_rows):
-                text += f"; paper {pv[paper_rows[1]][_task(ds)] - pv[paper_rows[0]][_task(ds)]:+,.0f}"
+                text += f"; paper {_signed(pv[paper_rows[1]][_task(ds)] - pv[paper_rows[0]][_task(ds)])}"
             parts.append(text)
         if parts:
             lines.append(f"- {what}: " + "; ".join(parts) + ".")
     head = (f"Each line is one change between two rows of the table above (mean final return over seeds). "
-            f"A step raised the return in {helped} of {total} (step, dataset) pair(s); the paper reports a rise at every "
-            f"step it shows.")
+            f"A step raised the return (by more than {TIE:.0%}) in {helped} of {total} (step, dataset) pair(s); the paper "
+            f"reports a rise at every step it shows.")
     return "\n".join([head, *lines])

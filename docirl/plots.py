@@ -185,13 +185,14 @@ def _si(value: float, digits: int = 0) -> str:
 
 
 def seed_lines(ax, x, values, method: str, label: str, seeds: Optional[Sequence[int]] = None,
-               final_marker: bool = False) -> None:
+               final_marker: bool = False) -> bool:
     """One thin line per seed (labelled 's<k>' at its end) and their mean thick, in ``method``'s
-    style; ``values`` [S, T] on ``x`` [T]. ``final_marker`` puts a dot on the mean's last point."""
+    style; ``values`` [S, T] on ``x`` [T]. ``final_marker`` puts a dot on the mean's last point.
+    Returns whether thin per-seed lines were drawn (more than one seed)."""
     values = np.atleast_2d(np.asarray(values, dtype=float))
     x = np.asarray(x, dtype=float)
     if values.size == 0:
-        return
+        return False
     style = method_style(method)
     seeds = list(range(len(values))) if seeds is None else list(seeds)
     if len(values) > 1:
@@ -204,9 +205,24 @@ def seed_lines(ax, x, values, method: str, label: str, seeds: Optional[Sequence[
             label=f"{label} (mean of {len(values)} seeds)" if len(values) > 1 else f"{label} (1 seed)")
     if final_marker:
         ax.plot(x[-1:], mean[-1:], "o", color=style["color"], ms=6, zorder=4)
+    return len(values) > 1
 
 
-def _legend_below(fig, axes, ncol: int = 3, extra: Sequence = ()) -> None:
+def log_ticks(ax, axis: str = "x", suffix: str = "", decades: float = 2.0) -> None:
+    """A log-scaled axis with plain tick labels at 1, 2, 5 × 10^k ('0.2', '1', '50', plus
+    ``suffix``) instead of '2×10⁻¹' labels that overlap; denser (1, 1.5, 2, 3, 5, 7) when the data
+    span fewer than one ``decades``, powers of ten only beyond 2.5."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    (ax.set_xscale if axis == "x" else ax.set_yscale)("log")
+    subs = (1.0, 1.5, 2.0, 3.0, 5.0, 7.0) if decades < 1 else (1.0, 2.0, 5.0) if decades < 2.5 else (1.0,)
+    target.set_major_locator(LogLocator(base=10, subs=subs))
+    target.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}{suffix}"))
+    target.set_minor_formatter(NullFormatter())
+
+
+def _legend_below(fig, axes, ncol: int = 3, extra: Sequence = ()):
     """One legend for the figure, below the axes (never over the data), from the first axes that
     has labelled artists, plus ``extra`` (handle, label) pairs."""
     handles, labels = [], []
@@ -219,9 +235,10 @@ def _legend_below(fig, axes, ncol: int = 3, extra: Sequence = ()) -> None:
     for hh, ll in extra:
         handles.append(hh)
         labels.append(ll)
-    if handles:
-        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=min(ncol, len(handles)),
-                   fontsize=9, frameon=False)
+    if not handles:
+        return None
+    return fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=min(ncol, len(handles)),
+                      fontsize=9, frameon=False)
 
 
 def _seed_proxy():
@@ -230,9 +247,14 @@ def _seed_proxy():
     return Line2D([], [], color="0.4", lw=0.8, alpha=0.7), "thin line: one seed (s<k>)"
 
 
-def _footnote(fig, text: str) -> None:
-    """A note under the figure (below the legend): what is counted, how the points were evaluated."""
-    fig.text(0.5, -0.16, text, ha="center", va="top", fontsize=8, color="0.25", wrap=True)
+def _footnote(fig, text: str, legend=None) -> None:
+    """A note under the figure, below ``legend`` when given: what is counted, how the points were
+    evaluated. Call after the layout is final (the legend's position is measured)."""
+    y = 0.0
+    if legend is not None:
+        fig.canvas.draw()
+        y = legend.get_window_extent().transformed(fig.transFigure.inverted()).y0
+    fig.text(0.5, y - 0.02, text, ha="center", va="top", fontsize=8, color="0.25", wrap=True)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -270,16 +292,16 @@ def parameter_figure(counts, title: str = "Model size (paper Fig. 2)"):
                       alpha=0.55 if col == "ddm_means" else 1.0, edgecolor="white", label=label)
         ax.bar_label(bars, labels=[_si(v) for v in counts[col]], fontsize=8, padding=2)
     ax.set_xticks(x, [_short_dataset(str(d)) for d in counts.index])
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: _si(v, 1) if v else "0"))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: _si(v) if v else "0"))
     ax.set(ylabel="trainable parameters (count)", title=title)
     ax.set_ylim(0, float(np.nanmax(counts[columns].to_numpy(float))) * 1.15)
     ax.grid(axis="x", visible=False)
-    _legend_below(fig, ax, ncol=1)
+    fig.subplots_adjust(bottom=0.2)
+    legend = _legend_below(fig, ax, ncol=1)
     _footnote(fig, "A Bayesian layer (Bayes by backprop) stores a posterior mean μ and a scale ρ (σ = softplus(ρ)) "
                    "for every weight and bias, so it counts 2 numbers per weight; LayerNorm gains and biases count once; "
                    "the DDM's EMA copy is not counted. The ensemble counts all 7 members (5 elites are used) "
-                   "and its learnable log-variance bounds.")
-    fig.subplots_adjust(bottom=0.2)
+                   "and its learnable log-variance bounds.", legend)
     return fig
 
 
@@ -291,15 +313,16 @@ def convergence_figure(histories: dict, datasets: Sequence[str], kinds: Sequence
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(datasets), figsize=(4.6 * len(datasets), 3.6), squeeze=False)
+    thin = False
     for ax, ds in zip(axes[0], datasets):
         for kind in kinds:
             if (ds, kind) not in histories:
                 continue
             steps, values, seeds = histories[ds, kind]
-            seed_lines(ax, steps, values, kind, MODEL_LABELS.get(kind, kind), seeds)
-        ax.set(title=ds, xlabel="training steps (gradient updates)", ylabel=ylabel)
+            thin |= seed_lines(ax, steps, values, kind, MODEL_LABELS.get(kind, kind), seeds)
+        ax.set(title=ds, xlabel="training steps (gradient updates)", ylabel=ylabel if ax is axes[0][0] else "")
         ax.xaxis.set_major_formatter(_si_formatter())
-    _legend_below(fig, axes, ncol=3, extra=[_seed_proxy()])
+    _legend_below(fig, axes, ncol=3, extra=[_seed_proxy()] if thin else [])
     fig.tight_layout()
     return fig
 
@@ -315,7 +338,7 @@ def _si_formatter():
 # ----------------------------------------------------------------------------------------------
 
 def learning_curves_figure(curves: dict, datasets: Sequence[str], methods: dict, references: Optional[dict] = None,
-                           note: str = "", ylabel: str = "return in the real environment (true reward, evaluation only)"):
+                           note: str = "", ylabel: str = "real return (true reward)"):
     """Real return against IRL iterations, one panel per dataset: each seed a thin labelled line,
     the mean thick, its last point (the run's final evaluation, the table's number) a dot, and
     horizontal reference lines.
@@ -325,29 +348,34 @@ def learning_curves_figure(curves: dict, datasets: Sequence[str], methods: dict,
     name (a key of ``REFERENCE_STYLES``) -> return; ``note``: the footnote."""
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
+    from matplotlib.ticker import MaxNLocator
 
     fig, axes = plt.subplots(1, len(datasets), figsize=(5.2 * len(datasets), 3.8), squeeze=False)
+    thin = False
     for ax, ds in zip(axes[0], datasets):
         drawn = False
         for label, method in methods.items():
             it, values, seeds = curves.get((ds, label), (np.zeros(0), np.zeros((0, 0)), []))
             if np.size(values):
-                seed_lines(ax, it, values, method, label, seeds, final_marker=True)
+                thin |= seed_lines(ax, it, values, method, label, seeds, final_marker=True)
                 drawn = True
         for name, value in ((references or {}).get(ds) or {}).items():
             if value is not None and np.isfinite(value):
-                ax.axhline(value, lw=1.1, **REFERENCE_STYLES[name], label=f"{name}")
-                ax.annotate(f"{name}: {value:.0f}", (1.0, value), xycoords=("axes fraction", "data"),
-                            xytext=(-2, 2), textcoords="offset points", ha="right", va="bottom", fontsize=7,
-                            color=REFERENCE_STYLES[name]["color"])
+                ax.axhline(value, lw=1.1, **REFERENCE_STYLES[name], label=f"{name} (value in the panel)")
+                ax.annotate(f"{name}: {value:.0f}", (0.0, value), xycoords=("axes fraction", "data"),
+                            xytext=(3, 2), textcoords="offset points", ha="left", va="bottom", fontsize=7,
+                            color=REFERENCE_STYLES[name]["color"],
+                            bbox=dict(boxstyle="square,pad=0.1", fc="white", ec="none", alpha=0.75))
         if not drawn:
             ax.text(0.5, 0.5, "no finished runs", transform=ax.transAxes, ha="center", color="0.4")
         ax.set(title=ds, xlabel="IRL iteration", ylabel=ylabel if ax is axes[0][0] else "")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     dot = Line2D([], [], marker="o", ls="", color="0.3", ms=6)
-    _legend_below(fig, axes, ncol=3, extra=[_seed_proxy(), (dot, "● final evaluation (the table's value)")])
     fig.tight_layout()
+    legend = _legend_below(fig, axes, ncol=3, extra=([_seed_proxy()] if thin else [])
+                           + [(dot, "final evaluation (the table's value)")])
     if note:
-        _footnote(fig, note)
+        _footnote(fig, note, legend)
     return fig
 
 
@@ -375,7 +403,7 @@ def probe_histograms(measured: dict, panels: Sequence[tuple], probes: Sequence[s
             for p, r in ratios.items():
                 ax.hist(r[r > 0], bins=bins, histtype="step", lw=1.6, color=PROBE_COLOURS.get(p, "0.5"),
                         label=p.replace("_", " "))
-            ax.set_xscale("log")
+            log_ticks(ax, "x", suffix="×", decades=float(np.log10(finite.max() / finite.min())))
             ax.axvline(1.0, color="0.5", lw=0.8, ls=":")
             ax.text(0.02, 0.97, f"on-data median\n= {base:.3g} {unit}", transform=ax.transAxes, va="top",
                     fontsize=8, color="0.25")

@@ -43,7 +43,8 @@ def test_model_size_says_when_the_paper_figure_does_not_hold():
     counts = pd.DataFrame({"ddm": [700_000.0], "ddm_means": [360_000.0], "ensemble": [900_000.0]},
                           index=pd.Index(["hopper-medium-v2"], name="dataset"))
     holds = cc.model_size(counts)
-    assert "as the paper's Fig. 2 says" in holds and "1.29" in holds and "2.50" in holds
+    assert "as the paper's Fig. 2 says" in holds and "has 1.29× the parameters" in holds and "2.50×" in holds
+    assert "the DDM: 700,000;" in holds  # one dataset: one value, not a range
     counts["ensemble"] = 500_000.0
     fails = cc.model_size(counts)
     assert "Not the paper's Fig. 2" in fails and "hopper-medium-v2" in fails
@@ -79,9 +80,9 @@ def test_uncertainty_ranking_names_the_better_ranker_and_flips():
     assert "heuristics rank their model's error **better**" in worse
     assert "0.7 for U vs 0.89 for `ensemble_var`" in worse  # the best heuristic pooled
     assert "0.3 for U vs 0.6 for `mopo_max_std`" in worse  # the best on the probe
-    assert "does **not** keep up" in worse and "`ensemble_var` 3×" in worse
+    assert "does **not** keep up" in worse and "`ensemble_var` by 3." in worse
     better = cc.uncertainty_ranking(_calibration(0.95, 0.9), _ood(6.0, 5.0), "other_policy")
-    assert "U ranks its model's error **better**" in better and "at least as much as the error" in better
+    assert "U ranks its model's error **better**" in better and "U grows at least as much as the error" in better
     with pytest.raises(KeyError, match="U"):
         cc.uncertainty_ranking(_calibration(0.7, 0.3).drop(index=[("ddm", "U")]), _ood(1, 1), "other_policy")
 
@@ -137,7 +138,10 @@ def test_ablation_steps_reads_each_change_beside_the_paper():
     up = cc.ablation_steps(_per_seed({("hopper-medium-v2", "CLARE original"): [500.0],
                                       ("hopper-medium-v2", "CLARE+DDM"): [800.0]}), paper, steps)
     assert "the DDM in CLARE: hopper-medium-v2 500 → 800, +300" in up and "paper +200" in up
-    assert "raised the return in 1 of 1" in up and "never run" not in up
+    assert "raised the return (by more than 1%) in 1 of 1" in up and "never run" not in up
     down = cc.ablation_steps(_per_seed({("hopper-medium-v2", "CLARE original"): [800.0],
                                         ("hopper-medium-v2", "CLARE+DDM"): [500.0]}), paper, steps)
-    assert "-300" in down and "raised the return in 0 of 1" in down
+    assert "-300" in down and "in 0 of 1" in down
+    tiny = cc.ablation_steps(_per_seed({("hopper-medium-v2", "CLARE original"): [17.85],
+                                        ("hopper-medium-v2", "CLARE+DDM"): [17.8]}), None, steps)
+    assert "-0.05" in tiny and "in 0 of 1" in tiny

@@ -78,14 +78,13 @@ print(bounds.to_string(float_format=lambda v: f"{v:.6g}"))
 
 # %% [markdown]
 # ## g(t)² over time
+# The dashed line is g² = 1, the bound Theorem 4 claims for sub-VP; the shaded span is where sub-VP's
+# g² exceeds it (see "The theorem statements, checked" below).
 
 # %%
 t = torch.linspace(1e-4, 1.0, 500, dtype=torch.float64)
-fig, ax = plt.subplots()
-for name, sde in SDES.items():
-    ax.plot(t, sde.g2(t), label=name)
-ax.set(yscale="log", xlabel="t", ylabel="g(t)²", title="Diffusion coefficient squared")
-ax.legend()
+fig = plots.g2_figure(t.numpy(), {name: sde.g2(t).numpy() for name, sde in SDES.items()},
+                      claimed={"sub-VP (β 0.1→20)": (1.0, "g² = 1: Theorem 4's claimed bound for sub-VP")})
 reporting.save_figure(fig, "g2-schedules", out_dir, meta)
 
 # %% [markdown]

@@ -17,6 +17,35 @@
 # **Datasets.** The budget's `dynamics_datasets`, else its `datasets` (`Budget.table1_datasets()`):
 # at `cpu` the medium datasets of all four environments (fitting is cheap next to IRL), at `smoke`
 # hopper only. The NFE sweep and the s'/Δs comparison use the first of them.
+#
+# ## What each model computes
+#
+# **DDM (EDM preconditioning, Karras et al. 2022).** The network F_φ is wrapped so that its input
+# and output have unit scale at every noise level σ. With x the noisy z-scored target (Δs) and
+# σ_d = 1 (the targets are z-scored):
+#
+# $$D_\phi(x;\sigma \mid s,a) = c_{\mathrm{skip}}(\sigma)\,x + c_{\mathrm{out}}(\sigma)\,F_\phi\big(c_{\mathrm{in}}(\sigma)\,x,\; c_{\mathrm{noise}}(\sigma) \mid s,a\big),$$
+#
+# $$c_{\mathrm{skip}} = \frac{\sigma_d^2}{\sigma^2+\sigma_d^2},\quad c_{\mathrm{out}} = \frac{\sigma\,\sigma_d}{\sqrt{\sigma^2+\sigma_d^2}},\quad c_{\mathrm{in}} = \frac{1}{\sqrt{\sigma^2+\sigma_d^2}},\quad c_{\mathrm{noise}} = \tfrac14 \ln\sigma .$$
+#
+# At small σ the skip path passes x through (D ≈ x); at large σ the network's output is the whole
+# prediction. **Training** minimises the denoising loss of paper Eq. 4 with EDM's noise distribution
+# and weight, plus, for the Bayesian layers, the KL term of the ELBO (N training transitions):
+#
+# $$\mathcal{L}(\phi) = \mathbb{E}_{(s,a,y)\sim\mathcal{D},\ \ln\sigma\sim\mathcal{N}(-1.2,\,1.2^2),\ n\sim\mathcal{N}(0,\sigma^2 I)}\Big[\lambda(\sigma)\,\big\|D_\phi(y+n;\sigma\mid s,a) - y\big\|_2^2\Big] + \frac{\mathrm{KL}\big(q(\phi)\,\|\,p(\phi)\big)}{N},\qquad \lambda(\sigma) = \frac{1}{c_{\mathrm{out}}(\sigma)^2}.$$
+#
+# The denoiser gives the score (Eq. 5), $\nabla_x \log p(x;\sigma) = (D_\phi(x;\sigma) - x)/\sigma^2$, which
+# the sampler integrates from σ_max down to 0 to draw s' = s + Δs.
+#
+# **Ensemble (ML-IRL / MBPO).** Member i predicts a Gaussian over the raw Δs, mean μ_i(s,a) and
+# log-variance ℓ_i(s,a) (soft-clamped between learnable bounds ℓ_max, ℓ_min). Each member minimises
+# the Gaussian negative log-likelihood (up to constants) on its bootstrap sample, averaged over the
+# batch of B rows and the d state dimensions:
+#
+# $$\mathcal{L}_i = \frac{1}{Bd}\sum_{b=1}^{B}\sum_{j=1}^{d}\Big[\big(\mu_{i,j}(s_b,a_b) - \Delta s_{b,j}\big)^2 e^{-\ell_{i,j}(s_b,a_b)} + \ell_{i,j}(s_b,a_b)\Big],$$
+#
+# summed over members, plus $0.01\,(\sum\ell_{\max} - \sum\ell_{\min})$ and per-layer weight decay. A
+# prediction picks a random elite and samples $s' = s + \mu_i + e^{\ell_i/2}\,\varepsilon$.
 
 # %% tags=["parameters"]
 dataset = "hopper-medium-v2"
@@ -41,6 +70,7 @@ from docirl.dynamics.analysis import accuracy_vs_nfe, heldout_metrics, mean_pm_s
 from docirl.dynamics.sampler import SamplerConfig
 from docirl.irl.dynamics_cache import fit_cached_dynamics, load_or_train_dynamics
 from docirl.parallel import default_workers, run_jobs
+from docirl.report_inputs import dynamics_fit_jobs, fit_histories, parameter_counts
 from docirl.runs import dynamics_dir
 
 plots.set_style()
@@ -58,11 +88,8 @@ KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}
 
 # %%
 # Fit whatever is not cached yet, side by side (one process per core, one torch thread each), then load.
-fit_jobs = [dict(kind=kind, dataset=ds, budget=budget, seed=seed, device=device, replace_stale=True,
-                 directory=dynamics_dir(results, budget, ds, kind, seed)) for ds in datasets for kind in KINDS for seed in seeds]
-fit_jobs += [dict(kind="ddm", dataset=datasets[0], budget=budget, seed=seed, device=device, replace_stale=True,
-                  overrides={"target": "next"}, directory=dynamics_dir(results, budget, datasets[0], "ddm-next", seed))
-             for seed in seeds]  # the s'-target variant compared below
+# "ddm-next" is the s'-target variant compared below.
+fit_jobs = dynamics_fit_jobs(results, budget, datasets, KINDS, seeds, device, variants={"ddm-next": {"target": "next"}})
 run_jobs(fit_cached_dynamics, fit_jobs, default_workers(device, len(fit_jobs)), desc="dynamics models",
          label=lambda job: job["directory"])
 
@@ -108,37 +135,26 @@ paper
 
 # %% [markdown]
 # ## Fig. 2: parameter counts
-# One DDM against the *whole* ensemble (all 7 members, which is what is stored and evaluated).
+# One DDM against the *whole* ensemble (all 7 members, which is what is stored and evaluated). The
+# DDM's layers are Bayesian: each weight has a posterior mean μ and a scale ρ, so the stored DDM
+# counts two numbers per weight. The middle bar is the DDM without the ρ's, the size a non-Bayesian
+# copy of the same network would have.
 
 # %%
 # NBVAL_CHECK_OUTPUT
-counts = pd.DataFrame({KINDS[k]: [models[ds, k, seeds[0]].num_parameters() for ds in datasets] for k in KINDS},
-                      index=pd.Index(datasets, name="dataset"))
+counts = parameter_counts(models, datasets, seeds[0])
 print(counts.to_string())
-fig, ax = plt.subplots()
-counts.plot.bar(ax=ax, rot=0)
-ax.set(ylabel="parameters", title="Model size (Fig. 2)")
+fig = plots.parameter_figure(counts)
 reporting.save_figure(fig, "fig2-parameters", out_dir, meta)
 
 # %% [markdown]
 # ## Fig. 3: held-out Pearson against training steps
-# From each model's fit history (the ensemble evaluates once per epoch, the DDM every `eval_every` steps).
+# From each model's fit history (the ensemble evaluates once per epoch, the DDM every `eval_every`
+# steps): every seed a thin line labelled s<k>, the mean over seeds thick.
 
 # %%
-import json
-fig, axes = plt.subplots(1, len(datasets), figsize=(5 * len(datasets), 3.4), squeeze=False)
-for ax, ds in zip(axes[0], datasets):
-    for i, (kind, label) in enumerate(KINDS.items()):
-        for seed in seeds:
-            path = os.path.join(results, budget, "dynamics", ds, kind, f"seed{seed}", "fit_history.json")
-            with open(path) as f:
-                hist = json.load(f)
-            if "heldout_pearson_delta" in hist:
-                ax.plot(hist["step"], hist["heldout_pearson_delta"], color=f"C{i}", alpha=0.8,
-                        label=label if seed == seeds[0] else None)
-    ax.set(title=ds, xlabel="training steps", ylabel="held-out Pearson (Δs)")
-    ax.legend(fontsize=8)
-fig.tight_layout()
+histories = fit_histories(results, budget, datasets, KINDS, seeds)
+fig = plots.convergence_figure(histories, datasets, list(KINDS))
 reporting.save_figure(fig, "fig3-convergence", out_dir, meta)
 
 # %% [markdown]
@@ -156,10 +172,10 @@ ens = heldout_metrics(models[ds0, "ensemble", seeds[0]], heldouts[ds0, seeds[0]]
 reporting.save_table(nfe.set_index("sampler").round(4), f"ddm-nfe-{ds0}", out_dir, meta,
                      caption=f"DDM accuracy against sampler steps on {ds0} (seed {seeds[0]})")
 fig, ax = plt.subplots()
-for i, (kind, grp) in enumerate(nfe.groupby("sampler")):
-    ax.plot(grp["nfe"], grp["rmsd"], "o-", color=f"C{i}", label=f"DDM {kind}")
-ax.axhline(ens["rmsd"], color="k", ls="--", label="ensemble")
-ax.set(xscale="log", xlabel="network evaluations per sample (NFE)", ylabel="held-out RMSD", title=ds0)
+for (kind, grp), (marker, ls) in zip(nfe.groupby("sampler"), (("o", "-"), ("s", "--"))):
+    ax.plot(grp["nfe"], grp["rmsd"], marker=marker, ls=ls, color=plots.method_style("ddm")["color"], label=f"DDM, {kind} sampler")
+ax.axhline(ens["rmsd"], color=plots.method_style("ensemble")["color"], ls=":", lw=1.5, label="ensemble (1 forward pass)")
+ax.set(xscale="log", xlabel="network evaluations per sample (NFE)", ylabel="held-out RMSD (raw state units)", title=ds0)
 ax.legend(fontsize=8)
 reporting.save_figure(fig, f"ddm-nfe-{ds0}", out_dir, meta)
 nfe
@@ -184,3 +200,22 @@ targets = pd.DataFrame(target_rows).groupby("target")[["rmsd", "pearson", "pears
     lambda v: mean_pm_std(v))
 reporting.save_table(targets, f"ddm-target-{ds0}", out_dir, meta, caption=f"DDM target: s' vs Δs on {ds0}")
 targets
+
+# %% [markdown]
+# ## What we see
+# Built from the tables and histories above (so it stays true when the numbers change): which model
+# is more accurate on each dataset, against the paper's ordering on D4RL; how the model sizes compare
+# (Fig. 2); and which model converges first and higher (Fig. 3).
+
+# %%
+from IPython.display import Markdown
+from docirl import conclusions
+
+kind_of = {label: kind for kind, label in KINDS.items()}
+accuracy = table1[["RMSD ↓", "Pearson Δs ↑"]].apply(lambda col: col.map(conclusions.leading_number))
+accuracy.columns = ["rmsd", "pearson_delta"]
+accuracy.index = pd.MultiIndex.from_tuples([(ds, kind_of[m]) for ds, m in accuracy.index])
+paper_rmsd = {task.lower(): {"ddm": conclusions.leading_number(paper.iloc[0][task]),
+                             "ensemble": conclusions.leading_number(paper.iloc[1][task])} for task in paper.columns}
+Markdown("\n\n".join([conclusions.dynamics_accuracy(accuracy, paper_rmsd, budget, ", ".join(sorted(set(sources.values())))),
+                       conclusions.model_size(counts), conclusions.convergence(histories, datasets)]))

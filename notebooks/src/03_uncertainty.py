@@ -73,16 +73,18 @@ reporting.save_table(ood.round(5).reset_index().set_index("model"), f"uncertaint
                      caption=f"Median uncertainty on data vs shifted inputs and another policy's visits, {dataset}")
 ood
 
+# %% [markdown]
+# The histograms put every term on one axis: each value divided by the term's own median on the
+# held-out data (1 = a typical on-data value, 10 = ten times it). The DDM's terms are variances of
+# z-scored Δs (z-units²), the ensemble's max-σ is a norm of raw-unit standard deviations; the ratio
+# removes the units, and each panel prints the on-data median in its native unit.
+
 # %%
-fig, axes = plt.subplots(1, 3, figsize=(13, 3.4))
-for ax, (kind, term) in zip(axes, [("ddm", "epistemic"), ("ddm", "aleatoric"), ("ensemble", "mopo_max_std")]):
-    for i, probe in enumerate(probes):
-        v = measured[kind][probe]["terms"][term]
-        ax.hist(np.log10(v + 1e-12), bins=40, alpha=0.5, color=f"C{i}", label=probe)
-    ax.set(title=f"{kind}: {term}", xlabel=f"log10 {term} ({'z-units²' if kind == 'ddm' else 'raw units'})",
-           ylabel="inputs")
-axes[0].legend(fontsize=8)
-fig.tight_layout()
+HISTOGRAM_PANELS = [("ddm", "U", "DDM: U = aleatoric + epistemic", "z-units²"),
+                    ("ddm", "epistemic", "DDM: epistemic (Eq. 7)", "z-units²"),
+                    ("ddm", "aleatoric", "DDM: aleatoric (state-dependent)", "z-units²"),
+                    ("ensemble", "mopo_max_std", "Ensemble: max_i ‖σ_i‖ (MOPO)", "raw state units")]
+fig = plots.probe_histograms(measured, HISTOGRAM_PANELS, list(probes), title=f"{dataset}: uncertainty per input probe")
 reporting.save_figure(fig, f"uncertainty-histograms-{dataset}", out_dir, meta)
 
 # %% [markdown]
@@ -99,18 +101,14 @@ calibration
 
 # %% [markdown]
 # ## What we see
-# Computed from the tables above (so it stays true when the numbers change): on the states and
-# actions another policy visits, does the DDM's U rank the model's actual error at least as well as
-# the ensemble's max-σ heuristic (`mopo_max_std`, the penalty of MOPO and ML-IRL), and does it rise
-# off-data as much as the error does?
+# Computed from the tables above (so it stays true when the numbers change): does the DDM's U rank
+# the model's actual error at least as well as the ensemble's heuristics (MOPO's max-σ, the penalty
+# of ML-IRL, and the ensemble variance), pooled over all probes and on the states and actions
+# another policy visits, and does U rise off the data as much as the error does?
 
 # %%
-u_rank = calibration.loc[("ddm", "U"), POLICY_PROBE]
-ens_rank = calibration.loc[("ensemble", "mopo_max_std"), POLICY_PROBE]
-u_rise = ood.loc[("ddm", "U"), f"{POLICY_PROBE} / data"]
-err_rise = ood.loc[("ddm", "actual error"), f"{POLICY_PROBE} / data"]
-print(f"On {POLICY_PROBE} ({dataset}, {budget} budget, seed {seed}): Spearman(U, DDM error) = {u_rank:.2f}, "
-      f"Spearman(ensemble max-sigma, ensemble error) = {ens_rank:.2f}: the DDM's U ranks its error "
-      f"{'at least as well as' if u_rank >= ens_rank else 'worse than'} the ensemble heuristic ranks the ensemble's. "
-      f"Off the data the DDM's error grows {err_rise:.2f}x and its U {u_rise:.2f}x"
-      f"{': U does not keep up with the error' if u_rise < err_rise else ''}.")
+from IPython.display import Markdown
+from docirl import conclusions
+
+Markdown(f"{dataset}, {budget} budget, seed {seed}:\n\n"
+         + conclusions.uncertainty_ranking(calibration, ood, POLICY_PROBE, dataset))

@@ -75,16 +75,21 @@ tsr_summary
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
 v = np.logspace(-4, 1.5, 200)
-axes[0].plot(v, np.exp(-v), label="literal: exp(−Var)")
-axes[0].plot(v, 1 - np.exp(-v), label="stability: 1 − exp(−Var)")
-axes[0].set(xscale="log", xlabel="Var[s'] (z-units)", ylabel="penalty per unit η", title="What each orientation penalises")
+axes[0].plot(v, np.exp(-v), color="k", ls="--", label="literal: exp(−Var)")
+axes[0].plot(v, 1 - np.exp(-v), color="k", ls="-", label="stability: 1 − exp(−Var)")
+axes[0].set(xscale="log", xlabel="Var[s'] (z-units²)", ylabel="penalty per unit η (no unit)", title="What each orientation penalises")
 axes[0].legend(fontsize=8)
-for i, probe in enumerate(probes):
-    axes[1].hist(np.log10(measured[probe]["terms"]["tsr_var"] + 1e-12), bins=40, alpha=0.5, color=f"C{i}", label=probe)
-axes[1].hist(np.log10(measured_fast["data"]["terms"]["tsr_var"] + 1e-12), bins=40, histtype="step", color="k",
+all_var = np.concatenate([measured[p]["terms"]["tsr_var"] for p in probes] + [measured_fast["data"]["terms"]["tsr_var"]])
+bins = np.logspace(np.log10(max(all_var.min(), 1e-12)), np.log10(all_var.max()) + 1e-9, 40)
+for probe in probes:
+    axes[1].hist(measured[probe]["terms"]["tsr_var"], bins=bins, histtype="step", lw=1.6,
+                 color=plots.PROBE_COLOURS.get(probe, "0.5"), label=f"{probe.replace('_', ' ')}, variance sampler")
+axes[1].hist(measured_fast["data"]["terms"]["tsr_var"], bins=bins, histtype="stepfilled", alpha=0.25, color="k",
              label="data, rollout sampler")
-axes[1].set(xlabel="log10 Var[s'] (z-units², variance sampler)", ylabel="inputs", title=f"{dataset}: spread of sampled s'")
-axes[1].legend(fontsize=8)
+plots.log_ticks(axes[1], "x")
+axes[1].set(xlabel="Var[s'] (z-units², log scale)", ylabel="inputs per bin (count)",
+            title=f"{dataset}: spread of sampled s'")
+axes[1].legend(fontsize=7)
 fig.tight_layout()
 reporting.save_figure(fig, f"tsr-{dataset}", out_dir, meta)
 
@@ -93,3 +98,15 @@ reporting.save_figure(fig, f"tsr-{dataset}", out_dir, meta)
 # more than data transitions (the conservative behaviour the paper describes), and the `literal`
 # orientation penalises them *less* — it pushes the policy towards the transitions the model is least
 # sure about.
+
+# %% [markdown]
+# ## What we see
+# Built from the TSR table above (so it stays true when the numbers change).
+
+# %%
+from IPython.display import Markdown
+from docirl import conclusions
+
+variance_label, rollout_label = list(dict.fromkeys(tsr_summary.index.get_level_values("sampler")))
+Markdown(f"{dataset}, {budget} budget, seed {seed}:\n\n" + conclusions.tsr_orientation(tsr_summary, variance_label)
+         + "\n- " + conclusions.sampler_spread(tsr_summary, variance_label, rollout_label))

@@ -27,6 +27,41 @@
 # and we also give the D4RL-normalised score. Every cell is mean ± std over seeds. Each run lives in
 # `results/<budget>/irl/<dataset>/<method>/seed<k>/` and resumes after an interruption; a complete run
 # is not recomputed.
+#
+# ## The objectives
+#
+# **Offline ML-IRL** (Zeng et al. 2023) learns the reward r_θ whose soft-optimal policy in the
+# conservative model MDP makes the expert's actions most likely, a bi-level problem:
+#
+# $$\max_\theta\; \mathbb{E}_{\tau\sim\pi_E}\Big[\sum_t \gamma^t \log \pi_\theta(a_t\mid s_t)\Big]
+# \quad\text{s.t.}\quad \pi_\theta = \arg\max_\pi\; \mathbb{E}_{\pi,\hat T}\Big[\sum_t \gamma^t\big(r_\theta(s_t,a_t) - \lambda\,u(s_t,a_t) + \alpha\,\mathcal{H}(\pi(\cdot\mid s_t))\big)\Big],$$
+#
+# with u the ensemble's MOPO-family penalty (e.g. $u = \max_i \|\sigma_i(s,a)\|_2$). The lower level is
+# solved by SAC in the model; the upper level by the gradient of paper Eq. 11,
+#
+# $$\nabla_\theta J(\theta) = \mathbb{E}_{(s,a)\sim\mathcal{D}^E}\big[\nabla_\theta r_\theta(s,a)\big] - \mathbb{E}_{(s,a)\sim\pi}\big[\nabla_\theta r_\theta(s,a)\big],$$
+#
+# i.e. docirl minimises $\overline{r_\theta}_{\,\pi} - \overline{r_\theta}_{\,E}$, the agent side being the policy
+# rolled out in the model from the demonstrations' initial states.
+#
+# **CLARE** (Yue et al. 2023) instead weights the offline tuples by the model's uncertainty. With
+# $\tilde u = u / \max_{\mathcal D} u$, a threshold $u_0$, $N_D = |\mathcal D|$, $N_E = |\mathcal D^E|$: tuples with
+# $\tilde u < u_0$ get $w_+ = \frac{N_D}{N_E}\frac{n_{\text{high},E}}{n_{\text{low}}}$, expert tuples with $\tilde u > u_0$ get
+# $w_- = -\frac{N_D}{N_E}$, the rest 0, and $z = 1 + \overline{w}_{\mathcal D}$. The reward minimises
+#
+# $$\mathcal{L}(\theta) = z\,\mathbb{E}_{\hat T,\pi}[r_\theta] - \mathbb{E}_{\mathcal D}[w\,r_\theta] - \mathbb{E}_{\mathcal D^E}[r_\theta] + \lambda z\,\frac{\sum_{\text{model}} r_\theta^2 + \sum_{\mathcal D} r_\theta^2}{n_{\text{model}} + n_{\mathcal D}},$$
+#
+# and its policy is SAC in the model with the behaviour-cloning term $0.25\,(-\log \pi(a_E\mid s_E))$.
+#
+# **Ours** (paper Eq. 8) keeps ML-IRL's reward update and changes the policy's Bellman target in
+# the DDM:
+#
+# $$Q(s,a) \leftarrow r_\theta(s,a) + \alpha\,\mathcal{H}(\pi(\cdot\mid s)) - \delta\,U(s,a) - \eta\,Z(s,a) + \gamma\,\mathbb{E}_{s'\sim\hat T(s,a;\phi)}[V(s')],
+# \qquad U = U_{\text{aleatoric}} + U_{\text{epistemic}},$$
+#
+# with TSR (Eq. 9) $Z(s,a) = \exp(-\mathrm{Var}[s'])$ as printed (`literal`) or $Z = 1 - \exp(-\mathrm{Var}[s'])$
+# (`stability`, penalising variance as the text intends; notebook 04). Var[s'] is the mean over
+# state dimensions of the sampled next states' variance (z-units²); δ and η are per-run coefficients.
 
 # %% tags=["parameters"]
 dataset = "hopper-medium-v2"
@@ -52,6 +87,7 @@ from docirl.evaluate import random_policy_return
 from docirl.irl.statistics import aggregate_comparison, score_matrices, statistics_frame
 from docirl.irl.report import (TABLE2_METHODS, learned_vs_true_reward, learning_curve, paper_table2, per_seed_values,
                                read_summary, results_table)
+from docirl.report_inputs import curves_with_final, expert_gap_table, irl_jobs, reference_returns
 from docirl.runs import run_experiments
 
 plots.set_style()
@@ -70,8 +106,8 @@ meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), se
 # %%
 # One worker process per CPU core (one on a GPU), one torch thread each; a run whose inputs changed
 # (e.g. new behaviour policies, hence new data) is moved aside to `<run>.stale-<time>` and rerun.
-summaries = run_experiments([(method, ds, seed) for ds in datasets for method in METHODS.values() for seed in seeds],
-                            budget, out_dir=results, device=device, workers=workers, replace_stale=True)
+summaries = run_experiments(irl_jobs(METHODS.values(), datasets, seeds), budget, out_dir=results, device=device,
+                            workers=workers, replace_stale=True)
 
 # %% [markdown]
 # ## Table II: reward gain (raw return in the real environment)
@@ -123,40 +159,27 @@ aggregate
 # clearly beat.
 
 # %%
-gap_rows = []
-for ds in datasets:
-    task, _ = parse_dataset_name(ds)
-    expert_data = load_dataset(f"{task}-expert-v2", budget=budget)
-    expert_return = (expert_data.meta.get("policy_info") or {}).get("return_mean", envs.get_task(task).ref_max_score)
-    random_return = random_policy_return(task).return_mean
-    for label, method in METHODS.items():
-        for seed in seeds:
-            s = read_summary(results, budget, ds, method, seed)
-            if s:
-                gap_rows.append({"dataset": ds, "method": label, "seed": seed, "return": s["final_return_mean"],
-                                 "random return": random_return, "expert return": expert_return,
-                                 "fraction of expert": s["final_return_mean"] / expert_return})
-gaps = pd.DataFrame(gap_rows)
+references = {ds: reference_returns(ds, budget) for ds in datasets}
+gaps = expert_gap_table(results, budget, datasets, METHODS, seeds, references)
 if len(gaps):
-    gaps = gaps.groupby(["dataset", "method"])[["return", "random return", "expert return", "fraction of expert"]].mean()
     reporting.save_table(gaps.round(3).reset_index().set_index("dataset"), "irl-expert-gap", out_dir, meta,
                          caption="Mean return of each method against a random policy's and the expert's return")
 gaps
 
 # %% [markdown]
 # ## Learning curves (real return at the evaluation iterations)
+# Every seed a thin line (s<k>), the mean over seeds thick. The periodic evaluations use fewer
+# episodes than the final one; the last point of each curve (the dot) is the run's **final
+# evaluation**, the number in Table II. Horizontal lines: a random policy, the offline data's mean
+# trajectory return and the expert's return.
 
 # %%
-fig, axes = plt.subplots(1, len(datasets), figsize=(5 * len(datasets), 3.4), squeeze=False)
-for ax, ds in zip(axes[0], datasets):
-    for i, (label, method) in enumerate(METHODS.items()):
-        it, values = learning_curve(results, budget, ds, method, seeds)
-        if values.size:
-            ax.plot(it, values.mean(0), color=f"C{i}", label=label)
-            ax.fill_between(it, values.mean(0) - values.std(0), values.mean(0) + values.std(0), color=f"C{i}", alpha=0.2)
-    ax.set(title=ds, xlabel="IRL iteration", ylabel="real return")
-    ax.legend(fontsize=8)
-fig.tight_layout()
+curves = {(ds, label): curves_with_final(results, budget, ds, method, seeds)
+          for ds in datasets for label, method in METHODS.items()}
+fig = plots.learning_curves_figure(
+    curves, datasets, METHODS, references,
+    note=f"{budget} budget, {', '.join(sorted(set(sources.values())))}; periodic points: min(5, {cfg.eval_episodes}) "
+         f"deterministic episodes; final point: {cfg.eval_episodes} episodes (Table II).")
 reporting.save_figure(fig, "irl-learning-curves", out_dir, meta)
 
 # %% [markdown]
@@ -191,7 +214,28 @@ for r, ds in enumerate(datasets):
         except FileNotFoundError:
             ax.set_title(f"{label}: not run")
             continue
-        ax.scatter(true, learned, s=3, alpha=0.4)
-        ax.set(title=f"{ds}\n{label}: r={np.corrcoef(true, learned)[0, 1]:.2f}", xlabel="true reward", ylabel="learned reward")
+        ax.scatter(true, learned, s=3, alpha=0.4, color=plots.method_style(method)["color"])
+        ax.set(title=f"{ds}\n{label}: r={np.corrcoef(true, learned)[0, 1]:.2f} (seed {seeds[0]})",
+               xlabel="true reward per step (evaluation only)", ylabel="learned reward r_θ (no unit)")
 fig.tight_layout()
 reporting.save_figure(fig, "irl-reward-scatter", out_dir, meta)
+
+# %% [markdown]
+# ## What we see
+# Built from the per-seed final returns above (so it stays true when the numbers change): per
+# dataset, which method comes out ahead, Ours against each baseline with the paper's difference on
+# D4RL beside it, and how far Ours gets from a random policy towards the expert.
+
+# %%
+from IPython.display import Markdown
+from docirl import conclusions
+from docirl.irl.report import PAPER_TABLE2
+
+paper_means = {}
+for ds in datasets:
+    task, level = parse_dataset_name(ds)
+    paper_means[ds] = {k: conclusions.leading_number(v) for k, v in PAPER_TABLE2[(level, task)].items()}
+Markdown(f"{budget} budget, {', '.join(sorted(set(sources.values())))}, seeds {seeds}. "
+         + conclusions.irl_comparison(per_seed, "Ours (+BC)", {"Off. ML-IRL": "mlirl", "CLARE": "clare",
+                                                               "Off. ML-IRL+BC (control)": ""},
+                                      paper_means, references))

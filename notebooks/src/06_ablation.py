@@ -34,6 +34,7 @@ from docirl.data import load_dataset
 from docirl.data.stats import source_label
 from docirl.irl.report import PAPER_TABLE3, TABLE3_ROWS, per_seed_values, results_table
 from docirl.irl.statistics import statistics_frame
+from docirl.report_inputs import curves_with_final, irl_jobs, reference_returns
 from docirl.runs import run_experiments
 
 plots.set_style()
@@ -48,8 +49,8 @@ meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), se
 # %%
 # One worker process per CPU core (one on a GPU), one torch thread each; a run whose inputs changed
 # (e.g. new behaviour policies, hence new data) is moved aside to `<run>.stale-<time>` and rerun.
-summaries = run_experiments([(method, ds, seed) for ds in datasets for method in TABLE3_ROWS.values() for seed in seeds],
-                            budget, out_dir=results, device=device, workers=workers, replace_stale=True)
+summaries = run_experiments(irl_jobs(TABLE3_ROWS.values(), datasets, seeds), budget, out_dir=results, device=device,
+                            workers=workers, replace_stale=True)
 
 # %% [markdown]
 # ## Table III (ours)
@@ -72,6 +73,23 @@ reporting.save_table(ablation_stats.round(2), "table3-ablation-statistics", out_
 ablation_stats
 
 # %% [markdown]
+# ## Learning curves of the ablation rows
+# Real return against IRL iteration, one panel per dataset: every seed a thin line, the mean thick,
+# the last point (dot) the final evaluation of the table above. The dashed lines of a colour are the
+# `literal` TSR orientation of the same row; horizontal lines are a random policy, the offline
+# data's mean trajectory return and the expert.
+
+# %%
+references = {ds: reference_returns(ds, budget) for ds in datasets}
+ablation_curves = {(ds, label): curves_with_final(results, budget, ds, method, seeds)
+                   for ds in datasets for label, method in TABLE3_ROWS.items()}
+fig = plots.learning_curves_figure(
+    ablation_curves, datasets, TABLE3_ROWS, references,
+    note=f"{budget} budget, {', '.join(sorted(set(sources.values())))}, seeds {seeds}; periodic points: "
+         f"min(5, {cfg.eval_episodes}) deterministic episodes; final point: {cfg.eval_episodes} episodes (Table III).")
+reporting.save_figure(fig, "ablation-learning-curves", out_dir, meta)
+
+# %% [markdown]
 # ## Table III as published (D4RL medium-expert), for comparison only
 
 # %%
@@ -80,3 +98,17 @@ paper3.index.name = "ablation (paper, D4RL)"
 reporting.save_table(paper3, "table3-paper", out_dir, {**meta, "data_source": "the paper (D4RL)"},
                      caption="Table III as published (D4RL medium-expert)")
 paper3
+
+# %% [markdown]
+# ## What we see
+# Built from the per-seed final returns above (so it stays true when the numbers change): each line
+# is one change between two rows of Table III, what it does to the mean return on each dataset here,
+# and, where the paper has both rows, the change it reports on D4RL.
+
+# %%
+from IPython.display import Markdown
+from docirl import conclusions
+
+paper_rows = {row: {task: conclusions.leading_number(v) for task, v in cells.items()} for row, cells in PAPER_TABLE3.items()}
+Markdown(f"{budget} budget, {', '.join(sorted(set(sources.values())))}, seeds {seeds}. "
+         + conclusions.ablation_steps(per_seed_values(results, budget, datasets, TABLE3_ROWS, seeds), paper_rows))
