@@ -110,7 +110,7 @@ def dynamics_accuracy(table, paper_rmsd: Optional[Mapping[str, Mapping[str, floa
 
 def model_size(counts) -> str:
     """Fig. 2 in sentences. ``counts``: DataFrame indexed by dataset with ``ddm``, ``ensemble`` and
-    optionally ``ddm_means`` (``docirl.report_inputs.parameter_counts``)."""
+    optionally ``ddm_means`` (``docirl.experiments.report_inputs.parameter_counts``)."""
     ratio = counts["ensemble"] / counts["ddm"]
     smaller = bool((ratio > 1).all())
     times = lambda v: f"{v:.2f}×"  # noqa: E731
@@ -128,7 +128,7 @@ def model_size(counts) -> str:
 
 def convergence(histories: Mapping, datasets: Iterable[str], fraction: float = 0.95) -> str:
     """Fig. 3 in sentences. ``histories[(dataset, kind)] = (steps [T], values [S, T], seeds)``
-    (``docirl.report_inputs.fit_histories``): the final held-out Pearson of each model (mean over
+    (``docirl.experiments.report_inputs.fit_histories``): the final held-out Pearson of each model (mean over
     seeds) and the first step at which the mean reaches ``fraction`` of it."""
     lines = []
     for ds in datasets:
@@ -273,7 +273,7 @@ def irl_comparison(per_seed, target: str, baselines: Mapping[str, str],
                    paper: Optional[Mapping[str, Mapping[str, float]]] = None,
                    references: Optional[Mapping[str, Mapping[str, float]]] = None) -> str:
     """Table II in sentences. ``per_seed``: long frame (dataset, method, seed, value) of final raw
-    returns (``docirl.irl.report.per_seed_values``) with table labels as ``method``; ``target``:
+    returns (``docirl.experiments.report.per_seed_values``) with table labels as ``method``; ``target``:
     the label of Ours; ``baselines``: label -> the paper's method key (``mlirl`` / ``clare``), or ""
     for a docirl-only control; ``paper[dataset][key]`` the paper's mean (keys ``ours`` and the
     baselines'); ``references[dataset]``: ``random policy`` / ``expert`` returns."""

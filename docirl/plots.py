@@ -79,7 +79,7 @@ DIAGNOSTIC_PANELS = (
 def diagnostics_grid(curves: dict, datasets: Sequence[str], methods: Sequence[str]):
     """One row per dataset, one column per ``DIAGNOSTIC_PANELS`` entry: every seed as a thin line,
     the mean thick, each method in its ``method_style``. ``curves[(dataset, method, column)] = (iterations [T],
-    values [S, T])`` (``docirl.irl.report.learning_curve``); empty entries are skipped. The ratio
+    values [S, T])`` (``docirl.experiments.report.learning_curve``); empty entries are skipped. The ratio
     panels have a dashed line at 1 (on-data level) and a log y axis."""
     import matplotlib.pyplot as plt
 
@@ -134,7 +134,7 @@ METHOD_STYLES: dict[str, dict] = {
     "ours-literal": {"color": COLOURBLIND[2], "ls": "--"},
 }
 """Method (or dynamics-model kind) name -> matplotlib ``color`` and ``ls``; ``method_style`` also
-takes the table labels (``docirl.irl.report.TABLE2_METHODS`` / ``TABLE3_ROWS``, ``MODEL_LABELS``)."""
+takes the table labels (``docirl.experiments.report.TABLE2_METHODS`` / ``TABLE3_ROWS``, ``MODEL_LABELS``)."""
 
 MODEL_LABELS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}
 """Dynamics-model kind -> the label of Table I and Fig. 2-3."""
@@ -150,7 +150,7 @@ PROBE_COLOURS = {"data": "k", "random_actions": COLOURBLIND[3], "perturbed_state
 
 
 def _label_to_method() -> dict[str, str]:
-    from docirl.irl.report import TABLE2_METHODS, TABLE3_ROWS
+    from docirl.experiments.report import TABLE2_METHODS, TABLE3_ROWS
 
     return {**{v: k for k, v in MODEL_LABELS.items()}, **TABLE2_METHODS, **TABLE3_ROWS}
 
@@ -309,7 +309,7 @@ def convergence_figure(histories: dict, datasets: Sequence[str], kinds: Sequence
                        ylabel: str = "held-out Pearson r of Δs (dimensionless)"):
     """Paper Fig. 3: held-out accuracy against training steps, one panel per dataset, every seed a
     thin labelled line, the mean thick. ``histories[(dataset, kind)] = (steps [T], values [S, T],
-    seeds)`` (``docirl.report_inputs.fit_histories``); missing entries are skipped."""
+    seeds)`` (``docirl.experiments.report_inputs.fit_histories``); missing entries are skipped."""
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(datasets), figsize=(4.6 * len(datasets), 3.6), squeeze=False)
@@ -343,7 +343,7 @@ def learning_curves_figure(curves: dict, datasets: Sequence[str], methods: dict,
     the mean thick, its last point (the run's final evaluation, the table's number) a dot, and
     horizontal reference lines.
 
-    ``curves[(dataset, label)] = (iterations [T], values [S, T], seeds)`` (``docirl.report_inputs.
+    ``curves[(dataset, label)] = (iterations [T], values [S, T], seeds)`` (``docirl.experiments.report_inputs.
     curves_with_final``); ``methods``: label -> method name (for the colour); ``references[dataset]``:
     name (a key of ``REFERENCE_STYLES``) -> return; ``note``: the footnote."""
     import matplotlib.pyplot as plt

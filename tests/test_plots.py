@@ -21,7 +21,7 @@ def test_diagnostics_grid_draws_seeds_and_means_and_skips_missing_runs():
 
 
 def test_method_style_is_shared_by_names_and_table_labels_and_refuses_unknown_methods():
-    from docirl.irl.report import TABLE2_METHODS, TABLE3_ROWS
+    from docirl.experiments.report import TABLE2_METHODS, TABLE3_ROWS
 
     for label, name in {**TABLE2_METHODS, **TABLE3_ROWS}.items():
         assert plots.method_style(label) == plots.method_style(name)

@@ -4,8 +4,8 @@ import os
 import pytest
 import torch
 
-from docirl import report_inputs
-from docirl.runs import dynamics_dir, run_dir
+from docirl.experiments import report_inputs
+from docirl.experiments.runs import dynamics_dir, run_dir
 from docirl.utils import FileFormatError
 
 

@@ -2,7 +2,7 @@
 
 The notebooks call these instead of building job lists or opening result files by path:
 
-* ``irl_jobs``: the (method, dataset, seed) grid of ``docirl.runs.run_experiments``;
+* ``irl_jobs``: the (method, dataset, seed) grid of ``docirl.experiments.runs.run_experiments``;
 * ``fit_histories``: the dynamics models' fit histories (paper Fig. 3);
 * ``parameter_counts``: the model sizes of paper Fig. 2, with what a Bayesian layer counts;
 * ``curves_with_final``: IRL learning curves whose last point is the run's final evaluation, the
@@ -34,10 +34,10 @@ def irl_jobs(methods: Iterable[str], datasets: Iterable[str], seeds: Iterable[in
 def fit_histories(results: str, budget: str, datasets: Iterable[str], kinds: Iterable[str], seeds: Iterable[int],
                   key: str = "heldout_pearson_delta") -> dict:
     """``{(dataset, kind): (steps [T], values [S, T], seeds)}`` of ``key`` in each cached model's
-    ``fit_history.json`` (``docirl.irl.dynamics_cache``), on the steps every seed has; a model
+    ``fit_history.json`` (``docirl.dynamics.store``), on the steps every seed has; a model
     without the file, or whose history lacks ``key``, is left out (and a (dataset, kind) with no
     seed at all)."""
-    from docirl.runs import dynamics_dir
+    from docirl.experiments.runs import dynamics_dir
 
     out = {}
     for ds in datasets:
@@ -47,7 +47,7 @@ def fit_histories(results: str, budget: str, datasets: Iterable[str], kinds: Ite
                 path = os.path.join(dynamics_dir(results, budget, ds, kind, seed), FIT_HISTORY)
                 if not os.path.exists(path):
                     continue
-                hist = read_json(path, "a dynamics model's fit history (docirl.irl.dynamics_cache)", keys=("step",))
+                hist = read_json(path, "a dynamics model's fit history (docirl.dynamics.store)", keys=("step",))
                 if key in hist:
                     if len(hist[key]) != len(hist["step"]):
                         raise ValueError(f"{path}: '{key}' has {len(hist[key])} entries, 'step' {len(hist['step'])}")
@@ -91,7 +91,7 @@ def curves_with_final(results: str, budget: str, dataset: str, method: str, seed
     budget's full number of episodes, the value of Tables II / III) instead of the shorter periodic
     evaluation logged at that iteration. Seeds without ``metrics.csv`` are left out; a seed that has
     not finished keeps its periodic points. Iterations are those every kept seed has."""
-    from docirl.irl.report import learning_curve, read_summary
+    from docirl.experiments.report import learning_curve, read_summary
 
     per_seed = {}
     for seed in seeds:
@@ -137,7 +137,7 @@ def expert_gap_table(results: str, budget: str, datasets: Iterable[str], methods
     empty when no run has finished. ``methods``: label -> method name."""
     import pandas as pd
 
-    from docirl.irl.report import read_summary
+    from docirl.experiments.report import read_summary
 
     rows = []
     seeds = list(seeds)
@@ -158,10 +158,10 @@ def expert_gap_table(results: str, budget: str, datasets: Iterable[str], methods
 
 def dynamics_fit_jobs(results: str, budget: str, datasets: list[str], kinds: Iterable[str], seeds: Iterable[int],
                       device: str, variants: Optional[dict[str, dict[str, Any]]] = None) -> list[dict]:
-    """Keyword arguments of ``docirl.irl.dynamics_cache.fit_cached_dynamics`` for every (dataset,
+    """Keyword arguments of ``docirl.dynamics.store.fit_cached_dynamics`` for every (dataset,
     kind, seed), plus, on the first dataset, each ``variants`` entry (directory name -> DDM config
     overrides, e.g. ``{"ddm-next": {"target": "next"}}``)."""
-    from docirl.runs import dynamics_dir
+    from docirl.experiments.runs import dynamics_dir
 
     seeds = list(seeds)
     jobs = [dict(kind=kind, dataset=ds, budget=budget, seed=seed, device=device, replace_stale=True,
