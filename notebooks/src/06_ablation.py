@@ -29,8 +29,9 @@ workers = None                # parallel runs (None: one per CPU core, one on a 
 import pandas as pd
 
 from docirl import plots
-from docirl.experiments import (provenance, PAPER_TABLE3, TABLE3_ROWS, load_dataset, per_seed_values, reporting, results_table,
-                                run_experiments, setup, source_label, statistics_frame)
+from docirl.experiments import (PAPER_TABLE3, TABLE3_ROWS, curves_with_final, irl_jobs, load_dataset, per_seed_values,
+                                provenance, reference_returns, reporting, results_table, run_experiments, setup,
+                                source_label, statistics_frame)
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir, experiment="ablation")
 sources = {ds: source_label(load_dataset(ds, budget=budget)) for ds in datasets}
@@ -39,8 +40,8 @@ meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), se
 # %%
 # One worker process per CPU core (one on a GPU), one torch thread each; a run whose inputs changed
 # (e.g. new behaviour policies, hence new data) is moved aside to `<run>.stale-<time>` and rerun.
-summaries = run_experiments([(method, ds, seed) for ds in datasets for method in TABLE3_ROWS.values() for seed in seeds],
-                            budget, out_dir=results, device=device, workers=workers, replace_stale=True)
+summaries = run_experiments(irl_jobs(TABLE3_ROWS.values(), datasets, seeds), budget, out_dir=results, device=device,
+                            workers=workers, replace_stale=True)
 
 # %% [markdown]
 # ## Table III (ours)
@@ -63,6 +64,23 @@ reporting.save_table(ablation_stats.round(2), "table3-ablation-statistics", out_
 ablation_stats
 
 # %% [markdown]
+# ## Learning curves of the ablation rows
+# Real return against IRL iteration, one panel per dataset: every seed a thin line, the mean thick,
+# the last point (dot) the final evaluation of the table above. The dashed lines of a colour are the
+# `literal` TSR orientation of the same row; horizontal lines are a random policy, the offline
+# data's mean trajectory return and the expert.
+
+# %%
+references = {ds: reference_returns(ds, budget) for ds in datasets}
+ablation_curves = {(ds, label): curves_with_final(results, budget, ds, method, seeds)
+                   for ds in datasets for label, method in TABLE3_ROWS.items()}
+fig = plots.learning_curves_figure(
+    ablation_curves, datasets, TABLE3_ROWS, references,
+    note=f"{budget} budget, {', '.join(sorted(set(sources.values())))}, seeds {seeds}; periodic points: "
+         f"min(5, {cfg.eval_episodes}) deterministic episodes; final point: {cfg.eval_episodes} episodes (Table III).")
+reporting.save_figure(fig, "ablation-learning-curves", out_dir, meta)
+
+# %% [markdown]
 # ## Table III as published (D4RL medium-expert), for comparison only
 
 # %%
@@ -72,3 +90,17 @@ reporting.save_table(paper3, "table3-paper", out_dir,
                      provenance.published(meta, [f"{task}-medium-expert-v2" for task in paper3.columns]),
                      caption="Table III as published (D4RL medium-expert)")
 paper3
+
+# %% [markdown]
+# ## What we see
+# Built from the per-seed final returns above (so it stays true when the numbers change): each line
+# is one change between two rows of Table III, what it does to the mean return on each dataset here,
+# and, where the paper has both rows, the change it reports on D4RL.
+
+# %%
+from IPython.display import Markdown
+from docirl.experiments import conclusions
+
+paper_rows = {row: {task: conclusions.leading_number(v) for task, v in cells.items()} for row, cells in PAPER_TABLE3.items()}
+Markdown(f"{budget} budget, {', '.join(sorted(set(sources.values())))}, seeds {seeds}. "
+         + conclusions.ablation_steps(per_seed_values(results, budget, datasets, TABLE3_ROWS, seeds), paper_rows))
