@@ -40,6 +40,9 @@ class Budget:
     dynamics_datasets: tuple[str, ...] = ()
     """Datasets of Table I, Fig. 2 and Fig. 3 (notebook 02); empty: ``datasets``. Fitting dynamics
     models is cheap next to IRL, so the cpu budget covers all four environments here."""
+    dynamics_seeds: tuple[int, ...] = ()
+    """Seeds of Table I and Fig. 3 (notebook 02); empty: ``seeds``. Table I reports mean ± sample
+    std, which needs at least 3 seeds to mean much."""
     ablation_datasets: tuple[str, ...] = ()
     """Datasets of the ablation (Table III; the paper: Ant / HalfCheetah / Walker2d medium-expert)."""
     ablation_seeds: tuple[int, ...] = (0,)
@@ -48,6 +51,10 @@ class Budget:
     def table1_datasets(self) -> tuple[str, ...]:
         """The datasets notebook 02 (Table I, Fig. 2, Fig. 3) runs on by default."""
         return self.dynamics_datasets or self.datasets
+
+    def table1_seeds(self) -> tuple[int, ...]:
+        """The seeds notebook 02 (Table I, Fig. 3) runs on by default."""
+        return self.dynamics_seeds or self.seeds
 
 
 ALL_DATASETS: tuple[str, ...] = tuple(
@@ -69,6 +76,7 @@ BUDGETS: dict[str, Budget] = {
         expert_trajectory_length=200, eval_episodes=10, dynamics_train_steps=10_000,
         irl_iterations=100, ablation_datasets=("halfcheetah-medium-v2",), ablation_seeds=(0,),
         dynamics_datasets=("hopper-medium-v2", "halfcheetah-medium-v2", "walker2d-medium-v2", "ant-medium-v2"),
+        dynamics_seeds=(0, 1, 2),
     ),
     "paper": Budget(
         name="paper", dataset_transitions=1_000_000, seeds=(0, 1, 2, 3, 4),

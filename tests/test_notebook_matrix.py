@@ -13,6 +13,8 @@ The matrix (smoke budget, stand-in data unless said otherwise):
   cover each task and each level at least once.
 - ``00_datasets`` on the other two sources: a medium-expert D4RL-schema hdf5 file and a Minari
   medium + expert pair, written here (synthetic numbers in the real on-disk formats).
+- ``02_dynamics_models`` (Table I) on the D4RL-schema file: with D4RL files in
+  ``$D4RL_DATASET_DIR`` Table I runs on them and says so.
 
 Each case runs as its own papermill process with one torch thread, two at a time, into a temporary
 output folder and temporary data / results caches (nothing in the repository or the home folder).
@@ -53,12 +55,16 @@ class Case:
     returncode: int | None = None
     log: str = ""
     env: dict = field(default_factory=dict)
+    params: dict = field(default_factory=dict)
+    """Papermill parameters beyond ``dataset``, ``budget`` and ``out_dir``."""
 
 
 CASES = ([Case(f"00-{ds}", ("00_datasets",), ds) for ds in ALL_DATASETS]
          + [Case(f"03+04-{ds}", ("03_uncertainty", "04_transition_stability"), ds) for ds in COVER_03_04]
          + [Case("00-d4rl-hopper-medium-expert-v2", ("00_datasets",), "hopper-medium-expert-v2", "d4rl"),
-            Case("00-minari-walker2d-medium-expert-v2", ("00_datasets",), "walker2d-medium-expert-v2", "minari")])
+            Case("00-minari-walker2d-medium-expert-v2", ("00_datasets",), "walker2d-medium-expert-v2", "minari"),
+            Case("02-d4rl-hopper-medium-expert-v2", ("02_dynamics_models",), "hopper-medium-expert-v2", "d4rl",
+                 params={"datasets": ["hopper-medium-expert-v2"]})])
 
 
 def readme_output_map() -> list[tuple[str, list[str]]]:
@@ -110,7 +116,7 @@ def _prepare_sources(root) -> dict[str, dict]:
 def _run_case(case: Case, out_dir: str) -> Case:
     env = {**os.environ, **case.env}
     for stem in case.stems:
-        params = {"dataset": case.dataset, "budget": "smoke", "out_dir": out_dir}
+        params = {"dataset": case.dataset, "budget": "smoke", "out_dir": out_dir, **case.params}
         executed = os.path.join(out_dir, "notebooks", f"{stem}-{case.name}.ipynb")
         os.makedirs(os.path.dirname(executed), exist_ok=True)
         proc = subprocess.run(
@@ -153,7 +159,22 @@ def test_notebook_runs_and_writes_its_outputs(matrix, name):
             source = reporting.read_meta(found[0])["data_source"]
             expected = {"standin": "not D4RL", "d4rl": "D4RL (hopper_medium_expert-v2.hdf5)",
                         "minari": "Minari"}[case.source]
+            if output.endswith("-paper"):  # the paper's own numbers
+                expected = "the paper (D4RL)"
             assert expected in source, f"{output}: data source {source!r}, expected {expected!r}"
+
+
+def test_table1_on_d4rl_files_says_d4rl(matrix):
+    """Notebook 02 on the D4RL-schema file: every Table I row names the D4RL file as its data."""
+    import pandas as pd
+
+    case, out = matrix["02-d4rl-hopper-medium-expert-v2"]
+    assert case.returncode == 0, case.log
+    table = pd.read_csv(os.path.join(out, "tables", "table1-dynamics.csv"))
+    assert len(table) >= 6 and (table["data"] == "D4RL (hopper_medium_expert-v2.hdf5)").all()
+    with open(os.path.join(out, "tables", "table1-dynamics.md")) as f:
+        text = f.read()
+    assert "Table I (ours on D4RL (hopper_medium_expert-v2.hdf5)" in text and "stand-in" not in text
 
 
 def test_readme_map_names_only_outputs_its_notebooks_write():

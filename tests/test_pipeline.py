@@ -109,6 +109,10 @@ def test_ablation_keeps_its_own_datasets_unless_the_user_selects_some():
     # a budget without its own Table I datasets (paper, smoke) runs Table I on its datasets
     for name in ("paper", "smoke"):
         assert get_budget(name).table1_datasets() == get_budget(name).datasets
+    # Table I's mean ± sample std needs >= 3 seeds at cpu (more than the IRL runs' 2); others use their seeds
+    assert len(cpu.table1_seeds()) >= 3 and len(cpu.seeds) < len(cpu.table1_seeds())
+    for name in ("paper", "smoke"):
+        assert get_budget(name).table1_seeds() == get_budget(name).seeds
     # notebook 00 documents those datasets too; the per-dataset analyses stay on the selection
     rules = pipeline.makefile("cpu", list(cpu.datasets), "cpu").splitlines()[0]
     assert "reports/cpu/notebooks/00_datasets-walker2d-medium-v2.ipynb" in rules

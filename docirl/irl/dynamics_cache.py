@@ -18,7 +18,7 @@ from docirl.config import Budget, get_budget
 from docirl.data.transitions import Transitions
 from docirl.utils import atomic_write_json, read_json
 
-DYNAMICS_KINDS = ("ensemble", "ddm")
+DYNAMICS_KINDS = ("ensemble", "ddm", "score_sde")
 
 
 def dynamics_factory(kind: str) -> tuple[type, Callable[..., Any]]:
@@ -31,6 +31,10 @@ def dynamics_factory(kind: str) -> tuple[type, Callable[..., Any]]:
         from docirl.dynamics.ddm import DDM, ddm_config_for
 
         return DDM, ddm_config_for
+    if kind == "score_sde":
+        from docirl.dynamics.score_sde_model import ScoreSDEDynamics, score_sde_config_for
+
+        return ScoreSDEDynamics, score_sde_config_for
     raise KeyError(f"unknown dynamics kind {kind!r}; expected one of {DYNAMICS_KINDS}")
 
 

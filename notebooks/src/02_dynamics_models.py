@@ -1,22 +1,27 @@
 # %% [markdown]
 # # 02 · Dynamics models: DDM against the Gaussian ensemble (Table I, Fig. 2, Fig. 3)
 #
-# Two models of T(s' | s, a), trained on the same by-trajectory training split and scored on the
-# held-out trajectories:
+# Every model of T(s' | s, a) the paper names, trained on the same by-trajectory training split and
+# scored on the held-out trajectories:
 #
-# * **DDM**: the EDM-preconditioned denoiser D(x; σ | s, a) (Eq. 4–5) with the residual MLP of
-#   Appendix F, sampled with EDM's sampler (few-step Euler by default: Heun with ≤ 3 steps diverges);
+# * **DDM (EDM)**: the EDM-preconditioned denoiser D(x; σ | s, a) (Eq. 4–5) with the residual MLP of
+#   Appendix F, sampled with EDM's sampler (few-step Euler by default: Heun with ≤ 3 steps diverges),
+#   **plain** and **Bayesian** (Bayes-by-backprop layers, Sec. III-B: the DDM the IRL runs use);
+# * **DDM (ScoreSDE)**: the same network as the noise model of a VE, VP or sub-VP score SDE (Eq. 1–3);
 # * **Ensemble**: the ML-IRL Gaussian ensemble (7 members, 5 elites, 4×200 SiLU, Δs targets).
 #
-# **How the metrics are computed.** One sampled s' per held-out input (for the ensemble a random
-# elite's Gaussian sample, for the DDM one sampler run). RMSD is over raw (unnormalised) state
-# entries; Pearson is over the *flattened* entries of s' (as the paper's magnitudes suggest) and,
-# because s' ≈ s inflates it, also over flattened Δs = s' − s. Mean ± std over seeds.
-# The paper's numbers are on D4RL; ours are on the data source printed below.
+# **How the metrics are computed.** *One sample*: one sampled s' per held-out input (for the ensemble
+# a random elite's Gaussian sample, for a DDM one sampler run). *Mean prediction*: the ensemble's
+# elite mean, a DDM's average of 8 samples. RMSD is over raw (unnormalised) state entries; Pearson is
+# over the *flattened* entries of s' (as the paper's magnitudes suggest) and, because s' ≈ s inflates
+# it, also over flattened Δs = s' − s. Mean ± sample std (ddof = 1) over the seeds; the per-seed
+# values are in `table1-dynamics-per-seed`. The paper's numbers (D4RL) sit in the same table; ours
+# are on the data source in its `data` column (D4RL when the D4RL files are in `$D4RL_DATASET_DIR`).
 #
-# **Datasets.** The budget's `dynamics_datasets`, else its `datasets` (`Budget.table1_datasets()`):
-# at `cpu` the medium datasets of all four environments (fitting is cheap next to IRL), at `smoke`
-# hopper only. The NFE sweep and the s'/Δs comparison use the first of them.
+# **Datasets and seeds.** The budget's `dynamics_datasets`, else its `datasets`
+# (`Budget.table1_datasets()`): at `cpu` the medium datasets of all four environments (fitting is
+# cheap next to IRL), at `smoke` hopper only; seeds `Budget.table1_seeds()` (3 at `cpu`). The NFE
+# sweep and the s'/Δs comparison use the first dataset.
 
 # %% tags=["parameters"]
 dataset = "hopper-medium-v2"
@@ -37,7 +42,9 @@ from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
 from docirl.data.registry import train_heldout_split
+from docirl.dynamics import bayes_tuning
 from docirl.dynamics.analysis import accuracy_vs_nfe, heldout_metrics, mean_pm_std
+from docirl.dynamics.table1 import TABLE1_MODELS, paper_table1_frame, per_seed_frame, table1_frame, table1_metrics
 from docirl.dynamics.sampler import SamplerConfig
 from docirl.irl.dynamics_cache import fit_cached_dynamics, load_or_train_dynamics
 from docirl.parallel import default_workers, run_jobs
@@ -45,11 +52,11 @@ from docirl.runs import dynamics_dir
 
 plots.set_style()
 cfg = get_budget(budget)
-seeds = list(cfg.seeds) if seeds is None else list(seeds)
+seeds = list(cfg.table1_seeds()) if seeds is None else list(seeds)
 datasets = list(datasets or cfg.table1_datasets())
 out_dir = reporting.resolve_out_dir(out_dir, budget)
 results = reporting.results_root(results_dir)
-KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}
+KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}  # Fig. 2 and the NFE sweep
 
 # %% [markdown]
 # ## Train (or load) every model
@@ -58,8 +65,9 @@ KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}
 
 # %%
 # Fit whatever is not cached yet, side by side (one process per core, one torch thread each), then load.
-fit_jobs = [dict(kind=kind, dataset=ds, budget=budget, seed=seed, device=device, replace_stale=True,
-                 directory=dynamics_dir(results, budget, ds, kind, seed)) for ds in datasets for kind in KINDS for seed in seeds]
+fit_jobs = [dict(kind=spec.kind, dataset=ds, budget=budget, seed=seed, device=device, replace_stale=True,
+                 overrides=spec.overrides, directory=dynamics_dir(results, budget, ds, name, seed))
+            for ds in datasets for name, spec in TABLE1_MODELS.items() for seed in seeds]
 fit_jobs += [dict(kind="ddm", dataset=datasets[0], budget=budget, seed=seed, device=device, replace_stale=True,
                   overrides={"target": "next"}, directory=dynamics_dir(results, budget, datasets[0], "ddm-next", seed))
              for seed in seeds]  # the s'-target variant compared below
@@ -72,39 +80,46 @@ for ds in datasets:
     sources[ds] = source_label(data)
     for seed in seeds:
         _, heldouts[ds, seed] = train_heldout_split(data, cfg, seed)
-        for kind in KINDS:
-            models[ds, kind, seed] = load_or_train_dynamics(kind, data, cfg, seed, dynamics_dir(results, budget, ds, kind, seed),
-                                                            device, progress=False)
+        for name, spec in TABLE1_MODELS.items():
+            models[ds, name, seed] = load_or_train_dynamics(spec.kind, data, cfg, seed, dynamics_dir(results, budget, ds, name, seed),
+                                                            device, overrides=spec.overrides, progress=False)
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
 print({ds: src for ds, src in sources.items()})
 
 # %% [markdown]
-# ## Table I: held-out accuracy
+# ## Table I: held-out accuracy, the paper's numbers beside ours
+# The last column compares the paper's orderings (its DDM against its ensemble, in RMSD and in
+# Pearson) with ours (the Bayesian DDM against the ensemble, one-sample means over seeds).
 
 # %%
-rows = []
-for ds in datasets:
-    for kind, label in KINDS.items():
-        per_seed = [heldout_metrics(models[ds, kind, s], heldouts[ds, s], rows=10_000, seed=s) for s in seeds]
-        row = {"dataset": ds, "method": label}
-        for key, name in (("rmsd", "RMSD ↓"), ("pearson", "Pearson s' ↑"), ("pearson_delta", "Pearson Δs ↑")):
-            row[name] = mean_pm_std([m[key] for m in per_seed])
-        rows.append(row)
-table1 = pd.DataFrame(rows).set_index(["dataset", "method"])
-paper = pd.DataFrame({
-    "Halfcheetah": ["0.710±0.045 / 0.989±0.001", "0.669±0.031 / 0.990±0.001"],
-    "Walker2D": ["0.535±0.026 / 0.979±0.002", "0.680±0.030 / 0.966±0.003"],
-    "Hopper": ["0.136±0.007 / 0.998±0.001", "0.116±0.015 / 0.998±0.001"],
-    "Ant": ["0.452±0.010 / 0.884±0.004", "0.852±0.014 / 0.695±0.010"]},
-    index=pd.Index(["Diffusion (paper, D4RL)", "Ensemble (paper, D4RL)"], name="RMSD / Pearson"))
+per_seed = {(ds, name): {s: table1_metrics(models[ds, name, s], heldouts[ds, s], rows=10_000, seed=s, n_mean=8)
+                         for s in seeds} for ds in datasets for name in TABLE1_MODELS}
+table1 = table1_frame(per_seed, sources)
+source_text = ", ".join(sorted(set(sources.values())))
 reporting.save_table(table1.reset_index().set_index("dataset"), "table1-dynamics", out_dir, meta,
-                     caption="Table I (ours): one-sample held-out RMSD (raw units) and flattened Pearson")
+                     caption=f"Table I (ours on {source_text}; the paper's on D4RL): held-out RMSD (raw units) "
+                             "and flattened Pearson of one sample and of the mean prediction, mean ± sample std "
+                             f"over seeds {seeds}")
+reporting.save_table(per_seed_frame(per_seed, sources).set_index("dataset"), "table1-dynamics-per-seed", out_dir, meta,
+                     caption=f"Table I per seed (ours on {source_text})")
+paper = paper_table1_frame()
 reporting.save_table(paper, "table1-paper", out_dir, {**meta, "data_source": "the paper (D4RL)"},
                      caption="Table I as published (D4RL), for comparison only")
 table1
 
+# %% [markdown]
+# ## The Bayesian DDM's posterior, chosen by measurement
+# A Bayesian DDM should predict as accurately as the plain one while its epistemic term (Eq. 7) rises
+# off the data. `docirl.dynamics.bayes_tuning` fit the plain DDM and Bayesian DDMs with several initial
+# posterior stds on a *tuning* seed that no table uses, and scored both prediction rules (one posterior
+# draw shared by the batch, or the posterior-mean weights); `ddm_config_for`'s defaults are its choice.
+# The committed measurement (`reports/bench/bayes_tuning.json`, its command and machine in
+# `reports/bench/bayes_tuning.md`):
+
 # %%
-paper
+tuning = bayes_tuning.load_result(os.path.join(reporting.REPO_ROOT, "reports", "bench", "bayes_tuning.json"))
+print(bayes_tuning.describe_settings(tuning))
+bayes_tuning.tuning_table(tuning)
 
 # %% [markdown]
 # ## Fig. 2: parameter counts
@@ -122,15 +137,17 @@ reporting.save_figure(fig, "fig2-parameters", out_dir, meta)
 
 # %% [markdown]
 # ## Fig. 3: held-out Pearson against training steps
-# From each model's fit history (the ensemble evaluates once per epoch, the DDM every `eval_every` steps).
+# From each Table I model's fit history (the ensemble evaluates once per epoch, the DDMs every
+# `eval_every` steps), one line per seed.
 
 # %%
 import json
 fig, axes = plt.subplots(1, len(datasets), figsize=(5 * len(datasets), 3.4), squeeze=False)
 for ax, ds in zip(axes[0], datasets):
-    for i, (kind, label) in enumerate(KINDS.items()):
+    for i, (name, spec) in enumerate(TABLE1_MODELS.items()):
+        label = spec.label
         for seed in seeds:
-            path = os.path.join(results, budget, "dynamics", ds, kind, f"seed{seed}", "fit_history.json")
+            path = os.path.join(results, budget, "dynamics", ds, name, f"seed{seed}", "fit_history.json")
             with open(path) as f:
                 hist = json.load(f)
             if "heldout_pearson_delta" in hist:
