@@ -176,7 +176,7 @@ def run_tuning(out_prefix: str, dataset: str = "hopper-medium-v2", budget: str =
     from docirl.data.registry import parse_dataset_name, train_heldout_split
     from docirl.data.stats import source_label
     from docirl.dynamics.analysis import probe_inputs
-    from docirl.reporting import busy_cores, hardware_description
+    from docirl.experiments.reporting import busy_cores, hardware_description
     from docirl.utils import atomic_write_json
 
     if seed in range(5):
@@ -252,7 +252,7 @@ def best_case(result: dict, tolerance: float = 0.0) -> tuple[str, str]:
 
 def write_report(result: dict, path: str) -> None:
     """The Markdown report of a tuning result (atomically)."""
-    from docirl.reporting import _markdown
+    from docirl.experiments.reporting import _markdown
     from docirl.utils import atomic_path
 
     s = result["settings"]

@@ -37,7 +37,8 @@ import os
 import pandas as pd
 import matplotlib.pyplot as plt
 
-from docirl import plots, reporting
+from docirl import plots
+from docirl.experiments import reporting
 from docirl.config import get_budget
 from docirl.data import load_dataset
 from docirl.data.stats import source_label
@@ -46,9 +47,9 @@ from docirl.dynamics import bayes_tuning
 from docirl.dynamics.analysis import accuracy_vs_nfe, heldout_metrics, mean_pm_std
 from docirl.dynamics.table1 import TABLE1_MODELS, paper_table1_frame, per_seed_frame, table1_frame, table1_metrics
 from docirl.dynamics.sampler import SamplerConfig
-from docirl.irl.dynamics_cache import fit_cached_dynamics, load_or_train_dynamics
-from docirl.parallel import default_workers, run_jobs
-from docirl.runs import dynamics_dir
+from docirl.dynamics.store import fit_cached_dynamics, load_or_train_dynamics
+from docirl.experiments.parallel import default_workers, run_jobs
+from docirl.experiments.runs import dynamics_dir
 
 plots.set_style()
 cfg = get_budget(budget)

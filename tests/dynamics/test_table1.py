@@ -9,7 +9,7 @@ from docirl.dynamics.base import prediction_metrics
 from docirl.dynamics.table1 import (PAPER_TABLE1, TABLE1_MODELS, mean_pm_sample_std, mean_prediction,
                                     ordering_cell, paper_table1_frame, per_seed_frame, table1_frame,
                                     table1_metrics)
-from docirl.irl.dynamics_cache import dynamics_factory
+from docirl.dynamics.store import dynamics_factory
 
 
 def _data(n=300, seed=0):
