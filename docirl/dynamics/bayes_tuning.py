@@ -64,8 +64,11 @@ DEFAULT_CASES: tuple[TuningCase, ...] = (
     TuningCase("bayes init_sigma=0.05", True, 0.05),
     TuningCase("bayes init_sigma=0.01", True, 0.01),
     TuningCase("bayes init_sigma=0.002", True, 0.002),
+    TuningCase("bayes init_sigma=0.002 kl_weight=0.01", True, 0.002, 0.01),
 )
-"""The cases of the committed measurement (0.05 was the old default: softplus(-3))."""
+"""The cases of the committed measurement (0.05 with KL weight 1 was the old default: softplus(-3)).
+The KL-weight case was added after the first four showed the posterior std growing to 0.02-0.05
+from every start (resumable: the file kept the four)."""
 
 
 def posterior_sigma_summary(ddm) -> dict[str, float]:
@@ -248,6 +251,13 @@ def best_case(result: dict, tolerance: float = 0.0) -> tuple[str, str]:
     if best is None:
         raise ValueError("best_case: no Bayesian case whose epistemic term rises off-data")
     return best
+
+
+def chosen_defaults(result: dict) -> dict:
+    """The ``DDMConfig`` fields of ``best_case``: ``init_sigma``, ``kl_weight``, ``prediction_weights``."""
+    name, rule = best_case(result)
+    entry = result["cases"][name]
+    return {"init_sigma": entry["init_sigma"], "kl_weight": entry["kl_weight"], "prediction_weights": rule}
 
 
 def write_report(result: dict, path: str) -> None:

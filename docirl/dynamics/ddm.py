@@ -75,13 +75,21 @@ class DDMConfig:
     """Bayes-by-backprop layers (epistemic uncertainty, Eq. 7)."""
     prior_sigma: float = 0.1
     """Std of the N(0, prior_sigma^2) weight prior."""
-    init_sigma: float = 0.05
-    """Initial posterior std of every Bayesian weight (softplus(-3), bayesian-torch's default)."""
+    init_sigma: float = 0.002
+    """Initial posterior std of every Bayesian weight. Tuned (``docirl.dynamics.bayes_tuning``,
+    ``reports/bench/bayes_tuning.md``; hopper-medium stand-in, cpu architecture, 4000 steps, tuning
+    seed 100, with ``kl_weight`` 0.01): 0.002. The former 0.05 (softplus(-3), bayesian-torch's
+    default, above the weights' own init spread U(+-1/sqrt(256)), std 0.036) cost accuracy."""
     block2_norm: bool = True
     """LayerNorms in MLP block 2 (App. F). They flatten epistemic variance off-data (see
     ``docirl.dynamics.networks``); False lets it grow away from the data."""
-    kl_weight: float = 1.0
-    """Multiplier of KL / N in the ELBO (1 = the plain ELBO)."""
+    kl_weight: float = 0.01
+    """Multiplier of KL / N in the ELBO (1 = the plain ELBO; < 1 a tempered posterior). Tuned with
+    ``init_sigma`` on seed 100 (see there): at 1 the KL pulls the posterior std from any start up to
+    0.02-0.05 within 4000 steps (init 0.002 / 0.01 / 0.05 -> mean std 0.024 / 0.037 / 0.054) and the
+    one-sample held-out RMSD to 0.226-0.270 against the plain DDM's 0.199; at 0.01 (init 0.002) the
+    std stays near 0.002 and the RMSD is 0.200, while the epistemic term still rises off-data
+    (1.3x on random actions, 3.1x on perturbed states; 1.3x / 2.0x with the old 0.05 / 1)."""
     grad_clip: float = 1.0
     """Max gradient norm (0 disables)."""
     seed: int = 0
@@ -98,7 +106,11 @@ class DDMConfig:
     """Weights of ``sample`` for a Bayesian DDM: ``posterior_sample`` (one posterior draw per run,
     shared by the batch: samples carry epistemic variability, the paper's reading) or
     ``posterior_mean`` (the posterior-mean weights: the posterior's noise stays out of the
-    predictions; ``uncertainty`` still draws weights for the epistemic term, Eq. 7)."""
+    predictions; ``uncertainty`` still draws weights for the epistemic term, Eq. 7). Measured on
+    seed 100 (see ``init_sigma``): with the tuned posterior both give the same one-sample RMSD
+    within the evaluation draws' spread (0.1995 +- 0.0014 vs 0.2011 +- 0.0025), with the old one
+    the mean weights gained only 2-3% (0.263 vs 0.270): the posterior's training noise, not the
+    prediction rule, cost the accuracy. The lower one, ``posterior_sample``, is the default."""
     variance_sampler: str = "heun"
     """Sampler of ``uncertainty`` (aleatoric term, TSR's Var[s'], Eq. 9), kept apart from the fast
     rollout sampler: few-step Euler lands near the conditional mean and shrinks the spread (with an
@@ -129,7 +141,12 @@ def ddm_config_for(budget: "str | Budget", **overrides: Any) -> DDMConfig:
     """The DDM config of a budget (``smoke``: a 64-wide net; ``cpu``/``paper``: App. F's 256).
 
     This is the one DDM every notebook and IRL run shares (cached per dataset and seed): Bayesian
-    layers on (epistemic uncertainty, Eq. 7), Euler sampling with 3 steps (4 at ``paper``).
+    layers on (epistemic uncertainty, Eq. 7), Euler sampling with 3 steps (4 at ``paper``). The
+    posterior's ``init_sigma`` 0.002, ``kl_weight`` 0.01 and ``prediction_weights``
+    ``posterior_sample`` are the choice of ``docirl.dynamics.bayes_tuning`` on tuning seed 100
+    (hopper-medium stand-in, the cpu architecture, 4000 steps; ``reports/bench/bayes_tuning.md``):
+    the most accurate Bayesian variant whose epistemic term rises off-data, as accurate as the
+    plain DDM there (one-sample RMSD 0.1995 vs 0.1985). Notebook 02 shows the measurement.
     """
     b = get_budget(budget)
     steps = b.dynamics_train_steps
@@ -137,7 +154,8 @@ def ddm_config_for(budget: "str | Budget", **overrides: Any) -> DDMConfig:
                      train_steps=steps, eval_every=max(1, steps // 20),
                      ema_decay=0.99 if steps < 5000 else 0.999,
                      # the paper's DDM has Bayesian layers (Sec. III-B); few-step Euler for speed
-                     bayesian=True, sampler="euler", sampler_steps=4 if b.name == "paper" else 3)
+                     bayesian=True, init_sigma=0.002, kl_weight=0.01, prediction_weights="posterior_sample",
+                     sampler="euler", sampler_steps=4 if b.name == "paper" else 3)
     return replace(base, **overrides)
 
 

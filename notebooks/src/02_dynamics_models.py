@@ -44,6 +44,7 @@ from docirl.data import load_dataset
 from docirl.data.stats import source_label
 from docirl.data.registry import train_heldout_split
 from docirl.dynamics import bayes_tuning
+from docirl.dynamics.ddm import ddm_config_for
 from docirl.dynamics.analysis import accuracy_vs_nfe, heldout_metrics, mean_pm_std
 from docirl.dynamics.table1 import TABLE1_MODELS, paper_table1_frame, per_seed_frame, table1_frame, table1_metrics
 from docirl.dynamics.sampler import SamplerConfig
@@ -115,11 +116,18 @@ table1
 # posterior stds on a *tuning* seed that no table uses, and scored both prediction rules (one posterior
 # draw shared by the batch, or the posterior-mean weights); `ddm_config_for`'s defaults are its choice.
 # The committed measurement (`reports/bench/bayes_tuning.json`, its command and machine in
-# `reports/bench/bayes_tuning.md`):
+# `reports/bench/bayes_tuning.md`) is below. What it shows: with the plain ELBO (KL weight 1) the
+# posterior std grows to 0.02–0.05 from every initialisation and the one-sample RMSD stays well above
+# the plain DDM's whichever prediction rule is used (the training noise, not the rule, costs the
+# accuracy); a tempered KL (weight 0.01) keeps the std near its start, matches the plain DDM, and the
+# epistemic term still rises off-data (ratios > 1), from a much smaller on-data value.
 
 # %%
 tuning = bayes_tuning.load_result(os.path.join(reporting.REPO_ROOT, "reports", "bench", "bayes_tuning.json"))
 print(bayes_tuning.describe_settings(tuning))
+chosen = bayes_tuning.chosen_defaults(tuning)  # the most accurate Bayesian case whose epistemic term rises off-data
+print("measured best:", chosen)
+print("this budget's DDM:", {k: getattr(ddm_config_for(budget), k) for k in chosen})
 bayes_tuning.tuning_table(tuning)
 
 # %% [markdown]

@@ -75,3 +75,23 @@ def test_run_tuning_measures_resumes_and_refuses(tmp_path, monkeypatch, hopper_d
         bt.run_tuning(prefix, cases=cases, **{**kw, "steps": 30})
     with pytest.raises(ValueError, match="reported seed"):
         bt.run_tuning(str(tmp_path / "other"), cases=cases, **{**kw, "seed": 0})
+
+
+def test_chosen_defaults_of_the_best_case():
+    e = _entry("b", True, {"posterior_sample": 0.3, "posterior_mean": 0.2})
+    e.update(init_sigma=0.002, kl_weight=0.01)
+    assert bt.chosen_defaults(_result(e)) == {"init_sigma": 0.002, "kl_weight": 0.01,
+                                              "prediction_weights": "posterior_mean"}
+
+
+def test_ddm_defaults_are_the_committed_measurements_choice():
+    """``ddm_config_for`` uses what the committed tuning measurement chose (reports/bench)."""
+    import os
+
+    from docirl.dynamics.ddm import ddm_config_for
+    from docirl.experiments.reporting import REPO_ROOT
+
+    chosen = bt.chosen_defaults(bt.load_result(os.path.join(REPO_ROOT, "reports", "bench", "bayes_tuning.json")))
+    for budget in ("smoke", "cpu", "paper"):
+        cfg = ddm_config_for(budget)
+        assert cfg.bayesian and {k: getattr(cfg, k) for k in chosen} == chosen
