@@ -114,16 +114,20 @@ def _direction(a: float, b: float, higher_is_better: bool, tol: float = 0.0) -> 
     return "DDM" if (a > b) == higher_is_better else "Ensemble"
 
 
-def ordering_cell(task: str, ours_ddm: dict[str, float], ours_ens: dict[str, float]) -> str:
+def ordering_cell(task: str, ours_ddm: dict[str, float], ours_ens: dict[str, float],
+                  tolerance: Optional[dict[str, float]] = None) -> str:
     """Whether the paper's orderings (DDM vs ensemble, RMSD and Pearson) hold for our one-sample means:
-    e.g. 'RMSD: paper DDM better, ours DDM better (yes); Pearson: paper tie, ours Ensemble (no)'."""
+    e.g. 'RMSD: paper DDM better, ours DDM better (yes); Pearson: paper tie, ours Ensemble better (no)'.
+    The paper's rows tie only where its numbers are equal; ours tie where they differ by at most
+    ``tolerance[metric]`` (``table1_frame``: the larger of the two seed stds)."""
     paper = PAPER_TABLE1.get(task)
     if paper is None:
         return "not in the paper"
+    tolerance = tolerance or {}
     parts = []
     for i, (key, name, higher) in enumerate((("rmsd", "RMSD", False), ("pearson", "Pearson", True))):
         p = _direction(paper["Diffusion"][2 * i], paper["Ensemble"][2 * i], higher)
-        o = _direction(ours_ddm[key], ours_ens[key], higher)
+        o = _direction(ours_ddm[key], ours_ens[key], higher, tolerance.get(key, 0.0))
         word = lambda d: "tie" if d == "tie" else f"{d} better"
         parts.append(f"{name}: paper {word(p)}, ours {word(o)} ({'yes' if p == o else 'no'})")
     return "; ".join(parts)
@@ -133,14 +137,15 @@ def table1_frame(per_seed: dict[tuple[str, str], dict[int, dict[str, float]]], s
                  digits: int = 3):
     """Table I: one row per (dataset, model), our cells (mean ± sample std over seeds) for one sample
     and the mean prediction, the paper's numbers for the two models it has (D4RL), and, in the
-    Bayesian DDM's row, whether the paper's DDM-vs-ensemble orderings are reproduced."""
+    Bayesian DDM's row, whether the paper's DDM-vs-ensemble orderings are reproduced (a difference
+    within the larger seed std counts as a tie)."""
     import pandas as pd
 
     datasets = list(dict.fromkeys(ds for ds, _ in per_seed))
     rows = []
     for ds in datasets:
         task = ds.split("-", 1)[0]
-        seed_means = {}
+        seed_means, seed_stds = {}, {}
         for name, spec in TABLE1_MODELS.items():
             if (ds, name) not in per_seed:
                 continue
@@ -151,6 +156,8 @@ def table1_frame(per_seed: dict[tuple[str, str], dict[int, dict[str, float]]], s
                     row[f"{col} ({what})"] = mean_pm_sample_std([m[f"{key}_{suffix}"] for m in by_seed.values()],
                                                                 digits)
             seed_means[name] = {k: float(np.mean([m[f"{k}_sample"] for m in by_seed.values()])) for k in METRICS}
+            seed_stds[name] = {k: float(np.std([m[f"{k}_sample"] for m in by_seed.values()], ddof=1))
+                               if len(by_seed) > 1 else 0.0 for k in METRICS}
             paper = PAPER_TABLE1.get(task, {}).get(PAPER_MODEL.get(name, ""))
             row["paper RMSD (D4RL)"] = f"{paper[0]:.3f}±{paper[1]:.3f}" if paper else "—"
             row["paper Pearson (D4RL)"] = f"{paper[2]:.3f}±{paper[3]:.3f}" if paper else "—"
@@ -159,8 +166,9 @@ def table1_frame(per_seed: dict[tuple[str, str], dict[int, dict[str, float]]], s
         if "ddm" in seed_means and "ensemble" in seed_means:
             for row in rows:
                 if row["dataset"] == ds and row["model"] == TABLE1_MODELS["ddm"].label:
-                    row["paper's ordering reproduced (1 sample)"] = ordering_cell(task, seed_means["ddm"],
-                                                                                  seed_means["ensemble"])
+                    tol = {k: max(seed_stds["ddm"][k], seed_stds["ensemble"][k]) for k in METRICS}
+                    row["paper's ordering reproduced (1 sample)"] = ordering_cell(
+                        task, seed_means["ddm"], seed_means["ensemble"], tol)
     return pd.DataFrame(rows).set_index(["dataset", "model"])
 
 

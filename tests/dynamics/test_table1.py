@@ -84,6 +84,10 @@ def test_ordering_cell_compares_with_the_paper():
     cell = ordering_cell("hopper", {"rmsd": 0.3, "pearson": 0.99}, {"rmsd": 0.4, "pearson": 0.98})
     assert cell.startswith("RMSD: paper Ensemble better, ours DDM better (no)")
     assert "Pearson: paper tie, ours DDM better (no)" in cell
+    # ours tie when the gap is within the tolerance (seed noise)
+    cell = ordering_cell("hopper", {"rmsd": 0.3, "pearson": 0.99}, {"rmsd": 0.4, "pearson": 0.98},
+                         {"rmsd": 0.0, "pearson": 0.02})
+    assert "Pearson: paper tie, ours tie (yes)" in cell
 
 
 def test_table1_frame_rows_paper_columns_and_ordering():
