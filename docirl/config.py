@@ -88,6 +88,9 @@ class Budget:
     dynamics_datasets: tuple[str, ...] = ()
     """Datasets of Table I, Fig. 2 and Fig. 3 (notebook 02); empty: ``datasets``. Fitting dynamics
     models is cheap next to IRL, so the cpu budget covers all four environments here."""
+    dynamics_seeds: tuple[int, ...] = ()
+    """Seeds of Table I and Fig. 3 (notebook 02); empty: ``seeds``. Table I reports mean ± sample
+    std, which needs at least 3 seeds to mean much."""
     ablation_datasets: tuple[str, ...] = ()
     """Datasets of the ablation (Table III; the paper: Ant / HalfCheetah / Walker2d medium-expert)."""
     ablation_seeds: tuple[int, ...] = (0,)
@@ -129,9 +132,12 @@ class Budget:
         return self.datasets
 
     def default_seeds(self, experiment: str = "irl") -> tuple[int, ...]:
-        """The seeds ``experiment`` runs by default: ``ablation_seeds`` for the ablation, else ``seeds``."""
+        """The seeds ``experiment`` runs by default: ``ablation_seeds`` for the ablation,
+        ``dynamics_seeds`` (else ``seeds``) for notebook 02, else ``seeds``."""
         if experiment not in EXPERIMENTS:
             raise KeyError(f"unknown experiment {experiment!r}; expected one of {EXPERIMENTS}")
+        if experiment == "dynamics":
+            return self.dynamics_seeds or self.seeds
         return self.ablation_seeds if experiment == "ablation" else self.seeds
 
 
@@ -167,6 +173,7 @@ BUDGETS: dict[str, Budget] = {
         irl=IRLSizes(sac_updates=400, sac_hidden=(256, 256), sac_batch=256, reward_hidden=(256, 256),
                      reward_batch=5000, uncertainty_samples=(2, 2), weight_uncertainty_samples=(8, 8),
                      rollout_transitions=5_000),
+        dynamics_seeds=(0, 1, 2),
     ),
     "paper": Budget(
         name="paper", dataset_transitions=1_000_000, seeds=(0, 1, 2, 3, 4),

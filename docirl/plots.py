@@ -122,6 +122,10 @@ METHOD_STYLES: dict[str, dict] = {
     "ensemble": {"color": COLOURBLIND[0], "ls": "-"},
     "ddm": {"color": COLOURBLIND[2], "ls": "-"},
     "ddm-next": {"color": COLOURBLIND[2], "ls": "--"},
+    "ddm-plain": {"color": COLOURBLIND[2], "ls": "-."},  # Table I's other DDMs (docirl.dynamics.table1)
+    "score-ve": {"color": COLOURBLIND[3], "ls": "-"},
+    "score-vp": {"color": COLOURBLIND[6], "ls": "-"},
+    "score-subvp": {"color": COLOURBLIND[8], "ls": "-"},
     # IRL methods (docirl.irl.methods); the literal TSR orientation is dashed
     "mlirl": {"color": COLOURBLIND[0], "ls": "-"},
     "mlirl+bc": {"color": COLOURBLIND[9], "ls": "-"},
@@ -306,10 +310,11 @@ def parameter_figure(counts, title: str = "Model size (paper Fig. 2)"):
 
 
 def convergence_figure(histories: dict, datasets: Sequence[str], kinds: Sequence[str],
-                       ylabel: str = "held-out Pearson r of Δs (dimensionless)"):
+                       ylabel: str = "held-out Pearson r of Δs (dimensionless)", labels: Optional[dict] = None):
     """Paper Fig. 3: held-out accuracy against training steps, one panel per dataset, every seed a
     thin labelled line, the mean thick. ``histories[(dataset, kind)] = (steps [T], values [S, T],
-    seeds)`` (``docirl.experiments.report_inputs.fit_histories``); missing entries are skipped."""
+    seeds)`` (``docirl.experiments.report_inputs.fit_histories``); missing entries are skipped.
+    ``labels``: kind -> legend label (default ``MODEL_LABELS``, else the kind)."""
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(datasets), figsize=(4.6 * len(datasets), 3.6), squeeze=False)
@@ -319,7 +324,7 @@ def convergence_figure(histories: dict, datasets: Sequence[str], kinds: Sequence
             if (ds, kind) not in histories:
                 continue
             steps, values, seeds = histories[ds, kind]
-            thin |= seed_lines(ax, steps, values, kind, MODEL_LABELS.get(kind, kind), seeds)
+            thin |= seed_lines(ax, steps, values, kind, (labels or MODEL_LABELS).get(kind, kind), seeds)
         ax.set(title=ds, xlabel="training steps (gradient updates)", ylabel=ylabel if ax is axes[0][0] else "")
         ax.xaxis.set_major_formatter(_si_formatter())
     _legend_below(fig, axes, ncol=3, extra=[_seed_proxy()] if thin else [])

@@ -111,6 +111,11 @@ def test_ablation_keeps_its_own_datasets_unless_the_user_selects_some():
     # a budget without its own Table I datasets (paper, smoke) runs Table I on its datasets
     for name in ("paper", "smoke"):
         assert get_budget(name).default_datasets("dynamics") == get_budget(name).datasets
+        assert get_budget(name).default_datasets("dynamics") == get_budget(name).datasets
+    # Table I's mean ± sample std needs >= 3 seeds at cpu (more than the IRL runs' 2); others use their seeds
+    assert len(cpu.default_seeds("dynamics")) >= 3 and len(cpu.seeds) < len(cpu.default_seeds("dynamics"))
+    for name in ("paper", "smoke"):
+        assert get_budget(name).default_seeds("dynamics") == get_budget(name).seeds
     # notebook 00 documents those datasets too; the per-dataset analyses stay on the selection
     rules = pipeline.makefile("cpu", list(cpu.datasets), "cpu").splitlines()[0]
     assert "reports/cpu/notebooks/00_datasets-walker2d-medium-v2.ipynb" in rules

@@ -1,22 +1,27 @@
 # %% [markdown]
 # # 02 · Dynamics models: DDM against the Gaussian ensemble (Table I, Fig. 2, Fig. 3)
 #
-# Two models of T(s' | s, a), trained on the same by-trajectory training split and scored on the
-# held-out trajectories:
+# Every model of T(s' | s, a) the paper names, trained on the same by-trajectory training split and
+# scored on the held-out trajectories:
 #
-# * **DDM**: the EDM-preconditioned denoiser D(x; σ | s, a) (Eq. 4–5) with the residual MLP of
-#   Appendix F, sampled with EDM's sampler (few-step Euler by default: Heun with ≤ 3 steps diverges);
+# * **DDM (EDM)**: the EDM-preconditioned denoiser D(x; σ | s, a) (Eq. 4–5) with the residual MLP of
+#   Appendix F, sampled with EDM's sampler (few-step Euler by default: Heun with ≤ 3 steps diverges),
+#   **plain** and **Bayesian** (Bayes-by-backprop layers, Sec. III-B: the DDM the IRL runs use);
+# * **DDM (ScoreSDE)**: the same network as the noise model of a VE, VP or sub-VP score SDE (Eq. 1–3);
 # * **Ensemble**: the ML-IRL Gaussian ensemble (7 members, 5 elites, 4×200 SiLU, Δs targets).
 #
-# **How the metrics are computed.** One sampled s' per held-out input (for the ensemble a random
-# elite's Gaussian sample, for the DDM one sampler run). RMSD is over raw (unnormalised) state
-# entries; Pearson is over the *flattened* entries of s' (as the paper's magnitudes suggest) and,
-# because s' ≈ s inflates it, also over flattened Δs = s' − s. Mean ± std over seeds.
-# The paper's numbers are on D4RL; ours are on the data source printed below.
+# **How the metrics are computed.** *One sample*: one sampled s' per held-out input (for the ensemble
+# a random elite's Gaussian sample, for a DDM one sampler run). *Mean prediction*: the ensemble's
+# elite mean, a DDM's average of 8 samples. RMSD is over raw (unnormalised) state entries; Pearson is
+# over the *flattened* entries of s' (as the paper's magnitudes suggest) and, because s' ≈ s inflates
+# it, also over flattened Δs = s' − s. Mean ± sample std (ddof = 1) over the seeds; the per-seed
+# values are in `table1-dynamics-per-seed`. The paper's numbers (D4RL) sit in the same table; ours
+# are on the data source in its `data` column (D4RL when the D4RL files are in `$D4RL_DATASET_DIR`).
 #
-# **Datasets.** The budget's `dynamics_datasets`, else its `datasets` (`Budget.default_datasets("dynamics")`):
-# at `cpu` the medium datasets of all four environments (fitting is cheap next to IRL), at `smoke`
-# hopper only. The NFE sweep and the s'/Δs comparison use the first of them.
+# **Datasets and seeds.** The budget's `dynamics_datasets`, else its `datasets`
+# (`Budget.default_datasets("dynamics")`): at `cpu` the medium datasets of all four environments
+# (fitting is cheap next to IRL), at `smoke` hopper only; seeds `Budget.default_seeds("dynamics")`
+# (3 at `cpu`). The NFE sweep and the s'/Δs comparison use the first dataset.
 #
 # ## What each model computes
 #
@@ -62,12 +67,13 @@ import pandas as pd
 import matplotlib.pyplot as plt
 
 from docirl import plots
-from docirl.experiments import (SamplerConfig, accuracy_vs_nfe, cached_model, fit_job, fit_models, heldout_metrics,
-                                fit_histories, load_dataset, mean_pm_std, parameter_counts, reporting, setup, source_label,
-                                train_heldout_split)
+from docirl.experiments import (TABLE1_MODELS, SamplerConfig, accuracy_vs_nfe, bayes_tuning, cached_model,
+                                ddm_config_for, fit_histories, fit_job, fit_models, heldout_metrics, load_dataset,
+                                mean_pm_std, paper_table1_frame, parameter_counts, per_seed_frame, reporting, setup,
+                                source_label, table1_frame, table1_metrics, train_heldout_split)
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir, experiment="dynamics")
-KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}
+KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}  # Fig. 2 and the NFE sweep
 
 # %% [markdown]
 # ## Train (or load) every model
@@ -76,8 +82,8 @@ KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}
 
 # %%
 # Fit whatever is not cached yet, side by side (one process per core, one torch thread each), then load.
-fit_jobs = [fit_job(kind, ds, cfg, seed, results, device, replace_stale=True)
-            for ds in datasets for kind in KINDS for seed in seeds]
+fit_jobs = [fit_job(spec.kind, ds, cfg, seed, results, device, overrides=spec.overrides, replace_stale=True,
+                    variant=name) for ds in datasets for name, spec in TABLE1_MODELS.items() for seed in seeds]
 fit_jobs += [fit_job("ddm", datasets[0], cfg, seed, results, device, overrides={"target": "next"}, replace_stale=True,
                      variant="ddm-next") for seed in seeds]  # the s'-target variant compared below
 fit_models(fit_jobs, device)
@@ -88,38 +94,53 @@ for ds in datasets:
     sources[ds] = source_label(data)
     for seed in seeds:
         _, heldouts[ds, seed] = train_heldout_split(data, cfg, seed)
-        for kind in KINDS:
-            models[ds, kind, seed] = cached_model(kind, ds, data, cfg, seed, results, device)
+        for name, spec in TABLE1_MODELS.items():
+            models[ds, name, seed] = cached_model(spec.kind, ds, data, cfg, seed, results, device,
+                                                  overrides=spec.overrides, variant=name)
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
 print({ds: src for ds, src in sources.items()})
 
 # %% [markdown]
-# ## Table I: held-out accuracy
+# ## Table I: held-out accuracy, the paper's numbers beside ours
+# The last column compares the paper's orderings (its DDM against its ensemble, in RMSD and in
+# Pearson) with ours (the Bayesian DDM against the ensemble, one-sample means over seeds).
 
 # %%
-rows = []
-for ds in datasets:
-    for kind, label in KINDS.items():
-        per_seed = [heldout_metrics(models[ds, kind, s], heldouts[ds, s], rows=10_000, seed=s) for s in seeds]
-        row = {"dataset": ds, "method": label}
-        for key, name in (("rmsd", "RMSD ↓"), ("pearson", "Pearson s' ↑"), ("pearson_delta", "Pearson Δs ↑")):
-            row[name] = mean_pm_std([m[key] for m in per_seed])
-        rows.append(row)
-table1 = pd.DataFrame(rows).set_index(["dataset", "method"])
-paper = pd.DataFrame({
-    "Halfcheetah": ["0.710±0.045 / 0.989±0.001", "0.669±0.031 / 0.990±0.001"],
-    "Walker2D": ["0.535±0.026 / 0.979±0.002", "0.680±0.030 / 0.966±0.003"],
-    "Hopper": ["0.136±0.007 / 0.998±0.001", "0.116±0.015 / 0.998±0.001"],
-    "Ant": ["0.452±0.010 / 0.884±0.004", "0.852±0.014 / 0.695±0.010"]},
-    index=pd.Index(["Diffusion (paper, D4RL)", "Ensemble (paper, D4RL)"], name="RMSD / Pearson"))
+per_seed = {(ds, name): {s: table1_metrics(models[ds, name, s], heldouts[ds, s], rows=10_000, seed=s, n_mean=8)
+                         for s in seeds} for ds in datasets for name in TABLE1_MODELS}
+table1 = table1_frame(per_seed, sources)
+source_text = ", ".join(sorted(set(sources.values())))
 reporting.save_table(table1.reset_index().set_index("dataset"), "table1-dynamics", out_dir, meta,
-                     caption="Table I (ours): one-sample held-out RMSD (raw units) and flattened Pearson")
+                     caption=f"Table I (ours on {source_text}; the paper's on D4RL): held-out RMSD (raw units) "
+                             "and flattened Pearson of one sample and of the mean prediction, mean ± sample std "
+                             f"over seeds {seeds}")
+reporting.save_table(per_seed_frame(per_seed, sources).set_index("dataset"), "table1-dynamics-per-seed", out_dir, meta,
+                     caption=f"Table I per seed (ours on {source_text})")
+paper = paper_table1_frame()
 reporting.save_table(paper, "table1-paper", out_dir, {**meta, "data_source": "the paper (D4RL)"},
                      caption="Table I as published (D4RL), for comparison only")
 table1
 
+# %% [markdown]
+# ## The Bayesian DDM's posterior, chosen by measurement
+# A Bayesian DDM should predict as accurately as the plain one while its epistemic term (Eq. 7) rises
+# off the data. `docirl.dynamics.bayes_tuning` fit the plain DDM and Bayesian DDMs with several initial
+# posterior stds on a *tuning* seed that no table uses, and scored both prediction rules (one posterior
+# draw shared by the batch, or the posterior-mean weights); `ddm_config_for`'s defaults are its choice.
+# The committed measurement (`reports/bench/bayes_tuning.json`, its command and machine in
+# `reports/bench/bayes_tuning.md`) is below. What it shows: with the plain ELBO (KL weight 1) the
+# posterior std grows to 0.02–0.05 from every initialisation and the one-sample RMSD stays well above
+# the plain DDM's whichever prediction rule is used (the training noise, not the rule, costs the
+# accuracy); a tempered KL (weight 0.01) keeps the std near its start, matches the plain DDM, and the
+# epistemic term still rises off-data (ratios > 1), from a much smaller on-data value.
+
 # %%
-paper
+tuning = bayes_tuning.load_result(os.path.join(reporting.REPO_ROOT, "reports", "bench", "bayes_tuning.json"))
+print(bayes_tuning.describe_settings(tuning))
+chosen = bayes_tuning.chosen_defaults(tuning)  # the most accurate Bayesian case whose epistemic term rises off-data
+print("measured best:", chosen)
+print("this budget's DDM:", {k: getattr(ddm_config_for(budget), k) for k in chosen})
+bayes_tuning.tuning_table(tuning)
 
 # %% [markdown]
 # ## Fig. 2: parameter counts
@@ -137,12 +158,13 @@ reporting.save_figure(fig, "fig2-parameters", out_dir, meta)
 
 # %% [markdown]
 # ## Fig. 3: held-out Pearson against training steps
-# From each model's fit history (the ensemble evaluates once per epoch, the DDM every `eval_every`
-# steps): every seed a thin line labelled s<k>, the mean over seeds thick.
+# From each Table I model's fit history (the ensemble evaluates once per epoch, the DDMs every
+# `eval_every` steps): every seed a thin line labelled s<k>, the mean over seeds thick.
 
 # %%
-histories = fit_histories(results, budget, datasets, KINDS, seeds)
-fig = plots.convergence_figure(histories, datasets, list(KINDS))
+histories = fit_histories(results, budget, datasets, TABLE1_MODELS, seeds)
+fig = plots.convergence_figure(histories, datasets, list(TABLE1_MODELS),
+                               labels={name: spec.label for name, spec in TABLE1_MODELS.items()})
 reporting.save_figure(fig, "fig3-convergence", out_dir, meta)
 
 # %% [markdown]
