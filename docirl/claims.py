@@ -229,16 +229,30 @@ def _paper_table1(out: Output) -> dict:
     return values
 
 
+def _table1_model(label: str):
+    """``ddm`` / ``ensemble`` / None for a row label of our Table I: the paper's DDM has Bayesian
+    layers, so of today's rows (``docirl.dynamics.table1``) the Bayesian EDM DDM stands for it;
+    older tables had one "Diffusion (DDM)" row."""
+    if label.startswith("Ensemble"):
+        return "ensemble"
+    if label in ("Diffusion (DDM)", "DDM (EDM, Bayesian)"):
+        return "ddm"
+    return None
+
+
 def _our_table1(out: Output) -> dict:
-    """(model, task) -> {'rmsd': Cell, 'pearson': Cell}: the task's medium dataset when there is one."""
+    """(model, task) -> {'rmsd': Cell, 'pearson': Cell}: the task's medium dataset when there is one
+    (one-sample columns where the table has several)."""
     t = out.table.reset_index()
-    rmsd = next(c for c in t.columns if "RMSD" in c)
-    pearson = next((c for c in t.columns if "Pearson s'" in c), None) or next(c for c in t.columns if "Pearson" in c)
+    ours = [c for c in t.columns if not c.startswith("paper")]
+    rmsd = next(c for c in ours if "RMSD" in c)
+    pearson = next((c for c in ours if "Pearson s'" in c), None) or next(c for c in ours if "Pearson" in c)
+    label_col = "model" if "model" in t.columns else "method"
     values = {}
     for _, row in t.iterrows():
         task, level = parse_dataset_name(row["dataset"])
-        model = "ddm" if "Diffusion" in row["method"] else "ensemble"
-        if (model, task) in values and level != "medium":
+        model = _table1_model(str(row[label_col]))
+        if model is None or ((model, task) in values and level != "medium"):
             continue
         values[model, task] = {"rmsd": parse_cell(row[rmsd]), "pearson": parse_cell(row[pearson]),
                                "dataset": row["dataset"]}

@@ -17,7 +17,7 @@ from docirl.dynamics.analysis import (POLICY_PROBE, accuracy_vs_nfe, calibration
 from docirl.dynamics import bayes_tuning
 from docirl.dynamics.ddm import ddm_config_for
 from docirl.dynamics.sampler import SamplerConfig
-from docirl.dynamics.table1 import TABLE1_MODELS, paper_table1_frame, per_seed_frame, table1_frame, table1_metrics
+from docirl.dynamics.table1 import PAPER_TABLE1, TABLE1_MODELS, paper_table1_frame, per_seed_frame, table1_frame, table1_metrics
 from docirl.dynamics.store import cached_model, fit_job
 from docirl.envs import get_task, normalized_score
 from docirl.evaluate import random_policy_return
@@ -36,7 +36,7 @@ from docirl.policies.curves import learning_curve as behaviour_curve
 from docirl.utils import mean_pm_std
 
 __all__ = [
-    "POLICY_PROBE", "PAPER_TABLE2", "TABLE1_MODELS", "bayes_tuning", "ddm_config_for", "paper_table1_frame",
+    "POLICY_PROBE", "PAPER_TABLE2", "PAPER_TABLE1", "TABLE1_MODELS", "bayes_tuning", "ddm_config_for", "paper_table1_frame",
     "per_seed_frame", "table1_frame", "table1_metrics", "PAPER_TABLE3", "TABLE2_METHODS", "TABLE3_ROWS", "SamplerConfig", "Setup", "accuracy_vs_nfe",
     "aggregate_comparison", "behaviour_curve", "behaviour_policy", "behaviour_returns", "cached_model",
     "calibration_table", "conclusions", "curves_with_final", "expert_demonstrations", "expert_gap_table",

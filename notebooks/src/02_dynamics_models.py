@@ -63,11 +63,12 @@ results_dir = None            # None: <repo>/results
 
 # %%
 import os
+import numpy as np
 import pandas as pd
 import matplotlib.pyplot as plt
 
 from docirl import plots
-from docirl.experiments import (TABLE1_MODELS, SamplerConfig, accuracy_vs_nfe, bayes_tuning, cached_model,
+from docirl.experiments import (PAPER_TABLE1, TABLE1_MODELS, SamplerConfig, accuracy_vs_nfe, bayes_tuning, cached_model,
                                 ddm_config_for, fit_histories, fit_job, fit_models, heldout_metrics, load_dataset,
                                 mean_pm_std, paper_table1_frame, parameter_counts, per_seed_frame, reporting, setup,
                                 source_label, table1_frame, table1_metrics, train_heldout_split)
@@ -221,11 +222,10 @@ targets
 from IPython.display import Markdown
 from docirl.experiments import conclusions
 
-kind_of = {label: kind for kind, label in KINDS.items()}
-accuracy = table1[["RMSD ↓", "Pearson Δs ↑"]].apply(lambda col: col.map(conclusions.leading_number))
-accuracy.columns = ["rmsd", "pearson_delta"]
-accuracy.index = pd.MultiIndex.from_tuples([(ds, kind_of[m]) for ds, m in accuracy.index])
-paper_rmsd = {task.lower(): {"ddm": conclusions.leading_number(paper.iloc[0][task]),
-                             "ensemble": conclusions.leading_number(paper.iloc[1][task])} for task in paper.columns}
+accuracy = pd.DataFrame([{"dataset": ds, "kind": kind,
+                          "rmsd": np.mean([m["rmsd_sample"] for m in per_seed[ds, kind].values()]),
+                          "pearson_delta": np.mean([m["pearson_delta_sample"] for m in per_seed[ds, kind].values()])}
+                         for ds in datasets for kind in KINDS]).set_index(["dataset", "kind"])
+paper_rmsd = {task: {"ddm": rows["Diffusion"][0], "ensemble": rows["Ensemble"][0]} for task, rows in PAPER_TABLE1.items()}
 Markdown("\n\n".join([conclusions.dynamics_accuracy(accuracy, paper_rmsd, budget, ", ".join(sorted(set(sources.values())))),
                        conclusions.model_size(counts), conclusions.convergence(histories, datasets)]))

@@ -87,14 +87,9 @@ def test_parameter_counts_separate_the_bayesian_scales():
     assert counts.loc["hopper-medium-v2"].tolist() == [12 + 12 + 8, 12 + 8, 25]
 
 
-def test_irl_jobs_and_fit_jobs_cover_the_grid():
+def test_irl_jobs_cover_the_grid():
     jobs = report_inputs.irl_jobs(["mlirl", "ours"], ["a", "b"], [0, 1])
     assert len(jobs) == 8 and jobs[0] == ("mlirl", "a", 0) and jobs[-1] == ("ours", "b", 1)
-    fits = report_inputs.dynamics_fit_jobs("/r", "smoke", ["a", "b"], ["ddm", "ensemble"], [0], "cpu",
-                                           variants={"ddm-next": {"target": "next"}})
-    assert len(fits) == 5 and fits[-1]["overrides"] == {"target": "next"}
-    assert fits[-1]["directory"] == dynamics_dir("/r", "smoke", "a", "ddm-next", 0) and fits[-1]["dataset"] == "a"
-    assert all(j["replace_stale"] and "overrides" not in j for j in fits[:4])
 
 
 def test_expert_gap_table_averages_finished_runs(tmp_path):

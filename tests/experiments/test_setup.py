@@ -12,7 +12,7 @@ def test_defaults_come_from_the_budget_per_experiment(tmp_path):
     cfg, seeds, datasets, out_dir, results = setup("cpu", out_dir=str(tmp_path / "out"), results_dir=str(tmp_path / "r"),
                                                    experiment="dynamics")
     assert cfg is get_budget("cpu")
-    assert seeds == list(cfg.seeds) and datasets == list(cfg.dynamics_datasets)
+    assert seeds == list(cfg.dynamics_seeds) != list(cfg.seeds) and datasets == list(cfg.dynamics_datasets)
     assert os.path.isdir(os.path.join(out_dir, "figures")) and os.path.isdir(os.path.join(out_dir, "tables"))
     assert results == os.path.abspath(str(tmp_path / "r"))
     ablation = setup("cpu", out_dir=str(tmp_path / "out"), experiment="ablation")
