@@ -154,7 +154,7 @@ PROBE_COLOURS = {"data": "k", "random_actions": COLOURBLIND[3], "perturbed_state
 
 
 def _label_to_method() -> dict[str, str]:
-    from docirl.experiments.report import TABLE2_METHODS, TABLE3_ROWS
+    from docirl.irl.methods import TABLE2_METHODS, TABLE3_ROWS
 
     return {**{v: k for k, v in MODEL_LABELS.items()}, **TABLE2_METHODS, **TABLE3_ROWS}
 

@@ -76,7 +76,7 @@ class DDMConfig:
     prior_sigma: float = 0.1
     """Std of the N(0, prior_sigma^2) weight prior."""
     init_sigma: float = 0.002
-    """Initial posterior std of every Bayesian weight. Tuned (``docirl.dynamics.bayes_tuning``,
+    """Initial posterior std of every Bayesian weight. Tuned (``docirl.experiments.bayes_tuning``,
     ``reports/bench/bayes_tuning.md``; hopper-medium stand-in, cpu architecture, 4000 steps, tuning
     seed 100, with ``kl_weight`` 0.01): 0.002. The former 0.05 (softplus(-3), bayesian-torch's
     default, above the weights' own init spread U(+-1/sqrt(256)), std 0.036) cost accuracy."""
@@ -143,7 +143,7 @@ def ddm_config_for(budget: "str | Budget", **overrides: Any) -> DDMConfig:
     This is the one DDM every notebook and IRL run shares (cached per dataset and seed): Bayesian
     layers on (epistemic uncertainty, Eq. 7), Euler sampling with 3 steps (4 at ``paper``). The
     posterior's ``init_sigma`` 0.002, ``kl_weight`` 0.01 and ``prediction_weights``
-    ``posterior_sample`` are the choice of ``docirl.dynamics.bayes_tuning`` on tuning seed 100
+    ``posterior_sample`` are the choice of ``docirl.experiments.bayes_tuning`` on tuning seed 100
     (hopper-medium stand-in, the cpu architecture, 4000 steps; ``reports/bench/bayes_tuning.md``):
     the most accurate Bayesian variant whose epistemic term rises off-data, as accurate as the
     plain DDM there (one-sample RMSD 0.1995 vs 0.1985). Notebook 02 shows the measurement.

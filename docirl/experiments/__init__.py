@@ -14,7 +14,7 @@ from docirl.data.registry import expert_demonstrations, parse_dataset_name, trai
 from docirl.data.stats import behaviour_returns, source_label, state_statistics, summary
 from docirl.dynamics.analysis import (POLICY_PROBE, accuracy_vs_nfe, calibration_table, heldout_metrics, ood_table,
                                       probe_inputs, probe_uncertainties, tsr_table)
-from docirl.dynamics import bayes_tuning
+from docirl.experiments import bayes_tuning
 from docirl.dynamics.ddm import ddm_config_for
 from docirl.dynamics.sampler import SamplerConfig
 from docirl.dynamics.table1 import PAPER_TABLE1, TABLE1_MODELS, paper_table1_frame, per_seed_frame, table1_frame, table1_metrics

@@ -12,6 +12,7 @@ from typing import Iterable, Optional
 
 import numpy as np
 
+from docirl.irl.methods import TABLE2_METHODS, TABLE3_ROWS  # the table labels live with the methods
 from docirl.irl.statistics import per_seed_frame
 from docirl.experiments.runs import SUMMARY, run_dir
 from docirl.utils import load_torch_state, mean_pm_std, read_json
@@ -41,20 +42,6 @@ PAPER_TABLE3 = {
     "CLARE+DDM": {"ant": "2669.87±267.14", "halfcheetah": "6079.41±447.33", "walker2d": "2517.13±390.26"},
     "CLARE+DDM+TSR": {"ant": "2862.96±348.46", "halfcheetah": "7643.55±457.20", "walker2d": "2914.71±385.19"},
 }
-
-# Table II columns -> docirl method names: the paper's three methods and docirl's BC control.
-TABLE2_METHODS = {"Off. ML-IRL": "mlirl", "Off. ML-IRL+BC (control)": "mlirl+bc", "CLARE": "clare",
-                  "Ours (+BC)": "ours-stability"}
-
-# Table III rows -> docirl method names (TSR rows in both orientations).
-# "+BC" marks docirl's behaviour-cloning term (``docirl.irl.methods``); "ML-IRL+BC" is its control.
-TABLE3_ROWS = {
-    "Ours (TSR stability, +BC)": "ours-stability", "Ours (TSR literal, +BC)": "ours-literal",
-    "Off. ML-IRL original": "mlirl", "Off. ML-IRL+BC (control)": "mlirl+bc", "Off. ML-IRL+DDM (+BC)": "mlirl+ddm",
-    "CLARE original": "clare", "CLARE+DDM": "clare+ddm",
-    "CLARE+DDM+TSR (stability)": "clare+ddm+tsr-stability", "CLARE+DDM+TSR (literal)": "clare+ddm+tsr-literal",
-}
-
 
 def paper_table2(datasets: Iterable[str]):
     """The paper's Table II cells for ``datasets`` (labelled as the paper's, D4RL)."""

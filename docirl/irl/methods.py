@@ -134,6 +134,20 @@ METHODS: dict[str, MethodSpec] = _specs()
 ALIASES: dict[str, str] = {"ours": "ours-stability", "clare+ddm+tsr": "clare+ddm+tsr-stability"}
 
 
+# Table II columns -> docirl method names: the paper's three methods and docirl's BC control.
+TABLE2_METHODS = {"Off. ML-IRL": "mlirl", "Off. ML-IRL+BC (control)": "mlirl+bc", "CLARE": "clare",
+                  "Ours (+BC)": "ours-stability"}
+
+# Table III rows -> docirl method names (TSR rows in both orientations).
+# "+BC" marks docirl's behaviour-cloning term (``docirl.irl.methods``); "ML-IRL+BC" is its control.
+TABLE3_ROWS = {
+    "Ours (TSR stability, +BC)": "ours-stability", "Ours (TSR literal, +BC)": "ours-literal",
+    "Off. ML-IRL original": "mlirl", "Off. ML-IRL+BC (control)": "mlirl+bc", "Off. ML-IRL+DDM (+BC)": "mlirl+ddm",
+    "CLARE original": "clare", "CLARE+DDM": "clare+ddm",
+    "CLARE+DDM+TSR (stability)": "clare+ddm+tsr-stability", "CLARE+DDM+TSR (literal)": "clare+ddm+tsr-literal",
+}
+
+
 def canonical_method(name: str) -> str:
     """The canonical name of ``name`` (resolving aliases); a clear error lists the valid names."""
     key = ALIASES.get(name, name)

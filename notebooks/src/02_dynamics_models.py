@@ -125,7 +125,7 @@ table1
 # %% [markdown]
 # ## The Bayesian DDM's posterior, chosen by measurement
 # A Bayesian DDM should predict as accurately as the plain one while its epistemic term (Eq. 7) rises
-# off the data. `docirl.dynamics.bayes_tuning` fit the plain DDM and Bayesian DDMs with several initial
+# off the data. `docirl.experiments.bayes_tuning` fit the plain DDM and Bayesian DDMs with several initial
 # posterior stds on a *tuning* seed that no table uses, and scored both prediction rules (one posterior
 # draw shared by the batch, or the posterior-mean weights); `ddm_config_for`'s defaults are its choice.
 # The committed measurement (`reports/bench/bayes_tuning.json`, its command and machine in

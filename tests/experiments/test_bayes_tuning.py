@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from docirl.dynamics import bayes_tuning as bt
+from docirl.experiments import bayes_tuning as bt
 
 
 def _entry(name, bayesian, rmsd_by_rule, ratios=(2.0, 3.0)):

@@ -16,7 +16,7 @@ each fit with both prediction rules of ``DDMConfig.prediction_weights``:
 Results go to a resumable JSON (one entry per case, written atomically after each fit) and a
 Markdown report next to it::
 
-    python -m docirl.dynamics.bayes_tuning --dataset hopper-medium-v2 --seed 100 --steps 4000 \\
+    python -m docirl.experiments.bayes_tuning --dataset hopper-medium-v2 --seed 100 --steps 4000 \\
         --out reports/bench/bayes_tuning
 
 Single-threaded (``--threads 1``) by default. ``ddm_config_for`` records which defaults this chose.
@@ -145,7 +145,7 @@ def load_result(path: str) -> dict:
     """A tuning result file written by ``run_tuning``; a clear error when it is missing or broken."""
     if not os.path.exists(path):
         raise FileNotFoundError(f"{path}: no Bayesian DDM tuning result; run "
-                                "python -m docirl.dynamics.bayes_tuning (see its docstring)")
+                                "python -m docirl.experiments.bayes_tuning (see its docstring)")
     with open(path) as f:
         try:
             result = json.load(f)
@@ -269,7 +269,7 @@ def write_report(result: dict, path: str) -> None:
     table = tuning_table(result)
     lines = [
         "# Bayesian DDM tuning (posterior init, prediction rule)", "",
-        f"`python -m docirl.dynamics.bayes_tuning --dataset {s['dataset']} --budget {s['budget']} "
+        f"`python -m docirl.experiments.bayes_tuning --dataset {s['dataset']} --budget {s['budget']} "
         f"--seed {s['seed']} --steps {s['steps']}`", "",
         f"Data: {s['dataset']} ({result['data_source']}), the `{s['budget']}` budget's DDM architecture, "
         f"{s['steps']} training steps, tuning seed {s['seed']} (split and initialisation; no report uses it). "
