@@ -61,7 +61,20 @@
 #
 # with TSR (Eq. 9) $Z(s,a) = \exp(-\mathrm{Var}[s'])$ as printed (`literal`) or $Z = 1 - \exp(-\mathrm{Var}[s'])$
 # (`stability`, penalising variance as the text intends; notebook 04). Var[s'] is the mean over
-# state dimensions of the sampled next states' variance (z-units²); δ and η are per-run coefficients.
+# state dimensions of the sampled next states' variance (z-units²).
+#
+# **δ and η by a rule** (the paper gives neither; `docirl.irl.methods.ddm_penalty_coefficients`): U and
+# Z are each divided by their mean over the offline data (computed once per run, `u_scale`, `z_scale`),
+# and $\delta = \eta = \rho\,c$ with $c$ the reward's output bound (10) and $\rho = 0.1$, so on data-like
+# transitions each term costs a tenth of the reward bound on average; only where U or Z exceed their
+# on-data level does the penalty grow. $\rho$ has not been tuned yet: tuning runs use seeds 100+ only
+# (`docirl.experiments.tuning`, which refuses a reported seed).
+#
+# **No survival bias from the penalty.** On the tasks that terminate (Hopper, Walker2d, Ant) a
+# penalised reward below 0 makes ending the episode worth more than going on. Every penalised
+# method there floors it: $\tilde r = \max\big(r_\theta - \text{penalty},\ \min(r_\theta, 0)\big)$
+# (`PenaltyConfig.reward_floor`). The learner logs the share of model transitions whose penalised
+# reward would be negative (`penalized_negative_fraction`, from the learned reward only).
 
 # %% tags=["parameters"]
 dataset = "hopper-medium-v2"
