@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from docirl.config import Budget, get_budget
-from docirl.irl.methods import method_config
+from docirl.irl.methods import PENALTY_SHARE, method_config
 from docirl.irl.penalty import PenaltyConfig
 from docirl.utils import atomic_path
 
@@ -105,11 +105,23 @@ def _before_with_floor(p: PenaltyConfig) -> PenaltyConfig:
     return replace(_before(p), reward_floor=0.0)
 
 
+def _rule_with_share(share: float) -> Callable[[PenaltyConfig], PenaltyConfig]:
+    """The default rule with ρ = ``share`` instead of ``PENALTY_SHARE`` (δ and η scale with ρ)."""
+    def variant(p: PenaltyConfig) -> PenaltyConfig:
+        scale = share / PENALTY_SHARE
+        return replace(p, coef=p.coef * scale, tsr_coef=p.tsr_coef * scale)
+    return variant
+
+
+RULE_SHARES: tuple[float, ...] = (0.0, 0.03, 0.3)
+"""The other ρ of the rule tried beside ``PENALTY_SHARE`` (0 = the floor alone, no penalty)."""
+
 PENALTY_VARIANTS: dict[str, tuple[str, Callable[[PenaltyConfig], PenaltyConfig]]] = {
     "before": ("δ = 1 on U/mean(U), η = 1 on unscaled Z, no reward floor (until 2026-12-15)", _before),
     "before+floor": ("as 'before', penalised reward floored at 0 (survival-bias guard)", _before_with_floor),
-    "rule": ("the default: δ = η = ρ·c on U/mean(U) and Z/mean(Z), floor 0 on terminating tasks",
-             lambda p: p),
+    "rule": (f"the default: δ = η = ρ·c on U/mean(U) and Z/mean(Z) with ρ = {PENALTY_SHARE}, floor 0 on "
+             "terminating tasks", lambda p: p),
+    **{f"rule-rho{share:g}": (f"the rule with ρ = {share:g}", _rule_with_share(share)) for share in RULE_SHARES},
 }
 
 

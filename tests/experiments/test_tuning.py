@@ -1,6 +1,7 @@
 """Tuning runs never use a reported seed, and the tuning table says what each variant did."""
 
 import os
+from dataclasses import replace
 
 import pandas as pd
 import pytest
@@ -28,6 +29,11 @@ def test_penalty_variants_change_only_what_they_say():
     assert penalty_variant("rule", base) == base
     plain = method_config("mlirl+ddm", "hopper-medium-v2", "cpu").learner.penalty
     assert penalty_variant("before", plain).tsr_coef == 0.0  # no TSR stays no TSR
+    tripled = penalty_variant("rule-rho0.3", base)  # ρ 0.1 -> 0.3 scales δ and η, nothing else
+    assert (tripled.coef, tripled.tsr_coef) == pytest.approx((3 * base.coef, 3 * base.tsr_coef))
+    assert replace(tripled, coef=base.coef, tsr_coef=base.tsr_coef) == base
+    off = penalty_variant("rule-rho0", base)
+    assert (off.coef, off.tsr_coef, off.reward_floor) == (0.0, 0.0, base.reward_floor)
     with pytest.raises(KeyError, match="unknown penalty variant 'bogus'"):
         penalty_variant("bogus", base)
 
