@@ -114,6 +114,18 @@ def test_select_and_write_assets_on_fake_run(tmp_path):
     assert committed_tasks(tmp_path / "assets") == ["hopper"]
 
 
+def test_medium_comes_from_before_the_expert(tmp_path):
+    # step 60 repeats step 20's policy and sits nearer the curve's 1/3 target: a late iterate that
+    # collapsed to a medium return; the medium must be the partially trained step 20
+    run = _fake_run(tmp_path, {**FAKE, 60: ((0.0, 0.3, 0.5), 72.0)})
+    picks = select_policies("hopper", run, episodes=1, report_episodes=1, expert_candidates=2,
+                            medium_candidates=3)
+    assert (picks["expert"].step, picks["medium"].step) == (40, 20)
+    late_expert = _fake_run(tmp_path / "late", {s: FAKE[s] for s in (10, 40)} | {5: ((0.0, 0.0, 0.5), 230.0)})
+    with pytest.raises(SelectionError, match="no snapshot before the expert's"):
+        select_policies("hopper", late_expert, episodes=1, report_episodes=1, expert_candidates=1)
+
+
 def test_select_fails_clearly_without_a_medium(tmp_path):
     run = _fake_run(tmp_path, {s: FAKE[s] for s in (10, 30, 40)})
     with pytest.raises(SelectionError, match=r"no medium snapshot within \[25%, 50%\].*step 30"):

@@ -152,12 +152,15 @@ def summarise_run(variant: str, seed: int, rows: pd.DataFrame, summary: dict) ->
 def run_penalty_tuning(method: str, dataset: str, budget: "str | Budget", seeds: Sequence[int],
                        variants: Sequence[str] = tuple(PENALTY_VARIANTS), out_dir: str = "results",
                        device: str = "cpu", progress: bool = True,
-                       iterations: Optional[int] = None) -> pd.DataFrame:
+                       iterations: Optional[int] = None, report_dir: Optional[str] = None) -> pd.DataFrame:
     """The tuning table of ``method`` on ``dataset``: one row per (variant, seed), written
-    atomically to ``<out_dir>/<budget>/tuning/penalty-<method>-<dataset>.csv``. ``iterations``
-    (tests) shortens every run."""
+    atomically to ``<out_dir>/<budget>/tuning/penalty-<method>-<dataset>.csv`` and, when
+    ``report_dir`` is given, published as ``<report_dir>/tables/tuning-penalty-<method>-<dataset>``
+    (Markdown, LaTeX, CSV and a ``.meta.json`` with budget, data source, seeds, hardware, commit and
+    the command that regenerates it). ``iterations`` (tests) shortens every run."""
     from docirl.experiments.runs import METRICS, blind, dynamics_job, run_dir, run_experiment
     from docirl.data.registry import load_dataset
+    from docirl.data.stats import source_label
     from docirl.dynamics.store import load_or_train_dynamics
 
     b = get_budget(budget)
@@ -185,7 +188,32 @@ def run_penalty_tuning(method: str, dataset: str, budget: "str | Budget", seeds:
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with atomic_path(path) as tmp:
         table.to_csv(tmp, index=False)
+    if report_dir is not None:
+        publish_tuning_table(table, method, dataset, b.name, source_label(data), report_dir, device,
+                             variants, iterations)
     return table
+
+
+def publish_tuning_table(table: pd.DataFrame, method: str, dataset: str, budget: str, data_source: str,
+                         report_dir: str, device: str = "cpu", variants: Sequence[str] = (),
+                         iterations: Optional[int] = None) -> None:
+    """``table`` as the report table ``tuning-penalty-<method>-<dataset>``, one row per (variant,
+    seed), with each variant's description in the caption."""
+    from docirl.experiments.reporting import provenance, save_table
+
+    seeds = sorted({int(s) for s in table["seed"]})
+    command = (f"python -m docirl.experiments.tuning --method {method} --dataset {dataset} --budget {budget} "
+               f"--seeds {' '.join(map(str, seeds))} --variants {' '.join(variants)} --report {report_dir}")
+    described = "; ".join(f"`{v}`: {PENALTY_VARIANTS[v][0]}" for v in variants)
+    caption = (f"Penalty tuning of `{method}` on {dataset} (tuning seeds {', '.join(map(str, seeds))}, never "
+               f"reported){'' if iterations is None else f', {iterations} iterations per run'}. Variants: "
+               f"{described}. Returns are the true returns of the evaluation (the learner never sees them); "
+               "`*_run_mean` columns average what the learner logged over the run.")
+    meta = provenance(budget, data_source, seeds, device, command=command, datasets=[dataset], method=method)
+    for sub in ("figures", "tables"):
+        os.makedirs(os.path.join(report_dir, sub), exist_ok=True)
+    save_table(table.set_index(["variant", "seed"]), f"tuning-penalty-{method}-{dataset}", report_dir, meta,
+               caption)
 
 
 def main(argv=None) -> None:
@@ -199,9 +227,11 @@ def main(argv=None) -> None:
     p.add_argument("--variants", nargs="+", default=list(PENALTY_VARIANTS))
     p.add_argument("--out", default="results", help="results root")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    p.add_argument("--report", default=None, help="also publish the table under this reports folder "
+                   "(e.g. reports/cpu)")
     a = p.parse_args(argv)
     torch.set_num_threads(a.threads)
-    table = run_penalty_tuning(a.method, a.dataset, a.budget, a.seeds, a.variants, a.out)
+    table = run_penalty_tuning(a.method, a.dataset, a.budget, a.seeds, a.variants, a.out, report_dir=a.report)
     with pd.option_context("display.width", 200, "display.max_columns", 20):
         print(table.to_string(index=False, float_format=lambda x: f"{x:.3g}" if np.isfinite(x) else "nan"))
 

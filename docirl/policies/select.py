@@ -4,11 +4,17 @@
 
 Expert: the best of the ``expert_candidates`` snapshots with the highest curve return, re-evaluated
 with ``episodes`` deterministic episodes (the curve's 5-episode means are noisy). Medium (D4RL: a
-policy stopped at about 1/3 of the expert's return): among the snapshots whose curve return is
-nearest 1/3 of the expert's, re-evaluated likewise, the one whose return is closest to 1/3 and within
+policy stopped at about 1/3 of the expert's return): among the snapshots *from before the expert's
+step* whose curve return is nearest 1/3 of the expert's, re-evaluated likewise, the one whose return is closest to 1/3 and within
 [``medium_low``, ``medium_high``] = [25 %, 50 %] of the expert's. The reported returns come from a
 fresh set of ``report_episodes`` episodes (other seeds), so the maximum over candidates does not
 inflate them. ``--provisional`` marks policies picked from a run that has not finished.
+
+Why only earlier snapshots: a SAC run can collapse late to a medium-level return. Measured
+2026-12-16 on ``behaviour_runs/hopper`` (5 deterministic episodes each): step 500k, picked as the
+medium when every snapshot was a candidate, scores 1121-1166 and falls after 340-351 steps every
+episode, a degraded copy of the expert's gait (mean x-velocity 2.30-2.33 against the expert's 2.26);
+step 170k, a partially trained policy as in D4RL, scores 1060-1423 over 335-435 steps.
 
 Defaults (10 expert candidates, 30 selection episodes, 50 report episodes): Hopper's policies fall in
 some episodes, which a 10-episode selection misses. Measured 2026-12-15 on ``behaviour_runs/hopper``
@@ -191,8 +197,12 @@ def select_policies(
                                  f"other than the expert (step {expert})")
         candidates = [medium_step]
     else:
-        candidates = sorted((s for s in steps if s != expert), key=lambda s: abs(curve[s] - target))
-        candidates = candidates[:medium_candidates]
+        # D4RL's medium is a *partially trained* policy: only snapshots from before the expert's step,
+        # never a late iterate that has collapsed to the same return (a different kind of policy)
+        earlier = [s for s in steps if s < expert]
+        if not earlier:
+            raise SelectionError(f"{run_dir}: no snapshot before the expert's (step {expert}) to be the medium")
+        candidates = sorted(earlier, key=lambda s: abs(curve[s] - target))[:medium_candidates]
     tried = {s: score(s) for s in candidates}
     fitting = {s: r for s, r in tried.items()
                if not check_medium_bounds or medium_low * expert_ret <= r <= medium_high * expert_ret}

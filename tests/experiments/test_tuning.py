@@ -1,5 +1,6 @@
 """Tuning runs never use a reported seed, and the tuning table says what each variant did."""
 
+import json
 import os
 from dataclasses import replace
 
@@ -41,8 +42,15 @@ def test_penalty_variants_change_only_what_they_say():
 def test_run_penalty_tuning_writes_one_row_per_variant_and_seed(tmp_path, monkeypatch):
     monkeypatch.setenv("DOCIRL_DATA", str(tmp_path / "data"))
     table = run_penalty_tuning("ours", "hopper-medium-v2", "smoke", [100], ("before", "rule"),
-                               out_dir=str(tmp_path / "results"), progress=False, iterations=1)
+                               out_dir=str(tmp_path / "results"), progress=False, iterations=1,
+                               report_dir=str(tmp_path / "reports"))
     assert list(table["variant"]) == ["before", "rule"] and set(table["seed"]) == {100}
+    # published with its provenance: tuning seed, stand-in data (never called D4RL), the command
+    meta = json.loads((tmp_path / "reports" / "tables" / "tuning-penalty-ours-hopper-medium-v2.meta.json").read_text())
+    assert meta["seeds"] == [100] and meta["budget"] == "smoke" and meta["data_source"].startswith("docirl stand-in")
+    assert "--seeds 100 --variants before rule" in meta["command"]
+    published = pd.read_csv(tmp_path / "reports" / "tables" / "tuning-penalty-ours-hopper-medium-v2.csv")
+    assert list(published["variant"]) == ["before", "rule"]
     written = pd.read_csv(tmp_path / "results" / "smoke" / "tuning" / "penalty-ours-hopper-medium-v2.csv")
     pd.testing.assert_frame_equal(written, table, check_dtype=False)
     # the variants ran with their own penalties: different mean penalties, same learned-reward scale
