@@ -170,6 +170,8 @@ def run_penalty_tuning(method: str, dataset: str, budget: "str | Budget", seeds:
     base = method_config(method, dataset, b).learner
     data = load_dataset(dataset, budget=b.name, seed=0)
     rows = []
+    path = os.path.join(out_dir, b.name, "tuning", f"penalty-{method}-{dataset}.csv")
+    os.makedirs(os.path.dirname(path), exist_ok=True)
     for seed in seeds:
         job = dynamics_job(method, dataset, b.name, seed, out_dir=out_dir, device=device)
         model = load_or_train_dynamics(job["kind"], blind(data), b, seed, job["directory"], device,
@@ -183,14 +185,12 @@ def run_penalty_tuning(method: str, dataset: str, budget: "str | Budget", seeds:
                                      progress=progress, data=data, overrides=overrides)
             metrics = pd.read_csv(os.path.join(run_dir(root, b.name, dataset, method, seed), METRICS))
             rows.append(summarise_run(v, seed, metrics, summary))
-    table = pd.DataFrame(rows)
-    path = os.path.join(out_dir, b.name, "tuning", f"penalty-{method}-{dataset}.csv")
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    with atomic_path(path) as tmp:
-        table.to_csv(tmp, index=False)
-    if report_dir is not None:
-        publish_tuning_table(table, method, dataset, b.name, source_label(data), report_dir, device,
-                             variants, iterations)
+            table = pd.DataFrame(rows)  # rewritten after every run: an interrupted tuning keeps its rows
+            with atomic_path(path) as tmp:
+                table.to_csv(tmp, index=False)
+            if report_dir is not None:
+                publish_tuning_table(table, method, dataset, b.name, source_label(data), report_dir, device,
+                                     list(dict.fromkeys(table["variant"])), iterations)
     return table
 
 
