@@ -2,6 +2,7 @@
 
 import csv
 import json
+from pathlib import Path
 import math
 import os
 import subprocess
@@ -112,6 +113,46 @@ def test_select_and_write_assets_on_fake_run(tmp_path):
     np.testing.assert_allclose(pol.act(obs), np.tile([0.0, 0.0, 0.5], (4, 1)), atol=1e-6)
     np.testing.assert_allclose(pol.act(obs[0]), [0.0, 0.0, 0.5], atol=1e-6)
     assert committed_tasks(tmp_path / "assets") == ["hopper"]
+
+
+def test_expert_is_the_reliable_candidate_not_the_best_mean(tmp_path, monkeypatch):
+    # step 50 has the higher mean but falls in 4 of 30 episodes; step 40 never falls
+    import docirl.policies.select as select
+    returns = {40: np.full(30, 210.0), 50: np.r_[np.full(26, 250.0), np.zeros(4)],  # means 210 vs 217
+               10: np.full(30, 16.0), 20: np.full(30, 72.0), 30: np.full(30, 151.0)}
+    monkeypatch.setattr(select, "evaluate_snapshot", lambda task, path, episodes, seed: returns[
+        int(Path(path).stem.split("_")[1])][:episodes])
+    picks = select.select_policies("hopper", _fake_run(tmp_path), expert_candidates=2, medium_candidates=3,
+                                   finalist_episodes=0)
+    assert picks["expert"].step == 40 and picks["medium"].step == 20
+    assert select.expert_score(returns[50]) < select.expert_score(returns[40]) < returns[50].mean()
+    with pytest.raises(ValueError, match="non-empty 1-d"):
+        select.expert_score(np.array([]))
+
+
+def test_finalists_extra_episodes_catch_a_rare_fall(tmp_path, monkeypatch):
+    # on the first 30 episodes step 50 never falls and beats step 40; on the 100 more it falls in 1 of 5
+    import docirl.policies.select as select
+    first = {40: np.full(30, 210.0), 50: np.full(30, 250.0), 10: np.full(30, 16.0), 20: np.full(30, 72.0),
+             30: np.full(30, 151.0)}
+    later = {40: np.full(100, 210.0), 50: np.tile([250.0, 250.0, 250.0, 250.0, 0.0], 20)}
+    seeds = []
+
+    def fake_eval(task, path, episodes, seed):
+        seeds.append(seed)
+        step = int(Path(path).stem.split("_")[1])
+        if seed == select.REPORT_SEED:
+            return first[step][:episodes]
+        return (first if seed == select.SELECT_SEED else later)[step][:episodes]
+
+    monkeypatch.setattr(select, "evaluate_snapshot", fake_eval)
+    kw = dict(episodes=30, report_episodes=5, expert_candidates=2, medium_candidates=3)
+    assert select.select_policies("hopper", _fake_run(tmp_path), expert_finalists=1, **kw)["expert"].step == 50
+    picks = select.select_policies("hopper", _fake_run(tmp_path / "b"), expert_finalists=2, **kw)
+    assert picks["expert"].step == 40 and picks["expert"].select_returns.size == 130
+    assert select.SELECT_SEED + 30 in seeds  # the extra episodes are new seeds, not the first round's again
+    with pytest.raises(ValueError, match="REPORT_SEED"):
+        select.select_policies("hopper", _fake_run(tmp_path / "c"), finalist_episodes=20_000, **kw)
 
 
 def test_medium_comes_from_before_the_expert(tmp_path):

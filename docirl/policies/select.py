@@ -2,13 +2,25 @@
 
     python -m docirl.policies.select --task hopper --run runs/behaviour/hopper [--provisional]
 
-Expert: the best of the ``expert_candidates`` snapshots with the highest curve return, re-evaluated
-with ``episodes`` deterministic episodes (the curve's 5-episode means are noisy). Medium (D4RL: a
+Expert: of the ``expert_candidates`` snapshots with the highest curve return, re-evaluated with
+``episodes`` deterministic episodes (the curve's 5-episode means are noisy), the one with the
+highest 10th-percentile return (``expert_score``): D4RL's experts do not fall, and an expert that
+falls in some episodes makes data they do not have. The 3 best by that score are re-evaluated on
+100 more episodes (``expert_finalists``, ``finalist_episodes``) and the expert is the best of them
+on all 130. Medium (D4RL: a
 policy stopped at about 1/3 of the expert's return): among the snapshots *from before the expert's
 step* whose curve return is nearest 1/3 of the expert's, re-evaluated likewise, the one whose return is closest to 1/3 and within
 [``medium_low``, ``medium_high``] = [25 %, 50 %] of the expert's. The reported returns come from a
 fresh set of ``report_episodes`` episodes (other seeds), so the maximum over candidates does not
 inflate them. ``--provisional`` marks policies picked from a run that has not finished.
+
+Why the 10th percentile, not the mean: Ant's late snapshots gain mean return and fall more often.
+Measured 2026-12-16 on ``behaviour_runs/ant`` (1M steps, 30 selection episodes each): the mean picked
+step 930k (4795 ± 1438, worst episode −292; 4476 ± 1808 on the 50 report episodes), the 10th
+percentile picks step 650k (4228 ± 655, 10th percentile 4206, one fall in 30). Step 1M, the curve's
+best (5619 ± 75 on its 5 episodes), scores 4704 ± 1882 on 30. Thirty episodes still miss rare falls:
+on ``behaviour_runs/hopper`` the 10th percentile of 30 picked step 450k, which scored 3167 ± 358 on
+the 50 report episodes, against 3259.9 ± 2.4 for step 300k; hence the finalists' 100 more episodes.
 
 Why only earlier snapshots: a SAC run can collapse late to a medium-level return. Measured
 2026-12-16 on ``behaviour_runs/hopper`` (5 deterministic episodes each): step 500k, picked as the
@@ -53,8 +65,23 @@ REPORT_SEED = 30_000
 # defaults of ``select_policies`` and the command line (the module docstring says why these)
 DEFAULT_EPISODES, DEFAULT_REPORT_EPISODES = 30, 50
 DEFAULT_EXPERT_CANDIDATES, DEFAULT_MEDIUM_CANDIDATES = 10, 5
+DEFAULT_EXPERT_FINALISTS, DEFAULT_FINALIST_EPISODES = 3, 100
 MEDIUM_LOW, MEDIUM_HIGH = 0.25, 0.5
 """The medium's return as a fraction of the expert's (the issue's window around D4RL's 1/3)."""
+
+
+EXPERT_QUANTILE = 0.1
+"""The expert is the candidate with the highest ``EXPERT_QUANTILE`` quantile of its selection
+returns (the module docstring says why)."""
+
+
+def expert_score(returns: np.ndarray) -> float:
+    """How reliably good a candidate expert is: the ``EXPERT_QUANTILE`` quantile of its
+    deterministic episode returns (a policy that falls in one episode in ten scores its fall)."""
+    returns = np.asarray(returns, dtype=float)
+    if returns.ndim != 1 or not len(returns):
+        raise ValueError(f"expert_score: expected a non-empty 1-d array of returns, got shape {returns.shape}")
+    return float(np.quantile(returns, EXPERT_QUANTILE))
 
 
 class SelectionError(RuntimeError):
@@ -159,6 +186,8 @@ def select_policies(
     medium_high: float = MEDIUM_HIGH,
     medium_step: Optional[int] = None,
     check_medium_bounds: bool = True,
+    expert_finalists: int = DEFAULT_EXPERT_FINALISTS,
+    finalist_episodes: int = DEFAULT_FINALIST_EPISODES,
 ) -> dict[str, Pick]:
     """``{"expert": Pick, "medium": Pick}`` for the run (see the module docstring).
 
@@ -168,8 +197,12 @@ def select_policies(
     (pinned medium only) skips that check: for a provisional pick made while the expert still trains,
     so the medium datasets can be built early; the final selection (``--keep-medium``) checks it.
     """
-    if episodes < 1 or report_episodes < 1 or expert_candidates < 1 or medium_candidates < 1:
+    if episodes < 1 or report_episodes < 1 or expert_candidates < 1 or medium_candidates < 1 or expert_finalists < 1:
         raise ValueError("select_policies: episodes, report_episodes and candidate counts must be >= 1")
+    if finalist_episodes < 0 or SELECT_SEED + episodes + finalist_episodes > REPORT_SEED:
+        raise ValueError(f"select_policies: finalist_episodes must be >= 0 and keep the selection's episode seeds "
+                         f"below REPORT_SEED ({REPORT_SEED}); got episodes={episodes}, "
+                         f"finalist_episodes={finalist_episodes}")
     if not check_medium_bounds and medium_step is None:
         raise ValueError("select_policies: check_medium_bounds=False needs a pinned medium_step")
     check_run_task(task, run_dir)
@@ -184,8 +217,20 @@ def select_policies(
             cache[step] = evaluate_snapshot(task, snaps[step], episodes, SELECT_SEED)
         return float(cache[step].mean())
 
+    def reliability(step: int) -> tuple[float, float]:
+        return expert_score(cache[step]), float(cache[step].mean())
+
     by_curve = sorted(steps, key=lambda s: curve[s], reverse=True)
-    expert = max(by_curve[:expert_candidates], key=score)
+    for step in by_curve[:expert_candidates]:
+        score(step)
+    # the finalists get ``finalist_episodes`` more episodes (seeds after the first round's), so a fall
+    # rate of a few percent, which 30 episodes miss, decides between them
+    finalists = sorted(by_curve[:expert_candidates], key=reliability, reverse=True)[:expert_finalists]
+    if finalist_episodes > 0:
+        for step in finalists:
+            more = evaluate_snapshot(task, snaps[step], finalist_episodes, SELECT_SEED + episodes)
+            cache[step] = np.concatenate([cache[step], more])
+    expert = max(finalists, key=reliability)
     expert_ret = score(expert)
     if expert_ret <= 0:
         raise SelectionError(f"{run_dir}: the best snapshot's return {expert_ret:.1f} is not positive; "
@@ -312,6 +357,9 @@ def main(argv=None) -> None:
     parser.add_argument("--report-episodes", type=int, default=DEFAULT_REPORT_EPISODES, help="episodes of the final measurement")
     parser.add_argument("--expert-candidates", type=int, default=DEFAULT_EXPERT_CANDIDATES)
     parser.add_argument("--medium-candidates", type=int, default=DEFAULT_MEDIUM_CANDIDATES)
+    parser.add_argument("--expert-finalists", type=int, default=DEFAULT_EXPERT_FINALISTS,
+                        help="expert candidates re-evaluated on --finalist-episodes more episodes")
+    parser.add_argument("--finalist-episodes", type=int, default=DEFAULT_FINALIST_EPISODES)
     parser.add_argument("--assets", default=str(ASSETS_DIR), help="assets folder to write into")
     parser.add_argument("--medium-step", type=int, default=None,
                         help="pin the medium to this snapshot step (with --provisional: even outside the "
@@ -336,7 +384,8 @@ def main(argv=None) -> None:
     check_bounds = not (args.provisional and args.medium_step is not None)
     picks = select_policies(args.task, args.run, args.episodes, args.report_episodes,
                             args.expert_candidates, args.medium_candidates, medium_step=medium_step,
-                            check_medium_bounds=check_bounds)
+                            check_medium_bounds=check_bounds, expert_finalists=args.expert_finalists,
+                            finalist_episodes=args.finalist_episodes)
     if args.keep_medium:
         picks.pop("medium")
     infos = write_assets(args.task, args.run, picks, args.provisional, args.assets)
