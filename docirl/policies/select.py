@@ -4,23 +4,23 @@
 
 Expert: of the ``expert_candidates`` snapshots with the highest curve return, re-evaluated with
 ``episodes`` deterministic episodes (the curve's 5-episode means are noisy), the one with the
-highest 10th-percentile return (``expert_score``): D4RL's experts do not fall, and an expert that
-falls in some episodes makes data they do not have. The 3 best by that score are re-evaluated on
-100 more episodes (``expert_finalists``, ``finalist_episodes``) and the expert is the best of them
-on all 130. Medium (D4RL: a
+highest mean minus std (``expert_score``): D4RL's experts do not fall, and an expert that falls
+in some episodes makes data they do not have. The 3 best by that score are re-evaluated on 100
+more episodes (``expert_finalists``, ``finalist_episodes``) and the expert is the best of them on
+all 130. Medium (D4RL: a
 policy stopped at about 1/3 of the expert's return): among the snapshots *from before the expert's
 step* whose curve return is nearest 1/3 of the expert's, re-evaluated likewise, the one whose return is closest to 1/3 and within
 [``medium_low``, ``medium_high``] = [25 %, 50 %] of the expert's. The reported returns come from a
 fresh set of ``report_episodes`` episodes (other seeds), so the maximum over candidates does not
 inflate them. ``--provisional`` marks policies picked from a run that has not finished.
 
-Why the 10th percentile, not the mean: Ant's late snapshots gain mean return and fall more often.
+Why mean minus std, not the mean: Ant's late snapshots gain mean return and fall more often.
 Measured 2026-12-16 on ``behaviour_runs/ant`` (1M steps, 30 selection episodes each): the mean picked
-step 930k (4795 ± 1438, worst episode −292; 4476 ± 1808 on the 50 report episodes), the 10th
-percentile picks step 650k (4228 ± 655, 10th percentile 4206, one fall in 30). Step 1M, the curve's
-best (5619 ± 75 on its 5 episodes), scores 4704 ± 1882 on 30. Thirty episodes still miss rare falls:
-on ``behaviour_runs/hopper`` the 10th percentile of 30 picked step 450k, which scored 3167 ± 358 on
-the 50 report episodes, against 3259.9 ± 2.4 for step 300k; hence the finalists' 100 more episodes.
+step 930k (4795 ± 1438, worst episode −292; 4476 ± 1808 on the 50 report episodes); step 650k has
+4228 ± 655 (one fall in 30), the best mean minus std (3573). Step 1M, the curve's best (5619 ± 75 on
+its 5 episodes), scores 4704 ± 1882 on 30. Why not a low quantile: it ignores falls rarer than the
+quantile. The 10th percentile, even over 130 episodes, picked hopper's step 450k, which scored
+3167 ± 358 on the 50 report episodes, against 3259.9 ± 2.4 for step 300k.
 
 Why only earlier snapshots: a SAC run can collapse late to a medium-level return. Measured
 2026-12-16 on ``behaviour_runs/hopper`` (5 deterministic episodes each): step 500k, picked as the
@@ -70,18 +70,14 @@ MEDIUM_LOW, MEDIUM_HIGH = 0.25, 0.5
 """The medium's return as a fraction of the expert's (the issue's window around D4RL's 1/3)."""
 
 
-EXPERT_QUANTILE = 0.1
-"""The expert is the candidate with the highest ``EXPERT_QUANTILE`` quantile of its selection
-returns (the module docstring says why)."""
-
-
 def expert_score(returns: np.ndarray) -> float:
-    """How reliably good a candidate expert is: the ``EXPERT_QUANTILE`` quantile of its
-    deterministic episode returns (a policy that falls in one episode in ten scores its fall)."""
+    """How reliably good a candidate expert is: mean minus sample std of its deterministic episode
+    returns (a policy that falls in a few episodes in a hundred pays for them in both terms; the
+    module docstring says why not the mean or a quantile)."""
     returns = np.asarray(returns, dtype=float)
     if returns.ndim != 1 or not len(returns):
         raise ValueError(f"expert_score: expected a non-empty 1-d array of returns, got shape {returns.shape}")
-    return float(np.quantile(returns, EXPERT_QUANTILE))
+    return float(returns.mean() - (returns.std(ddof=1) if len(returns) > 1 else 0.0))
 
 
 class SelectionError(RuntimeError):
