@@ -78,7 +78,8 @@ TUNED_VALUES: tuple[TunedValue, ...] = (
                "halfcheetah-medium-v2, cpu, mlirl, 1 vs 10 steps", (0,), "docirl/irl/methods.py module docstring"),
     TunedValue("δ of Eq. 8 (methods.PENALTY_SHARE ρ, δ = ρ·c)", "ρ = 0.1 (δ = 1)",
                "halfcheetah-medium-v2, cpu, ours without BC, δ = 1 / 3 / 10", (0,),
-               "docirl/irl/methods.py module docstring; re-check: tuning table penalty-ours-hopper-medium-v2"),
+               "docirl/irl/methods.py module docstring; re-checked, not re-chosen, on tuning seed 100: "
+               "reports/cpu/tables/tuning-penalty-ours-{hopper,halfcheetah}-medium-v2 (PENALTY_SHARE docstring)"),
 )
 """Every value chosen from results so far. Those chosen on reported seeds break the protocol and
 are listed as such (``tuning_record``) until re-chosen on ``TUNING_SEEDS``."""

@@ -93,7 +93,14 @@ DEFAULT_SETTING = (10, 1.0, "mopo_max_sigma", 1000)
 medium-expert settings when they exist)."""
 PENALTY_SHARE = 0.1
 """ρ of the penalty rule: each of δ U / mean(U) and η Z / mean(Z) costs ρ · (reward bound) on
-average over the offline data (module docstring; δ = 1 as before at the default bound 10)."""
+average over the offline data (module docstring; δ = 1 as before at the default bound 10).
+
+Chosen on a reported seed (``docirl.experiments.tuning.TUNED_VALUES``). Re-checked 2026-12-16 on
+tuning seed 100 at the cpu budget, stand-in data of the final behaviour policies (final return over
+10 episodes, peak evaluation in brackets; ``reports/cpu/tables/tuning-penalty-ours-*``):
+hopper-medium ρ = 0 (floor only) 2822 ± 19 (2828), ρ = 0.1 1572 ± 181 (1653); halfcheetah-medium
+ρ = 0.1 599 ± 1263 (2047), ρ = 0.3 in the table. One seed per cell, so ρ was not re-chosen; on
+hopper the penalty at ρ = 0.1 cost about 1250 of return on that seed."""
 DDM_BC_WEIGHT = CLAREConfig().sac.bc_weight
 """CLARE's BC weight (0.25), given to ML-IRL's SAC when the model is the DDM (see the module docstring)."""
 
