@@ -99,8 +99,9 @@ Chosen on a reported seed (``docirl.experiments.tuning.TUNED_VALUES``). Re-check
 tuning seed 100 at the cpu budget, stand-in data of the final behaviour policies (final return over
 10 episodes, peak evaluation in brackets; ``reports/cpu/tables/tuning-penalty-ours-*``):
 hopper-medium ρ = 0 (floor only) 2822 ± 19 (2828), ρ = 0.1 1572 ± 181 (1653); halfcheetah-medium
-ρ = 0.1 599 ± 1263 (2047), ρ = 0.3 in the table. One seed per cell, so ρ was not re-chosen; on
-hopper the penalty at ρ = 0.1 cost about 1250 of return on that seed."""
+ρ = 0.1 599 ± 1263 (2047), ρ = 0.3 628 ± 344 (1377). One seed per cell, so ρ was not re-chosen; on
+hopper the penalty at ρ = 0.1 cost about 1250 of return on that seed, on halfcheetah a larger ρ did
+not prevent the collapse after the peak."""
 DDM_BC_WEIGHT = CLAREConfig().sac.bc_weight
 """CLARE's BC weight (0.25), given to ML-IRL's SAC when the model is the DDM (see the module docstring)."""
 
