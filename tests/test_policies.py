@@ -2,11 +2,11 @@
 
 import csv
 import json
-from pathlib import Path
 import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest

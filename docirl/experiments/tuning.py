@@ -170,6 +170,7 @@ def run_penalty_tuning(method: str, dataset: str, budget: "str | Budget", seeds:
         penalty_variant(v, PenaltyConfig())  # unknown names fail before any work
     base = method_config(method, dataset, b).learner
     data = load_dataset(dataset, budget=b.name, seed=0)
+    data_source = source_label(data)
     rows = []
     path = os.path.join(out_dir, b.name, "tuning", f"penalty-{method}-{dataset}.csv")
     os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -190,9 +191,9 @@ def run_penalty_tuning(method: str, dataset: str, budget: "str | Budget", seeds:
             with atomic_path(path) as tmp:
                 table.to_csv(tmp, index=False)
             if report_dir is not None:
-                publish_tuning_table(table, method, dataset, b.name, source_label(data), report_dir, device,
+                publish_tuning_table(table, method, dataset, b.name, data_source, report_dir, device,
                                      list(dict.fromkeys(table["variant"])), iterations)
-    return table
+    return pd.DataFrame(rows)
 
 
 def publish_tuning_table(table: pd.DataFrame, method: str, dataset: str, budget: str, data_source: str,
@@ -200,7 +201,7 @@ def publish_tuning_table(table: pd.DataFrame, method: str, dataset: str, budget:
                          iterations: Optional[int] = None) -> None:
     """``table`` as the report table ``tuning-penalty-<method>-<dataset>``, one row per (variant,
     seed), with each variant's description in the caption."""
-    from docirl.experiments.reporting import provenance, save_table
+    from docirl.experiments.reporting import provenance, resolve_out_dir, save_table
 
     seeds = sorted({int(s) for s in table["seed"]})
     command = (f"python -m docirl.experiments.tuning --method {method} --dataset {dataset} --budget {budget} "
@@ -211,8 +212,7 @@ def publish_tuning_table(table: pd.DataFrame, method: str, dataset: str, budget:
                f"{described}. Returns are the true returns of the evaluation (the learner never sees them); "
                "`*_run_mean` columns average what the learner logged over the run.")
     meta = provenance(budget, data_source, seeds, device, command=command, datasets=[dataset], method=method)
-    for sub in ("figures", "tables"):
-        os.makedirs(os.path.join(report_dir, sub), exist_ok=True)
+    resolve_out_dir(report_dir, budget)  # makes its figures/ and tables/
     save_table(table.set_index(["variant", "seed"]), f"tuning-penalty-{method}-{dataset}", report_dir, meta,
                caption)
 

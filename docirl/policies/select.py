@@ -7,10 +7,10 @@ Expert: of the ``expert_candidates`` snapshots with the highest curve return, re
 highest mean minus std (``expert_score``): D4RL's experts do not fall, and an expert that falls
 in some episodes makes data they do not have. The 3 best by that score are re-evaluated on 100
 more episodes (``expert_finalists``, ``finalist_episodes``) and the expert is the best of them on
-all 130. Medium (D4RL: a
-policy stopped at about 1/3 of the expert's return): among the snapshots *from before the expert's
-step* whose curve return is nearest 1/3 of the expert's, re-evaluated likewise, the one whose return is closest to 1/3 and within
-[``medium_low``, ``medium_high``] = [25 %, 50 %] of the expert's. The reported returns come from a
+all 130. Medium (D4RL: a policy stopped at about 1/3 of the expert's return): among the snapshots
+*from before the expert's step* whose curve return is nearest 1/3 of the expert's, re-evaluated
+likewise, the one whose return is closest to 1/3 and within [``medium_low``, ``medium_high``] =
+[25 %, 50 %] of the expert's. The reported returns come from a
 fresh set of ``report_episodes`` episodes (other seeds), so the maximum over candidates does not
 inflate them. ``--provisional`` marks policies picked from a run that has not finished.
 
