@@ -7,20 +7,25 @@ The store owns where a model lives, ``dynamics_dir``: ``<results>/<budget>/dynam
 ``directory`` when its ``model.json`` exists with the same config, else fits one on a by-trajectory
 train / held-out split of ``data`` (``docirl.data.registry.train_heldout_split``) and saves it
 with the model class's ``save`` (``model.json`` is written last, so its presence marks a finished
-model) plus ``fit_history.json``. A cached model with a different config is refused.
+model) plus ``fit_history.json`` and ``fit_time.json`` (the fit's wall-clock, ``fit_time``). A cached model with a different config is refused.
 """
 
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import asdict
-from typing import Any, Callable
+from typing import Any, Callable, Optional
+
+import torch
 
 from docirl.config import Budget, get_budget
 from docirl.data.transitions import Transitions
 from docirl.utils import atomic_write_json, json_normalised, read_json
 
 DYNAMICS_KINDS = ("ensemble", "ddm", "score_sde")
+FIT_TIME_FILE = "fit_time.json"
+"""Wall-clock of the fit beside each cached model (``fit_time``)."""
 
 
 def dynamics_dir(results: str, budget: "str | Budget", dataset: str, kind: str, seed: int) -> str:
@@ -57,12 +62,18 @@ def dynamics_factory(kind: str) -> tuple[type, Callable[..., Any]]:
     raise KeyError(f"unknown dynamics kind {kind!r}; expected one of {DYNAMICS_KINDS}")
 
 
+LATER_OPTIONS = {"precision": "fp32", "lr_schedule": "constant"}
+"""Config options added after models were first cached, with the value that computes bit for bit
+as before they existed (``_config_key`` leaves them out at that value)."""
+
+
 def _config_key(config: dict) -> Any:
-    """A model config as compared with a cached one: ``precision`` at its default ``fp32`` left out,
-    so models cached before the option existed (fp32 computes bit for bit as then) stay valid."""
+    """A model config as compared with a cached one: each of ``LATER_OPTIONS`` at its old behaviour
+    left out, so models cached before the option existed stay valid."""
     config = dict(config or {})
-    if config.get("precision") == "fp32":
-        del config["precision"]
+    for name, old in LATER_OPTIONS.items():
+        if config.get(name) == old:
+            del config[name]
     return json_normalised(config)
 
 
@@ -120,13 +131,28 @@ def load_or_train_dynamics(kind: str, data: Transitions, budget: "str | Budget",
         set_aside(directory, problem)
     model = cls(data.obs_dim, data.act_dim, config, device)
     train, heldout = train_heldout_split(data, b, seed)
+    start = time.perf_counter()
     history = model.fit(train, heldout, progress=progress)
+    seconds = time.perf_counter() - start
     os.makedirs(directory, exist_ok=True)
     atomic_write_json(history, os.path.join(directory, "fit_history.json"))
+    atomic_write_json({"seconds": seconds, "torch_threads": torch.get_num_threads(),
+                       "steps": int(getattr(model, "steps_done", 0)), "device": str(device)},
+                      os.path.join(directory, FIT_TIME_FILE))
     atomic_write_json({"fingerprint": fingerprint, "n": len(data),
                        "description": data.meta.get("description", "")}, data_path)
     model.save(directory)  # model.json last: its presence marks a finished model
     return model
+
+
+def fit_time(directory: str) -> Optional[dict]:
+    """``{"seconds", "torch_threads", "steps", "device"}`` of the fit that made the model
+    in ``directory`` (wall-clock of ``fit`` alone, held-out evaluations included), or None for a
+    model saved before fit times were recorded."""
+    path = os.path.join(directory, FIT_TIME_FILE)
+    if not os.path.exists(path):
+        return None
+    return read_json(path, "a dynamics model's fit time", keys=("seconds",))
 
 
 def fit_cached_dynamics(kind: str, dataset: str, budget: "str | Budget", seed: int, directory: str,

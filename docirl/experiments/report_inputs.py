@@ -4,6 +4,7 @@ The notebooks call these instead of building job lists or opening result files b
 
 * ``irl_jobs``: the (method, dataset, seed) grid of ``docirl.experiments.runs.run_experiments``;
 * ``fit_histories``: the dynamics models' fit histories (paper Fig. 3);
+* ``fit_time_table``: their fits' wall-clock, stated next to Table I;
 * ``parameter_counts``: the model sizes of paper Fig. 2, with what a Bayesian layer counts;
 * ``curves_with_final``: IRL learning curves whose last point is the run's final evaluation, the
   number of Tables II / III;
@@ -20,10 +21,33 @@ from typing import Iterable, Optional
 
 import numpy as np
 
-from docirl.dynamics.store import dynamics_dir
+from docirl.dynamics.store import dynamics_dir, fit_time
 from docirl.utils import read_json
 
 FIT_HISTORY = "fit_history.json"
+
+
+def fit_time_table(results: str, budget: str, datasets: Iterable[str], models: dict, seeds: Iterable[int]):
+    """Wall-clock of each cached model's fit (``docirl.dynamics.store.fit_time``): one row per
+    (dataset, model) with the gradient steps, the torch threads and the fit seconds as mean ± sample
+    std over the seeds that recorded one (``models``: ``{name: spec}`` with a ``label``, e.g.
+    ``TABLE1_MODELS``; the directory is the name, as ``fit_job``'s ``variant``). Models saved
+    before fit times were recorded are counted in ``seeds without a time``."""
+    import pandas as pd
+
+    from docirl.dynamics.table1 import mean_pm_sample_std
+
+    seeds, rows = list(seeds), []
+    for ds in datasets:
+        for name, spec in models.items():
+            records = [fit_time(dynamics_dir(results, budget, ds, name, s)) for s in seeds]
+            timed = [r for r in records if r is not None]
+            rows.append({"dataset": ds, "model": spec.label,
+                         "gradient steps": "/".join(sorted({str(r["steps"]) for r in timed})) or "—",
+                         "torch threads": "/".join(sorted({str(r["torch_threads"]) for r in timed})) or "—",
+                         "fit seconds": mean_pm_sample_std([r["seconds"] for r in timed], digits=0) if timed else "—",
+                         "seeds without a time": len(records) - len(timed)})
+    return pd.DataFrame(rows)
 
 
 def irl_jobs(methods: Iterable[str], datasets: Iterable[str], seeds: Iterable[int]) -> list[tuple[str, str, int]]:

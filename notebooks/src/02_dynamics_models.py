@@ -69,7 +69,7 @@ import matplotlib.pyplot as plt
 
 from docirl import plots
 from docirl.experiments import (PAPER_TABLE1, TABLE1_MODELS, SamplerConfig, accuracy_vs_nfe, bayes_tuning, cached_model,
-                                ddm_config_for, fit_histories, fit_job, fit_models, heldout_metrics, load_dataset,
+                                ddm_config_for, fit_histories, fit_job, fit_time_table, fit_models, heldout_metrics, load_dataset,
                                 mean_pm_std, paper_table1_frame, parameter_counts, per_seed_frame, reporting, setup,
                                 source_label, table1_frame, table1_metrics, train_heldout_split)
 
@@ -121,6 +121,21 @@ paper = paper_table1_frame()
 reporting.save_table(paper, "table1-paper", out_dir, {**meta, "data_source": "the paper (D4RL)"},
                      caption="Table I as published (D4RL), for comparison only")
 table1
+
+# %% [markdown]
+# ## What each model's fit cost
+# Table I compares models trained for the budget's gradient steps (`dynamics_train_steps`; the
+# ensemble stops early when its holdout loss stops improving). The wall-clock of each fit, on the
+# machine that made the cached models (one torch thread per fit, two fits side by side), says what
+# each row got for its accuracy. The learning rate stays constant for the DDMs: a cosine decay was
+# measured on a tuning seed and did not help (`DDMConfig.lr_schedule`).
+
+# %%
+fit_times = fit_time_table(results, budget, datasets, TABLE1_MODELS, seeds)
+reporting.save_table(fit_times.set_index("dataset"), "table1-fit-time", out_dir, meta,
+                     caption=f"Wall-clock of each Table I model's fit (mean ± sample std over seeds {seeds}; "
+                             f"{meta.get('hardware', 'this machine')})")
+fit_times
 
 # %% [markdown]
 # ## The Bayesian DDM's posterior, chosen by measurement

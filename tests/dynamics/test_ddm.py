@@ -189,3 +189,16 @@ def test_bf16_denoiser_keeps_fp32_weights_and_tracks_fp32():
     d16 = models["bf16"].denoiser(x, 0.5, cond)
     assert d16.dtype == torch.float32 and not torch.equal(d32, d16)
     assert (d16 - d32).abs().mean() < 0.05 * d32.abs().mean()
+
+
+def test_cosine_lr_schedule_anneals_to_zero_and_constant_keeps_the_rate():
+    with pytest.raises(ValueError, match="DDMConfig.lr_schedule must be"):
+        DDMConfig(lr_schedule="step")
+    train = linear_data(400, 1)
+    rates = {}
+    for schedule in ("constant", "cosine"):
+        m = DDM(2, 1, replace(SMALL, lr_schedule=schedule))
+        m.fit(train, steps=20, progress=False)
+        rates[schedule] = m._opt.param_groups[0]["lr"]
+    assert rates["constant"] == SMALL.lr
+    assert rates["cosine"] < 1e-6 * SMALL.lr

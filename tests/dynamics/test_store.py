@@ -66,3 +66,32 @@ def test_cached_model_fits_once_into_its_directory_then_loads(tmp_path):
     assert os.path.getmtime(os.path.join(d, "model.json")) == stamp  # loaded, not refit
     obs, act = data.observations[:5], data.actions[:5]
     assert np.allclose(m1.predict_members(obs, act)[0].detach().numpy(), m2.predict_members(obs, act)[0].detach().numpy())
+
+
+def test_a_fit_records_its_wall_clock_and_an_old_model_has_none(tmp_path):
+    from docirl.dynamics.store import FIT_TIME_FILE, fit_time
+
+    d = str(tmp_path / "dyn")
+    load_or_train_dynamics("ensemble", _data(), "smoke", 0, d, overrides=TINY, progress=False)
+    record = fit_time(d)
+    assert record["seconds"] > 0 and record["steps"] > 0 and record["torch_threads"] >= 1
+    os.remove(os.path.join(d, FIT_TIME_FILE))  # as a model cached before fit times were recorded
+    assert fit_time(d) is None
+
+
+def test_a_ddm_cached_before_the_lr_schedule_option_still_loads(tmp_path):
+    d, data = str(tmp_path / "ddm"), _data()
+    tiny = {"hidden": 16, "emb_dim": 8, "train_steps": 3, "bayesian": False}
+    load_or_train_dynamics("ddm", data, "smoke", 0, d, overrides=tiny, progress=False)
+    meta_path = os.path.join(d, "model.json")
+    with open(meta_path) as f:
+        meta = json.load(f)
+    del meta["config"]["lr_schedule"]  # as a model.json written before the option existed
+    with open(meta_path, "w") as f:
+        json.dump(meta, f)
+    stamp = os.path.getmtime(meta_path)
+    m = load_or_train_dynamics("ddm", data, "smoke", 0, d, overrides=tiny, progress=False)
+    assert os.path.getmtime(meta_path) == stamp and m.config.lr_schedule == "constant"
+    with pytest.raises(ValueError, match="different config"):
+        load_or_train_dynamics("ddm", data, "smoke", 0, d, overrides={**tiny, "lr_schedule": "cosine"},
+                               progress=False)

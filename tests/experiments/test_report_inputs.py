@@ -102,3 +102,20 @@ def test_expert_gap_table_averages_finished_runs(tmp_path):
     row = gaps.loc[("hopper-medium-v2", "ML-IRL")]
     assert row["return"] == 200.0 and row["fraction of expert"] == pytest.approx(0.2) and len(gaps) == 1
     assert report_inputs.expert_gap_table(results, "smoke", ["hopper-medium-v2"], {"CLARE": "clare"}, [0], refs).empty
+
+
+def test_fit_time_table_averages_the_recorded_fits_and_counts_the_missing(tmp_path):
+    from docirl.dynamics.store import FIT_TIME_FILE
+    from docirl.dynamics.table1 import TABLE1_MODELS
+
+    results = str(tmp_path)
+    for seed, seconds in ((0, 100.0), (1, 140.0)):
+        d = dynamics_dir(results, "smoke", "hopper-medium-v2", "ddm", seed)
+        os.makedirs(d)
+        with open(os.path.join(d, FIT_TIME_FILE), "w") as f:
+            json.dump({"seconds": seconds, "torch_threads": 1, "steps": 200, "device": "cpu"}, f)
+    models = {name: TABLE1_MODELS[name] for name in ("ddm", "ensemble")}
+    table = report_inputs.fit_time_table(results, "smoke", ["hopper-medium-v2"], models, [0, 1, 2]).set_index("model")
+    ddm = table.loc[TABLE1_MODELS["ddm"].label]
+    assert ddm["fit seconds"] == "120±28" and ddm["gradient steps"] == "200" and ddm["seeds without a time"] == 1
+    assert table.loc[TABLE1_MODELS["ensemble"].label, "fit seconds"] == "—"
