@@ -359,3 +359,57 @@ def ablation_steps(per_seed, paper: Optional[Mapping[str, Mapping[str, float]]] 
             f"A step raised the return (by more than {TIE:.0%}) in {helped} of {total} (step, dataset) pair(s); the paper "
             f"reports a rise at every step it shows.")
     return "\n".join([head, *lines])
+
+
+def _at(curve: tuple, iteration: int) -> float:
+    """Mean over seeds of ``curve = (iterations [T], values [S, T])`` at ``iteration`` (NaN if absent)."""
+    it, values = curve
+    hits = np.flatnonzero(np.asarray(it) == iteration)
+    if values.size == 0 or len(hits) == 0:
+        return math.nan
+    return float(np.nanmean(values[:, hits[0]]))
+
+
+def collapse_diagnostics(returns: Mapping, diagnostics: Mapping, datasets: Iterable[str],
+                         methods: Iterable[str]) -> str:
+    """Notebook 05's "where the policy goes" in sentences, per (dataset, method): the seed-mean
+    evaluation return at its peak and at the end, and between those two iterations how the model's
+    error on the policy's own states (relative to the data), the method's U there (relative to the
+    data), Spearman(U, error) on those states and the model − env learned-return gap moved.
+
+    ``returns[(dataset, method)]`` and ``diagnostics[(dataset, method, column)]`` are
+    ``(iterations [T], values [S, T])`` (``docirl.experiments.report.learning_curve``), the columns
+    those of ``docirl.irl.diagnostics``. A U whose ratio grows less than the error's between the peak
+    and the end cannot be what keeps the policy where the model is right (paper Sec. III-B)."""
+    lines = []
+    for ds in datasets:
+        for m in methods:
+            it, values = returns.get((ds, m), (np.zeros(0), np.zeros((0, 0))))
+            if values.size == 0:
+                continue
+            mean = np.nanmean(values, axis=0)  # [T]
+            peak_i, end_i = int(it[int(np.nanargmax(mean))]), int(it[-1])
+            col = {c: diagnostics.get((ds, m, c), (np.zeros(0), np.zeros((0, 0))))
+                   for c in ("diag_model_error_ratio", "diag_u_ratio", "diag_u_error_spearman_policy", "diag_return_gap")}
+            e0, e1 = _at(col["diag_model_error_ratio"], peak_i), _at(col["diag_model_error_ratio"], end_i)
+            u0, u1 = _at(col["diag_u_ratio"], peak_i), _at(col["diag_u_ratio"], end_i)
+            r0, r1 = _at(col["diag_u_error_spearman_policy"], peak_i), _at(col["diag_u_error_spearman_policy"], end_i)
+            g0, g1 = _at(col["diag_return_gap"], peak_i), _at(col["diag_return_gap"], end_i)
+            text = (f"- **{_task(ds)}, {m}** ({values.shape[0]} seed{'s' if values.shape[0] != 1 else ''}): "
+                    f"return {_f(float(np.nanmax(mean)))} at its peak (iteration {peak_i}), {_f(float(mean[-1]))} "
+                    f"at the end (iteration {end_i}).")
+            if np.isfinite(e0) and np.isfinite(e1):
+                text += f" Model error on the policy's states / on data: {_f(e0)} → {_f(e1)}."
+            if np.isfinite(u0) and np.isfinite(u1):
+                text += f" U there / on data: {_f(u0)} → {_f(u1)}."
+                if np.isfinite(e0) and np.isfinite(e1) and peak_i != end_i and e0 > 0 and u0 > 0:
+                    grew_e, grew_u = e1 / e0, u1 / u0
+                    text += (f" From the peak to the end the error ratio grew {_f(grew_e)}x and U's {_f(grew_u)}x: "
+                             + ("U kept up with the error." if grew_u >= grew_e else
+                                "U did **not** keep up with the error."))
+            if np.isfinite(r0) and np.isfinite(r1):
+                text += f" Spearman(U, error) on the policy's states: {_f(r0, 2)} → {_f(r1, 2)}."
+            if np.isfinite(g0) and np.isfinite(g1):
+                text += f" Learned return, model − env: {_f(g0)} → {_f(g1)}."
+            lines.append(text)
+    return "\n".join(lines) if lines else "No finished runs with diagnostics."

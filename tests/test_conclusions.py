@@ -145,3 +145,24 @@ def test_ablation_steps_reads_each_change_beside_the_paper():
     tiny = cc.ablation_steps(_per_seed({("hopper-medium-v2", "CLARE original"): [17.85],
                                         ("hopper-medium-v2", "CLARE+DDM"): [17.8]}), None, steps)
     assert "-0.05" in tiny and "in 0 of 1" in tiny
+
+
+def test_collapse_diagnostics_reads_the_peak_and_says_whether_u_kept_up():
+    from docirl.conclusions import collapse_diagnostics
+
+    it = np.array([10, 20, 30])
+    returns = {("halfcheetah-medium-v2", "ours"): (it, np.array([[100.0, 900.0, 300.0], [120.0, 1100.0, 500.0]]))}
+
+    def diag(error, u):
+        return {("halfcheetah-medium-v2", "ours", "diag_model_error_ratio"): (it, np.array([error, error])),
+                ("halfcheetah-medium-v2", "ours", "diag_u_ratio"): (it, np.array([u, u])),
+                ("halfcheetah-medium-v2", "ours", "diag_u_error_spearman_policy"): (it, np.array([[0.1, 0.4, 0.2]] * 2)),
+                ("halfcheetah-medium-v2", "ours", "diag_return_gap"): (it, np.array([[0.0, 10.0, 2000.0]] * 2))}
+
+    blind = collapse_diagnostics(returns, diag([1.0, 2.0, 6.0], [1.0, 1.5, 1.8]), ["halfcheetah-medium-v2"], ["ours"])
+    assert "1,000 at its peak (iteration 20)" in blind and "400 at the end (iteration 30)" in blind
+    assert "error ratio grew 3x and U's 1.2x" in blind and "did **not** keep up" in blind
+    assert "0.4 → 0.2" in blind and "10 → 2,000" in blind
+    seeing = collapse_diagnostics(returns, diag([1.0, 2.0, 6.0], [1.0, 2.0, 8.0]), ["halfcheetah-medium-v2"], ["ours"])
+    assert "U kept up with the error" in seeing
+    assert collapse_diagnostics({}, {}, ["hopper-medium-v2"], ["ours"]) == "No finished runs with diagnostics."

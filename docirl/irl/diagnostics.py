@@ -11,6 +11,10 @@ It measures, for logging and plotting (notebook 05), never for the learner:
   penalty's, else CLARE's weight uncertainty) on the same inputs, and ``diag_penalty_*``: the
   penalty itself (Eq. 8) when the method has one. A penalty that "sees" the model's errors has
   ``diag_u_ratio`` rising with ``diag_model_error_ratio``;
+* ``diag_u_error_spearman_policy``: Spearman's rank correlation between u and the one-sample error
+  over the policy's visited rows (does u rank *where* on the policy's path the model is wrong?), and
+  ``diag_u_error_spearman_pooled`` over those rows and the data rows together (does u also separate
+  the policy's states from the data's as the error does?);
 * ``diag_learned_return_env`` / ``_model``: the learned reward r_θ summed along the real episodes
   and along deterministic model rollouts of the same length from the same start states (the true
   reward is not available in the model, so both use r_θ); ``diag_return_gap`` = model - env.
@@ -29,6 +33,7 @@ import numpy as np
 import torch
 
 from docirl.data.transitions import Transitions
+from docirl.dynamics.analysis import spearman
 from docirl.irl.penalty import PenaltyConfig, penalty_terms, uncertainty_u
 
 
@@ -91,8 +96,12 @@ def policy_diagnostics(learner: Any, visited: Transitions, data_rows: int = 2000
             # the learner's own chunked call, with this private generator instead of the run's
             unc_p = learner.model_uncertainty(p_obs, p_act, generator=gen)
             unc_d = learner.model_uncertainty(d_obs, d_act, generator=gen)
-            u_p, u_d = float(uncertainty_u(unc_p, cfg).mean()), float(uncertainty_u(unc_d, cfg).mean())
-            out.update(diag_u_policy=u_p, diag_u_data=u_d, diag_u_ratio=u_p / max(u_d, 1e-12))
+            uu_p, uu_d = uncertainty_u(unc_p, cfg), uncertainty_u(unc_d, cfg)  # [N], [data_rows]
+            u_p, u_d = float(uu_p.mean()), float(uu_d.mean())
+            out.update(diag_u_policy=u_p, diag_u_data=u_d, diag_u_ratio=u_p / max(u_d, 1e-12),
+                       diag_u_error_spearman_policy=spearman(uu_p.cpu().numpy(), err_p.cpu().numpy()),
+                       diag_u_error_spearman_pooled=spearman(torch.cat([uu_p, uu_d]).cpu().numpy(),
+                                                             torch.cat([err_p, err_d]).cpu().numpy()))
             if cfg is learner.config.penalty and cfg.active:
                 pen_p = float(penalty_terms(unc_p, cfg, learner.u_scale, learner.z_scale)["penalty"].mean())
                 pen_d = float(penalty_terms(unc_d, cfg, learner.u_scale, learner.z_scale)["penalty"].mean())

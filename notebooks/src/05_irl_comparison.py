@@ -201,6 +201,19 @@ fig = plots.diagnostics_grid(diag_curves, datasets, list(METHODS))
 reporting.save_figure(fig, "irl-diagnostics", out_dir, meta)
 
 # %% [markdown]
+# What the diagnostics say, per method, between each method's best evaluation (seed mean) and its
+# last one: did the model's error on the policy's states grow, did U grow with it, and did the policy
+# start collecting learned reward in the model that it does not get in the environment?
+
+# %%
+from IPython.display import Markdown
+from docirl.experiments import conclusions
+
+eval_curves = {(ds, label): learning_curve(results, budget, ds, method, seeds)
+               for ds in datasets for label, method in METHODS.items()}
+Markdown(conclusions.collapse_diagnostics(eval_curves, diag_curves, datasets, list(METHODS)))
+
+# %% [markdown]
 # ## Learned vs true reward
 # On the expert demonstrations (evaluation only). IRL recovers a reward up to shaping and scale, so a
 # positive correlation, not equality, is what to look for.
@@ -229,8 +242,7 @@ reporting.save_figure(fig, "irl-reward-scatter", out_dir, {**meta, "seeds": seed
 # D4RL beside it, and how far Ours gets from a random policy towards the expert.
 
 # %%
-from IPython.display import Markdown
-from docirl.experiments import PAPER_TABLE2, conclusions
+from docirl.experiments import PAPER_TABLE2
 
 paper_means = {}
 for ds in datasets:
