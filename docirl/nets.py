@@ -8,7 +8,9 @@ batched matmul instead of a Python loop over networks (CORL habit).
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
+import warnings
 from typing import Sequence
 
 import torch
@@ -24,6 +26,27 @@ def check_precision(precision: str, where: str) -> None:
         raise ValueError(f"{where} must be one of {PRECISIONS}, got {precision!r}")
 
 
+BF16_CPU_FLAGS = ("amx_bf16", "avx512_bf16")
+"""/proc/cpuinfo flags of CPUs with bfloat16 matmul units. Without them oneDNN emulates bf16: on a
+2-core AMD EPYC (Zen 3, AVX2 only) one-thread 256^3 / 1024^3 matmuls ran at 0.8 / 0.6 GFLOP/s in
+bf16 against 58 / 60 in fp32 (2026-12-17), where a Xeon with AMX ran 673 vs 76."""
+
+
+@functools.lru_cache(maxsize=1)
+def cpu_has_bf16_units(cpuinfo: str = "/proc/cpuinfo") -> bool:
+    """Whether the CPU advertises ``BF16_CPU_FLAGS`` (False where ``cpuinfo`` cannot be read)."""
+    try:
+        with open(cpuinfo) as f:
+            flags = next((line.split(":", 1)[1].split() for line in f if line.startswith("flags")), [])
+    except OSError:
+        return False
+    return any(flag in flags for flag in BF16_CPU_FLAGS)
+
+
+class SlowPrecisionWarning(UserWarning):
+    """bf16 was requested on a CPU that has no bfloat16 matmul units (it runs far slower than fp32)."""
+
+
 def precision_context(device: torch.device | str, precision: str) -> contextlib.AbstractContextManager:
     """The context for a forward pass at ``precision``: nothing for ``fp32``; for ``bf16``
     ``torch.autocast`` on ``device``'s type (cpu or cuda), which runs matmuls (mm, addmm, bmm,
@@ -32,7 +55,12 @@ def precision_context(device: torch.device | str, precision: str) -> contextlib.
     check_precision(precision, "precision")
     if precision == "fp32":
         return contextlib.nullcontext()
-    return torch.autocast(device_type=torch.device(device).type, dtype=torch.bfloat16)
+    kind = torch.device(device).type
+    if kind == "cpu" and not cpu_has_bf16_units():
+        warnings.warn(f"precision 'bf16' on a CPU without {' / '.join(BF16_CPU_FLAGS)}: bfloat16 matmuls are "
+                      "emulated there and run many times slower than fp32 (see docirl.nets.BF16_CPU_FLAGS); "
+                      "use 'fp32' on this machine", SlowPrecisionWarning, stacklevel=2)
+    return torch.autocast(device_type=kind, dtype=torch.bfloat16)
 
 
 class VectorizedLinear(nn.Module):
