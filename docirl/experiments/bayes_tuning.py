@@ -262,7 +262,7 @@ def chosen_defaults(result: dict) -> dict:
 
 def write_report(result: dict, path: str) -> None:
     """The Markdown report of a tuning result (atomically)."""
-    from docirl.experiments.reporting import _markdown
+    from docirl.experiments.reporting import markdown_table
     from docirl.utils import atomic_path
 
     s = result["settings"]
@@ -279,7 +279,7 @@ def write_report(result: dict, path: str) -> None:
         f"{result['hardware']}, {s['threads']} torch thread(s); other processes kept "
         + ", ".join(f"{e['busy_cores_at_start']:.1f}" for e in result["cases"].values())
         + " cores busy at the start of each fit (fit times are upper bounds).", "",
-        _markdown(table.reset_index().set_index("model")), "",
+        markdown_table(table.reset_index().set_index("model")), "",
     ]
     try:
         case, rule = best_case(result)

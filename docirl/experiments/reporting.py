@@ -110,7 +110,7 @@ def save_table(df, name: str, out_dir: str, meta: dict, caption: str = "") -> No
         note = (f"Budget `{meta['budget']}`, data: {meta['data_source']}, seeds {meta['seeds']}, "
                 f"{meta['hardware']}, {meta['date']}, commit {meta['commit']}; regenerate: `{meta['command']}`.")
     outputs = {
-        "md": (f"{caption}\n\n" if caption else "") + _markdown(df) + f"\n\n{note}\n",
+        "md": (f"{caption}\n\n" if caption else "") + markdown_table(df) + f"\n\n{note}\n",
         "tex": _latex(df, caption or name),
         "csv": df.to_csv(index=True),
     }
@@ -123,7 +123,8 @@ def save_table(df, name: str, out_dir: str, meta: dict, caption: str = "") -> No
                        "files": [os.path.basename(p) for p in paths]}, f"{base}.meta.json")
 
 
-def _markdown(df) -> str:
+def markdown_table(df) -> str:
+    """A DataFrame as a Markdown table, its index the first column."""
     cols = [str(df.index.name or "")] + [str(c) for c in df.columns]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for idx, row in df.iterrows():
