@@ -161,6 +161,8 @@ def convergence(histories: Mapping, datasets: Iterable[str], fraction: float = 0
 # ----------------------------------------------------------------------------------------------
 
 DDM_PENALTY = ("ddm", "U")
+SEED_VARIANT = ("ddm-seeds", "U")
+"""The seed-ensemble variant's U (``docirl.dynamics.ddm_seeds``), reported beside the paper's when measured."""
 ENSEMBLE_HEURISTICS = ("mopo_max_std", "ensemble_var", "ensemble_std")
 
 
@@ -188,6 +190,13 @@ def uncertainty_ranking(calibration, ood, probe: str, dataset: str = "") -> str:
                    -1: "the ensemble's heuristics rank their model's error **better** than the DDM's U ranks its",
                    0: "the DDM's U and the ensemble's best heuristic rank their errors about equally well"}[c]
         lines.append(f"- {name.capitalize()}{where}: {verdict} (Spearman {_f(u, 2)} for U vs {_f(h, 2)} for `{best}`).")
+        if SEED_VARIANT in calibration.index:
+            v = float(calibration.loc[SEED_VARIANT, column])
+            cv = compare(v, h, higher_is_better=True, tie=0.02)
+            lines.append(f"  The seed-ensemble variant's U (`{SEED_VARIANT[0]}`: the spread across independently "
+                         f"trained DDMs, not the paper's method): Spearman {_f(v, 2)}, "
+                         + {1: "better than", -1: "worse than", 0: "about equal to"}[cv] + f" `{best}`"
+                         + f" and {'above' if v > u else 'not above'} the Bayesian DDM's {_f(u, 2)}.")
     col = f"{probe} / data"
     if col in ood.columns and ("ddm", "actual error") in ood.index and DDM_PENALTY in ood.index:
         err, rise = float(ood.loc[("ddm", "actual error"), col]), float(ood.loc[DDM_PENALTY, col])

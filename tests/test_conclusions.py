@@ -85,6 +85,12 @@ def test_uncertainty_ranking_names_the_better_ranker_and_flips():
     assert "U ranks its model's error **better**" in better and "U grows at least as much as the error" in better
     with pytest.raises(KeyError, match="U"):
         cc.uncertainty_ranking(_calibration(0.7, 0.3).drop(index=[("ddm", "U")]), _ood(1, 1), "other_policy")
+    assert "seed-ensemble" not in worse
+    calibration = _calibration(0.70, 0.3)
+    calibration.loc[cc.SEED_VARIANT, ["pooled", "other_policy"]] = [0.95, 0.1]
+    both = cc.uncertainty_ranking(calibration, _ood(1.2, 5.0), "other_policy")
+    assert "Spearman 0.95, better than `ensemble_var` and above the Bayesian DDM's 0.7" in both
+    assert "Spearman 0.1, worse than `mopo_max_std` and not above the Bayesian DDM's 0.3" in both
 
 
 def _tsr(ratio):

@@ -104,13 +104,14 @@ def load_or_train_dynamics(kind: str, data: Transitions, budget: "str | Budget",
 
     ``data`` may be the learner's blinded copy (rewards NaN): dynamics models never read rewards.
     A cached model of another config or other data raises, unless ``replace_stale``: then it is
-    moved aside (``set_aside``) and a new one is fit.
+    moved aside (``set_aside``) and a new one is fit. ``seed`` picks the train / held-out split and,
+    unless ``overrides`` has its own ``seed``, the model's initialisation.
     """
     from docirl.data.registry import train_heldout_split
 
     cls, config_for = dynamics_factory(kind)
     b = get_budget(budget)
-    config = config_for(b, seed=int(seed), **(overrides or {}))
+    config = config_for(b, **{"seed": int(seed), **(overrides or {})})  # an override may reseed the init
     meta_path = os.path.join(directory, "model.json")
     data_path = os.path.join(directory, "data.json")
     fingerprint = data.fingerprint()

@@ -30,3 +30,36 @@ def prepare_models(dataset: str, budget: "str | Budget", seed: int, kinds: Itera
     _, heldout = train_heldout_split(data, b, seed)
     models = {kind: cached_model(kind, dataset, data, b, seed, results, device) for kind in kinds}
     return data, heldout, models
+
+
+SEED_ENSEMBLE_MEMBERS = 3
+"""DDMs in the seed-ensemble variant of the epistemic term (``docirl.dynamics.ddm_seeds``)."""
+
+
+def _seed_member(k: int, seed: int) -> tuple[str, dict]:
+    """(cache name, overrides) of member ``k``: member 0 is Table I's plain DDM of ``seed``; member
+    k > 0 a plain DDM on the same split with the initialisation seed ``seed + 1000 k``."""
+    if k == 0:
+        return "ddm-plain", {"bayesian": False}
+    return f"ddm-plain-init{k}", {"bayesian": False, "seed": int(seed) + 1000 * k}
+
+
+def seed_ensemble_jobs(dataset: str, budget: "str | Budget", seed: int, results: str, device: str = "cpu",
+                       members: int = SEED_ENSEMBLE_MEMBERS) -> list[dict]:
+    """The fit jobs (``fit_job``) of the seed ensemble's members on ``seed``'s split."""
+    from docirl.dynamics.store import fit_job
+
+    return [fit_job("ddm", dataset, budget, seed, results, device, overrides=overrides, variant=name)
+            for name, overrides in (_seed_member(k, seed) for k in range(members))]
+
+
+def seed_ensemble(dataset: str, data, budget: "str | Budget", seed: int, results: str, device: str = "cpu",
+                  members: int = SEED_ENSEMBLE_MEMBERS):
+    """The ``DDMSeedEnsemble`` of ``members`` plain DDMs fit on ``seed``'s train split (cached, fit
+    here when missing; ``seed_ensemble_jobs`` fits them side by side first)."""
+    from docirl.dynamics.ddm_seeds import DDMSeedEnsemble
+
+    b = get_budget(budget)
+    return DDMSeedEnsemble([cached_model("ddm", dataset, data, b, seed, results, device, overrides=overrides,
+                                         variant=name)
+                            for name, overrides in (_seed_member(k, seed) for k in range(members))])

@@ -13,6 +13,14 @@
 # The ensemble's heuristics (ML-IRL / MOPO, over the elites, raw units): `mopo_max_std` = max_i ‖σ_i‖,
 # `ensemble_var`, `ensemble_std`.
 #
+# **A labelled variant, not the paper's method: `ddm-seeds`.** The field's usual epistemic estimate for
+# a learned model is the disagreement of several independently trained copies (a deep ensemble). Here
+# that is three plain DDMs trained on the same split from different initialisations
+# (`docirl.dynamics.ddm_seeds`): `epistemic` is the spread across the three with the sampler noise held
+# common, `aleatoric` each one's own sampler spread, `U` their sum, as for the Bayesian DDM. It shows
+# whether the DDM's U can rank its errors once the epistemic term comes from something other than the
+# Bayesian layers' posterior.
+#
 # **Penalty used by "Ours"** (notebook 05): U = U_aleatoric + U_epistemic with the *state-dependent*
 # aleatoric term (the closed-form bound is constant and cannot change which actions are preferred).
 #
@@ -37,12 +45,14 @@ import pandas as pd
 import matplotlib.pyplot as plt
 
 from docirl import plots
-from docirl.experiments import (POLICY_PROBE, calibration_table, ood_table, prepare_models, probe_inputs,
-                                probe_uncertainties, reporting, setup, source_label)
+from docirl.experiments import (POLICY_PROBE, calibration_table, fit_models, ood_table, prepare_models, probe_inputs,
+                                probe_uncertainties, reporting, seed_ensemble, seed_ensemble_jobs, setup, source_label)
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir)
 seed = seeds[0]
 data, heldout, models = prepare_models(dataset, budget, seed, ("ddm", "ensemble"), results, device)
+fit_models(seed_ensemble_jobs(dataset, cfg, seed, results, device), device)  # the variant's members, side by side
+models["ddm-seeds"] = seed_ensemble(dataset, data, cfg, seed, results, device)
 task = data.meta["task"]
 meta = reporting.provenance(budget, source_label(data), [seed], device, dataset=dataset)
 probes = probe_inputs(heldout, task, rows=cfg.probe_rows, seed=seed, level=data.meta["level"])
@@ -74,6 +84,7 @@ ood
 # %%
 HISTOGRAM_PANELS = [("ddm", "U", "DDM: U = aleatoric + epistemic", "z-units²"),
                     ("ddm", "epistemic", "DDM: epistemic (Eq. 7)", "z-units²"),
+                    ("ddm-seeds", "epistemic", "3 DDMs: spread across seeds (variant)", "z-units²"),
                     ("ddm", "aleatoric", "DDM: aleatoric (state-dependent)", "z-units²"),
                     ("ensemble", "mopo_max_std", "Ensemble: max_i ‖σ_i‖ (MOPO)", "raw state units")]
 fig = plots.probe_histograms(measured, HISTOGRAM_PANELS, list(probes), title=f"{dataset}: uncertainty per input probe")

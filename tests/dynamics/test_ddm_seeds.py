@@ -1,0 +1,56 @@
+"""The seed-ensemble variant of the DDM's epistemic term (docirl.dynamics.ddm_seeds)."""
+
+import copy
+from dataclasses import replace
+
+import pytest
+import torch
+
+from docirl.dynamics.ddm import DDM
+from docirl.dynamics.ddm_seeds import DDMSeedEnsemble
+from ddm_helpers import SMALL, linear_data  # noqa: E402
+
+FEW = replace(SMALL, variance_sampler_steps=6)  # a cheap sampler: the test is about the members
+
+
+def _member(seed, data):
+    m = DDM(2, 1, replace(FEW, seed=seed))
+    m.fit(data, steps=150, progress=False)
+    return m
+
+
+@pytest.fixture(scope="module")
+def members():
+    data = linear_data(1500, 0)
+    return [_member(s, data) for s in (0, 1, 2)]
+
+
+def test_identical_members_have_no_epistemic_spread_and_independent_ones_do(members):
+    o, a = linear_data(64, 5).observations, linear_data(64, 5).actions
+    g = lambda: torch.Generator().manual_seed(3)  # noqa: E731
+    twins = DDMSeedEnsemble([members[0], copy.deepcopy(members[0])]).uncertainty(o, a, M=4, generator=g())
+    assert float(twins["epistemic"].abs().max()) == 0.0 and float(twins["aleatoric"].mean()) > 0
+    three = DDMSeedEnsemble(members).uncertainty(o, a, M=4, generator=g())
+    assert all(v.shape == (64,) for v in three.values())
+    assert float(three["epistemic"].mean()) > 0
+    # independently trained members agree on the data and disagree away from it
+    far = DDMSeedEnsemble(members).uncertainty(5 * o, a, M=4, generator=g())
+    assert float(far["epistemic"].mean()) > 3 * float(three["epistemic"].mean())
+    with pytest.raises(ValueError, match="M >= 2"):
+        DDMSeedEnsemble(members).uncertainty(o, a, M=1)
+
+
+def test_samples_come_from_the_members_and_are_reproducible(members):
+    ens = DDMSeedEnsemble(members)
+    o, a = linear_data(32, 6).observations, linear_data(32, 6).actions
+    x = ens.sample(o, a, n=2, generator=torch.Generator().manual_seed(0))
+    y = ens.sample(o, a, n=2, generator=torch.Generator().manual_seed(0))
+    assert x.shape == (2, 32, 2) and torch.equal(x, y) and torch.isfinite(x).all()
+
+
+def test_members_must_share_the_training_split(members):
+    with pytest.raises(ValueError, match="at least 2 members"):
+        DDMSeedEnsemble(members[:1])
+    other = _member(0, linear_data(1500, 9))
+    with pytest.raises(ValueError, match="member 1 was not fit on member 0's training data"):
+        DDMSeedEnsemble([members[0], other])
