@@ -127,6 +127,7 @@ METHOD_STYLES: dict[str, dict] = {
     "score-ve": {"color": COLOURBLIND[3], "ls": "-"},
     "score-vp": {"color": COLOURBLIND[6], "ls": "-"},
     "score-subvp": {"color": COLOURBLIND[8], "ls": "-"},
+    "ddm-seeds": {"color": COLOURBLIND[2], "ls": ":"},  # the seed-ensemble variant (docirl.dynamics.ddm_seeds)
     # IRL methods (docirl.irl.methods); the literal TSR orientation is dashed
     "mlirl": {"color": COLOURBLIND[0], "ls": "-"},
     "mlirl+bc": {"color": COLOURBLIND[9], "ls": "-"},
@@ -137,6 +138,7 @@ METHOD_STYLES: dict[str, dict] = {
     "clare+ddm+tsr-literal": {"color": COLOURBLIND[7], "ls": "--"},
     "ours-stability": {"color": COLOURBLIND[2], "ls": "-"},
     "ours-literal": {"color": COLOURBLIND[2], "ls": "--"},
+    "ours-seeds": {"color": COLOURBLIND[2], "ls": ":"},
 }
 """Method (or dynamics-model kind) name -> matplotlib ``color`` and ``ls``; ``method_style`` also
 takes the table labels (``docirl.experiments.report.TABLE2_METHODS`` / ``TABLE3_ROWS``, ``MODEL_LABELS``)."""

@@ -16,28 +16,84 @@ J such DDMs (same training split, so the same normalisers) and reports the terms
 Bayesian members predict with their posterior-mean weights here, so the spread is the members'
 alone. ``sample`` draws each row from a member chosen uniformly at random (like the ensemble's
 random elite).
+
+Two ways to get one: ``DDMSeedEnsemble.from_members`` over DDMs fit elsewhere (notebook 03 reuses
+Table I's plain DDM as member 0), or ``DDMSeedEnsemble(obs_dim, act_dim, DDMSeedsConfig, device)``
+with ``fit`` / ``save`` / ``load`` like every dynamics model (kind ``ddm_seeds`` in
+``docirl.dynamics.store``; the IRL variant ``ours-seeds`` rolls out in it). Member k is initialised
+with seed ``config.seed + 1000 k``.
 """
 
 from __future__ import annotations
 
+import os
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Optional, Sequence
 
 import torch
 
+from docirl.dynamics.base import MODEL_JSON
+from docirl.dynamics.ddm import DDM, DDMConfig, ddm_config_for
 from docirl.dynamics.sampler import SamplerConfig, draw_sampler_noise, injected_noise_variance
+from docirl.utils import atomic_write_json, read_json
+
+MEMBER_SEED_STRIDE = 1000
+"""Member k's initialisation seed is ``seed + MEMBER_SEED_STRIDE * k``."""
+
+
+@dataclass(frozen=True)
+class DDMSeedsConfig:
+    """A seed ensemble of DDMs."""
+
+    members: int = 3
+    """Number of independently initialised DDMs (J >= 2)."""
+    seed: int = 0
+    """Member 0's seed; member k uses ``seed + 1000 k``."""
+    member: DDMConfig = field(default_factory=lambda: DDMConfig(bayesian=False))
+    """Config of every member (its own ``seed`` is replaced per member); plain by default."""
+
+    def __post_init__(self) -> None:
+        if self.members < 2:
+            raise ValueError(f"DDMSeedsConfig.members must be >= 2, got {self.members}")
+        if isinstance(self.member, dict):  # from a saved model.json
+            object.__setattr__(self, "member", DDMConfig(**self.member))
+
+    def member_config(self, k: int) -> DDMConfig:
+        return replace(self.member, seed=self.seed + MEMBER_SEED_STRIDE * k)
+
+
+def ddm_seeds_config_for(budget, **overrides: Any) -> DDMSeedsConfig:
+    """The budget's seed ensemble: ``members`` plain copies of the budget's DDM (``ddm_config_for``)."""
+    return DDMSeedsConfig(member=ddm_config_for(budget, bayesian=False), **overrides)
 
 
 class DDMSeedEnsemble:
-    """J fitted ``DDM`` s on the same training data, as one dynamics model (module docstring)."""
+    """J ``DDM`` s on the same training data, as one dynamics model (module docstring)."""
 
     kind = "ddm_seeds"
 
-    def __init__(self, members: Sequence[Any]):
+    def __init__(self, obs_dim: int, act_dim: int, config: DDMSeedsConfig = DDMSeedsConfig(),
+                 device: torch.device | str = "cpu"):
+        self.config_all = config
+        self._set_members([DDM(obs_dim, act_dim, config.member_config(k), device) for k in range(config.members)],
+                          check=False)
+
+    @classmethod
+    def from_members(cls, members: Sequence[Any]) -> "DDMSeedEnsemble":
+        """The ensemble of DDMs fit elsewhere (they must share one training split)."""
         members = list(members)
         if len(members) < 2:
             raise ValueError(f"DDMSeedEnsemble: need at least 2 members, got {len(members)}")
+        self = cls.__new__(cls)
+        self.config_all = DDMSeedsConfig(members=len(members), seed=members[0].config.seed, member=members[0].config)
+        self._set_members(members, check=True)
+        return self
+
+    def _set_members(self, members: list, check: bool) -> None:
+        if len(members) < 2:
+            raise ValueError(f"DDMSeedEnsemble: need at least 2 members, got {len(members)}")
         first = members[0]
-        for j, m in enumerate(members[1:], start=1):
+        for j, m in enumerate(members[1:] if check else [], start=1):
             if (m.obs_dim, m.act_dim) != (first.obs_dim, first.act_dim):
                 raise ValueError(f"DDMSeedEnsemble: member {j} has dims {(m.obs_dim, m.act_dim)}, "
                                  f"member 0 {(first.obs_dim, first.act_dim)}")
@@ -51,6 +107,47 @@ class DDMSeedEnsemble:
 
     def __len__(self) -> int:
         return len(self.members)
+
+    @property
+    def steps_done(self) -> int:
+        return sum(m.steps_done for m in self.members)
+
+    def fit(self, train, heldout=None, steps: Optional[int] = None, progress: bool = True) -> dict[str, list]:
+        """Fit every member on ``train`` (same data, own initialisation and minibatch stream); the
+        history is member 0's, plus each member's last held-out metrics as ``member<k>_<metric>``."""
+        histories = [m.fit(train, heldout, steps=steps, progress=progress) for m in self.members]
+        out = dict(histories[0])
+        for k, h in enumerate(histories):
+            for key, values in h.items():
+                if key.startswith("heldout_") and values:
+                    out[f"member{k}_{key}"] = [values[-1]]
+        return out
+
+    @torch.no_grad()
+    def evaluate(self, data, rows: Optional[int] = None, seed: int = 0) -> dict[str, float]:
+        """Member 0's held-out metrics (``DDM.evaluate``)."""
+        return self.members[0].evaluate(data, rows, seed)
+
+    def save(self, directory: str) -> None:
+        """Each member in ``member<k>/``, then ``model.json`` (its presence marks a finished model)."""
+        for k, m in enumerate(self.members):
+            m.save(os.path.join(directory, f"member{k}"))
+        atomic_write_json({"kind": self.kind, "config": asdict(self.config_all),
+                           "obs_dim": self.obs_dim, "act_dim": self.act_dim},
+                          os.path.join(directory, MODEL_JSON))
+
+    @classmethod
+    def load(cls, directory: str, device: torch.device | str = "cpu") -> "DDMSeedEnsemble":
+        meta = read_json(os.path.join(directory, MODEL_JSON), "a saved ddm_seeds model's model.json",
+                         keys=("kind", "config"))
+        if meta["kind"] != cls.kind:
+            raise ValueError(f"{os.path.join(directory, MODEL_JSON)} holds a {meta['kind']!r} model, expected {cls.kind!r}")
+        config = DDMSeedsConfig(**meta["config"])
+        self = cls.__new__(cls)
+        self.config_all = config
+        self._set_members([DDM.load(os.path.join(directory, f"member{k}"), device) for k in range(config.members)],
+                          check=True)
+        return self
 
     @torch.no_grad()
     def sample(self, obs: Any, act: Any, n: int = 1, generator: Optional[torch.Generator] = None) -> torch.Tensor:

@@ -23,7 +23,7 @@ from docirl.config import Budget, get_budget
 from docirl.data.transitions import Transitions
 from docirl.utils import atomic_write_json, json_normalised, read_json
 
-DYNAMICS_KINDS = ("ensemble", "ddm", "score_sde")
+DYNAMICS_KINDS = ("ensemble", "ddm", "score_sde", "ddm_seeds")
 FIT_TIME_FILE = "fit_time.json"
 """Wall-clock of the fit beside each cached model (``fit_time``)."""
 
@@ -59,6 +59,10 @@ def dynamics_factory(kind: str) -> tuple[type, Callable[..., Any]]:
         from docirl.dynamics.score_sde_model import ScoreSDEDynamics, score_sde_config_for
 
         return ScoreSDEDynamics, score_sde_config_for
+    if kind == "ddm_seeds":
+        from docirl.dynamics.ddm_seeds import DDMSeedEnsemble, ddm_seeds_config_for
+
+        return DDMSeedEnsemble, ddm_seeds_config_for
     raise KeyError(f"unknown dynamics kind {kind!r}; expected one of {DYNAMICS_KINDS}")
 
 

@@ -60,6 +60,6 @@ def seed_ensemble(dataset: str, data, budget: "str | Budget", seed: int, results
     from docirl.dynamics.ddm_seeds import DDMSeedEnsemble
 
     b = get_budget(budget)
-    return DDMSeedEnsemble([cached_model("ddm", dataset, data, b, seed, results, device, overrides=overrides,
+    return DDMSeedEnsemble.from_members([cached_model("ddm", dataset, data, b, seed, results, device, overrides=overrides,
                                          variant=name)
                             for name, overrides in (_seed_member(k, seed) for k in range(members))])

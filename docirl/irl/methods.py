@@ -10,6 +10,8 @@ name                       learner  model     conservative terms
 ``ours-<tsr>``             ML-IRL   DDM       δ U + η Z (Eq. 8-9), the paper's method; BC
 ``clare+ddm``              CLARE    DDM       CLARE's weights from U
 ``clare+ddm+tsr-<tsr>``    CLARE    DDM       CLARE's weights from U, - η Z in the Bellman target
+``ours-seeds``             ML-IRL   3 DDMs    as ``ours-stability``, U's epistemic term the spread
+                                              across 3 plain DDMs (a labelled variant, docirl)
 =========================  =======  ========  =================================================
 
 ``<tsr>`` is ``stability`` (Z = 1 - exp(-Var[s']), the text's intent) or ``literal``
@@ -115,7 +117,7 @@ class MethodSpec:
     learner: str
     """``mlirl`` or ``clare``."""
     model_kind: str
-    """``ensemble`` or ``ddm``."""
+    """``ensemble``, ``ddm`` or ``ddm_seeds`` (``docirl.dynamics.ddm_seeds``)."""
     tsr: Optional[str]
     """TSR orientation (``stability`` / ``literal``) or None without TSR."""
     description: str
@@ -131,6 +133,8 @@ def _specs() -> dict[str, MethodSpec]:
         "mlirl+ddm": MethodSpec("mlirl+ddm", "mlirl", "ddm", None, "Offline ML-IRL + DDM (δU) + BC"),
         "clare+ddm": MethodSpec("clare+ddm", "clare", "ddm", None, "CLARE + DDM (weights from U)"),
     }
+    out["ours-seeds"] = MethodSpec("ours-seeds", "mlirl", "ddm_seeds", "stability",
+                                   "Ours with U from 3 DDMs' spread (variant, docirl) + TSR (stability) + BC")
     for o in TSR_KINDS:
         out[f"ours-{o}"] = MethodSpec(f"ours-{o}", "mlirl", "ddm", o, f"Ours: ML-IRL + DDM + U + TSR ({o}) + BC")
         out[f"clare+ddm+tsr-{o}"] = MethodSpec(f"clare+ddm+tsr-{o}", "clare", "ddm", o,
@@ -245,7 +249,7 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
     # budget's rounds, split into its 10 outer iterations (``docirl.irl.clare``)
     iterations = max(1, round(b.irl_iterations * (paper_iters if spec.learner == "mlirl" else 1000) / 1000))
     s = _scale(b, h if spec.learner == "mlirl" else 5)
-    ddm = spec.model_kind == "ddm"
+    ddm = spec.model_kind in ("ddm", "ddm_seeds")
     unc_kwargs = dict(s["unc"]) if ddm else {}
     sac_common = dict(hidden=s["sac_hidden"], batch_size=s["sac_batch"])
     common = dict(iterations=iterations, horizon=s["horizon"], rollout_batch=s["rollout_batch"],

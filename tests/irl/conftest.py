@@ -8,7 +8,7 @@ import sys
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # pytest's import mode may not add it
-from irl_helpers import DriftModel, tiny_ddm, tiny_ensemble  # noqa: E402
+from irl_helpers import DriftModel, tiny_ddm, tiny_ddm_seeds, tiny_ensemble  # noqa: E402
 
 
 @pytest.fixture
@@ -24,3 +24,8 @@ def ensemble_model(hopper_data):
 @pytest.fixture(scope="session")
 def ddm_model(hopper_data):
     return tiny_ddm(hopper_data)
+
+
+@pytest.fixture(scope="session")
+def ddm_seeds_model(hopper_data):
+    return tiny_ddm_seeds(hopper_data)

@@ -74,11 +74,18 @@ def tiny_ensemble(data: Transitions):
     return model
 
 
-def tiny_ddm(data: Transitions):
+def tiny_ddm(data: Transitions, seed: int = 0, bayesian: bool = True):
     from docirl.dynamics.ddm import DDM, DDMConfig
 
-    cfg = DDMConfig(hidden=32, emb_dim=16, bayesian=True, train_steps=40, sampler_steps=2, ema_decay=0.0,
-                    eval_every=1000)
+    cfg = DDMConfig(hidden=32, emb_dim=16, bayesian=bayesian, train_steps=40, sampler_steps=2, ema_decay=0.0,
+                    eval_every=1000, seed=seed)
     model = DDM(OBS, ACT, cfg)
     model.fit(data, progress=False)
     return model
+
+
+def tiny_ddm_seeds(data: Transitions):
+    """Two tiny plain DDMs of different seeds as the seed-ensemble variant (``ours-seeds``)."""
+    from docirl.dynamics.ddm_seeds import DDMSeedEnsemble
+
+    return DDMSeedEnsemble.from_members([tiny_ddm(data, seed, bayesian=False) for seed in (0, 1000)])

@@ -11,7 +11,7 @@ from docirl.experiments.runs import run_experiment
 
 def test_names_aliases_and_unknown_names():
     assert set(METHODS) == {"mlirl", "mlirl+bc", "clare", "mlirl+ddm", "clare+ddm", "ours-stability",
-                            "ours-literal", "clare+ddm+tsr-stability", "clare+ddm+tsr-literal"}
+                            "ours-literal", "ours-seeds", "clare+ddm+tsr-stability", "clare+ddm+tsr-literal"}
     assert canonical_method("ours") == "ours-stability" and ALIASES["clare+ddm+tsr"] == "clare+ddm+tsr-stability"
     with pytest.raises(KeyError, match="expected one of"):
         canonical_method("gail")
@@ -54,6 +54,9 @@ def test_ddm_methods_and_clare_variants():
     clare = method_config("clare", "halfcheetah-medium-v2", "cpu").learner
     assert isinstance(clare, CLAREConfig) and clare.u0 == 0.1 and clare.sac.bc_weight == 0.25
     assert clare.start_states == "expert" and clare.horizon == 5 and clare.penalty.kind == "none"
+    seeds = method_config("ours-seeds", "hopper-medium-v2", "cpu")  # the variant differs from Ours in its model only
+    assert seeds.spec.model_kind == "ddm_seeds"
+    assert seeds.learner == method_config("ours-stability", "hopper-medium-v2", "cpu").learner
     tsr = method_config("clare+ddm+tsr-stability", "hopper-medium-v2", "cpu").learner
     assert tsr.penalty.kind == "ddm" and tsr.penalty.coef == 0 and tsr.weight_uncertainty.kind == "ddm"
 
@@ -80,9 +83,9 @@ def test_clare_keeps_its_published_schedule_at_every_budget(dataset):
 
 @pytest.mark.parametrize("method", sorted(METHODS))
 def test_every_method_runs_end_to_end_on_the_smoke_budget(method, tmp_path, hopper_data, hopper_expert,
-                                                          ensemble_model, ddm_model):
-    """Two iterations with the REAL tiny EnsembleDynamics / Bayesian DDM, evaluation in Hopper-v5."""
-    model = ddm_model if METHODS[method].model_kind == "ddm" else ensemble_model
+                                                          ensemble_model, ddm_model, ddm_seeds_model):
+    """Two iterations with the REAL tiny EnsembleDynamics / Bayesian DDM / seed ensemble, evaluation in Hopper-v5."""
+    model = {"ddm": ddm_model, "ensemble": ensemble_model, "ddm_seeds": ddm_seeds_model}[METHODS[method].model_kind]
     summary = run_experiment(method, "hopper-medium-v2", "smoke", 0, str(tmp_path), dynamics=model,
                              progress=False, data=hopper_data, expert=hopper_expert, eval_every=2, eval_episodes=1)
     assert summary["iterations"] == 2 and math.isfinite(summary["final_return_mean"])
