@@ -17,6 +17,7 @@ import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "irl"))
 from irl_helpers import DriftModel, tiny_ddm  # noqa: E402
+from run_compare import same_number  # noqa: E402
 
 import docirl.experiments.runs as runs_module  # noqa: E402
 from docirl.experiments.runs import run_dir, run_experiment, run_experiments, run_seed_batch  # noqa: E402
@@ -58,7 +59,7 @@ def _assert_same_run(got_dir, want_dir, got_summary, want_summary, exact=False):
     assert [r.keys() for r in got] == [r.keys() for r in want] and len(got) == want_summary["iterations"]
     for g, w in zip(got, want):
         for k, v in w.items():
-            assert g[k] == pytest.approx(v, rel=rel, abs=abs_), (got_dir, g["iteration"], k)
+            assert same_number(k, g[k], v, rel, abs_), (got_dir, g["iteration"], k)
     for da, db in zip(_weights(got_dir), _weights(want_dir)):
         assert da.keys() == db.keys()
         for k in da:
@@ -66,7 +67,7 @@ def _assert_same_run(got_dir, want_dir, got_summary, want_summary, exact=False):
     got_s, want_s = _untimed(got_summary), _untimed(want_summary)
     assert got_s.keys() == want_s.keys()
     for k, v in want_s.items():
-        assert got_s[k] == (pytest.approx(v, rel=rel, abs=abs_) if isinstance(v, float) else v), k
+        assert same_number(k, got_s[k], v, rel, abs_), k
 
 
 @pytest.mark.parametrize("method", ["ours", "clare"])
@@ -193,5 +194,5 @@ def test_run_experiments_batched_equals_per_seed_jobs(tmp_path):
         want, got = _untimed(single[r]), _untimed(batched[r])
         assert got.keys() == want.keys() and got["iterations"] >= 1
         for k, v in want.items():
-            assert got[k] == (pytest.approx(v, rel=REL, abs=ABS) if isinstance(v, float) else v), (r, k)
+            assert same_number(k, got[k], v, REL, ABS), (r, k)
     assert batched[runs[0]]["final_return_mean"] != batched[runs[1]]["final_return_mean"]

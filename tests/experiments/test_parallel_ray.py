@@ -18,6 +18,7 @@ from docirl.experiments.parallel import run_jobs  # noqa: E402
 from docirl.experiments.parallel_ray import (  # noqa: E402
     JobResources, check_shared_dir, results_roots, run_on_worker, write_token)
 from docirl.experiments.runs import run_dir, run_experiment, run_experiments  # noqa: E402
+from run_compare import same_number  # noqa: E402
 
 DATASET = "hopper-medium-v2"
 RUNS = [("mlirl", DATASET, 0), ("clare", DATASET, 0)]
@@ -118,7 +119,7 @@ def test_a_seed_batch_runs_on_ray_as_its_seeds_run_alone(grids, tmp_path):
     want, got = _no_timing(local[RUNS[0]]), _no_timing(on_ray[runs[0]])
     assert got.keys() == want.keys()
     for k, v in want.items():
-        assert got[k] == (pytest.approx(v, rel=1e-4, abs=1e-5) if isinstance(v, float) else v), k
+        assert same_number(k, got[k], v, 1e-4, 1e-5), k
     assert on_ray[runs[1]]["iterations"] == want["iterations"]
     assert on_ray[runs[1]]["final_return_mean"] != got["final_return_mean"]
 
