@@ -67,7 +67,9 @@ class DDMConfig:
     """``constant`` or ``cosine`` (annealed to 0 over each ``fit`` call, as the score-SDE models).
     Measured on tuning seed 100 (hopper-medium stand-in, plain DDM, cpu budget: 10k steps, EMA
     0.999, one thread): one-sample held-out RMSD 0.1541 constant vs 0.1578 cosine, mean-prediction
-    RMSD 0.1326 vs 0.1372; the EMA already averages the late iterates, so ``constant`` stays."""
+    RMSD 0.1326 vs 0.1372 (``python -m docirl.experiments.lr_schedule --dataset hopper-medium-v2
+    --budget cpu --seed 100``, 2026-12-17); the EMA already averages the late iterates, so
+    ``constant`` stays."""
     weight_decay: float = 0.0
     """AdamW weight decay (not used on Bayesian layers' KL-regularised weights if 0)."""
     batch_size: int = 256
