@@ -168,6 +168,19 @@ def ddm_config_for(budget: "str | Budget", **overrides: Any) -> DDMConfig:
     return replace(base, **overrides)
 
 
+def grid_uncertainty(y: torch.Tensor, sampler: SamplerConfig) -> dict[str, torch.Tensor]:
+    """The terms of ``DDM.uncertainty`` (each ``[B]``) from a grid ``y [K, M, B, obs_dim]`` of sampler
+    outputs: K weight sets (posterior draws, or independently trained DDMs) by M sampler-noise draws
+    common to all K. ``epistemic`` mean_m Var_k (zero for K = 1), ``aleatoric`` mean_k Var_m,
+    ``tsr_var`` the variance pooled over all K M samples, ``aleatoric_bound`` the sampler's injected
+    noise (the same for every input)."""
+    k, m, b, d = y.shape
+    return {"aleatoric": y.var(dim=1).mean(dim=(0, 2)),
+            "epistemic": y.var(dim=0).mean(dim=(0, 2)) if k > 1 else y.new_zeros(b),
+            "aleatoric_bound": torch.full((b,), injected_noise_variance(sampler), device=y.device),
+            "tsr_var": y.reshape(k * m, b, d).var(dim=0).mean(dim=1)}
+
+
 class DDM(DynamicsModel):
     """Diffusion dynamics model implementing the ``docirl.dynamics.base`` protocol."""
 
@@ -353,13 +366,7 @@ class DDM(DynamicsModel):
         for _ in range(K):
             with self.predictor.net.frozen_weights(gen):
                 ys.append(self._sample_z(cond, gen, noise, scfg).reshape(M, b, self.obs_dim))
-        y = torch.stack(ys)  # [K, M, B, obs_dim]
-        epistemic = y.var(dim=0).mean(dim=(0, 2)) if K > 1 else y.new_zeros(b)
-        bound = injected_noise_variance(scfg)
-        return {"aleatoric": y.var(dim=1).mean(dim=(0, 2)),
-                "epistemic": epistemic,
-                "aleatoric_bound": torch.full((b,), bound, device=self.device),
-                "tsr_var": y.reshape(K * M, b, self.obs_dim).var(dim=0).mean(dim=1)}
+        return grid_uncertainty(torch.stack(ys), scfg)  # [K, M, B, obs_dim]
 
     # ----------------------------------------------------------------------------- persistence
     def save(self, directory: str) -> None:

@@ -33,8 +33,8 @@ from typing import Any, Optional, Sequence
 import torch
 
 from docirl.dynamics.base import MODEL_JSON
-from docirl.dynamics.ddm import DDM, DDMConfig, ddm_config_for
-from docirl.dynamics.sampler import SamplerConfig, draw_sampler_noise, injected_noise_variance
+from docirl.dynamics.ddm import DDM, DDMConfig, ddm_config_for, grid_uncertainty
+from docirl.dynamics.sampler import SamplerConfig, draw_sampler_noise
 from docirl.utils import atomic_write_json, read_json
 
 MEMBER_SEED_STRIDE = 1000
@@ -82,11 +82,9 @@ class DDMSeedEnsemble:
     def from_members(cls, members: Sequence[Any]) -> "DDMSeedEnsemble":
         """The ensemble of DDMs fit elsewhere (they must share one training split)."""
         members = list(members)
-        if len(members) < 2:
-            raise ValueError(f"DDMSeedEnsemble: need at least 2 members, got {len(members)}")
         self = cls.__new__(cls)
+        self._set_members(members, check=True)  # raises for fewer than 2 members
         self.config_all = DDMSeedsConfig(members=len(members), seed=members[0].config.seed, member=members[0].config)
-        self._set_members(members, check=True)
         return self
 
     def _set_members(self, members: list, check: bool) -> None:
@@ -177,8 +175,4 @@ class DDMSeedEnsemble:
         for m in self.members:
             with m.predictor.net.mean_weights():
                 ys.append(m._sample_z(cond, gen, noise, scfg).reshape(M, b, self.obs_dim))
-        y = torch.stack(ys)  # [J, M, B, obs_dim]
-        return {"aleatoric": y.var(dim=1).mean(dim=(0, 2)),
-                "epistemic": y.var(dim=0).mean(dim=(0, 2)),
-                "aleatoric_bound": torch.full((b,), injected_noise_variance(scfg), device=self.device),
-                "tsr_var": y.reshape(-1, b, self.obs_dim).var(dim=0).mean(dim=1)}
+        return grid_uncertainty(torch.stack(ys), scfg)  # [J, M, B, obs_dim]: the members as the K draws
