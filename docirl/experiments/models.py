@@ -38,10 +38,13 @@ SEED_ENSEMBLE_MEMBERS = 3
 
 def _seed_member(k: int, seed: int) -> tuple[str, dict]:
     """(cache name, overrides) of member ``k``: member 0 is Table I's plain DDM of ``seed``; member
-    k > 0 a plain DDM on the same split with the initialisation seed ``seed + 1000 k``."""
+    k > 0 a plain DDM on the same split with the initialisation seed ``seed + 1000 k``
+    (``MEMBER_SEED_STRIDE``, as the ``ddm_seeds`` kind seeds its members)."""
+    from docirl.dynamics.ddm_seeds import MEMBER_SEED_STRIDE
+
     if k == 0:
         return "ddm-plain", {"bayesian": False}
-    return f"ddm-plain-init{k}", {"bayesian": False, "seed": int(seed) + 1000 * k}
+    return f"ddm-plain-init{k}", {"bayesian": False, "seed": int(seed) + MEMBER_SEED_STRIDE * k}
 
 
 def seed_ensemble_jobs(dataset: str, budget: "str | Budget", seed: int, results: str, device: str = "cpu",
