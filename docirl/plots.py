@@ -215,14 +215,18 @@ def seed_lines(ax, x, values, method: str, label: str, seeds: Optional[Sequence[
     return len(values) > 1
 
 
-def log_ticks(ax, axis: str = "x", suffix: str = "", decades: float = 2.0) -> None:
+def log_ticks(ax, axis: str = "x", suffix: str = "", decades: Optional[float] = None) -> None:
     """A log-scaled axis with plain tick labels at 1, 2, 5 × 10^k ('0.2', '1', '50', plus
     ``suffix``) instead of '2×10⁻¹' labels that overlap; denser (1, 1.5, 2, 3, 5, 7) when the data
-    span fewer than one ``decades``, powers of ten only beyond 2.5."""
+    span fewer than one ``decades``, powers of ten only beyond 2.5. ``decades`` defaults to the
+    span of the axis's limits once it is log-scaled (call it after drawing)."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     target = ax.xaxis if axis == "x" else ax.yaxis
     (ax.set_xscale if axis == "x" else ax.set_yscale)("log")
+    if decades is None:
+        lo, hi = ax.get_xlim() if axis == "x" else ax.get_ylim()
+        decades = float(np.log10(hi / lo)) if lo > 0 and hi > lo else 2.0
     subs = (1.0, 1.5, 2.0, 3.0, 5.0, 7.0) if decades < 1 else (1.0, 2.0, 5.0) if decades < 2.5 else (1.0,)
     target.set_major_locator(LogLocator(base=10, subs=subs))
     target.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}{suffix}"))

@@ -88,3 +88,17 @@ def test_g2_figure_marks_where_a_claimed_bound_fails():
                for line in ax.lines)
     (span,) = ax.patches  # where sub-VP's g² exceeds 1: from the first t with 20 t² > 1
     assert np.isclose(span.get_x(), t[np.argmax(20 * t ** 2 > 1.0)])
+
+
+def test_log_ticks_take_the_span_from_the_axis_so_wide_axes_get_decades_only():
+    import matplotlib.pyplot as plt
+
+    fig, (wide, narrow) = plt.subplots(1, 2)
+    wide.plot([5e-4, 1.0], [0, 1])
+    narrow.plot([0.5, 5.0], [0, 1])
+    plots.log_ticks(wide, "x")
+    plots.log_ticks(narrow, "x")
+    inside = lambda ax: [t for t in ax.get_xticks() if ax.get_xlim()[0] <= t <= ax.get_xlim()[1]]  # noqa: E731
+    assert all(np.isclose(np.log10(t), round(np.log10(t))) for t in inside(wide))  # 0.001, 0.01, 0.1, 1
+    assert any(not np.isclose(np.log10(t), round(np.log10(t))) for t in inside(narrow))  # 1, 2, 5 steps
+    plt.close(fig)
