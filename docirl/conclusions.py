@@ -212,6 +212,67 @@ def uncertainty_ranking(calibration, ood, probe: str, dataset: str = "") -> str:
     return "\n".join(lines)
 
 
+def common_target_ranking(common, noise, probe: str) -> str:
+    """Sec. III-B, the controlled comparison: every uncertainty ranking the *same* error.
+
+    ``common``: ``docirl.dynamics.analysis.common_target_table`` (index (model, term), columns
+    ``"<target> error, pooled"`` / ``"<target> error, <probe>"``); ``noise``: ``error_noise_table``.
+    Says, for the DDM's and the ensemble's expected error, whether the DDM's U or the ensemble's best
+    heuristic ranks it better, and how predictable each model's one-sample error is."""
+    heuristics = [t for t in ENSEMBLE_HEURISTICS if ("ensemble", t) in common.index]
+    if DDM_PENALTY not in common.index or not heuristics:
+        raise KeyError(f"common_target_ranking: needs the row {DDM_PENALTY} and one of "
+                       f"{[('ensemble', t) for t in ENSEMBLE_HEURISTICS]}; got {list(common.index)}")
+    variants = [r for r in (("ddm", "U_scaled"), ("ddm", "epistemic"), SEED_VARIANT) if r in common.index]
+    lines, worse = [], 0
+    targets = [t for t in ("ddm", "ensemble") if f"{t} error, pooled" in common.columns]
+    for target in targets:
+        for column in (f"{target} error, pooled", f"{target} error, {probe}"):
+            u = float(common.loc[DDM_PENALTY, column])
+            best = max(heuristics, key=lambda t: common.loc[("ensemble", t), column])
+            h = float(common.loc[("ensemble", best), column])
+            c = compare(u, h, higher_is_better=True, tie=0.02)
+            worse += c < 0
+            extra = "; ".join(f"`{m}` {t} {_f(float(common.loc[(m, t), column]), 2)}" for m, t in variants)
+            lines.append(f"- The {'DDM' if target == 'ddm' else 'ensemble'}'s expected error, "
+                         f"{column.split(', ')[1]}: Spearman {_f(u, 2)} for the DDM's U vs {_f(h, 2)} for `{best}` "
+                         f"({ {1: 'U ranks it better', -1: 'the heuristic ranks it better', 0: 'about equal'}[c] })"
+                         + (f"; variants: {extra}." if extra else "."))
+    head = ("Ranking the **same** error (each model's error averaged over several samples, which removes most of "
+            "the sampling noise): ")
+    head += ("the ensemble's heuristic ranks it better than the DDM's U in every comparison below, so the gap in the "
+             "calibration table is the DDM's U missing where its model is wrong, not only a harder error to rank."
+             if worse == 2 * len(targets) else
+             "the DDM's U ranks it at least as well as the ensemble's best heuristic in every comparison below."
+             if worse == 0 else f"the heuristic ranks it better in {worse} of {2 * len(targets)} comparisons.")
+    if "ddm error, pooled" in common.columns:
+        column = f"ddm error, {probe}"
+        u = float(common.loc[DDM_PENALTY, column])
+        mopo = [t for t in ("mopo_max_std",) if ("ensemble", t) in common.index]
+        named = mopo[0] if mopo else max(heuristics, key=lambda t: common.loc[("ensemble", t), column])
+        h = float(common.loc[("ensemble", named), column])
+        c = compare(u, h, higher_is_better=True, tie=0.02)
+        lines.append(f"- **What Ours faces**: Ours rolls out the DDM, so its penalty must see the DDM's error where a "
+                     f"policy goes (`{probe}`): U ranks it with Spearman {_f(u, 2)}, `{named}` (ML-IRL's penalty) with "
+                     f"{_f(h, 2)}: U is " + {1: "the better detector", -1: "the worse detector",
+                                              0: "about as good"}[c] + " there.")
+        if "ensemble error, pooled" in common.columns:
+            best = max(heuristics, key=lambda t: common.loc[("ensemble", t), "ensemble error, pooled"])
+            u_own, u_other = (float(common.loc[DDM_PENALTY, f"{t} error, pooled"]) for t in ("ddm", "ensemble"))
+            h_own, h_other = (float(common.loc[("ensemble", best), f"{t} error, pooled"]) for t in ("ensemble", "ddm"))
+            if u_own > u_other and h_own > h_other:
+                lines.append(f"- Each uncertainty ranks its own model's error best (pooled: U {_f(u_own, 2)} on the DDM's "
+                             f"vs {_f(u_other, 2)} on the ensemble's; `{best}` {_f(h_own, 2)} on the ensemble's vs "
+                             f"{_f(h_other, 2)} on the DDM's), so the calibration table, which scores each against its own "
+                             f"model, compares the two models' errors as much as their uncertainties.")
+    for kind in noise.index:
+        lines.append(f"- How predictable `{kind}`'s one-sample error is: its expected error ranks it with Spearman "
+                     f"{_f(float(noise.loc[kind, 'E[error] vs error, pooled']), 2)} pooled "
+                     f"({_f(float(noise.loc[kind, f'E[error] vs error, {probe}']), 2)} on `{probe}`); a second sample's "
+                     f"error {_f(float(noise.loc[kind, 'error vs 2nd sample, pooled']), 2)}.")
+    return "\n".join([head, *lines])
+
+
 # ----------------------------------------------------------------------------------------------
 # Notebook 04: TSR
 # ----------------------------------------------------------------------------------------------

@@ -139,6 +139,7 @@ METHOD_STYLES: dict[str, dict] = {
     "ours-stability": {"color": COLOURBLIND[2], "ls": "-"},
     "ours-literal": {"color": COLOURBLIND[2], "ls": "--"},
     "ours-seeds": {"color": COLOURBLIND[2], "ls": ":"},
+    "ours-seeds-epistemic": {"color": COLOURBLIND[6], "ls": ":"},
 }
 """Method (or dynamics-model kind) name -> matplotlib ``color`` and ``ls``; ``method_style`` also
 takes the table labels (``docirl.experiments.report.TABLE2_METHODS`` / ``TABLE3_ROWS``, ``MODEL_LABELS``)."""

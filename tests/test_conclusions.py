@@ -93,6 +93,43 @@ def test_uncertainty_ranking_names_the_better_ranker_and_flips():
     assert "Spearman 0.1, worse than `mopo_max_std` and not above the Bayesian DDM's 0.3" in both
 
 
+def _common(u, heuristic):
+    rows = [("ddm", "U"), ("ddm", "U_scaled"), ("ensemble", "ensemble_var"), ("ensemble", "mopo_max_std")]
+    cols = [f"{t} error, {c}" for t in ("ddm", "ensemble") for c in ("pooled", "other_policy")]
+    values = [[u] * 4, [u + 0.05] * 4, [heuristic] * 4, [heuristic - 0.1] * 4]
+    return pd.DataFrame(values, index=pd.MultiIndex.from_tuples(rows, names=["model", "term"]), columns=cols)
+
+
+def _noise():
+    cols = ["E[error] vs error, pooled", "E[error] vs error, other_policy", "error vs 2nd sample, pooled",
+            "error vs 2nd sample, other_policy"]
+    return pd.DataFrame([[0.8, 0.7, 0.6, 0.5], [0.9, 0.85, 0.8, 0.75]], index=pd.Index(["ddm", "ensemble"], name="model"),
+                        columns=cols)
+
+
+def test_common_target_ranking_says_which_ranks_the_same_error_better():
+    worse = cc.common_target_ranking(_common(0.6, 0.8), _noise(), "other_policy")
+    assert "ranks it better than the DDM's U in every comparison" in worse
+    assert "Spearman 0.6 for the DDM's U vs 0.8 for `ensemble_var` (the heuristic ranks it better)" in worse
+    assert "`ddm` U_scaled 0.65" in worse
+    assert "its expected error ranks it with Spearman 0.8 pooled (0.7 on `other_policy`); a second sample's error 0.6" in worse
+    assert "U ranks it with Spearman 0.6, `mopo_max_std` (ML-IRL's penalty) with 0.7: U is the worse detector" in worse
+    assert "Each uncertainty ranks its own model's error best" not in worse
+    home = _common(0.6, 0.8)
+    home.loc[("ddm", "U"), ["ddm error, pooled", "ddm error, other_policy"]] = [0.85, 0.8]
+    home.loc[("ensemble", "ensemble_var"), "ddm error, pooled"] = 0.7
+    said = cc.common_target_ranking(home, _noise(), "other_policy")
+    assert "U ranks it with Spearman 0.8, `mopo_max_std` (ML-IRL's penalty) with 0.7: U is the better detector" in said
+    assert "U 0.85 on the DDM's vs 0.6 on the ensemble's; `ensemble_var` 0.8 on the ensemble's vs 0.7 on the DDM's" in said
+    mixed = _common(0.6, 0.8)
+    mixed.loc[("ddm", "U"), "ensemble error, pooled"] = 0.9
+    assert "the heuristic ranks it better in 3 of 4 comparisons" in cc.common_target_ranking(mixed, _noise(), "other_policy")
+    assert "at least as well as the ensemble's best heuristic in every comparison" in cc.common_target_ranking(
+        _common(0.9, 0.8), _noise(), "other_policy")
+    with pytest.raises(KeyError, match="U"):
+        cc.common_target_ranking(_common(0.6, 0.8).drop(index=[("ddm", "U")]), _noise(), "other_policy")
+
+
 def _tsr(ratio):
     index = pd.MultiIndex.from_tuples([("variance", "data"), ("variance", "perturbed_states"),
                                        ("rollout", "data"), ("rollout", "perturbed_states")], names=["sampler", "probe"])

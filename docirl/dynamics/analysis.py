@@ -150,11 +150,35 @@ def probe_inputs(data: Transitions, task: str, rows: int, seed: int = 0, level: 
     return out
 
 
+SCALED_U = "U_scaled"
+"""Key of the variant U' = aleatoric / mean_data(aleatoric) + epistemic / mean_data(epistemic): each term of
+Eq. 8's U in units of its own mean on the data probe, so the (≈10x larger) aleatoric term cannot drown the
+epistemic one. Not the paper's U; reported beside it."""
+
+
 @torch.no_grad()
-def probe_uncertainties(model: Any, probes: dict, seed: int = 0, **kwargs) -> dict[str, dict]:
+def probe_uncertainties(model: Any, probes: dict, seed: int = 0, error_samples: int = 1,
+                        **kwargs) -> dict[str, dict]:
     """{probe: {"terms": {name: Tensor[B]}, "error": ndarray[B]}}: every uncertainty term and the
-    model's actual one-sample error (mean squared, in units of the true s' std of the data probe)."""
+    model's actual one-sample error (mean squared, in units of the true s' std of the data probe).
+
+    With ``error_samples`` = n > 1 each probe also gets ``"expected_error"`` ``[B]``, the mean of the
+    per-sample error over n samples (the first one included: a low-noise estimate of E[error | s, a],
+    the quantity a penalty can hope to rank), and ``"second_error"`` ``[B]``, the error of an
+    independent second sample (how predictable a single sample's error is at all). The extra samples are
+    drawn after the first, so ``"error"`` and every term are the same as with n = 1.
+    Where the model has ``aleatoric`` and ``epistemic`` terms, ``U`` is their sum (Eq. 8) and
+    ``U_scaled`` the variant of ``SCALED_U``.
+    """
+    if "data" not in probes:
+        raise KeyError(f"probe_uncertainties: probes need a 'data' entry (the error's scale); got {sorted(probes)}")
+    if error_samples < 1:
+        raise ValueError(f"probe_uncertainties: error_samples must be >= 1, got {error_samples}")
     scale = np.asarray(probes["data"][2]).std(0) + 1e-6
+
+    def sample_error(pred, nxt):  # [n, B, D], [B, D] -> [n, B]
+        return (((pred - nxt) / scale) ** 2).mean(-1)
+
     out = {}
     for name, (obs, act, nxt) in probes.items():
         g = torch.Generator(device=model.device).manual_seed(seed)
@@ -162,11 +186,20 @@ def probe_uncertainties(model: Any, probes: dict, seed: int = 0, **kwargs) -> di
         takes_generator = getattr(getattr(model, "config", None), "bayesian", None) is not None
         terms = model.uncertainty(obs, act, generator=g, **kwargs) if takes_generator \
             else model.uncertainty(obs, act)
-        pred = model.sample(obs, act, n=1, generator=g)[0].cpu().numpy()
+        nxt = np.asarray(nxt)
+        first = sample_error(model.sample(obs, act, n=1, generator=g).cpu().numpy(), nxt)  # [1, B]
         terms = {k: v.detach().cpu().numpy() for k, v in terms.items()}
         if "aleatoric" in terms and "epistemic" in terms:  # the DDM's U of the Ours penalty (Eq. 8)
             terms["U"] = terms["aleatoric"] + terms["epistemic"]
-        out[name] = {"terms": terms, "error": (((pred - nxt) / scale) ** 2).mean(1)}
+        out[name] = {"terms": terms, "error": first[0]}
+        if error_samples > 1:
+            more = sample_error(model.sample(obs, act, n=error_samples - 1, generator=g).cpu().numpy(), nxt)
+            out[name]["second_error"] = more[0]
+            out[name]["expected_error"] = np.concatenate([first, more]).mean(0)
+    if "U" in out["data"]["terms"]:
+        mean = {k: float(np.mean(out["data"]["terms"][k])) for k in ("aleatoric", "epistemic")}
+        for per in out.values():
+            per["terms"][SCALED_U] = sum(per["terms"][k] / max(mean[k], 1e-12) for k in mean)
     return out
 
 
@@ -209,6 +242,69 @@ def calibration_table(measured: dict[str, dict]):
                                      np.concatenate([per_probe[p]["error"] for p in probes]))
             rows.append(row)
     return pd.DataFrame(rows).set_index(["model", "term"])
+
+
+def common_target_table(measured: dict[str, dict], probe: str):
+    """Spearman(term, error) with every model's uncertainty ranking every model's *expected* error.
+
+    ``measured``: model kind -> ``probe_uncertainties(..., error_samples > 1)`` on the same probes (rows
+    aligned). Index (model, term) of the uncertainty; columns ``"<target> error, pooled"`` and
+    ``"<target> error, <probe>"`` per target model. Ranking the same target separates two causes of a low
+    calibration Spearman: an uncertainty that misses where the model is wrong, and an error that is
+    hard to rank at all (``error_noise_table``).
+    """
+    import pandas as pd
+
+    targets = [k for k, per in measured.items() if "expected_error" in per["data"]]
+    if not targets:
+        raise KeyError("common_target_table: no model has 'expected_error'; call probe_uncertainties "
+                       "with error_samples > 1")
+    probes = list(next(iter(measured.values())))
+    if probe not in probes:
+        raise KeyError(f"common_target_table: probe {probe!r} not among {probes}")
+
+    def both(values_of, target):  # (pooled, probe) Spearman of a [B]-per-probe function vs target's expected error
+        err = measured[target]
+        pooled = spearman(np.concatenate([values_of(p) for p in probes]),
+                          np.concatenate([err[p]["expected_error"] for p in probes]))
+        return pooled, spearman(values_of(probe), err[probe]["expected_error"])
+
+    rows = []
+    for kind, per_probe in measured.items():
+        for term in per_probe["data"]["terms"]:
+            row = {"model": kind, "term": term}
+            for target in targets:
+                row[f"{target} error, pooled"], row[f"{target} error, {probe}"] = both(
+                    lambda p: per_probe[p]["terms"][term], target)
+            rows.append(row)
+    return pd.DataFrame(rows).set_index(["model", "term"])
+
+
+def error_noise_table(measured: dict[str, dict], probe: str):
+    """How predictable each model's one-sample error is, whatever the uncertainty.
+
+    Index: model; columns ``E[error] vs error`` (Spearman of the expected error, the best possible
+    uncertainty, with the one-sample error that ``calibration_table`` ranks) and ``error vs 2nd
+    sample`` (two independent samples' errors), each pooled over the probes and on ``probe``. A model
+    whose own samples scatter widely (large aleatoric spread) has a low ceiling: no U can rank its
+    one-sample error much better than this.
+    """
+    import pandas as pd
+
+    rows = []
+    for kind, per_probe in measured.items():
+        if "expected_error" not in per_probe["data"]:
+            continue
+        probes = list(per_probe)
+        cat = lambda key: np.concatenate([per_probe[p][key] for p in probes])  # noqa: E731
+        rows.append({"model": kind,
+                     "E[error] vs error, pooled": spearman(cat("expected_error"), cat("error")),
+                     f"E[error] vs error, {probe}": spearman(per_probe[probe]["expected_error"], per_probe[probe]["error"]),
+                     "error vs 2nd sample, pooled": spearman(cat("second_error"), cat("error")),
+                     f"error vs 2nd sample, {probe}": spearman(per_probe[probe]["second_error"], per_probe[probe]["error"])})
+    if not rows:
+        raise KeyError("error_noise_table: no model has 'expected_error'; call probe_uncertainties with error_samples > 1")
+    return pd.DataFrame(rows).set_index("model")
 
 
 def spearman(a: np.ndarray, b: np.ndarray) -> float:

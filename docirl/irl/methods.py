@@ -12,6 +12,8 @@ name                       learner  model     conservative terms
 ``clare+ddm+tsr-<tsr>``    CLARE    DDM       CLARE's weights from U, - η Z in the Bellman target
 ``ours-seeds``             ML-IRL   3 DDMs    as ``ours-stability``, U's epistemic term the spread
                                               across 3 plain DDMs (a labelled variant, docirl)
+``ours-seeds-epistemic``   ML-IRL   3 DDMs    as ``ours-seeds`` with U = that spread alone (no
+                                              aleatoric term; a labelled variant, docirl)
 =========================  =======  ========  =================================================
 
 ``<tsr>`` is ``stability`` (Z = 1 - exp(-Var[s']), the text's intent) or ``literal``
@@ -122,6 +124,9 @@ class MethodSpec:
     """TSR orientation (``stability`` / ``literal``) or None without TSR."""
     description: str
     """One line for tables."""
+    u_keys: tuple[str, ...] = ("aleatoric", "epistemic")
+    """The DDM uncertainty terms summed into U (``PenaltyConfig.u_keys``): Eq. 8's aleatoric + epistemic,
+    or a labelled variant's subset."""
 
 
 def _specs() -> dict[str, MethodSpec]:
@@ -135,6 +140,9 @@ def _specs() -> dict[str, MethodSpec]:
     }
     out["ours-seeds"] = MethodSpec("ours-seeds", "mlirl", "ddm_seeds", "stability",
                                    "Ours with U from 3 DDMs' spread (variant, docirl) + TSR (stability) + BC")
+    out["ours-seeds-epistemic"] = MethodSpec(
+        "ours-seeds-epistemic", "mlirl", "ddm_seeds", "stability",
+        "Ours with U = 3 DDMs' spread alone (variant, docirl) + TSR (stability) + BC", u_keys=("epistemic",))
     for o in TSR_KINDS:
         out[f"ours-{o}"] = MethodSpec(f"ours-{o}", "mlirl", "ddm", o, f"Ours: ML-IRL + DDM + U + TSR ({o}) + BC")
         out[f"clare+ddm+tsr-{o}"] = MethodSpec(f"clare+ddm+tsr-{o}", "clare", "ddm", o,
@@ -193,11 +201,14 @@ class MethodConfig:
 
     def to_dict(self) -> dict:
         learner = asdict(self.learner)
+        spec = asdict(self.spec)
+        if self.spec.u_keys == MethodSpec.u_keys:
+            del spec["u_keys"]  # Eq. 8's U, as before the field existed: runs cached then keep their key
         for part in ("sac", "reward"):
             if learner.get(part, {}).get("precision") == "fp32":
                 # fp32 computes bit for bit as before the option existed: runs cached then keep their key
                 del learner[part]["precision"]
-        return {"spec": asdict(self.spec), "learner": learner,
+        return {"spec": spec, "learner": learner,
                 "learner_class": type(self.learner).__name__, "dynamics_overrides": dict(self.dynamics_overrides)}
 
 
@@ -260,7 +271,7 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
         if ddm:
             delta, eta = ddm_penalty_coefficients(reward)
             penalty = PenaltyConfig(kind="ddm", coef=delta, tsr_coef=eta if spec.tsr else 0.0,
-                                    tsr=spec.tsr or "stability", u_scale="data_mean",
+                                    tsr=spec.tsr or "stability", u_keys=spec.u_keys, u_scale="data_mean",
                                     z_scale="data_mean" if spec.tsr else "none", reward_floor=floor)
         else:
             penalty = PenaltyConfig(kind=kind, coef=lam, reward_floor=floor)

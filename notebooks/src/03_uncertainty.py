@@ -24,10 +24,15 @@
 # **Penalty used by "Ours"** (notebook 05): U = U_aleatoric + U_epistemic with the *state-dependent*
 # aleatoric term (the closed-form bound is constant and cannot change which actions are preferred).
 #
-# We probe three input sets of the held-out data: the data itself, dataset states with uniform random
-# actions, and states perturbed by one standard deviation. Their true next states come from the real
-# simulator, so we can also check **calibration**: how well each term ranks the model's actual error
-# (Spearman correlation).
+# We probe four input sets: the held-out data itself, its states with uniform random actions, its
+# states perturbed by one standard deviation, and the states and actions another policy visits. Their
+# true next states come from the real simulator, so we can also check **calibration**: how well each
+# term ranks the model's actual error (Spearman correlation).
+#
+# **A second labelled variant: `U_scaled`** = aleatoric / mean_data(aleatoric) + epistemic /
+# mean_data(epistemic), each term in units of its own mean on the held-out data. In Eq. 8's plain sum
+# the aleatoric term is about ten times the epistemic one, so it decides the ranking; the rescaled sum
+# gives the epistemic term an equal say.
 
 # %% tags=["parameters"]
 dataset = "hopper-medium-v2"
@@ -45,8 +50,9 @@ import pandas as pd
 import matplotlib.pyplot as plt
 
 from docirl import plots
-from docirl.experiments import (POLICY_PROBE, calibration_table, fit_models, ood_table, prepare_models, probe_inputs,
-                                probe_uncertainties, reporting, seed_ensemble, seed_ensemble_jobs, setup, source_label)
+from docirl.experiments import (POLICY_PROBE, calibration_table, common_target_table, error_noise_table, fit_models,
+                                ood_table, prepare_models, probe_inputs, probe_uncertainties, reporting, seed_ensemble,
+                                seed_ensemble_jobs, setup, source_label)
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir)
 seed = seeds[0]
@@ -56,7 +62,8 @@ models["ddm-seeds"] = seed_ensemble(dataset, data, cfg, seed, results, device)
 task = data.meta["task"]
 meta = reporting.provenance(budget, source_label(data), [seed], device, dataset=dataset)
 probes = probe_inputs(heldout, task, rows=cfg.probe_rows, seed=seed, level=data.meta["level"])
-measured = {kind: probe_uncertainties(m, probes, seed=seed) for kind, m in models.items()}
+ERROR_SAMPLES = 8  # samples per input for the expected error of the common-target comparison below
+measured = {kind: probe_uncertainties(m, probes, seed=seed, error_samples=ERROR_SAMPLES) for kind, m in models.items()}
 
 # %% [markdown]
 # ## In-distribution vs out-of-distribution
@@ -103,6 +110,27 @@ reporting.save_table(calibration.round(3).reset_index().set_index("model"), f"un
 calibration
 
 # %% [markdown]
+# ## Ranking the same error
+# The table above scores each model's uncertainty against *its own* model's one-sample error. Two
+# things can make that Spearman low: an uncertainty that misses where the model is wrong, or an error
+# that is hard to rank at all (a single sample of a model with a wide spread scatters around its
+# expectation). Here every uncertainty ranks the **same** targets, each model's expected error
+# E[error | s, a] (the mean over `ERROR_SAMPLES` samples), and the second table says how well that
+# expectation, the best any uncertainty could do, ranks the one-sample error.
+
+# %%
+common = common_target_table(measured, POLICY_PROBE)
+reporting.save_table(common.round(3).reset_index().set_index("model"), f"uncertainty-common-target-{dataset}",
+                     out_dir, meta, caption=f"Spearman(uncertainty, each model's expected error over {ERROR_SAMPLES} "
+                                            f"samples), {dataset}")
+noise = error_noise_table(measured, POLICY_PROBE)
+reporting.save_table(noise.round(3), f"uncertainty-error-noise-{dataset}", out_dir, meta,
+                     caption=f"How predictable each model's one-sample error is, {dataset}")
+from IPython.display import display
+
+display(common.round(3), noise.round(3))
+
+# %% [markdown]
 # ## What we see
 # Computed from the tables above (so it stays true when the numbers change): does the DDM's U rank
 # the model's actual error at least as well as the ensemble's heuristics (MOPO's max-σ, the penalty
@@ -114,4 +142,5 @@ from IPython.display import Markdown
 from docirl import conclusions
 
 Markdown(f"{dataset}, {budget} budget, seed {seed}:\n\n"
-         + conclusions.uncertainty_ranking(calibration, ood, POLICY_PROBE, dataset))
+         + conclusions.uncertainty_ranking(calibration, ood, POLICY_PROBE, dataset)
+         + "\n\n" + conclusions.common_target_ranking(common, noise, POLICY_PROBE))

@@ -2,8 +2,9 @@ import math
 
 import numpy as np
 import pytest
+import torch
 
-from docirl.dynamics.analysis import tsr_table
+from docirl.dynamics.analysis import spearman, tsr_table
 
 
 def _measured(var_data, var_off, rng):
@@ -60,3 +61,73 @@ def test_ood_and_calibration_tables():
     cal = calibration_table(measured)
     assert cal.loc[("ddm", "U"), "other_policy"] == pytest.approx(1.0) and cal.loc[("ddm", "U"), "pooled"] == pytest.approx(1.0)
     assert math.isnan(cal.loc[("ddm", "flat"), "pooled"])
+
+
+class _NoisyModel:
+    """s' = s + a + noise with per-row std |s_0|: aleatoric = std², epistemic = a constant 0.01."""
+
+    device = "cpu"
+
+    def uncertainty(self, obs, act):
+        std = torch.as_tensor(obs[:, 0]).abs().float()
+        return {"aleatoric": std ** 2, "epistemic": torch.full_like(std, 0.01)}
+
+    def sample(self, obs, act, n=1, generator=None):
+        obs, act = torch.as_tensor(obs).float(), torch.as_tensor(act).float()
+        noise = torch.randn((n, *obs.shape), generator=generator)
+        return obs + act + noise * obs[:, :1].abs()
+
+
+def _probes(rows=400, seed=0):
+    rng = np.random.default_rng(seed)
+    out = {}
+    for name, spread in (("data", 0.5), ("other_policy", 2.0)):
+        obs = rng.normal(0, spread, (rows, 3)).astype(np.float32)
+        act = rng.normal(0, 1, (rows, 3)).astype(np.float32)
+        out[name] = (obs, act, obs + act)
+    return out
+
+
+def test_probe_uncertainties_expected_error_and_scaled_u():
+    from docirl.dynamics.analysis import SCALED_U, probe_uncertainties
+
+    probes = _probes()
+    one = probe_uncertainties(_NoisyModel(), probes, seed=3)
+    many = probe_uncertainties(_NoisyModel(), probes, seed=3, error_samples=16)
+    for p in probes:  # the extra samples come after: the one-sample error and the terms are unchanged
+        np.testing.assert_array_equal(one[p]["error"], many[p]["error"])
+        assert "expected_error" not in one[p]
+    # U' puts each term in units of its own data mean: mean 1 + 1 on the data
+    assert np.mean(many["data"]["terms"][SCALED_U]) == pytest.approx(2.0, rel=1e-5)
+    np.testing.assert_allclose(many["data"]["terms"]["U"], many["data"]["terms"]["aleatoric"] + 0.01, rtol=1e-6)
+    # averaging removes sampling noise: the expected error tracks the true E[error] = std² / scale² far better
+    truth = many["data"]["terms"]["aleatoric"]
+    assert spearman(many["data"]["expected_error"], truth) > spearman(many["data"]["error"], truth) + 0.1
+    with pytest.raises(ValueError, match="error_samples"):
+        probe_uncertainties(_NoisyModel(), probes, error_samples=0)
+    with pytest.raises(KeyError, match="'data'"):
+        probe_uncertainties(_NoisyModel(), {"other_policy": probes["other_policy"]})
+
+
+def test_common_target_and_noise_tables():
+    from docirl.dynamics.analysis import common_target_table, error_noise_table, probe_uncertainties
+
+    probes = _probes()
+    measured = {"ddm": probe_uncertainties(_NoisyModel(), probes, seed=1, error_samples=16)}
+    # a second "model" whose uncertainty is pure noise but whose error is the same as the first's
+    rng = np.random.default_rng(5)
+    measured["ensemble"] = {p: {"terms": {"ensemble_var": rng.random(len(v["error"]))}, **{k: v[k] for k in
+                                ("error", "expected_error", "second_error")}} for p, v in measured["ddm"].items()}
+    table = common_target_table(measured, "other_policy")
+    assert set(table.columns) == {f"{t} error, {c}" for t in ("ddm", "ensemble") for c in ("pooled", "other_policy")}
+    assert table.loc[("ddm", "aleatoric"), "ensemble error, pooled"] > 0.8   # the right term ranks either target
+    assert abs(table.loc[("ensemble", "ensemble_var"), "ddm error, pooled"]) < 0.15  # noise ranks nothing
+    assert math.isnan(table.loc[("ddm", "epistemic"), "ddm error, pooled"])  # a constant: undefined
+    noise = error_noise_table(measured, "other_policy")
+    assert list(noise.index) == ["ddm", "ensemble"]
+    # the expected error predicts a one-sample error better than another single sample does
+    assert noise.loc["ddm", "E[error] vs error, pooled"] > noise.loc["ddm", "error vs 2nd sample, pooled"]
+    with pytest.raises(KeyError, match="probe"):
+        common_target_table(measured, "nope")
+    with pytest.raises(KeyError, match="error_samples"):
+        error_noise_table({"ddm": probe_uncertainties(_NoisyModel(), probes)}, "other_policy")

@@ -11,7 +11,7 @@ from docirl.experiments.runs import run_experiment
 
 def test_names_aliases_and_unknown_names():
     assert set(METHODS) == {"mlirl", "mlirl+bc", "clare", "mlirl+ddm", "clare+ddm", "ours-stability",
-                            "ours-literal", "ours-seeds", "clare+ddm+tsr-stability", "clare+ddm+tsr-literal"}
+                            "ours-literal", "ours-seeds", "ours-seeds-epistemic", "clare+ddm+tsr-stability", "clare+ddm+tsr-literal"}
     assert canonical_method("ours") == "ours-stability" and ALIASES["clare+ddm+tsr"] == "clare+ddm+tsr-stability"
     with pytest.raises(KeyError, match="expected one of"):
         canonical_method("gail")
@@ -57,6 +57,11 @@ def test_ddm_methods_and_clare_variants():
     seeds = method_config("ours-seeds", "hopper-medium-v2", "cpu")  # the variant differs from Ours in its model only
     assert seeds.spec.model_kind == "ddm_seeds"
     assert seeds.learner == method_config("ours-stability", "hopper-medium-v2", "cpu").learner
+    epi = method_config("ours-seeds-epistemic", "hopper-medium-v2", "cpu")  # ... and this one in U's terms only
+    assert epi.learner.penalty.u_keys == ("epistemic",) and seeds.learner.penalty.u_keys == ("aleatoric", "epistemic")
+    assert replace(epi.learner, penalty=seeds.learner.penalty) == seeds.learner
+    # Eq. 8's U leaves the run key as it was before u_keys existed (cached runs stay valid); the variant's differs
+    assert "u_keys" not in seeds.to_dict()["spec"] and epi.to_dict()["spec"]["u_keys"] == ("epistemic",)
     tsr = method_config("clare+ddm+tsr-stability", "hopper-medium-v2", "cpu").learner
     assert tsr.penalty.kind == "ddm" and tsr.penalty.coef == 0 and tsr.weight_uncertainty.kind == "ddm"
 
