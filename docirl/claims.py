@@ -549,6 +549,29 @@ def _datasets_with(root: str, prefix: str) -> list[str]:
     return names
 
 
+def _same_target_claim(same: "Output", label: str, budget: str, ds: str) -> Claim:
+    """Sec. III-B on one target: Eq. 8's U and the ensemble's best heuristic ranking the *DDM's* expected
+    error on another policy's visits (notebook 03's ``uncertainty-common-target`` table), the error
+    Ours' penalty faces."""
+    t = same.table.reset_index()
+    column = next((c for c in t.columns if c.startswith("ddm error, ") and not c.endswith("pooled")), None)
+    u = t[(t["model"] == "ddm") & (t["term"] == "U")]
+    ens = t[t["model"] == "ensemble"]
+    d = float(u.iloc[0][column]) if column and len(u) else None
+    e, eterm = max(((float(v), term) for v, term in zip(ens[column], ens["term"]) if v == v),
+                   default=(None, None)) if column else (None, None)
+    return Claim(
+        "Sec. III-B", f"{label}: on the DDM's own error where another policy goes, the DDM's U (Eq. 8) ranks it at "
+                      f"least as well as the ensemble's heuristics",
+        "qualitative (no number)",
+        f"Spearman with the DDM's expected error on {column.split(', ')[1] if column else '?'}: U {_fmt(d)} vs "
+        f"ensemble {eterm} {_fmt(e)}",
+        "—" if d is None or e is None else f"{d - e:+.3f} (U − ensemble)",
+        check(None if d is None or e is None else d >= e),
+        note="docirl's controlled check: both uncertainties rank the same target, the error Ours' rollouts make",
+        **_context(same, budget, "dynamics", f"ours {ds}"))
+
+
 def uncertainty_claims(root: str, budget: str) -> list[Claim]:
     """Eq. 6 (a function of (s, a)?), Eq. 7 (epistemic variance rises off the data), the DDM's U
     against ensemble heuristics (Sec. III-B), and Eq. 9 (which transitions TSR penalises), per dataset."""
@@ -596,6 +619,9 @@ def uncertainty_claims(root: str, budget: str) -> list[Claim]:
                 "—" if d is None or e is None else f"{d - e:+.3f} (DDM − ensemble)",
                 check(None if d is None or e is None else d >= e), note="best term of each model",
                 **{**_context(cal, budget, "dynamics", f"ours {ds}")}))
+        same = read_output(root, f"uncertainty-common-target-{ds}") if ds else Output("uncertainty-common-target")
+        if same.exists:
+            claims.append(_same_target_claim(same, label, budget, ds))
     for ds in _datasets_with(root, "tsr") or [None]:
         tsr = read_output(root, f"tsr-{ds}") if ds else Output("tsr")
         ctx = _context(tsr, budget, "dynamics", f"ours {ds}" if ds else "")

@@ -173,6 +173,17 @@ def test_uncertainty_claims_flip_with_the_ratios_and_the_rank_correlations(tmp_p
     assert _by_claim(rows, "U_aleatoric (Eq. 6)").verdict == NOT_REPRODUCED  # the same on every input
     assert _by_claim(rows, "U_epistemic (Eq. 7").verdict == NOT_REPRODUCED  # 0.9x on perturbed states
     assert _by_claim(rows, "ranks model errors better").verdict == REPRODUCED  # 0.8 vs 0.7
+    assert not [r for r in rows if "own error where another policy goes" in r.claim]  # not rendered: no row
+    same = pd.DataFrame({"model": ["ddm", "ddm", "ensemble", "ensemble"], "term": ["U", "epistemic", "mopo_max_std",
+                                                                                   "ensemble_var"],
+                         "ddm error, pooled": [0.9, 0.9, 0.1, 0.1], "ddm error, other_policy": [0.6, 0.9, 0.7, 0.5]})
+    _table(str(tmp_path), "uncertainty-common-target-hopper-medium-v2", same.set_index("model"))
+    row = _by_claim(claims.uncertainty_claims(str(tmp_path), "smoke"), "own error where another policy goes")
+    assert row.verdict == NOT_REPRODUCED and "U 0.6" in row.ours and "mopo_max_std 0.7" in row.ours  # not pooled
+    same.loc[0, "ddm error, other_policy"] = 0.75
+    _table(str(tmp_path), "uncertainty-common-target-hopper-medium-v2", same.set_index("model"))
+    assert _by_claim(claims.uncertainty_claims(str(tmp_path), "smoke"),
+                     "own error where another policy goes").verdict == REPRODUCED
 
 
 def test_the_page_covers_every_claim_family_even_with_nothing_rendered(tmp_path):
