@@ -244,6 +244,13 @@ def calibration_table(measured: dict[str, dict]):
     return pd.DataFrame(rows).set_index(["model", "term"])
 
 
+def _pooled_and_at(a_of, b_of, probes: list, probe: str) -> tuple[float, float]:
+    """(Spearman pooled over ``probes``, Spearman on ``probe``) of ``a_of(p)`` against ``b_of(p)``,
+    each a ``[B]`` array per probe name."""
+    pooled = spearman(np.concatenate([a_of(p) for p in probes]), np.concatenate([b_of(p) for p in probes]))
+    return pooled, spearman(a_of(probe), b_of(probe))
+
+
 def common_target_table(measured: dict[str, dict], probe: str):
     """Spearman(term, error) with every model's uncertainty ranking every model's *expected* error.
 
@@ -263,19 +270,14 @@ def common_target_table(measured: dict[str, dict], probe: str):
     if probe not in probes:
         raise KeyError(f"common_target_table: probe {probe!r} not among {probes}")
 
-    def both(values_of, target):  # (pooled, probe) Spearman of a [B]-per-probe function vs target's expected error
-        err = measured[target]
-        pooled = spearman(np.concatenate([values_of(p) for p in probes]),
-                          np.concatenate([err[p]["expected_error"] for p in probes]))
-        return pooled, spearman(values_of(probe), err[probe]["expected_error"])
-
     rows = []
     for kind, per_probe in measured.items():
         for term in per_probe["data"]["terms"]:
             row = {"model": kind, "term": term}
             for target in targets:
-                row[f"{target} error, pooled"], row[f"{target} error, {probe}"] = both(
-                    lambda p: per_probe[p]["terms"][term], target)
+                row[f"{target} error, pooled"], row[f"{target} error, {probe}"] = _pooled_and_at(
+                    lambda p: per_probe[p]["terms"][term], lambda p: measured[target][p]["expected_error"],
+                    probes, probe)
             rows.append(row)
     return pd.DataFrame(rows).set_index(["model", "term"])
 
@@ -295,13 +297,11 @@ def error_noise_table(measured: dict[str, dict], probe: str):
     for kind, per_probe in measured.items():
         if "expected_error" not in per_probe["data"]:
             continue
-        probes = list(per_probe)
-        cat = lambda key: np.concatenate([per_probe[p][key] for p in probes])  # noqa: E731
-        rows.append({"model": kind,
-                     "E[error] vs error, pooled": spearman(cat("expected_error"), cat("error")),
-                     f"E[error] vs error, {probe}": spearman(per_probe[probe]["expected_error"], per_probe[probe]["error"]),
-                     "error vs 2nd sample, pooled": spearman(cat("second_error"), cat("error")),
-                     f"error vs 2nd sample, {probe}": spearman(per_probe[probe]["second_error"], per_probe[probe]["error"])})
+        row = {"model": kind}
+        for key, name in (("expected_error", "E[error] vs error"), ("second_error", "error vs 2nd sample")):
+            row[f"{name}, pooled"], row[f"{name}, {probe}"] = _pooled_and_at(
+                lambda p: per_probe[p][key], lambda p: per_probe[p]["error"], list(per_probe), probe)
+        rows.append(row)
     if not rows:
         raise KeyError("error_noise_table: no model has 'expected_error'; call probe_uncertainties with error_samples > 1")
     return pd.DataFrame(rows).set_index("model")
