@@ -17,7 +17,7 @@ name                       learner  model     conservative terms
 =========================  =======  ========  =================================================
 
 ``ours-seeds-epistemic`` exists because notebook 03 measured (cpu, seed 0, halfcheetah-medium) the
-aleatoric term at about 100x the Bayesian epistemic one, so Eq. 8's U is the aleatoric term, which rises
+aleatoric term at about 80x the Bayesian epistemic one, so Eq. 8's U is the aleatoric term, which rises
 2.5x from the data to another policy's states while the error rises 6x; the seed spread rises 17.7x.
 On tuning seed 100 (halfcheetah-medium, cpu, 2026-12-17) it ended at 2764 ± 859 (peak 3373, 0.82 of it)
 where ``ours-seeds`` ended at 385 ± 618 (peak 2339); one seed, so nothing reported depends on it yet.

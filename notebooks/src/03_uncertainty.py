@@ -31,8 +31,9 @@
 #
 # **A second labelled variant: `U_scaled`** = aleatoric / mean_data(aleatoric) + epistemic /
 # mean_data(epistemic), each term in units of its own mean on the held-out data. In Eq. 8's plain sum
-# the aleatoric term is about ten times the epistemic one, so it decides the ranking; the rescaled sum
-# gives the epistemic term an equal say.
+# the aleatoric term is one to two orders of magnitude larger than the epistemic one (compare their
+# on-data medians in the table below), so it decides the ranking; the rescaled sum gives the epistemic
+# term an equal say.
 
 # %% tags=["parameters"]
 dataset = "hopper-medium-v2"
