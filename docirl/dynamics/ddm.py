@@ -39,14 +39,23 @@ class DDMConfig:
     """What is generated: ``delta`` (Δs = s' - s) or ``next`` (s')."""
     sigma_data: float = 1.0
     """EDM's sigma_data; 1 because targets are z-scored."""
-    P_mean: float = -1.2
-    """Mean of ln sigma during training."""
+    P_mean: float = 1.2
+    """Mean of ln sigma during training (EDM's image default is -1.2). Chosen with ``sigma_max`` by
+    ``docirl.experiments.noise_range`` on tuning seed 100 (hopper- and halfcheetah-medium stand-ins,
+    the cpu budget's plain DDM, 10k steps, one sample per input; ``reports/bench/noise_range*.md``,
+    2026-12-17): the lowest mean relative one-sample RMSD over both datasets
+    (``noise_range.common_best``) among P_mean in {-1.2, 0, 0.6, 1.2} x sigma_max in {2, 5, 10, 20, 80}.
+    There P_mean 1.2 with sigma_max 80 had RMSD 0.0617 (hopper) and 0.6138 (halfcheetah) against
+    0.1493 and 0.7911 for the old (-1.2, 20). The few-step rollout sampler queries the network at
+    sigma_max, about 2.5 and sigma_min; EDM's -1.2 trains mostly below sigma 1."""
     P_std: float = 1.2
     """Std of ln sigma during training."""
     sigma_min: float = 0.002
     """Smallest sampler noise level."""
-    sigma_max: float = 20.0
-    """Largest sampler noise level (must exceed the z-scored targets' range; 20 measured adequate)."""
+    sigma_max: float = 80.0
+    """Largest sampler noise level (EDM's default; must exceed the z-scored targets' range). Chosen
+    with ``P_mean`` (see there); with the old P_mean -1.2, 80 was the worst of the sweep on
+    halfcheetah (1.10 vs 0.70 at sigma_max 5)."""
     rho: float = 7.0
     """EDM schedule curvature."""
     sampler: str = "euler"
@@ -125,6 +134,11 @@ class DDMConfig:
     0.05-1.0; Heun with 18 steps 1.03-1.07; ``tests/dynamics/test_sampler.py``)."""
     variance_sampler_steps: int = 18
     """Noise levels N of the variance sampler (EDM's default 18: 35 network evaluations)."""
+    variance_sigma_max: float = 20.0
+    """Largest noise level of the variance sampler, apart from the rollout's ``sigma_max``: with the
+    exact Gaussian denoiser, Heun with 18 steps from 80 overstates a std of 0.05 by 12% (1.05-1.12
+    for stds 1.0-0.05), from 20 by at most 7%; 25 steps from 80 would do too, at 40% more network
+    evaluations per penalty call (``tests/dynamics/test_sampler.py``)."""
     precision: str = "fp32"
     """Matmul precision of the network's forward passes (training and sampling): ``fp32``, or ``bf16``
     (autocast: matmuls in bfloat16; weights, gradients, optimiser state and the output arithmetic
@@ -142,8 +156,9 @@ class DDMConfig:
                              S_min=self.S_min, S_max=self.S_max, S_noise=self.S_noise)
 
     def variance_sampler_config(self) -> SamplerConfig:
-        """The sampler of ``uncertainty``: same noise range, ``variance_sampler`` with its steps."""
-        return replace(self.sampler_config(), kind=self.variance_sampler, steps=self.variance_sampler_steps)
+        """The sampler of ``uncertainty``: ``variance_sampler`` with its steps, from ``variance_sigma_max``."""
+        return replace(self.sampler_config(), kind=self.variance_sampler, steps=self.variance_sampler_steps,
+                       sigma_max=self.variance_sigma_max)
 
 
 def ddm_config_for(budget: "str | Budget", **overrides: Any) -> DDMConfig:

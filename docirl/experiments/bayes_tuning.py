@@ -141,20 +141,27 @@ def _load(path: str) -> dict:
     return load_result(path)
 
 
-def load_result(path: str) -> dict:
-    """A tuning result file written by ``run_tuning``; a clear error when it is missing or broken."""
+def read_measurement(path: str, module: str, keys: Iterable[str]) -> dict:
+    """A JSON result file written by ``docirl.experiments.<module>``, checked to be a dict with
+    ``keys``; a clear error naming the file when it is missing, not JSON or of another kind."""
     if not os.path.exists(path):
-        raise FileNotFoundError(f"{path}: no Bayesian DDM tuning result; run "
-                                "python -m docirl.experiments.bayes_tuning (see its docstring)")
+        raise FileNotFoundError(f"{path}: no {module} result; run python -m docirl.experiments.{module} "
+                                "(see its docstring)")
     with open(path) as f:
         try:
             result = json.load(f)
         except json.JSONDecodeError as e:
-            raise ValueError(f"{path}: not a bayes_tuning result file ({e}); delete it to start over") from e
-    if not isinstance(result, dict) or not {"settings", "cases", "data_source"} <= set(result):
-        raise ValueError(f"{path}: not a bayes_tuning result file (expected the keys settings, cases, "
-                         f"data_source; got {sorted(result) if isinstance(result, dict) else type(result).__name__})")
+            raise ValueError(f"{path}: not a {module} result file ({e}); delete it to start over") from e
+    keys = tuple(keys)
+    if not isinstance(result, dict) or not set(keys) <= set(result):
+        raise ValueError(f"{path}: not a {module} result file (expected the keys {', '.join(keys)}; got "
+                         f"{sorted(result) if isinstance(result, dict) else type(result).__name__})")
     return result
+
+
+def load_result(path: str) -> dict:
+    """A tuning result file written by ``run_tuning``; a clear error when it is missing or broken."""
+    return read_measurement(path, "bayes_tuning", ("settings", "cases", "data_source"))
 
 
 def describe_settings(result: dict) -> str:

@@ -35,9 +35,11 @@
 #
 # At small σ the skip path passes x through (D ≈ x); at large σ the network's output is the whole
 # prediction. **Training** minimises the denoising loss of paper Eq. 4 with EDM's noise distribution
-# and weight, plus, for the Bayesian layers, the KL term of the ELBO (N training transitions):
+# and weight, plus, for the Bayesian layers, the KL term of the ELBO (N training transitions). EDM's
+# images use P_mean = −1.2, P_std = 1.2; docirl's DDM trains at P_mean = 1.2 (a measured choice, shown
+# below in "The noise range"):
 #
-# $$\mathcal{L}(\phi) = \mathbb{E}_{(s,a,y)\sim\mathcal{D},\ \ln\sigma\sim\mathcal{N}(-1.2,\,1.2^2),\ n\sim\mathcal{N}(0,\sigma^2 I)}\Big[\lambda(\sigma)\,\big\|D_\phi(y+n;\sigma\mid s,a) - y\big\|_2^2\Big] + \frac{\mathrm{KL}\big(q(\phi)\,\|\,p(\phi)\big)}{N},\qquad \lambda(\sigma) = \frac{1}{c_{\mathrm{out}}(\sigma)^2}.$$
+# $$\mathcal{L}(\phi) = \mathbb{E}_{(s,a,y)\sim\mathcal{D},\ \ln\sigma\sim\mathcal{N}(P_{\mathrm{mean}},\,P_{\mathrm{std}}^2),\ n\sim\mathcal{N}(0,\sigma^2 I)}\Big[\lambda(\sigma)\,\big\|D_\phi(y+n;\sigma\mid s,a) - y\big\|_2^2\Big] + \frac{\mathrm{KL}\big(q(\phi)\,\|\,p(\phi)\big)}{N},\qquad \lambda(\sigma) = \frac{1}{c_{\mathrm{out}}(\sigma)^2}.$$
 #
 # The denoiser gives the score (Eq. 5), $\nabla_x \log p(x;\sigma) = (D_\phi(x;\sigma) - x)/\sigma^2$, which
 # the sampler integrates from σ_max down to 0 to draw s' = s + Δs.
@@ -68,10 +70,11 @@ import pandas as pd
 import matplotlib.pyplot as plt
 
 from docirl import plots
+from docirl.experiments import noise_range
 from docirl.experiments import (PAPER_TABLE1, TABLE1_MODELS, SamplerConfig, accuracy_vs_nfe, bayes_tuning, cached_model,
                                 ddm_config_for, fit_histories, fit_job, fit_time_table, fit_models, heldout_metrics, load_dataset,
-                                mean_pm_std, paper_table1_frame, parameter_counts, per_seed_frame, reporting, setup,
-                                source_label, table1_frame, table1_metrics, train_heldout_split)
+                                mean_pm_std, paper_table1_frame, parameter_counts, per_seed_frame, reporting,
+                                setup, source_label, table1_frame, table1_metrics, train_heldout_split)
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir, experiment="dynamics")
 KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}  # Fig. 2 and the NFE sweep
@@ -159,6 +162,34 @@ print("this budget's DDM:", {k: getattr(ddm_config_for(budget), k) for k in chos
 bayes_tuning.tuning_table(tuning)
 
 # %% [markdown]
+# ## The noise range: where training puts its noise levels, where the sampler starts
+# EDM trains the denoiser on ln σ ~ N(P_mean, P_std²) (Eq. 4) and samples from σ_max down to σ_min
+# (EDM's schedule). EDM's image settings, P_mean = −1.2 and σ_max = 80, were made for 18+-step
+# samplers; docirl's rollout sampler takes 3 Euler steps, which query the network at σ_max, at an
+# intermediate σ of order 1 and at σ_min, so how well training covers those levels decides what a
+# sample is worth. `docirl.experiments.noise_range` fitted the plain DDM under several training
+# distributions on a *tuning* seed (no table uses it) and sampled each fit from several σ_max with the
+# rollout sampler. The committed measurements (`reports/bench/noise_range*.json`, one per dataset,
+# each with its command, machine and the share of training noise levels at or above each σ_max in the
+# `.md` beside it) are below: one-sample held-out RMSD, mean ± std over evaluation draws. The rule
+# (`noise_range.common_best`): among the settings measured on every dataset, the lowest mean
+# one-sample RMSD relative to each dataset's best; `DDMConfig` takes its result. The printed lines
+# compare it with this budget's DDM and with docirl's setting before the measurement (P_mean −1.2,
+# σ_max 20). The *variance* sampler of the uncertainty terms keeps its own ceiling,
+# `DDMConfig.variance_sigma_max` = 20: from 80, 18 Heun steps overstate a small spread by 12%.
+
+# %%
+noise = noise_range.committed_results(os.path.join(reporting.REPO_ROOT, "reports", "bench"))
+noise_setting = (ddm_config_for(budget).P_mean, ddm_config_for(budget).sigma_max)  # this budget's DDM
+noise_best = noise_range.common_best(noise)
+print(f"rule's choice: P_mean {noise_best[0]:g}, sigma_max {noise_best[1]:g} (RMSD relative to each dataset's best: "
+      + ", ".join(f"{ds} {v:.3f}" for ds, v in noise_best[2].items()) + f"); this budget's DDM: P_mean "
+      f"{noise_setting[0]:g}, sigma_max {noise_setting[1]:g}")
+for ds_noise, result in noise.items():
+    print(f"{ds_noise}: {noise_range.compare_with(result, *noise_setting)}")
+pd.concat({ds_noise: noise_range.rmsd_grid(result) for ds_noise, result in noise.items()}, names=["dataset"])
+
+# %% [markdown]
 # ## Fig. 2: parameter counts
 # One DDM against the *whole* ensemble (all 7 members, which is what is stored and evaluated). The
 # DDM's layers are Bayesian: each weight has a posterior mean μ and a scale ρ, so the stored DDM
@@ -243,4 +274,6 @@ accuracy = pd.DataFrame([{"dataset": ds, "kind": kind,
                          for ds in datasets for kind in KINDS]).set_index(["dataset", "kind"])
 paper_rmsd = {task: {"ddm": rows["Diffusion"][0], "ensemble": rows["Ensemble"][0]} for task, rows in PAPER_TABLE1.items()}
 Markdown("\n\n".join([conclusions.dynamics_accuracy(accuracy, paper_rmsd, budget, ", ".join(sorted(set(sources.values())))),
-                       conclusions.model_size(counts), conclusions.convergence(histories, datasets)]))
+                       conclusions.model_size(counts), conclusions.convergence(histories, datasets),
+                       *(f"Noise range (plain DDM, tuning seed {r['settings']['seed']}, {ds_noise}): "
+                         f"{noise_range.compare_with(r, *noise_setting)}." for ds_noise, r in noise.items())]))
