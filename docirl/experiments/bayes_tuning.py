@@ -25,7 +25,6 @@ Single-threaded (``--threads 1``) by default. ``ddm_config_for`` records which d
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import os
 import time
@@ -141,26 +140,10 @@ def _load(path: str) -> dict:
     return load_result(path)
 
 
-def read_measurement(path: str, module: str, keys: Iterable[str]) -> dict:
-    """A JSON result file written by ``docirl.experiments.<module>``, checked to be a dict with
-    ``keys``; a clear error naming the file when it is missing, not JSON or of another kind."""
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"{path}: no {module} result; run python -m docirl.experiments.{module} "
-                                "(see its docstring)")
-    with open(path) as f:
-        try:
-            result = json.load(f)
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{path}: not a {module} result file ({e}); delete it to start over") from e
-    keys = tuple(keys)
-    if not isinstance(result, dict) or not set(keys) <= set(result):
-        raise ValueError(f"{path}: not a {module} result file (expected the keys {', '.join(keys)}; got "
-                         f"{sorted(result) if isinstance(result, dict) else type(result).__name__})")
-    return result
-
-
 def load_result(path: str) -> dict:
     """A tuning result file written by ``run_tuning``; a clear error when it is missing or broken."""
+    from docirl.experiments.measurement_file import read_measurement
+
     return read_measurement(path, "bayes_tuning", ("settings", "cases", "data_source"))
 
 
@@ -186,8 +169,8 @@ def run_tuning(out_prefix: str, dataset: str = "hopper-medium-v2", budget: str =
     from docirl.data.registry import parse_dataset_name, train_heldout_split
     from docirl.data.stats import source_label
     from docirl.dynamics.analysis import probe_inputs
-    from docirl.experiments.reporting import busy_cores, hardware_description
-    from docirl.utils import atomic_write_json
+    from docirl.experiments.measurement_file import measure_missing_cases
+    from docirl.experiments.reporting import hardware_description
 
     if seed in range(5):
         raise ValueError(f"run_tuning: seed {seed} is a reported seed (0-4); tune on another one (e.g. 100)")
@@ -208,16 +191,10 @@ def run_tuning(out_prefix: str, dataset: str = "hopper-medium-v2", budget: str =
     if with_probes:
         task = parse_dataset_name(dataset)[0]
         probes = {k: v for k, v in probe_inputs(data, task, probe_rows, seed=seed).items()}
-    for case in cases:
-        if case.name in result["cases"]:
-            continue
-        busy = busy_cores()
-        entry = measure_case(case, train, heldout, probes, budget, seed, steps, rows, eval_draws, K, M)
-        entry["busy_cores_at_start"] = busy
-        entry["date"] = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-        result["cases"][case.name] = entry
-        atomic_write_json(result, path)
-        print(f"{case.name}: {json.dumps(entry['rules'])}", flush=True)
+    measure_missing_cases(result, path, cases,
+                          lambda case: measure_case(case, train, heldout, probes, budget, seed, steps, rows,
+                                                    eval_draws, K, M),
+                          lambda entry: json.dumps(entry["rules"]))
     write_report(result, f"{out_prefix}.md")
     return result
 
@@ -269,8 +246,8 @@ def chosen_defaults(result: dict) -> dict:
 
 def write_report(result: dict, path: str) -> None:
     """The Markdown report of a tuning result (atomically)."""
+    from docirl.experiments.measurement_file import busy_cores_sentence, write_markdown
     from docirl.experiments.reporting import markdown_table
-    from docirl.utils import atomic_path
 
     s = result["settings"]
     table = tuning_table(result)
@@ -283,9 +260,7 @@ def write_report(result: dict, path: str) -> None:
         f"Held-out RMSD of one sample per input on {s['rows']} rows, mean ± std over {s['eval_draws']} "
         f"evaluation draws; epistemic term (Eq. 7, K={s['K']}, M={s['M']}, variance sampler) as the median "
         f"on {s['probe_rows']} rows per probe of notebook 03, off-data / on-data. Hardware: "
-        f"{result['hardware']}, {s['threads']} torch thread(s); other processes kept "
-        + ", ".join(f"{e['busy_cores_at_start']:.1f}" for e in result["cases"].values())
-        + " cores busy at the start of each fit (fit times are upper bounds).", "",
+        f"{result['hardware']}, {s['threads']} torch thread(s); {busy_cores_sentence(result)}", "",
         markdown_table(table.reset_index().set_index("model")), "",
     ]
     try:
@@ -294,8 +269,7 @@ def write_report(result: dict, path: str) -> None:
                   f"prediction `{rule}`.", ""]
     except ValueError as e:
         lines += [str(e), ""]
-    with atomic_path(path) as tmp, open(tmp, "w") as f:
-        f.write("\n".join(lines))
+    write_markdown(lines, path)
 
 
 def main(argv=None) -> None:

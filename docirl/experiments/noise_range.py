@@ -27,7 +27,6 @@ Markdown report next to it; notebook 02 shows the table::
 from __future__ import annotations
 
 import argparse
-import datetime
 import math
 import os
 import time
@@ -116,7 +115,7 @@ def measure_case(case: NoiseCase, train, heldout, budget: str, seed: int, steps:
 
 def load_result(path: str) -> dict:
     """A result file written by ``run_measurement``; a clear error when it is missing or broken."""
-    from docirl.experiments.bayes_tuning import read_measurement
+    from docirl.experiments.measurement_file import read_measurement
 
     return read_measurement(path, "noise_range", ("settings", "cases", "data_source"))
 
@@ -149,9 +148,9 @@ def run_measurement(out_prefix: str, dataset: str = "hopper-medium-v2", budget: 
     from docirl.data import load_dataset
     from docirl.data.registry import train_heldout_split
     from docirl.data.stats import source_label
-    from docirl.experiments.reporting import busy_cores, hardware_description
+    from docirl.experiments.measurement_file import measure_missing_cases
+    from docirl.experiments.reporting import hardware_description
     from docirl.experiments.tuning import check_tuning_seeds
-    from docirl.utils import atomic_write_json
 
     b = get_budget(budget)
     check_tuning_seeds([seed], b)
@@ -167,16 +166,10 @@ def run_measurement(out_prefix: str, dataset: str = "hopper-medium-v2", budget: 
     result = saved or {"settings": settings, "data_source": source_label(data),
                        "hardware": hardware_description("cpu"), "threads": torch.get_num_threads(), "cases": {}}
     train, heldout = train_heldout_split(data, b, seed)
-    for case in cases:
-        if case.name in result["cases"]:
-            continue
-        busy = busy_cores()
-        entry = measure_case(case, train, heldout, b.name, seed, settings["steps"], sigma_maxes, rows, eval_draws)
-        entry["busy_cores_at_start"] = busy
-        entry["date"] = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-        result["cases"][case.name] = entry
-        atomic_write_json(result, path)
-        print(f"{case.name}: fitted in {entry['fit_seconds']:.0f} s", flush=True)
+    measure_missing_cases(result, path, cases,
+                          lambda case: measure_case(case, train, heldout, b.name, seed, settings["steps"],
+                                                    sigma_maxes, rows, eval_draws),
+                          lambda entry: f"fitted in {entry['fit_seconds']:.0f} s")
     write_report(result, f"{out_prefix}.md")
     return result
 
@@ -285,8 +278,8 @@ def command(result: dict, out_prefix: str) -> str:
 
 def write_report(result: dict, path: str) -> None:
     """The Markdown report of a result (atomically)."""
+    from docirl.experiments.measurement_file import busy_cores_sentence, write_markdown
     from docirl.experiments.reporting import markdown_table
-    from docirl.utils import atomic_path
 
     s = result["settings"]
     lines = [
@@ -296,16 +289,13 @@ def write_report(result: dict, path: str) -> None:
         f"training steps, tuning seed {s['seed']} (split and initialisation; no report uses it). Held-out metrics "
         f"of one sample per input on {s['rows']} rows with the rollout sampler, mean ± sample std over "
         f"{s['eval_draws']} evaluation draws. Hardware: {result['hardware']}, {result['threads']} torch "
-        "thread(s); other processes kept "
-        + ", ".join(f"{e['busy_cores_at_start']:.1f}" for e in result["cases"].values())
-        + " cores busy at the start of each fit (fit times are upper bounds).", "",
+        f"thread(s); {busy_cores_sentence(result)}", "",
         markdown_table(noise_range_table(result).reset_index().set_index("training")), "",
     ]
     if result["cases"]:
         name, s_best = best_setting(result)
         lines += [f"Lowest one-sample RMSD: **{name}**, sigma_max **{s_best:g}**.", ""]
-    with atomic_path(path) as tmp, open(tmp, "w") as f:
-        f.write("\n".join(lines))
+    write_markdown(lines, path)
 
 
 def main(argv=None) -> None:
