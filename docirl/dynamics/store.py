@@ -176,8 +176,9 @@ def fit_cached_dynamics(kind: str, dataset: str, budget: "str | Budget", seed: i
 
 def cached_model(kind: str, dataset: str, data: Transitions, budget: "str | Budget", seed: int,
                  results: str = "results", device: str = "cpu", overrides: dict | None = None,
-                 variant: str | None = None):
+                 variant: str | None = None, replace_stale: bool = False):
     """The ``kind`` model of registry dataset ``dataset`` (its data ``data``) from its ``dynamics_dir``
-    (``variant``: as in ``fit_job``), fit there first when it is not cached yet."""
+    (``variant``: as in ``fit_job``), fit there first when it is not cached yet (or, with
+    ``replace_stale``, when the cached one has another config or data: ``load_or_train_dynamics``)."""
     return load_or_train_dynamics(kind, data, budget, seed, dynamics_dir(results, budget, dataset, variant or kind, seed),
-                                  device, overrides, progress=False)
+                                  device, overrides, progress=False, replace_stale=replace_stale)

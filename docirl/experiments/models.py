@@ -18,17 +18,19 @@ def fit_models(jobs: list[dict], device: str = "cpu", workers: int | None = None
 
 
 def prepare_models(dataset: str, budget: "str | Budget", seed: int, kinds: Iterable[str], results: str,
-                   device: str = "cpu"):
+                   device: str = "cpu", replace_stale: bool = False):
     """(data, held-out split, {kind: model}) for the notebooks: the dataset, the held-out
     trajectories of ``seed``'s split and the budget's cached (or freshly trained) models, from
-    ``results/<budget>/dynamics/<dataset>/<kind>/seed<k>/`` (shared with the IRL runs)."""
+    ``results/<budget>/dynamics/<dataset>/<kind>/seed<k>/`` (shared with the IRL runs);
+    ``replace_stale``: refit a cached model of another config or data instead of raising."""
     from docirl.data import load_dataset
     from docirl.data.registry import train_heldout_split
 
     b = get_budget(budget)
     data = load_dataset(dataset, budget=b.name, seed=0)
     _, heldout = train_heldout_split(data, b, seed)
-    models = {kind: cached_model(kind, dataset, data, b, seed, results, device) for kind in kinds}
+    models = {kind: cached_model(kind, dataset, data, b, seed, results, device, replace_stale=replace_stale)
+              for kind in kinds}
     return data, heldout, models
 
 
@@ -48,11 +50,13 @@ def _seed_member(k: int, seed: int) -> tuple[str, dict]:
 
 
 def seed_ensemble_jobs(dataset: str, budget: "str | Budget", seed: int, results: str, device: str = "cpu",
-                       members: int = SEED_ENSEMBLE_MEMBERS) -> list[dict]:
-    """The fit jobs (``fit_job``) of the seed ensemble's members on ``seed``'s split."""
+                       members: int = SEED_ENSEMBLE_MEMBERS, replace_stale: bool = False) -> list[dict]:
+    """The fit jobs (``fit_job``) of the seed ensemble's members on ``seed``'s split
+    (``replace_stale``: as in ``fit_job``)."""
     from docirl.dynamics.store import fit_job
 
-    return [fit_job("ddm", dataset, budget, seed, results, device, overrides=overrides, variant=name)
+    return [fit_job("ddm", dataset, budget, seed, results, device, overrides=overrides, variant=name,
+                    replace_stale=replace_stale)
             for name, overrides in (_seed_member(k, seed) for k in range(members))]
 
 

@@ -57,8 +57,9 @@ from docirl.experiments import (POLICY_PROBE, calibration_table, common_target_t
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir)
 seed = seeds[0]
-data, heldout, models = prepare_models(dataset, budget, seed, ("ddm", "ensemble"), results, device)
-fit_models(seed_ensemble_jobs(dataset, cfg, seed, results, device), device)  # the variant's members, side by side
+# replace_stale: a model cached under another config (e.g. after a code change) is set aside and refit
+data, heldout, models = prepare_models(dataset, budget, seed, ("ddm", "ensemble"), results, device, replace_stale=True)
+fit_models(seed_ensemble_jobs(dataset, cfg, seed, results, device, replace_stale=True), device)  # members side by side
 models["ddm-seeds"] = seed_ensemble(dataset, data, cfg, seed, results, device)
 task = data.meta["task"]
 meta = reporting.provenance(budget, source_label(data), [seed], device, dataset=dataset)

@@ -41,7 +41,7 @@ from docirl.experiments import prepare_models, probe_inputs, probe_uncertainties
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir)
 seed = seeds[0]
-data, heldout, models = prepare_models(dataset, budget, seed, ("ddm",), results, device)
+data, heldout, models = prepare_models(dataset, budget, seed, ("ddm",), results, device, replace_stale=True)
 task = data.meta["task"]
 ddm = models["ddm"]
 meta = reporting.provenance(budget, source_label(data), [seed], device, dataset=dataset)

@@ -95,3 +95,31 @@ def test_a_ddm_cached_before_the_lr_schedule_option_still_loads(tmp_path):
     with pytest.raises(ValueError, match="different config"):
         load_or_train_dynamics("ddm", data, "smoke", 0, d, overrides={**tiny, "lr_schedule": "cosine"},
                                progress=False)
+
+
+def test_cached_model_refits_a_stale_model_only_when_asked(tmp_path):
+    """After a config change the notebooks' loaders (``replace_stale=True``) set the old model aside and
+    refit; the default raises with the directory in the message."""
+    import warnings
+
+    from docirl.dynamics.store import StaleResultWarning, cached_model, dynamics_dir
+
+    data, root = _data(), str(tmp_path)
+    cached_model("ensemble", "hopper-medium-v2", data, "smoke", 0, root, overrides=TINY)
+    changed = {**TINY, "max_steps": 6}
+    d = dynamics_dir(root, "smoke", "hopper-medium-v2", "ensemble", 0)
+    with pytest.raises(ValueError, match="different config"):
+        cached_model("ensemble", "hopper-medium-v2", data, "smoke", 0, root, overrides=changed)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        m = cached_model("ensemble", "hopper-medium-v2", data, "smoke", 0, root, overrides=changed, replace_stale=True)
+    assert m.config.max_steps == 6 and any(issubclass(w.category, StaleResultWarning) for w in caught)
+    assert any(name.startswith("seed0.stale-") for name in os.listdir(os.path.dirname(d)))  # set aside, not deleted
+
+
+def test_seed_ensemble_jobs_pass_replace_stale_on():
+    from docirl.experiments.models import SEED_ENSEMBLE_MEMBERS, seed_ensemble_jobs
+
+    jobs = seed_ensemble_jobs("hopper-medium-v2", "smoke", 0, "results", replace_stale=True)
+    assert len(jobs) == SEED_ENSEMBLE_MEMBERS and all(j["replace_stale"] for j in jobs)
+    assert not any(j["replace_stale"] for j in seed_ensemble_jobs("hopper-medium-v2", "smoke", 0, "results"))
