@@ -34,6 +34,19 @@ def heldout_metrics(model: Any, heldout: Transitions, rows: Optional[int] = None
     return prediction_metrics(pred, obs, nxt)
 
 
+def heldout_metrics_over_draws(model: Any, heldout: Transitions, rows: Optional[int], draws: int,
+                               keys: Iterable[str] = ("rmsd", "pearson", "pearson_delta")) -> dict[str, float]:
+    """``heldout_metrics`` of one sample per input over evaluation seeds 0 .. draws-1: ``{key}`` the
+    mean and ``{key}_std`` the sample std (ddof=1; 0 for a single draw) of each of ``keys``."""
+    per_draw = [heldout_metrics(model, heldout, rows=rows, seed=d) for d in range(draws)]
+    out = {}
+    for key in keys:
+        v = np.array([m[key] for m in per_draw])
+        out[key] = float(v.mean())
+        out[f"{key}_std"] = float(v.std(ddof=1)) if len(v) > 1 else 0.0
+    return out
+
+
 @torch.no_grad()
 def accuracy_vs_nfe(ddm: Any, heldout: Transitions, samplers: Iterable[Any], rows: int = 5000,
                     seed: int = 0) -> list[dict]:

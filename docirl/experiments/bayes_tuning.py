@@ -84,20 +84,14 @@ def posterior_sigma_summary(ddm) -> dict[str, float]:
 def score_prediction(ddm, heldout, rule: str, rows: int, eval_draws: int) -> dict[str, float]:
     """One-sample held-out RMSD / Pearson of ``ddm`` under prediction ``rule``: mean and sample std
     (ddof=1) over ``eval_draws`` evaluation seeds (0 .. eval_draws-1)."""
-    from docirl.dynamics.analysis import heldout_metrics
+    from docirl.dynamics.analysis import heldout_metrics_over_draws
 
     saved = ddm.config
     try:
         ddm.config = replace(saved, prediction_weights=rule)
-        draws = [heldout_metrics(ddm, heldout, rows=rows, seed=s) for s in range(eval_draws)]
+        return heldout_metrics_over_draws(ddm, heldout, rows, eval_draws)
     finally:
         ddm.config = saved
-    out = {}
-    for key in ("rmsd", "pearson", "pearson_delta"):
-        v = np.array([d[key] for d in draws])
-        out[key] = float(v.mean())
-        out[f"{key}_std"] = float(v.std(ddof=1)) if len(v) > 1 else 0.0
-    return out
 
 
 def score_epistemic(ddm, probes: dict, K: int, M: int, seed: int = 0) -> dict[str, float]:

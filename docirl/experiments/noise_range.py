@@ -76,20 +76,15 @@ def sweep_sigma_max(ddm, heldout, sigma_maxes: Iterable[float], rows: int, eval_
     evaluation seeds 0 .. eval_draws-1. The model's own sampler is restored afterwards."""
     from dataclasses import replace
 
-    from docirl.dynamics.analysis import heldout_metrics
+    from docirl.dynamics.analysis import heldout_metrics_over_draws
 
     default = ddm.sampler_cfg
     out = {}
     try:
         for s in sigma_maxes:
             ddm.sampler_cfg = replace(default, sigma_max=float(s))
-            draws = [heldout_metrics(ddm, heldout, rows=rows, seed=d) for d in range(eval_draws)]
-            entry = {}
-            for key in ("rmsd", "pearson_delta"):
-                v = np.array([d[key] for d in draws])
-                entry[key] = float(v.mean())
-                entry[f"{key}_std"] = float(v.std(ddof=1)) if len(v) > 1 else 0.0
-            out[str(float(s))] = entry
+            out[str(float(s))] = heldout_metrics_over_draws(ddm, heldout, rows, eval_draws,
+                                                            keys=("rmsd", "pearson_delta"))
     finally:
         ddm.sampler_cfg = default
     return out
@@ -191,24 +186,26 @@ def noise_range_table(result: dict):
     return pd.DataFrame(rows).set_index(["training", "sigma_max"])
 
 
+def _by_setting(result: dict) -> dict[tuple[float, float], tuple[str, dict]]:
+    """(P_mean, sigma_max) -> (case name, its metrics) of every measured setting of ``result``."""
+    return {(e["P_mean"], float(s)): (name, m) for name, e in result["cases"].items() for s, m in e["sigma_max"].items()}
+
+
 def best_setting(result: dict) -> tuple[str, float]:
     """(case, sigma_max) with the lowest mean one-sample RMSD."""
-    best = min(((name, float(s), m["rmsd"]) for name, e in result["cases"].items() for s, m in e["sigma_max"].items()),
-               key=lambda t: t[2], default=None)
-    if best is None:
+    settings = _by_setting(result)
+    if not settings:
         raise ValueError("best_setting: the result has no measured case")
-    return best[0], best[1]
+    (_, sigma_max), (name, _) = min(settings.items(), key=lambda kv: kv[1][1]["rmsd"])
+    return name, sigma_max
 
 
 def common_best(results: dict[str, dict]) -> tuple[float, float, dict[str, float]]:
     """(P_mean, sigma_max, {dataset: relative RMSD}) of the setting measured on every dataset of
     ``results`` (dataset -> result) whose one-sample RMSD, divided by the dataset's lowest among those
-    common settings, has the
-    smallest mean over the datasets: the rule ``DDMConfig.P_mean`` and ``sigma_max`` were chosen by."""
-    tables = {}
-    for ds, result in results.items():
-        tables[ds] = {(e["P_mean"], float(s)): m["rmsd"] for e in result["cases"].values()
-                      for s, m in e["sigma_max"].items()}
+    common settings, has the smallest mean over the datasets: the rule ``DDMConfig.P_mean`` and
+    ``sigma_max`` were chosen by."""
+    tables = {ds: {k: m["rmsd"] for k, (_, m) in _by_setting(result).items()} for ds, result in results.items()}
     if not tables:
         raise ValueError("common_best: no result")
     common = set.intersection(*(set(t) for t in tables.values()))
@@ -224,20 +221,15 @@ PREVIOUS_SETTING: tuple[float, float] = (-1.2, 20.0)
 """(P_mean, sigma_max) of docirl's DDM before this measurement: EDM's P_mean with sigma_max 20."""
 
 
-def _rmsd_at(result: dict, p_mean: float, sigma_max: float) -> Optional[dict]:
-    for e in result["cases"].values():
-        if e["P_mean"] == p_mean and str(float(sigma_max)) in e["sigma_max"]:
-            return e["sigma_max"][str(float(sigma_max))]
-    return None
-
-
 def compare_with(result: dict, p_mean: float, sigma_max: float,
                  reference: tuple[float, float] = PREVIOUS_SETTING) -> str:
     """One sentence: one-sample RMSD of the setting (p_mean, sigma_max), of ``result``'s own best and
     of ``reference``, with the setting's ratio to the reference."""
+    settings = _by_setting(result)
     name, s_best = best_setting(result)
     best = result["cases"][name]["sigma_max"][str(s_best)]
-    ours, ref = _rmsd_at(result, p_mean, sigma_max), _rmsd_at(result, *reference)
+    ours = settings.get((p_mean, float(sigma_max)), (None, None))[1]
+    ref = settings.get((reference[0], float(reference[1])), (None, None))[1]
     parts = []
     if ours is None:
         parts.append(f"P_mean {p_mean:g} with sigma_max {sigma_max:g} was not measured")
