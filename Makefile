@@ -23,6 +23,10 @@ empty :=
 space := $(empty) $(empty)
 # one rules file per (budget, datasets, device) selection, so changing DATASETS regenerates the rules
 RULES := .build/paper-$(BUDGET)-$(DEVICE)$(if $(strip $(DATASETS)),-$(subst $(space),+,$(strip $(DATASETS)))).mk
+# the unit tests spread over the machine's cores (pytest-xdist); a test file stays on one worker, so module
+# fixtures are built once; PYTEST_WORKERS=0 runs them in this process
+PYTEST_WORKERS ?= auto
+UNIT_FLAGS := -n $(PYTEST_WORKERS) --dist loadfile
 NBVAL_FLAGS := --nbval-lax --nbval-current-env --nbval-sanitize-with notebooks/nbval_sanitize.cfg --nbval-cell-timeout 900
 
 .PHONY: paper test unit nbval lab behaviour-policies bench clean help
@@ -58,11 +62,11 @@ paper: $(VENV_STAMP)
 paper-outputs: $(PAPER_OUTPUTS)
 
 test: $(VENV_STAMP)
-	$(PY) -m pytest tests
+	$(PY) -m pytest $(UNIT_FLAGS) tests
 	$(PY) -m pytest $(NBVAL_FLAGS) notebooks
 
 unit: $(VENV_STAMP)
-	$(PY) -m pytest tests
+	$(PY) -m pytest $(UNIT_FLAGS) tests
 
 nbval: $(VENV_STAMP)
 	$(PY) -m pytest $(NBVAL_FLAGS) notebooks
