@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import asdict
+from dataclasses import asdict, is_dataclass
 from typing import Any, Callable, Optional
 
 import torch
@@ -79,6 +79,24 @@ def _config_key(config: dict) -> Any:
         if config.get(name) == old:
             del config[name]
     return json_normalised(config)
+
+
+def model_config_key(kind: str, budget: "str | Budget", seed: int, overrides: dict | None = None) -> Any:
+    """The comparable config (``_config_key``) of the ``kind`` model that ``load_or_train_dynamics``
+    builds for ``budget``, ``seed`` and ``overrides``: what a cached result that used this model
+    records, so that a change of the model's defaults makes that result stale too."""
+    _, config_for = dynamics_factory(kind)
+    return _config_key(asdict(config_for(get_budget(budget), **{"seed": int(seed), **(overrides or {})})))
+
+
+def given_model_key(model: Any) -> dict:
+    """What a result records of a dynamics model it was handed: the class and the comparable config
+    (``_config_key``) of the model, or of each member of a seed ensemble (``members``)."""
+    members = getattr(model, "members", None)
+    if isinstance(members, (list, tuple)):
+        return {"given": type(model).__name__, "members": [given_model_key(m) for m in members]}
+    config = getattr(model, "config", None)
+    return {"given": type(model).__name__, "config": _config_key(asdict(config)) if is_dataclass(config) else None}
 
 
 class StaleResultWarning(UserWarning):

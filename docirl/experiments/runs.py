@@ -43,7 +43,8 @@ from docirl.data.transitions import Transitions
 from docirl.evaluate import evaluate_in_env, reward_correlation
 from docirl.irl.diagnostics import policy_diagnostics
 from docirl.irl.batched import SeedBatchedIRL
-from docirl.dynamics.store import dynamics_dir, fit_cached_dynamics, fit_job, load_or_train_dynamics, set_aside
+from docirl.dynamics.store import (dynamics_dir, fit_cached_dynamics, fit_job, given_model_key, load_or_train_dynamics,
+                                   model_config_key, set_aside)
 from docirl.irl.methods import MethodConfig, build_learner, canonical_method, method_config
 from docirl.experiments.parallel import default_workers, resolve_backend, run_jobs
 from docirl.utils import (atomic_path, atomic_torch_save, atomic_write_json, directory_lock, json_normalised,
@@ -165,8 +166,11 @@ def _open_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str, dyn
                  "fingerprint": data.fingerprint()},
         "expert": {"description": expert.meta.get("description", ""), "n": len(expert),
                    "fingerprint": expert.fingerprint()},
-        "dynamics": (f"given: {type(dynamics).__name__}" if dynamics is not None
-                     else {"kind": mc.spec.model_kind, "overrides": mc.dynamics_overrides}),
+        # the model's resolved config, not only its kind and overrides: a change of the model's
+        # defaults (e.g. DDMConfig's noise range) makes the run stale, as it makes the model stale
+        "dynamics": (given_model_key(dynamics) if dynamics is not None
+                     else {"kind": mc.spec.model_kind, "overrides": mc.dynamics_overrides,
+                           "config": model_config_key(mc.spec.model_kind, b, seed, mc.dynamics_overrides)}),
     })
     run = _Run(name, dataset, b, seed, mc, task, expert, directory, config, every)
     cfg_path, sum_path = run.path(CONFIG), run.path(SUMMARY)

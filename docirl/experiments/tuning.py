@@ -176,15 +176,16 @@ def run_penalty_tuning(method: str, dataset: str, budget: "str | Budget", seeds:
     os.makedirs(os.path.dirname(path), exist_ok=True)
     for seed in seeds:
         job = dynamics_job(method, dataset, b.name, seed, out_dir=out_dir, device=device)
+        # a model or run of another config (a changed default) is set aside and redone, never reused
         model = load_or_train_dynamics(job["kind"], blind(data), b, seed, job["directory"], device,
-                                       job["overrides"], progress=progress)
+                                       job["overrides"], progress=progress, replace_stale=True)
         for v in variants:
             overrides = {"penalty": penalty_variant(v, base.penalty)}
             if iterations is not None:
                 overrides["iterations"] = int(iterations)
             root = os.path.join(out_dir, b.name, "tuning", v)
             summary = run_experiment(method, dataset, b.name, seed, root, dynamics=model, device=device,
-                                     progress=progress, data=data, overrides=overrides)
+                                     progress=progress, data=data, overrides=overrides, replace_stale=True)
             metrics = pd.read_csv(os.path.join(run_dir(root, b.name, dataset, method, seed), METRICS))
             rows.append(summarise_run(v, seed, metrics, summary))
             table = pd.DataFrame(rows)  # rewritten after every run: an interrupted tuning keeps its rows

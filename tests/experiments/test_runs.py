@@ -16,7 +16,7 @@ from irl_helpers import DriftModel, tiny_ddm  # noqa: E402
 
 from docirl.data.transitions import Transitions  # noqa: E402
 from docirl.irl.clare import CLARE  # noqa: E402
-from docirl.dynamics.store import load_or_train_dynamics  # noqa: E402
+from docirl.dynamics.store import _config_key, given_model_key, load_or_train_dynamics, model_config_key  # noqa: E402
 from docirl.irl.methods import METHODS, build_learner, method_config  # noqa: E402
 from docirl.irl.mlirl import MLIRL  # noqa: E402
 from docirl.experiments.runs import blind, run_dir, run_experiment, run_experiments  # noqa: E402
@@ -106,6 +106,37 @@ def test_layout_skip_when_complete_and_changed_config_refused(tmp_path, data, ex
         assert json.load(f) == s1
 
 
+def test_a_run_records_its_models_config_and_goes_stale_when_the_model_changes(tmp_path, data, expert):
+    """A cached run is reused only with the dynamics model it was made with: the config.json
+    records the model's resolved config (not only its kind and overrides), so a changed model
+    default or a model of another config makes the run stale (raised, or set aside)."""
+    from dataclasses import replace as dc_replace
+
+    from docirl.dynamics.ddm import DDMConfig
+
+    class ConfiguredDrift(DriftModel):
+        def __init__(self, config):
+            super().__init__()
+            self.config = config
+
+    first, other = DDMConfig(), dc_replace(DDMConfig(), sigma_max=DDMConfig().sigma_max / 4)
+    s1 = run_experiment("mlirl", DATASET, "smoke", 1, str(tmp_path), dynamics=ConfiguredDrift(first), data=data,
+                        expert=expert, **KW)
+    d = run_dir(str(tmp_path), "smoke", DATASET, "mlirl", 1)
+    with open(os.path.join(d, "config.json")) as f:
+        recorded = json.load(f)["dynamics"]
+    assert recorded["given"] == "ConfiguredDrift" and recorded["config"]["sigma_max"] == first.sigma_max
+    assert run_experiment("mlirl", DATASET, "smoke", 1, str(tmp_path), dynamics=ConfiguredDrift(first), data=data,
+                          expert=expert, **KW) == s1  # the same model: the cached run
+    with pytest.raises(ValueError, match="differs in \\['dynamics'\\]"):
+        run_experiment("mlirl", DATASET, "smoke", 1, str(tmp_path), dynamics=ConfiguredDrift(other), data=data,
+                       expert=expert, **KW)
+    # the store's path: the key is the config load_or_train_dynamics builds, so it moves with a default
+    assert model_config_key("ddm", "smoke", 0) != model_config_key("ddm", "smoke", 0, {"sigma_max": 1.0})
+    assert model_config_key("ddm", "smoke", 0)["sigma_max"] == DDMConfig().sigma_max
+    assert model_config_key("ddm", "smoke", 0) != model_config_key("ddm", "smoke", 1)  # the seed initialises it
+
+
 def _with_rewards(t: Transitions, rewards) -> Transitions:
     return Transitions(t.observations, t.actions, t.next_observations, np.asarray(rewards, np.float32),
                        t.terminals, t.timeouts, meta=dict(t.meta))
@@ -161,6 +192,10 @@ def test_dynamics_are_trained_once_and_cached(tmp_path, data):
     for k in ("ensemble_std", "mopo_max_std"):
         torch.testing.assert_close(m1.uncertainty(o, a)[k], m2.uncertainty(o, a)[k])
     assert m2.steps_done == m1.steps_done
+    # a run's key of this model (store path and given path) is the comparable config the store wrote
+    with open(os.path.join(d, "model.json")) as f:
+        saved = _config_key(json.load(f)["config"])
+    assert model_config_key("ensemble", "smoke", 0, tiny) == saved == given_model_key(m2)["config"]
     with pytest.raises(ValueError, match="different config"):
         load_or_train_dynamics("ensemble", data, "smoke", 0, d, overrides={**tiny, "max_steps": 11}, progress=False)
     with pytest.raises(KeyError, match="unknown dynamics kind"):
