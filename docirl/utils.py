@@ -23,14 +23,30 @@ class FileFormatError(ValueError):
     """A file is truncated, corrupt, unsafe to load, or lacks what was expected (the message names it)."""
 
 
+def _read_umask() -> int:
+    """The process's umask (``os.umask`` can only be read by setting it, so it is set back at once)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+"""The umask at import, the mode mask of every file ``atomic_path`` writes."""
+
+
 @contextlib.contextmanager
 def atomic_path(path: str, suffix: str = ".tmp") -> Iterator[str]:
     """A unique temporary file name in ``path``'s directory to write to; when the block succeeds it
     is renamed to ``path`` (``os.replace``), when it fails it is removed. Two writers of the same
-    ``path`` never share a temporary file, and a reader never sees a half-written ``path``."""
+    ``path`` never share a temporary file, and a reader never sees a half-written ``path``. The file
+    gets the mode ``open`` would give it (0o666 less the umask), not ``mkstemp``'s private 0o600, so
+    a results directory shared on a cluster stays readable by the group as its umask says."""
     directory = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=suffix, dir=directory)
-    os.close(fd)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)
+    finally:
+        os.close(fd)
     try:
         yield tmp
         os.replace(tmp, path)

@@ -124,3 +124,14 @@ def test_json_normalised_is_what_json_reads_back():
 
     assert json_normalised({"b": (1, 2), "a": {"x": 1.5}}) == {"a": {"x": 1.5}, "b": [1, 2]}
     assert json_normalised({"p": object}) == {"p": str(object)}
+
+
+@pytest.mark.parametrize("umask, expected", [(0o022, 0o644), (0o002, 0o664), (0o077, 0o600)])
+def test_atomic_writes_get_the_mode_the_umask_gives_not_mkstemps_private_one(tmp_path, monkeypatch, umask, expected):
+    import stat
+    from docirl import utils
+
+    monkeypatch.setattr(utils, "_UMASK", umask)
+    path = str(tmp_path / "shared.json")
+    atomic_write_json({"a": 1}, path)
+    assert stat.S_IMODE(os.stat(path).st_mode) == expected
