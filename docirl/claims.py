@@ -300,38 +300,67 @@ def _diff_of_diffs(paper_diff: float, our_diff: Optional[float], digits: int) ->
     return f"DDM − ensemble: paper {paper_diff:+.{digits}f}, ours {our_diff:+.{digits}f}"
 
 
-_COUNTS_ROW = re.compile(r"^(\S+-v2)\s+(\d+)\s+(\d+)\s*$")
+_COUNTS_ROW = re.compile(r"^(\S+-v2)((?:\s+\d+)+)\s*$")
+_COUNT_COLUMNS = {"ddm": ("Diffusion (DDM)", "ddm"), "ensemble": ("Ensemble", "ensemble")}
+"""Our column -> its header in the counts table notebook 02 prints: the old labelled form, or
+``parameter_counts``' column names (``ddm``, ``ddm_means``, ``ensemble``)."""
+
+
+def _count_columns(header: str) -> Optional[tuple[int, int]]:
+    """Positions of the DDM's and the ensemble's column in a printed counts header, or None."""
+    for labelled in (True, False):
+        names = [_COUNT_COLUMNS[k][0 if labelled else 1] for k in ("ddm", "ensemble")]
+        if labelled:
+            if all(n in header for n in names):
+                return (0, 1) if header.index(names[0]) < header.index(names[1]) else (1, 0)
+        else:
+            tokens = header.split()
+            if all(n in tokens for n in names):
+                return tokens.index(names[0]), tokens.index(names[1])
+    return None
 
 
 def parameter_counts(root: str) -> tuple[Optional[dict], str]:
     """dataset -> (DDM, ensemble) parameter counts and where they were read: ``tables/fig2-parameters.csv``
-    when rendered, else the table notebook 02 prints beside the figure (its executed copy)."""
+    when rendered, else the table notebook 02 prints beside the figure (its executed copy; the DDM's
+    count is all it stores, μ and ρ of every Bayesian weight)."""
     out = read_output(root, "fig2-parameters")
     if out.exists:
         ddm = next(c for c in out.table.columns if "DDM" in c or "Diffusion" in c)
         ens = next(c for c in out.table.columns if "Ensemble" in c)
         return {ds: (int(float(out.table.loc[ds, ddm])), int(float(out.table.loc[ds, ens]))) for ds in out.table.index}, \
             "tables/fig2-parameters.md"
-    notebook = os.path.join(root, "notebooks", "02_dynamics_models.ipynb")
-    if not os.path.exists(notebook):
+    notebook = _notebook02(root)
+    if notebook is None:
         return None, ""
     with open(notebook) as f:
         nb = json.load(f)
     for cell in nb.get("cells", []):
         for o in cell.get("outputs", []):
-            text = "".join(o.get("text", ""))
-            if "Diffusion (DDM)" in text and "Ensemble" in text:
-                header = text.splitlines()[0]
-                ddm_first = header.index("Diffusion") < header.index("Ensemble")
-                counts = {}
-                for line in text.splitlines():
-                    m = _COUNTS_ROW.match(line.strip())
-                    if m:
-                        a, b = int(m.group(2)), int(m.group(3))
-                        counts[m.group(1)] = (a, b) if ddm_first else (b, a)
-                if counts:
-                    return counts, "notebooks/02_dynamics_models.ipynb"
+            lines = "".join(o.get("text", "")).splitlines()
+            columns = _count_columns(lines[0]) if lines else None
+            if columns is None:
+                continue
+            counts = {}
+            for line in lines[1:]:
+                m = _COUNTS_ROW.match(line.strip())
+                if m:
+                    values = [int(v) for v in m.group(2).split()]
+                    if max(columns) < len(values):
+                        counts[m.group(1)] = (values[columns[0]], values[columns[1]])
+            if counts:
+                return counts, f"notebooks/{os.path.basename(notebook)}"
     return None, ""
+
+
+def _notebook02(root: str) -> Optional[str]:
+    """The executed notebook 02 under ``root`` that drew Fig. 2: the one ``fig2-parameters.meta.json``
+    names (a dataset selection renders as ``02_dynamics_models-<datasets>.ipynb``,
+    ``docirl.pipeline.output_path``), else the budget's default render, else None."""
+    named = _figure_meta(root, "fig2-parameters").get("notebook")
+    candidates = [os.path.join(root, "notebooks", os.path.basename(named))] if named else []
+    candidates.append(os.path.join(root, "notebooks", "02_dynamics_models.ipynb"))
+    return next((c for c in candidates if os.path.exists(c)), None)
 
 
 def figure_claims(root: str, budget: str) -> list[Claim]:

@@ -62,6 +62,7 @@ def learning_curve(steps: Sequence[float], mean: Sequence[float], std: Sequence[
     for i, (name, (x, y)) in enumerate((marks or {}).items()):
         ax.scatter([x], [y], color=f"C{i + 1}", zorder=3, label=f"{name}: {y:.0f} @ {x:,.0f}")
     ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
+    ax.xaxis.set_major_formatter(_si_formatter())  # 100k, 1.00M: no run-together six-digit ticks
     if marks:
         ax.legend(fontsize=8)
     fig.tight_layout()

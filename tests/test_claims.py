@@ -131,6 +131,24 @@ def test_fig2_reads_the_counts_from_the_executed_notebook(tmp_path):
     assert claims.figure_claims(str(tmp_path), "smoke")[0].verdict == NOT_REPRODUCED
 
 
+
+def test_fig2_reads_todays_counts_table_from_the_notebook_the_figure_names(tmp_path):
+    # notebook 02 prints parameter_counts' columns (ddm, ddm_means, ensemble); a dataset selection's render
+    # has the selection in its name, and the figure's meta.json says which notebook drew it
+    text = ("                       ddm  ddm_means  ensemble\ndataset                                        \n"
+            "walker2d-medium-v2  724102     363331    925672\nant-medium-v2       741406     371983    970632\n")
+    nb = {"cells": [{"cell_type": "code", "outputs": [{"output_type": "stream", "name": "stdout", "text": text}]}]}
+    name = "02_dynamics_models-walker2d-medium-v2+ant-medium-v2.ipynb"
+    os.makedirs(tmp_path / "notebooks")
+    os.makedirs(tmp_path / "figures")
+    (tmp_path / "notebooks" / name).write_text(json.dumps(nb))
+    assert claims.parameter_counts(str(tmp_path)) == (None, "")  # no figure meta names it, no default render
+    (tmp_path / "figures" / "fig2-parameters.meta.json").write_text(json.dumps({"notebook": f"reports/smoke/notebooks/{name}"}))
+    counts, where = claims.parameter_counts(str(tmp_path))
+    assert counts == {"walker2d-medium-v2": (724102, 925672), "ant-medium-v2": (741406, 970632)}
+    assert where == f"notebooks/{name}"
+
+
 @pytest.mark.parametrize("ve_closed, verdict", [(0.999996, REPRODUCED), (2499.9999, NOT_REPRODUCED)])
 def test_theorem2_unit_interval_flips_with_the_closed_form(tmp_path, ve_closed, verdict):
     df = pd.DataFrame({"closed form": [ve_closed, 10.05, 9.55], "quadrature": [ve_closed, 10.05, 9.55],

@@ -59,9 +59,13 @@ def irl_jobs(methods: Iterable[str], datasets: Iterable[str], seeds: Iterable[in
 def fit_histories(results: str, budget: str, datasets: Iterable[str], kinds: Iterable[str], seeds: Iterable[int],
                   key: str = "heldout_pearson_delta") -> dict:
     """``{(dataset, kind): (steps [T], values [S, T], seeds)}`` of ``key`` in each cached model's
-    ``fit_history.json`` (``docirl.dynamics.store``), on the steps every seed has; a model
-    without the file, or whose history lacks ``key``, is left out (and a (dataset, kind) with no
-    seed at all)."""
+    ``fit_history.json`` (``docirl.dynamics.store``); a model without the file, or whose history
+    lacks ``key``, is left out (and a (dataset, kind) with no seed at all).
+
+    Seeds that logged at the same steps share them as they are. Where they differ (the ensemble
+    logs once per epoch, and an epoch's length in steps depends on each seed's train split), every
+    seed is linearly interpolated onto the first seed's steps inside the range all seeds cover, so
+    the mean over seeds is a curve, not the few steps that happen to coincide."""
     out = {}
     for ds in datasets:
         for kind in kinds:
@@ -74,13 +78,23 @@ def fit_histories(results: str, budget: str, datasets: Iterable[str], kinds: Ite
                 if key in hist:
                     if len(hist[key]) != len(hist["step"]):
                         raise ValueError(f"{path}: '{key}' has {len(hist[key])} entries, 'step' {len(hist['step'])}")
-                    per_seed[seed] = dict(zip(hist["step"], hist[key]))
+                    order = np.argsort(np.asarray(hist["step"], float), kind="stable")
+                    per_seed[seed] = (np.asarray(hist["step"], float)[order], np.asarray(hist[key], float)[order])
             if per_seed:
-                steps = sorted(set.intersection(*(set(v) for v in per_seed.values())))
-                out[ds, kind] = (np.asarray(steps, float),
-                                 np.asarray([[v[t] for t in steps] for v in per_seed.values()], float),
-                                 list(per_seed))
+                out[ds, kind] = (*_common_steps(list(per_seed.values())), list(per_seed))
     return out
+
+
+def _common_steps(curves: list) -> tuple:
+    """``(steps [T], values [S, T])`` of curves ``[(steps [T_s], values [T_s]), ...]`` on common steps:
+    the shared steps when all curves have the same ones, else the first curve's steps within the
+    range every curve covers, each curve interpolated there (``np.interp``)."""
+    first = curves[0][0]
+    if all(len(st) == len(first) and np.array_equal(st, first) for st, _ in curves):
+        return first, np.stack([v for _, v in curves])
+    lo, hi = max(st[0] for st, _ in curves), min(st[-1] for st, _ in curves)
+    grid = first[(first >= lo) & (first <= hi)]
+    return grid, np.stack([np.interp(grid, st, v) for st, v in curves])
 
 
 def parameter_counts(models: dict, datasets: Iterable[str], seed: int):

@@ -61,6 +61,20 @@ def test_fit_histories_align_seeds_on_common_steps_and_name_bad_files(tmp_path):
         report_inputs.fit_histories(results, "smoke", ["hopper-medium-v2"], ["ddm"], [2])
 
 
+
+def test_fit_histories_interpolate_seeds_whose_epochs_end_at_different_steps(tmp_path):
+    # the ensemble logs once per epoch: 330 vs 320 steps per epoch on two train splits share only step 990/960's
+    # neighbour 1000, which before drew the ensemble's mean as a single invisible point in Fig. 3
+    results = str(tmp_path)
+    _write_history(results, "ensemble", 0, {"step": [330, 660, 990, 1000], "heldout_pearson_delta": [0.3, 0.6, 0.9, 1.0]})
+    _write_history(results, "ensemble", 1, {"step": [320, 640, 960, 1000], "heldout_pearson_delta": [0.32, 0.64, 0.96, 1.0]})
+    steps, values, seeds = report_inputs.fit_histories(results, "smoke", ["hopper-medium-v2"], ["ensemble"], [0, 1])[
+        "hopper-medium-v2", "ensemble"]
+    assert steps.tolist() == [330.0, 660.0, 990.0, 1000.0] and seeds == [0, 1]
+    assert values[0].tolist() == [0.3, 0.6, 0.9, 1.0]
+    assert values[1] == pytest.approx([0.33, 0.66, 0.99, 1.0])  # seed 1 is value = step / 1000 between its points
+
+
 class _Bayes(torch.nn.Module):
     def __init__(self):
         super().__init__()
