@@ -131,7 +131,6 @@ def test_fig2_reads_the_counts_from_the_executed_notebook(tmp_path):
     assert claims.figure_claims(str(tmp_path), "smoke")[0].verdict == NOT_REPRODUCED
 
 
-
 def test_fig2_reads_todays_counts_table_from_the_notebook_the_figure_names(tmp_path):
     # notebook 02 prints parameter_counts' columns (ddm, ddm_means, ensemble); a dataset selection's render
     # has the selection in its name, and the figure's meta.json says which notebook drew it

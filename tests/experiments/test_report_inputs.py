@@ -61,7 +61,6 @@ def test_fit_histories_align_seeds_on_common_steps_and_name_bad_files(tmp_path):
         report_inputs.fit_histories(results, "smoke", ["hopper-medium-v2"], ["ddm"], [2])
 
 
-
 def test_fit_histories_interpolate_seeds_whose_epochs_end_at_different_steps(tmp_path):
     # the ensemble logs once per epoch: 330 vs 320 steps per epoch on two train splits share only step 990/960's
     # neighbour 1000, which before drew the ensemble's mean as a single invisible point in Fig. 3
