@@ -301,22 +301,15 @@ def _diff_of_diffs(paper_diff: float, our_diff: Optional[float], digits: int) ->
 
 
 _COUNTS_ROW = re.compile(r"^(\S+-v2)((?:\s+\d+)+)\s*$")
-_COUNT_COLUMNS = {"ddm": ("Diffusion (DDM)", "ddm"), "ensemble": ("Ensemble", "ensemble")}
-"""Our column -> its header in the counts table notebook 02 prints: the old labelled form, or
-``parameter_counts``' column names (``ddm``, ``ddm_means``, ``ensemble``)."""
-
-
 def _count_columns(header: str) -> Optional[tuple[int, int]]:
-    """Positions of the DDM's and the ensemble's column in a printed counts header, or None."""
-    for labelled in (True, False):
-        names = [_COUNT_COLUMNS[k][0 if labelled else 1] for k in ("ddm", "ensemble")]
-        if labelled:
-            if all(n in header for n in names):
-                return (0, 1) if header.index(names[0]) < header.index(names[1]) else (1, 0)
-        else:
-            tokens = header.split()
-            if all(n in tokens for n in names):
-                return tokens.index(names[0]), tokens.index(names[1])
+    """Positions of the DDM's and the ensemble's column in a printed counts header, or None: the old
+    labelled form ("Diffusion (DDM)", "Ensemble"), or ``parameter_counts``' column names (``ddm``,
+    ``ddm_means``, ``ensemble``)."""
+    if "Diffusion (DDM)" in header and "Ensemble" in header:
+        return (0, 1) if header.index("Diffusion (DDM)") < header.index("Ensemble") else (1, 0)
+    tokens = header.split()
+    if "ddm" in tokens and "ensemble" in tokens:
+        return tokens.index("ddm"), tokens.index("ensemble")
     return None
 
 

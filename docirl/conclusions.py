@@ -273,6 +273,48 @@ def common_target_ranking(common, noise, probe: str) -> str:
     return "\n".join([head, *lines])
 
 
+BIAS_DOMINATED = 0.5
+"""Bias share of the expected error above which an error is called mostly bias."""
+
+
+def error_decomposition(decomp, ranking, probe: str) -> str:
+    """Why the DDM's U can or cannot rank the DDM's error where a policy goes: how much of that error
+    is bias (samples that agree on a wrong s', which no variance of the samples sees) and what U tracks.
+
+    ``decomp``: ``docirl.dynamics.analysis.error_decomposition_table`` (index model, columns
+    ``bias share, data`` / ``bias share, <probe>``); ``ranking``: ``spread_bias_ranking_table`` (index
+    (model, term), columns ``own spread, <probe>``, ``own bias², <probe>``, ``ddm bias², <probe>``)."""
+    need = [f"own spread, {probe}", f"own bias², {probe}", f"ddm bias², {probe}"]
+    if "ddm" not in decomp.index or DDM_PENALTY not in ranking.index or not set(need) <= set(ranking.columns):
+        raise KeyError(f"error_decomposition: needs the model 'ddm' in the decomposition and the row {DDM_PENALTY} "
+                       f"with columns {need}; got {list(decomp.index)}, {list(ranking.index)}, {list(ranking.columns)}")
+    share, share_data = (float(decomp.loc["ddm", f"bias share, {c}"]) for c in (probe, "data"))
+    spread_rank, bias_rank = (float(ranking.loc[DDM_PENALTY, c]) for c in need[:2])
+    lines = [f"- **Bias or spread** (E‖ŝ - s'‖² = ‖E ŝ - s'‖² + E‖ŝ - E ŝ‖²): on `{probe}` {share:.0%} of the DDM's "
+             f"expected one-sample error is bias, the error of its samples' mean (on the data {share_data:.0%}); "
+             f"the rest is the spread of its samples."
+             + (f" The ensemble's: {float(decomp.loc['ensemble', f'bias share, {probe}']):.0%}."
+                if "ensemble" in decomp.index else "")]
+    lines.append(f"- The DDM's U ranks the spread of its samples on `{probe}` with Spearman {_f(spread_rank, 2)} and "
+                 f"their bias with {_f(bias_rank, 2)}.")
+    heuristics = [t for t in ENSEMBLE_HEURISTICS if ("ensemble", t) in ranking.index]
+    best = max(heuristics, key=lambda t: ranking.loc[("ensemble", t), need[2]]) if heuristics else None
+    h = float(ranking.loc[("ensemble", best), need[2]]) if best else math.nan
+    if best:
+        lines.append(f"- The ensemble's `{best}` ranks the DDM's bias there with Spearman {_f(h, 2)}.")
+    if share >= BIAS_DOMINATED and compare(spread_rank, bias_rank, higher_is_better=True, tie=0.02) > 0:
+        lines.append(f"- **Measured cause**: U is a variance of the DDM's samples and tracks their spread, but where a "
+                     f"policy goes most of the DDM's error is a bias its samples agree on, which a spread cannot rank"
+                     + (f"; a heuristic computed from other networks ranks that bias better ({_f(h, 2)} vs "
+                        f"{_f(bias_rank, 2)})." if best and h > bias_rank else "."))
+    elif share >= BIAS_DOMINATED:
+        lines.append("- Most of the DDM's error there is bias, and U ranks it about as well as the spread of the samples.")
+    else:
+        lines.append("- Most of the DDM's error there is the spread of its samples, which U is built to see: the bias "
+                     "does not explain how well or badly U ranks it.")
+    return "\n".join(lines)
+
+
 # ----------------------------------------------------------------------------------------------
 # Notebook 04: TSR
 # ----------------------------------------------------------------------------------------------

@@ -209,3 +209,36 @@ def test_collapse_diagnostics_reads_the_peak_and_says_whether_u_kept_up():
     seeing = collapse_diagnostics(returns, diag([1.0, 2.0, 6.0], [1.0, 2.0, 8.0]), ["halfcheetah-medium-v2"], ["ours"])
     assert "U kept up with the error" in seeing
     assert collapse_diagnostics({}, {}, ["hopper-medium-v2"], ["ours"]) == "No finished runs with diagnostics."
+
+
+def _decomposition(share, ensemble_share=0.3):
+    return pd.DataFrame({"bias share, data": [0.4, 0.2], "bias share, other_policy": [share, ensemble_share]},
+                        index=pd.Index(["ddm", "ensemble"], name="model"))
+
+
+def _spread_bias(spread_rank, bias_rank, heuristic_on_ddm_bias):
+    rows = [("ddm", "U"), ("ensemble", "mopo_max_std"), ("ensemble", "ensemble_var")]
+    cols = ["own spread, other_policy", "own bias², other_policy", "ddm bias², other_policy"]
+    values = [[spread_rank, bias_rank, bias_rank], [0.5, 0.6, heuristic_on_ddm_bias], [0.4, 0.5, 0.1]]
+    return pd.DataFrame(values, index=pd.MultiIndex.from_tuples(rows, names=["model", "term"]), columns=cols)
+
+
+def test_error_decomposition_names_bias_as_the_cause_only_when_measured():
+    said = cc.error_decomposition(_decomposition(0.9), _spread_bias(0.95, 0.4, 0.66), "other_policy")
+    assert "on `other_policy` 90% of the DDM's expected one-sample error is bias" in said
+    assert "(on the data 40%)" in said and "The ensemble's: 30%." in said
+    assert "ranks the spread of its samples on `other_policy` with Spearman 0.95 and their bias with 0.4" in said
+    assert "`mopo_max_std` ranks the DDM's bias there with Spearman 0.66" in said
+    assert "**Measured cause**" in said and "ranks that bias better (0.66 vs 0.4)" in said
+    # a heuristic no better on the bias: the cause is still stated, without the comparison
+    assert "ranks that bias better" not in cc.error_decomposition(_decomposition(0.9), _spread_bias(0.95, 0.4, 0.3),
+                                                                 "other_policy")
+    # U ranks the bias as well as the spread: bias is not what limits it
+    same = cc.error_decomposition(_decomposition(0.9), _spread_bias(0.6, 0.6, 0.66), "other_policy")
+    assert "**Measured cause**" not in same and "about as well as the spread" in same
+    spread = cc.error_decomposition(_decomposition(0.2), _spread_bias(0.95, 0.4, 0.66), "other_policy")
+    assert "**Measured cause**" not in spread and "the bias does not explain" in spread
+    with pytest.raises(KeyError, match="ddm"):
+        cc.error_decomposition(_decomposition(0.9).drop(index=["ddm"]), _spread_bias(0.9, 0.4, 0.6), "other_policy")
+    with pytest.raises(KeyError, match="columns"):
+        cc.error_decomposition(_decomposition(0.9), _spread_bias(0.9, 0.4, 0.6), "data")

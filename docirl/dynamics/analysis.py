@@ -179,7 +179,10 @@ def probe_uncertainties(model: Any, probes: dict, seed: int = 0, error_samples: 
     per-sample error over n samples (the first one included: a low-noise estimate of E[error | s, a],
     the quantity a penalty can hope to rank), and ``"second_error"`` ``[B]``, the error of an
     independent second sample (how predictable a single sample's error is at all). The extra samples are
-    drawn after the first, so ``"error"`` and every term are the same as with n = 1.
+    drawn after the first, so ``"error"`` and every term are the same as with n = 1. The expected
+    error splits exactly into ``"bias_error"`` ``[B]``, the squared error of the n samples' mean, and
+    ``"sample_spread"`` ``[B]``, the samples' variance about that mean (ddof 0):
+    mean_i ||ŝ_i - s'||² = ||mean_i ŝ_i - s'||² + mean_i ||ŝ_i - mean_i ŝ_i||² (``error_decomposition_table``).
     Where the model has ``aleatoric`` and ``epistemic`` terms, ``U`` is their sum (Eq. 8) and
     ``U_scaled`` the variant of ``SCALED_U``.
     """
@@ -192,6 +195,9 @@ def probe_uncertainties(model: Any, probes: dict, seed: int = 0, error_samples: 
     def sample_error(pred, nxt):  # [n, B, D], [B, D] -> [n, B]
         return (((pred - nxt) / scale) ** 2).mean(-1)
 
+    def sample(obs, act, n, g):  # [n, B, D] raw next states
+        return model.sample(obs, act, n=n, generator=g).cpu().numpy()
+
     out = {}
     for name, (obs, act, nxt) in probes.items():
         g = torch.Generator(device=model.device).manual_seed(seed)
@@ -200,15 +206,19 @@ def probe_uncertainties(model: Any, probes: dict, seed: int = 0, error_samples: 
         terms = model.uncertainty(obs, act, generator=g, **kwargs) if takes_generator \
             else model.uncertainty(obs, act)
         nxt = np.asarray(nxt)
-        first = sample_error(model.sample(obs, act, n=1, generator=g).cpu().numpy(), nxt)  # [1, B]
+        first_pred = sample(obs, act, 1, g)  # [1, B, D]
+        first = sample_error(first_pred, nxt)  # [1, B]
         terms = {k: v.detach().cpu().numpy() for k, v in terms.items()}
         if "aleatoric" in terms and "epistemic" in terms:  # the DDM's U of the Ours penalty (Eq. 8)
             terms["U"] = terms["aleatoric"] + terms["epistemic"]
         out[name] = {"terms": terms, "error": first[0]}
         if error_samples > 1:
-            more = sample_error(model.sample(obs, act, n=error_samples - 1, generator=g).cpu().numpy(), nxt)
-            out[name]["second_error"] = more[0]
-            out[name]["expected_error"] = np.concatenate([first, more]).mean(0)
+            preds = np.concatenate([first_pred, sample(obs, act, error_samples - 1, g)])  # [n, B, D]
+            errors = sample_error(preds, nxt)  # [n, B]
+            out[name]["second_error"] = errors[1]
+            out[name]["expected_error"] = errors.mean(0)
+            out[name]["bias_error"] = sample_error(preds.mean(0, keepdims=True), nxt)[0]
+            out[name]["sample_spread"] = sample_error(preds, preds.mean(0)).mean(0)
     if "U" in out["data"]["terms"]:
         mean = {k: float(np.mean(out["data"]["terms"][k])) for k in ("aleatoric", "epistemic")}
         for per in out.values():
@@ -320,12 +330,72 @@ def error_noise_table(measured: dict[str, dict], probe: str):
     return pd.DataFrame(rows).set_index("model")
 
 
+def _with_decomposition(measured: dict[str, dict], caller: str) -> list[str]:
+    kinds = [k for k, per in measured.items() if "bias_error" in per["data"]]
+    if not kinds:
+        raise KeyError(f"{caller}: no model has 'bias_error'; call probe_uncertainties with error_samples > 1")
+    return kinds
+
+
+def error_decomposition_table(measured: dict[str, dict], probe: str):
+    """Bias or spread: how much of each model's expected one-sample error is the error of its samples'
+    mean (bias) rather than their scatter about it.
+
+    E||ŝ - s'||² = ||E ŝ - s'||² + E||ŝ - E ŝ||² per input (``probe_uncertainties``' ``bias_error``
+    and ``sample_spread``). Index: model; columns ``bias share, <p>`` = sum of bias / sum of expected
+    error over the inputs of probe p (``data``, ``probe``, and all probes ``pooled``), and the median
+    of each part on ``probe``. A model with a bias share near 1 draws samples that agree on a wrong s':
+    a variance of its samples (its aleatoric term) cannot see that error.
+    """
+    import pandas as pd
+
+    rows = []
+    for kind in _with_decomposition(measured, "error_decomposition_table"):
+        per_probe = measured[kind]
+        if probe not in per_probe:
+            raise KeyError(f"error_decomposition_table: probe {probe!r} not among {list(per_probe)}")
+
+        def share(probes):
+            bias = sum(float(np.sum(per_probe[p]["bias_error"])) for p in probes)
+            return bias / max(sum(float(np.sum(per_probe[p]["expected_error"])) for p in probes), 1e-12)
+
+        rows.append({"model": kind, "bias share, data": share(["data"]), f"bias share, {probe}": share([probe]),
+                     "bias share, pooled": share(list(per_probe)),
+                     f"median bias², {probe}": float(np.median(per_probe[probe]["bias_error"])),
+                     f"median spread, {probe}": float(np.median(per_probe[probe]["sample_spread"]))})
+    return pd.DataFrame(rows).set_index("model")
+
+
+def spread_bias_ranking_table(measured: dict[str, dict], probe: str, target: str = "ddm"):
+    """What each uncertainty term sees: Spearman of the term with its own model's sample spread and
+    with its own model's bias² on ``probe``, and with ``target``'s bias² there (the DDM's, the
+    error Ours' penalty has to find). Index (model, term); rows aligned across models as in
+    ``common_target_table``."""
+    import pandas as pd
+
+    kinds = _with_decomposition(measured, "spread_bias_ranking_table")
+    if target not in kinds:
+        raise KeyError(f"spread_bias_ranking_table: target {target!r} has no 'bias_error'; models with one: {kinds}")
+    rows = []
+    for kind in kinds:
+        per = measured[kind][probe] if probe in measured[kind] else None
+        if per is None:
+            raise KeyError(f"spread_bias_ranking_table: probe {probe!r} not among {list(measured[kind])}")
+        for term, values in per["terms"].items():
+            rows.append({"model": kind, "term": term,
+                         f"own spread, {probe}": spearman(values, per["sample_spread"]),
+                         f"own bias², {probe}": spearman(values, per["bias_error"]),
+                         f"{target} bias², {probe}": spearman(values, measured[target][probe]["bias_error"])})
+    return pd.DataFrame(rows).set_index(["model", "term"])
+
+
 def spearman(a: np.ndarray, b: np.ndarray) -> float:
-    """Spearman rank correlation (NaN when ``a`` is constant, e.g. the closed-form bound)."""
+    """Spearman rank correlation (NaN when ``a`` or ``b`` is constant, e.g. the closed-form bound)."""
     from scipy.stats import spearmanr
 
-    a = np.asarray(a)
-    return float("nan") if np.allclose(a, a.flat[0]) else float(spearmanr(a, b).statistic)
+    a, b = np.asarray(a), np.asarray(b)
+    constant = np.allclose(a, a.flat[0]) or np.allclose(b, b.flat[0])
+    return float("nan") if constant else float(spearmanr(a, b).statistic)
 
 
 def tsr_table(measured_by_sampler: dict[str, dict]):

@@ -13,8 +13,8 @@ from docirl.data import load_dataset
 from docirl.data.registry import expert_demonstrations, parse_dataset_name, train_heldout_split
 from docirl.data.stats import behaviour_returns, source_label, state_statistics, summary
 from docirl.dynamics.analysis import (POLICY_PROBE, accuracy_vs_nfe, calibration_table, common_target_table,
-                                      error_noise_table, heldout_metrics, ood_table, probe_inputs, probe_uncertainties,
-                                      tsr_table)
+                                      error_decomposition_table, error_noise_table, heldout_metrics, ood_table,
+                                      probe_inputs, probe_uncertainties, spread_bias_ranking_table, tsr_table)
 from docirl.experiments import bayes_tuning
 from docirl.dynamics.ddm import ddm_config_for
 from docirl.dynamics.sampler import SamplerConfig
@@ -40,7 +40,8 @@ __all__ = [
     "POLICY_PROBE", "PAPER_TABLE2", "PAPER_TABLE1", "TABLE1_MODELS", "bayes_tuning", "ddm_config_for", "paper_table1_frame",
     "per_seed_frame", "table1_frame", "table1_metrics", "PAPER_TABLE3", "TABLE2_METHODS", "TABLE3_ROWS", "SamplerConfig", "Setup", "accuracy_vs_nfe",
     "aggregate_comparison", "behaviour_curve", "behaviour_policy", "behaviour_returns", "cached_model",
-    "calibration_table", "common_target_table", "error_noise_table", "conclusions", "curves_with_final", "expert_demonstrations", "expert_gap_table",
+    "calibration_table", "common_target_table", "error_decomposition_table", "error_noise_table",
+    "spread_bias_ranking_table", "conclusions", "curves_with_final", "expert_demonstrations", "expert_gap_table",
     "fit_histories", "fit_time_table", "irl_jobs", "parameter_counts", "reference_returns", "fit_job", "fit_models", "get_task", "heldout_metrics",
     "learned_vs_true_reward", "learning_curve", "load_dataset", "mean_pm_std", "normalized_score", "ood_table",
     "paper_table2", "parse_dataset_name", "per_seed_values", "prepare_models", "seed_ensemble", "seed_ensemble_jobs", "probe_inputs",

@@ -78,8 +78,9 @@ def fit_histories(results: str, budget: str, datasets: Iterable[str], kinds: Ite
                 if key in hist:
                     if len(hist[key]) != len(hist["step"]):
                         raise ValueError(f"{path}: '{key}' has {len(hist[key])} entries, 'step' {len(hist['step'])}")
-                    order = np.argsort(np.asarray(hist["step"], float), kind="stable")
-                    per_seed[seed] = (np.asarray(hist["step"], float)[order], np.asarray(hist[key], float)[order])
+                    steps = np.asarray(hist["step"], float)
+                    order = np.argsort(steps, kind="stable")
+                    per_seed[seed] = (steps[order], np.asarray(hist[key], float)[order])
             if per_seed:
                 out[ds, kind] = (*_common_steps(list(per_seed.values())), list(per_seed))
     return out

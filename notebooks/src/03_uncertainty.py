@@ -51,9 +51,10 @@ import pandas as pd
 import matplotlib.pyplot as plt
 
 from docirl import plots
-from docirl.experiments import (POLICY_PROBE, calibration_table, common_target_table, error_noise_table, fit_models,
-                                ood_table, prepare_models, probe_inputs, probe_uncertainties, reporting, seed_ensemble,
-                                seed_ensemble_jobs, setup, source_label)
+from docirl.experiments import (POLICY_PROBE, calibration_table, common_target_table, error_decomposition_table,
+                                error_noise_table, fit_models, ood_table, prepare_models, probe_inputs,
+                                probe_uncertainties, reporting, seed_ensemble, seed_ensemble_jobs, setup, source_label,
+                                spread_bias_ranking_table)
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir)
 seed = seeds[0]
@@ -133,6 +134,30 @@ from IPython.display import display
 display(common.round(3), noise.round(3))
 
 # %% [markdown]
+# ## Bias or spread?
+# The DDM's U is a variance of its own samples (Eq. 7 over weight draws, the aleatoric term over
+# sampler noise), so it can see only the part of the error that is the samples' scatter. With n
+# samples ŝ_1..ŝ_n per input, the expected squared error splits exactly:
+#
+# $$\frac{1}{n}\sum_i \lVert \hat s_i - s' \rVert^2 = \underbrace{\lVert \bar s - s' \rVert^2}_{\text{bias}^2}
+#   + \underbrace{\frac{1}{n}\sum_i \lVert \hat s_i - \bar s \rVert^2}_{\text{spread}}, \qquad
+#   \bar s = \frac{1}{n}\sum_i \hat s_i .$$
+#
+# The samples are the rollout sampler's, the ones every error above scores (U itself is computed
+# with the variance sampler, notebook 04). The first table gives each model's bias share (sum of bias² over sum of expected error), the second
+# how each term ranks its own model's spread and bias², and the DDM's bias² (what Ours' penalty has
+# to find), on the states and actions another policy visits.
+
+# %%
+decomposition = error_decomposition_table(measured, POLICY_PROBE)
+reporting.save_table(decomposition.round(4), f"uncertainty-bias-share-{dataset}", out_dir, meta,
+                     caption=f"Bias share of each model's expected error over {ERROR_SAMPLES} samples, {dataset}")
+spread_bias = spread_bias_ranking_table(measured, POLICY_PROBE)
+reporting.save_table(spread_bias.round(3).reset_index().set_index("model"), f"uncertainty-spread-bias-{dataset}",
+                     out_dir, meta, caption=f"Spearman(uncertainty, sample spread / bias²) on {POLICY_PROBE}, {dataset}")
+display(decomposition.round(4), spread_bias.round(3))
+
+# %% [markdown]
 # ## What we see
 # Computed from the tables above (so it stays true when the numbers change): does the DDM's U rank
 # the model's actual error at least as well as the ensemble's heuristics (MOPO's max-σ, the penalty
@@ -145,4 +170,5 @@ from docirl import conclusions
 
 Markdown(f"{dataset}, {budget} budget, seed {seed}:\n\n"
          + conclusions.uncertainty_ranking(calibration, ood, POLICY_PROBE, dataset)
-         + "\n\n" + conclusions.common_target_ranking(common, noise, POLICY_PROBE))
+         + "\n\n" + conclusions.common_target_ranking(common, noise, POLICY_PROBE)
+         + "\n\n" + conclusions.error_decomposition(decomposition, spread_bias, POLICY_PROBE))

@@ -131,3 +131,34 @@ def test_common_target_and_noise_tables():
         common_target_table(measured, "nope")
     with pytest.raises(KeyError, match="error_samples"):
         error_noise_table({"ddm": probe_uncertainties(_NoisyModel(), probes)}, "other_policy")
+
+
+def test_error_decomposition_splits_expected_error_into_bias_and_spread():
+    from docirl.dynamics.analysis import error_decomposition_table, probe_uncertainties, spread_bias_ranking_table
+
+    probes = _probes()
+    measured = {"ddm": probe_uncertainties(_NoisyModel(), probes, seed=2, error_samples=8)}
+    for per in measured["ddm"].values():  # exact: mean_i |s_i - s'|^2 = |mean - s'|^2 + mean_i |s_i - mean|^2
+        np.testing.assert_allclose(per["bias_error"] + per["sample_spread"], per["expected_error"], rtol=1e-5)
+    # a model whose samples agree on a wrong s': all of its error is bias, and its spread is zero
+    biased = {p: {"terms": {"U": np.abs(obs[:, 0])}, "error": np.full(len(obs), 1.0),
+                  "expected_error": np.abs(obs[:, 1]) + 1, "bias_error": np.abs(obs[:, 1]) + 1,
+                  "sample_spread": np.zeros(len(obs))} for p, (obs, _, _) in probes.items()}
+    measured["biased"] = biased
+    table = error_decomposition_table(measured, "other_policy")
+    assert list(table.index) == ["ddm", "biased"]
+    assert table.loc["biased", "bias share, other_policy"] == pytest.approx(1.0)
+    # the noisy model is unbiased: its error is the spread of its samples, bar the mean's own noise (~1/n)
+    assert table.loc["ddm", "bias share, pooled"] < 0.25
+    ranking = spread_bias_ranking_table(measured, "other_policy")
+    assert ranking.loc[("ddm", "aleatoric"), "own spread, other_policy"] > 0.9  # the noise std ranks its spread
+    assert abs(ranking.loc[("ddm", "aleatoric"), "own bias², other_policy"]) < 0.9
+    assert ranking.loc[("biased", "U"), "ddm bias², other_policy"] == pytest.approx(
+        spearman(biased["other_policy"]["terms"]["U"], measured["ddm"]["other_policy"]["bias_error"]))
+    assert math.isnan(ranking.loc[("biased", "U"), "own spread, other_policy"])  # a constant spread ranks nothing
+    with pytest.raises(KeyError, match="probe"):
+        error_decomposition_table(measured, "nope")
+    with pytest.raises(KeyError, match="target"):
+        spread_bias_ranking_table({"biased": biased}, "other_policy")
+    with pytest.raises(KeyError, match="error_samples"):
+        error_decomposition_table({"ddm": probe_uncertainties(_NoisyModel(), probes)}, "other_policy")
