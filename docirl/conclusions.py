@@ -482,6 +482,49 @@ def _at(curve: tuple, iteration: int) -> float:
     return float(np.nanmean(values[:, hits[0]]))
 
 
+COLLAPSE_FRACTION = 0.8
+"""A run "collapses" when it ends below this fraction of its own peak evaluation (median over seeds)."""
+
+
+def kept_fraction(values: np.ndarray) -> float:
+    """Median over seeds of (final evaluation / the seed's own peak evaluation); ``values [S, T]``.
+    Seeds whose peak is not positive are left out (a fraction of a negative peak means nothing);
+    NaN when none is left."""
+    values = np.atleast_2d(np.asarray(values, float))
+    peak, end = np.nanmax(values, axis=1), values[:, -1]
+    keep = np.isfinite(peak) & np.isfinite(end) & (peak > 0)
+    return float(np.median(end[keep] / peak[keep])) if keep.any() else math.nan
+
+
+def _collapse_verdict(values: np.ndarray, error: tuple, u: tuple, gap: tuple) -> str:
+    """The 80%-of-peak test on one method's runs and, for a collapse, the cause the diagnostics
+    measure between the peak and the end (each pair: value at the seed-mean peak, at the end)."""
+    kept = kept_fraction(values)
+    if not np.isfinite(kept):
+        return ""
+    if kept >= COLLAPSE_FRACTION:
+        return f" It keeps {kept:.0%} of its own peak (median over seeds): no collapse by the {COLLAPSE_FRACTION:.0%} test."
+    text = f" It ends at {kept:.0%} of its own peak (median over seeds): a **collapse** by the {COLLAPSE_FRACTION:.0%} test."
+    (e0, e1), (u0, u1), (g0, g1) = error, u, gap
+    if not all(np.isfinite(v) and v > 0 for v in (e0, e1, u0, u1)):
+        return text + " No model-error diagnostics for this method, so no measured cause."
+    grew_e, grew_u = e1 / e0, u1 / u0
+    gap_grew = np.isfinite(g0) and np.isfinite(g1) and g1 > g0
+    if grew_e > 1 and grew_u < grew_e:
+        return text + (f" **Measured cause**: from the peak to the end the policy went where the model is more wrong "
+                       f"(its error there, relative to the data, grew {_f(grew_e)}x) while the penalty's U grew "
+                       f"{_f(grew_u)}x, so the penalty did not charge the states the policy moved to"
+                       + (f", and the learned return the model promises rose above the real one ({_f(g0)} → {_f(g1)})."
+                          if gap_grew else "."))
+    if gap_grew:
+        return text + (f" The model's error on the policy's states did not outgrow U (error {_f(grew_e)}x, U "
+                       f"{_f(grew_u)}x), but the model − env gap of the learned return grew ({_f(g0)} → {_f(g1)}): the "
+                       f"model over-promises where the policy goes without a larger one-step error.")
+    return text + (f" The diagnostics do not show the model being exploited (error {_f(grew_e)}x, U {_f(grew_u)}x, "
+                   f"model − env gap not growing): the decline is not explained by model error as measured here; "
+                   f"the learned reward itself is the remaining suspect.")
+
+
 def collapse_diagnostics(returns: Mapping, diagnostics: Mapping, datasets: Iterable[str],
                          methods: Iterable[str]) -> str:
     """Notebook 05's "where the policy goes" in sentences, per (dataset, method): the seed-mean
@@ -523,5 +566,6 @@ def collapse_diagnostics(returns: Mapping, diagnostics: Mapping, datasets: Itera
                 text += f" Spearman(U, error) on the policy's states: {_f(r0, 2)} → {_f(r1, 2)}."
             if np.isfinite(g0) and np.isfinite(g1):
                 text += f" Learned return, model − env: {_f(g0)} → {_f(g1)}."
+            text += _collapse_verdict(values, (e0, e1), (u0, u1), (g0, g1))
             lines.append(text)
     return "\n".join(lines) if lines else "No finished runs with diagnostics."

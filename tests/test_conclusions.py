@@ -206,9 +206,28 @@ def test_collapse_diagnostics_reads_the_peak_and_says_whether_u_kept_up():
     assert "1,000 at its peak (iteration 20)" in blind and "400 at the end (iteration 30)" in blind
     assert "error ratio grew 3x and U's 1.2x" in blind and "did **not** keep up" in blind
     assert "0.4 → 0.2" in blind and "10 → 2,000" in blind
+    # per seed 300 / 900 and 500 / 1100: median 0.39 of the own peak, a collapse with a measured cause
+    assert "ends at 39% of its own peak (median over seeds): a **collapse** by the 80% test" in blind
+    assert "**Measured cause**" in blind and "grew 3x) while the penalty's U grew 1.2x" in blind
+    assert "rose above the real one (10 → 2,000)" in blind
     seeing = collapse_diagnostics(returns, diag([1.0, 2.0, 6.0], [1.0, 2.0, 8.0]), ["halfcheetah-medium-v2"], ["ours"])
     assert "U kept up with the error" in seeing
+    assert "**Measured cause**" not in seeing and "model over-promises" in seeing  # the gap still grew
+    flat = {k: v for k, v in diag([1.0, 1.0, 1.0], [1.0, 1.0, 1.0]).items() if not k[2].endswith("gap")}
+    assert "not explained by model error as measured here" in collapse_diagnostics(
+        returns, flat, ["halfcheetah-medium-v2"], ["ours"])
+    steady = {("hopper-medium-v2", "ours"): (it, np.array([[100.0, 900.0, 850.0], [120.0, 1000.0, 990.0]]))}
+    assert "keeps 97% of its own peak (median over seeds): no collapse" in collapse_diagnostics(
+        steady, {}, ["hopper-medium-v2"], ["ours"])
+    nodiag = collapse_diagnostics(returns, {}, ["halfcheetah-medium-v2"], ["mlirl"])
+    assert nodiag == "No finished runs with diagnostics."  # no returns for that method
     assert collapse_diagnostics({}, {}, ["hopper-medium-v2"], ["ours"]) == "No finished runs with diagnostics."
+
+
+def test_kept_fraction_is_the_median_over_seeds_of_end_over_own_peak():
+    assert cc.kept_fraction(np.array([[1.0, 4.0, 2.0], [1.0, 2.0, 2.0], [0.0, 10.0, 1.0]])) == pytest.approx(0.5)
+    assert cc.kept_fraction(np.array([[-5.0, -1.0, -3.0]])) != cc.kept_fraction(np.array([[-5.0, -1.0, -3.0]]))  # NaN
+    assert cc.kept_fraction(np.array([3.0, 6.0, 6.0])) == pytest.approx(1.0)  # one seed, 1-D
 
 
 def _decomposition(share, ensemble_share=0.3):

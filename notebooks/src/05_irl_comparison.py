@@ -203,7 +203,9 @@ reporting.save_figure(fig, "irl-diagnostics", out_dir, meta)
 # %% [markdown]
 # What the diagnostics say, per method, between each method's best evaluation (seed mean) and its
 # last one: did the model's error on the policy's states grow, did U grow with it, and did the policy
-# start collecting learned reward in the model that it does not get in the environment?
+# start collecting learned reward in the model that it does not get in the environment? A method
+# whose final evaluation is below 80% of its own peak (median over seeds of final / own peak) is
+# called a collapse, and for a collapse the sentence names the cause the diagnostics measure.
 
 # %%
 from IPython.display import Markdown
