@@ -277,13 +277,15 @@ BIAS_DOMINATED = 0.5
 """Bias share of the expected error above which an error is called mostly bias."""
 
 
-def error_decomposition(decomp, ranking, probe: str) -> str:
+def error_decomposition(decomp, ranking, probe: str, ood=None) -> str:
     """Why the DDM's U can or cannot rank the DDM's error where a policy goes: how much of that error
-    is bias (samples that agree on a wrong s', which no variance of the samples sees) and what U tracks.
+    is bias (samples that agree on a wrong s'), what U and each of its terms rank, and how the
+    ensemble's heuristic ranks the same bias.
 
     ``decomp``: ``docirl.dynamics.analysis.error_decomposition_table`` (index model, columns
     ``bias share, data`` / ``bias share, <probe>``); ``ranking``: ``spread_bias_ranking_table`` (index
-    (model, term), columns ``own spread, <probe>``, ``own bias², <probe>``, ``ddm bias², <probe>``)."""
+    (model, term), columns ``own spread, <probe>``, ``own bias², <probe>``, ``ddm bias², <probe>``);
+    ``ood`` (optional): ``ood_table``, for the aleatoric term's size against the epistemic one on the data."""
     need = [f"own spread, {probe}", f"own bias², {probe}", f"ddm bias², {probe}"]
     if "ddm" not in decomp.index or DDM_PENALTY not in ranking.index or not set(need) <= set(ranking.columns):
         raise KeyError(f"error_decomposition: needs the model 'ddm' in the decomposition and the row {DDM_PENALTY} "
@@ -297,21 +299,33 @@ def error_decomposition(decomp, ranking, probe: str) -> str:
                 if "ensemble" in decomp.index else "")]
     lines.append(f"- The DDM's U ranks the spread of its samples on `{probe}` with Spearman {_f(spread_rank, 2)} and "
                  f"their bias with {_f(bias_rank, 2)}.")
+    terms = {t: float(ranking.loc[("ddm", t), need[1]]) for t in ("aleatoric", "epistemic") if ("ddm", t) in ranking.index}
+    size = ""
+    if ood is not None and all(("ddm", t) in ood.index for t in ("aleatoric", "epistemic")):
+        ratio = float(ood.loc[("ddm", "aleatoric"), "data"]) / max(float(ood.loc[("ddm", "epistemic"), "data"]), 1e-12)
+        size = f"mostly the aleatoric term ({_f(ratio, 2)}x the epistemic one on the data, medians)"
+    if len(terms) == 2:
+        lines.append(f"- Per term, Spearman with that bias: aleatoric {_f(terms['aleatoric'], 2)}, epistemic (Eq. 7) "
+                     f"{_f(terms['epistemic'], 2)}" + (f"; U is {size}." if size else "."))
     heuristics = [t for t in ENSEMBLE_HEURISTICS if ("ensemble", t) in ranking.index]
     best = max(heuristics, key=lambda t: ranking.loc[("ensemble", t), need[2]]) if heuristics else None
     h = float(ranking.loc[("ensemble", best), need[2]]) if best else math.nan
     if best:
         lines.append(f"- The ensemble's `{best}` ranks the DDM's bias there with Spearman {_f(h, 2)}.")
-    if share >= BIAS_DOMINATED and compare(spread_rank, bias_rank, higher_is_better=True, tie=0.02) > 0:
-        lines.append(f"- **Measured cause**: U is a variance of the DDM's samples and tracks their spread, but where a "
-                     f"policy goes most of the DDM's error is a bias its samples agree on, which a spread cannot rank"
-                     + (f"; a heuristic computed from other networks ranks that bias better ({_f(h, 2)} vs "
-                        f"{_f(bias_rank, 2)})." if best and h > bias_rank else "."))
-    elif share >= BIAS_DOMINATED:
-        lines.append("- Most of the DDM's error there is bias, and U ranks it about as well as the spread of the samples.")
-    else:
+    if share < BIAS_DOMINATED:
         lines.append("- Most of the DDM's error there is the spread of its samples, which U is built to see: the bias "
                      "does not explain how well or badly U ranks it.")
+    elif best and compare(h, bias_rank, higher_is_better=True, tie=0.02) > 0:
+        weights = (f"; its epistemic term, the part that comes from the uncertainty of the weights, ranks it with "
+                   f"{_f(terms['epistemic'], 2)}" if "epistemic" in terms else "")
+        lines.append(f"- **Measured cause**: where a policy goes the DDM is wrong mostly by a bias its samples agree on "
+                     f"({share:.0%} of the error). U{', ' + size + ',' if size else ''} measures how much the samples scatter and ranks that "
+                     f"bias with {_f(bias_rank, 2)}{weights}; the ensemble's heuristic, which compares independently "
+                     f"trained networks, ranks the same bias with {_f(h, 2)}. A spread of one network's samples cannot "
+                     f"see a bias they share unless the weights' posterior is wide enough to disagree there.")
+    else:
+        lines.append("- Most of the DDM's error there is bias, and U ranks it at least as well as the ensemble's "
+                     "heuristic ranks it.")
     return "\n".join(lines)
 
 

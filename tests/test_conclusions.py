@@ -235,26 +235,35 @@ def _decomposition(share, ensemble_share=0.3):
                         index=pd.Index(["ddm", "ensemble"], name="model"))
 
 
-def _spread_bias(spread_rank, bias_rank, heuristic_on_ddm_bias):
-    rows = [("ddm", "U"), ("ensemble", "mopo_max_std"), ("ensemble", "ensemble_var")]
+def _spread_bias(spread_rank, bias_rank, heuristic_on_ddm_bias, epistemic=0.6):
+    rows = [("ddm", "U"), ("ddm", "aleatoric"), ("ddm", "epistemic"), ("ensemble", "mopo_max_std"),
+            ("ensemble", "ensemble_var")]
     cols = ["own spread, other_policy", "own bias², other_policy", "ddm bias², other_policy"]
-    values = [[spread_rank, bias_rank, bias_rank], [0.5, 0.6, heuristic_on_ddm_bias], [0.4, 0.5, 0.1]]
+    values = [[spread_rank, bias_rank, bias_rank], [spread_rank, bias_rank, bias_rank], [0.7, epistemic, epistemic],
+              [0.5, 0.6, heuristic_on_ddm_bias], [0.4, 0.5, 0.1]]
     return pd.DataFrame(values, index=pd.MultiIndex.from_tuples(rows, names=["model", "term"]), columns=cols)
 
 
+def _term_sizes():
+    index = pd.MultiIndex.from_tuples([("ddm", "aleatoric"), ("ddm", "epistemic")], names=["model", "term"])
+    return pd.DataFrame({"data": [0.01, 0.0002]}, index=index)
+
+
 def test_error_decomposition_names_bias_as_the_cause_only_when_measured():
-    said = cc.error_decomposition(_decomposition(0.9), _spread_bias(0.95, 0.4, 0.66), "other_policy")
+    said = cc.error_decomposition(_decomposition(0.9), _spread_bias(0.5, 0.51, 0.71), "other_policy", _term_sizes())
     assert "on `other_policy` 90% of the DDM's expected one-sample error is bias" in said
     assert "(on the data 40%)" in said and "The ensemble's: 30%." in said
-    assert "ranks the spread of its samples on `other_policy` with Spearman 0.95 and their bias with 0.4" in said
-    assert "`mopo_max_std` ranks the DDM's bias there with Spearman 0.66" in said
-    assert "**Measured cause**" in said and "ranks that bias better (0.66 vs 0.4)" in said
-    # a heuristic no better on the bias: the cause is still stated, without the comparison
-    assert "ranks that bias better" not in cc.error_decomposition(_decomposition(0.9), _spread_bias(0.95, 0.4, 0.3),
-                                                                 "other_policy")
-    # U ranks the bias as well as the spread: bias is not what limits it
-    same = cc.error_decomposition(_decomposition(0.9), _spread_bias(0.6, 0.6, 0.66), "other_policy")
-    assert "**Measured cause**" not in same and "about as well as the spread" in same
+    assert "ranks the spread of its samples on `other_policy` with Spearman 0.5 and their bias with 0.51" in said
+    assert "aleatoric 0.51, epistemic (Eq. 7) 0.6; U is mostly the aleatoric term (50x the epistemic one on the data, medians)." in said
+    assert "`mopo_max_std` ranks the DDM's bias there with Spearman 0.71" in said
+    assert "**Measured cause**" in said and "ranks that bias with 0.51; its epistemic term" in said
+    assert "U, mostly the aleatoric term (50x the epistemic one on the data, medians), measures how much" in said
+    assert "ranks the same bias with 0.71" in said
+    without_sizes = cc.error_decomposition(_decomposition(0.9), _spread_bias(0.5, 0.51, 0.71), "other_policy")
+    assert "**Measured cause**" in without_sizes and "50x" not in without_sizes
+    # U ranks the bias as well as the heuristic does: no cause to name
+    level = cc.error_decomposition(_decomposition(0.9), _spread_bias(0.6, 0.7, 0.7), "other_policy")
+    assert "**Measured cause**" not in level and "at least as well as the ensemble's heuristic" in level
     spread = cc.error_decomposition(_decomposition(0.2), _spread_bias(0.95, 0.4, 0.66), "other_policy")
     assert "**Measured cause**" not in spread and "the bias does not explain" in spread
     with pytest.raises(KeyError, match="ddm"):

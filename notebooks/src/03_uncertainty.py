@@ -171,4 +171,4 @@ from docirl import conclusions
 Markdown(f"{dataset}, {budget} budget, seed {seed}:\n\n"
          + conclusions.uncertainty_ranking(calibration, ood, POLICY_PROBE, dataset)
          + "\n\n" + conclusions.common_target_ranking(common, noise, POLICY_PROBE)
-         + "\n\n" + conclusions.error_decomposition(decomposition, spread_bias, POLICY_PROBE))
+         + "\n\n" + conclusions.error_decomposition(decomposition, spread_bias, POLICY_PROBE, ood))
