@@ -149,10 +149,26 @@ def argument_error(budget: str | None = None, datasets: list[str] | None = None,
     return None
 
 
-def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device: str = "cpu") -> str:
+METHOD_SELECTION_NOTEBOOKS = ("05_irl_comparison",)
+"""Notebooks with a ``methods`` parameter (``--methods``: render a subset of Table II's methods)."""
+
+
+def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device: str = "cpu",
+        methods: list[str] | None = None) -> str:
     """Execute one notebook with papermill; the output appears only when execution succeeded.
-    The arguments are validated before a kernel starts (``argument_error``: ``ValueError``)."""
+    The arguments are validated before a kernel starts (``argument_error``: ``ValueError``).
+    ``methods`` (notebook 05 only): render only these of Table II's methods (docirl names); the
+    recorded command is then this module's command line, which ``make paper`` has no variable for."""
     problem = argument_error(budget, datasets, dataset, stem, device)
+    if not problem and methods and stem not in METHOD_SELECTION_NOTEBOOKS:
+        problem = f"--methods applies to {list(METHOD_SELECTION_NOTEBOOKS)} only, not {stem}"
+    if not problem and methods:
+        from docirl.experiments.report import TABLE2_METHODS, select_methods
+
+        try:
+            select_methods(TABLE2_METHODS, methods)
+        except (KeyError, ValueError) as exc:
+            problem = str(exc.args[0])
     if problem:
         raise ValueError(f"pipeline run: {problem}")
     from docirl.provenance import make_command, run_environment
@@ -165,6 +181,11 @@ def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device
     out = output_path(spec, budget, dataset, datasets)
     command = make_command(budget, [] if is_default_selection(budget, datasets) else datasets)
     command += f" DEVICE={device}" if device != "cpu" else ""
+    if methods:
+        params["methods"] = list(methods)
+        selection = f' --datasets "{" ".join(datasets)}"' if not is_default_selection(budget, datasets) else ""
+        command = (f"python -m docirl.pipeline run {stem} --budget {budget}{selection} --device {device} "
+                   f'--methods "{" ".join(methods)}"')
     env = run_environment(os.path.relpath(out, REPO_ROOT), command)
     saved = {key: os.environ.get(key) for key in env}
     os.environ.update(env)  # the kernel inherits these: every meta.json records them
@@ -395,6 +416,7 @@ def main(argv=None) -> None:
     r.add_argument("--dataset", default=None)
     r.add_argument("--datasets", default="")
     r.add_argument("--device", default="cpu")
+    r.add_argument("--methods", default="", help="notebook 05: only these of Table II's methods (docirl names)")
     i = sub.add_parser("index")
     i.add_argument("--budget", required=True)
     c = sub.add_parser("check", help="validate --budget / --datasets / --device (what make paper passes)")
@@ -428,7 +450,10 @@ def main(argv=None) -> None:
     if args.cmd == "makefile":
         sys.stdout.write(makefile(args.budget, datasets, args.device))
     elif args.cmd == "run":
-        print(run(args.stem, args.budget, args.dataset, datasets, args.device))
+        try:
+            print(run(args.stem, args.budget, args.dataset, datasets, args.device, args.methods.split() or None))
+        except ValueError as exc:
+            sys.exit(str(exc))
     elif args.cmd == "index":
         print(write_index(args.budget))
     elif args.cmd == "build":

@@ -195,6 +195,9 @@ def test_run_validates_every_argument_before_a_kernel_starts(tmp_path, monkeypat
         (["01_aleatoric_bounds", "--budget", "smoke", "--datasets", "hopper-medium-v2 bar"],
          r"unknown dataset\(s\) \['bar'\] \(--datasets, make's DATASETS\)"),
         (["01_aleatoric_bounds", "--budget", "smoke", "--device", "gpu"], r"unknown device 'gpu' \(--device"),
+        (["01_aleatoric_bounds", "--budget", "smoke", "--methods", "mlirl"], r"--methods applies to \['05_irl_comparison'\]"),
+        (["05_irl_comparison", "--budget", "smoke", "--methods", "nope"], r"methods \(--methods\): unknown method 'nope'"),
+        (["05_irl_comparison", "--budget", "smoke", "--methods", "ours-literal"], "not among this table's methods"),
     ]
     for argv, message in cases:
         with pytest.raises(SystemExit, match=message):
@@ -260,6 +263,13 @@ def test_run_passes_a_relative_out_dir_and_the_provenance_environment(tmp_path, 
         os.remove(out)
     pipeline.run("01_aleatoric_bounds", "smoke", None, ["walker2d-medium-v2"])
     assert seen["env"][provenance.ENV_COMMAND] == 'make paper BUDGET=smoke DATASETS="walker2d-medium-v2"'
+    out = pipeline.run("05_irl_comparison", "smoke", None, ["walker2d-medium-v2"], methods=["mlirl", "ours"])
+    try:  # a method selection: the parameter reaches the notebook and the command says how to repeat it
+        assert seen["parameters"]["methods"] == ["mlirl", "ours"]
+        assert seen["env"][provenance.ENV_COMMAND] == ('python -m docirl.pipeline run 05_irl_comparison --budget smoke '
+                                                       '--datasets "walker2d-medium-v2" --device cpu --methods "mlirl ours"')
+    finally:
+        os.remove(out)
 
 
 def test_index_rows_carry_commit_and_command_and_the_top_index_links_claims_and_benchmarks(tmp_path, monkeypatch):

@@ -26,7 +26,8 @@ from docirl import conclusions, provenance
 from docirl.experiments import reporting
 from docirl.experiments.models import fit_models, prepare_models, seed_ensemble, seed_ensemble_jobs
 from docirl.experiments.report import (PAPER_TABLE2, PAPER_TABLE3, TABLE2_METHODS, TABLE3_ROWS, learned_vs_true_reward,
-                                       learning_curve, paper_table2, per_seed_values, read_summary, results_table)
+                                       learning_curve, paper_table2, per_seed_values, read_summary, results_table,
+                                       select_methods)
 from docirl.experiments.report_inputs import (curves_with_final, expert_gap_table, fit_histories, fit_time_table, irl_jobs,
                                               parameter_counts, reference_returns)
 from docirl.experiments.runs import run_experiments
@@ -46,6 +47,6 @@ __all__ = [
     "learned_vs_true_reward", "learning_curve", "load_dataset", "mean_pm_std", "normalized_score", "ood_table",
     "paper_table2", "parse_dataset_name", "per_seed_values", "prepare_models", "seed_ensemble", "seed_ensemble_jobs", "probe_inputs",
     "probe_uncertainties", "provenance", "random_policy_return", "read_summary", "reporting", "results_table", "run_experiments",
-    "score_matrices", "setup", "source_label", "state_statistics", "statistics_frame", "summary",
+    "score_matrices", "select_methods", "setup", "source_label", "state_statistics", "statistics_frame", "summary",
     "train_heldout_split", "tsr_table",
 ]

@@ -43,6 +43,26 @@ PAPER_TABLE3 = {
     "CLARE+DDM+TSR": {"ant": "2862.96±348.46", "halfcheetah": "7643.55±457.20", "walker2d": "2914.71±385.19"},
 }
 
+def select_methods(table: dict[str, str], methods: Optional[Iterable[str]] = None) -> dict[str, str]:
+    """The rows of ``table`` (label -> docirl method, e.g. ``TABLE2_METHODS``) whose method is in
+    ``methods`` (docirl names or aliases; None: all of them), in the table's order. A clear error names
+    the argument (``methods``, ``--methods``) when a name is unknown or not in the table."""
+    from docirl.irl.methods import canonical_method
+
+    if methods is None:
+        return dict(table)
+    names = [methods] if isinstance(methods, str) else list(methods)
+    try:
+        wanted = {canonical_method(m) for m in names}
+    except KeyError as exc:
+        raise KeyError(f"methods (--methods): {exc.args[0]}") from None
+    missing = sorted(wanted - set(table.values()))
+    if missing or not wanted:
+        raise ValueError(f"methods (--methods): {missing or 'an empty selection'} not among this table's methods "
+                         f"{list(table.values())}")
+    return {label: m for label, m in table.items() if m in wanted}
+
+
 def paper_table2(datasets: Iterable[str]):
     """The paper's Table II cells for ``datasets`` (labelled as the paper's, D4RL)."""
     import pandas as pd

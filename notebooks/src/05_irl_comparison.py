@@ -85,6 +85,7 @@ out_dir = None
 datasets = None               # None: the budget's datasets
 results_dir = None
 workers = None                # parallel runs (None: one per CPU core, one on a GPU)
+methods = None                # None: all of Table II's methods; else docirl names, e.g. ["mlirl", "ours-stability"]
 
 # %%
 import numpy as np
@@ -92,13 +93,13 @@ import pandas as pd
 import matplotlib.pyplot as plt
 
 from docirl import plots
-from docirl.experiments import (provenance, TABLE2_METHODS, curves_with_final, expert_gap_table, irl_jobs, reference_returns, aggregate_comparison, expert_demonstrations, get_task,
+from docirl.experiments import (provenance, select_methods, TABLE2_METHODS, curves_with_final, expert_gap_table, irl_jobs, reference_returns, aggregate_comparison, expert_demonstrations, get_task,
                                 learned_vs_true_reward, learning_curve, load_dataset, paper_table2, parse_dataset_name,
                                 per_seed_values, random_policy_return, read_summary, reporting, results_table,
                                 run_experiments, score_matrices, setup, source_label, statistics_frame)
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir, experiment="irl")
-METHODS = TABLE2_METHODS  # label -> method; "+BC": docirl's BC term, "ML-IRL+BC" its control
+METHODS = select_methods(TABLE2_METHODS, methods)  # label -> method; "+BC": docirl's BC term, "ML-IRL+BC" its control
 sources = {ds: source_label(load_dataset(ds, budget=budget)) for ds in datasets}
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
 
@@ -145,9 +146,11 @@ reporting.save_table(seed_stats.round(2), "table2-irl-statistics", out_dir, meta
                      caption="Table II (ours): per-seed raw returns, mean, sample std, IQM and its 95% CI")
 normalised_runs = score_matrices(per_seed_values(results, budget, datasets, METHODS, seeds,
                                                  key="final_normalized_mean"))
-aggregate = aggregate_comparison(normalised_runs, target="Ours (+BC)")
-reporting.save_table(aggregate.round(3), "table2-irl-aggregate", out_dir, meta,
-                     caption="IQM of the D4RL-normalised score over datasets x seeds, and P(Ours > method), 95% CIs")
+OURS = "Ours (+BC)"  # the comparison's target; a --methods selection without it has no P(Ours > method)
+aggregate = aggregate_comparison(normalised_runs, target=OURS) if OURS in METHODS else "Ours not selected (--methods)"
+if OURS in METHODS:
+    reporting.save_table(aggregate.round(3), "table2-irl-aggregate", out_dir, meta,
+                         caption="IQM of the D4RL-normalised score over datasets x seeds, and P(Ours > method), 95% CIs")
 seed_stats
 
 # %%
@@ -251,6 +254,6 @@ for ds in datasets:
     task, level = parse_dataset_name(ds)
     paper_means[ds] = {k: conclusions.leading_number(v) for k, v in PAPER_TABLE2[(level, task)].items()}
 Markdown(f"{budget} budget, {', '.join(sorted(set(sources.values())))}, seeds {seeds}. "
-         + conclusions.irl_comparison(per_seed, "Ours (+BC)", {"Off. ML-IRL": "mlirl", "CLARE": "clare",
-                                                               "Off. ML-IRL+BC (control)": ""},
-                                      paper_means, references))
+         + (conclusions.irl_comparison(per_seed, OURS, {label: key for label, key in {
+             "Off. ML-IRL": "mlirl", "CLARE": "clare", "Off. ML-IRL+BC (control)": ""}.items() if label in METHODS},
+             paper_means, references) if OURS in METHODS else "Ours was not selected (--methods): no comparison."))
