@@ -219,8 +219,8 @@ def test_collapse_diagnostics_reads_the_peak_and_says_whether_u_kept_up():
     steady = {("hopper-medium-v2", "ours"): (it, np.array([[100.0, 900.0, 850.0], [120.0, 1000.0, 990.0]]))}
     assert "keeps 97% of its own peak (median over seeds): no collapse" in collapse_diagnostics(
         steady, {}, ["hopper-medium-v2"], ["ours"])
-    nodiag = collapse_diagnostics(returns, {}, ["halfcheetah-medium-v2"], ["mlirl"])
-    assert nodiag == "No finished runs with diagnostics."  # no returns for that method
+    nodiag = collapse_diagnostics(returns, {}, ["halfcheetah-medium-v2"], ["ours"])
+    assert "a **collapse**" in nodiag and "No model-error diagnostics for this method, so no measured cause." in nodiag
     assert collapse_diagnostics({}, {}, ["hopper-medium-v2"], ["ours"]) == "No finished runs with diagnostics."
 
 
