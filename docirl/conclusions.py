@@ -303,7 +303,12 @@ def error_decomposition(decomp, ranking, probe: str, ood=None) -> str:
     size = ""
     if ood is not None and all(("ddm", t) in ood.index for t in ("aleatoric", "epistemic")):
         ratio = float(ood.loc[("ddm", "aleatoric"), "data"]) / max(float(ood.loc[("ddm", "epistemic"), "data"]), 1e-12)
-        size = f"mostly the aleatoric term ({_f(ratio, 2)}x the epistemic one on the data, medians)"
+        if ratio == 1:
+            size = "the aleatoric and the epistemic term in equal parts on the data (medians)"
+        else:
+            larger, smaller = ("aleatoric", "epistemic") if ratio > 1 else ("epistemic", "aleatoric")
+            size = (f"mostly the {larger} term ({_f(max(ratio, 1 / max(ratio, 1e-12)), 2)}x the {smaller} one "
+                    "on the data, medians)")
     if len(terms) == 2:
         lines.append(f"- Per term, Spearman with that bias: aleatoric {_f(terms['aleatoric'], 2)}, epistemic (Eq. 7) "
                      f"{_f(terms['epistemic'], 2)}" + (f"; U is {size}." if size else "."))

@@ -128,9 +128,12 @@ DEVICE_PATTERN = re.compile(r"^(cpu|cuda(:\d+)?)$")
 
 
 def argument_error(budget: str | None = None, datasets: list[str] | None = None, dataset: str | None = None,
-                   stem: str | None = None, device: str | None = None) -> str | None:
+                   stem: str | None = None, device: str | None = None,
+                   methods: list[str] | None = None) -> str | None:
     """The first problem with the pipeline's arguments, naming the argument (and its ``make``
-    variable) and the valid values; None when they are all valid. Arguments left None are not checked."""
+    variable) and the valid values; None when they are all valid. Arguments left None (``methods``:
+    or empty) are not checked; ``methods`` must name Table II methods of a notebook in
+    ``METHOD_SELECTION_NOTEBOOKS``."""
     from docirl.config import ALL_DATASETS, BUDGETS
 
     if budget is not None and budget not in BUDGETS:
@@ -146,6 +149,15 @@ def argument_error(budget: str | None = None, datasets: list[str] | None = None,
         return f"notebook {stem} runs per dataset: pass --dataset (one of {list(ALL_DATASETS)})"
     if device is not None and not DEVICE_PATTERN.match(device):
         return f"unknown device {device!r} (--device, make's DEVICE); expected cpu, cuda or cuda:<index>"
+    if methods:
+        if stem not in METHOD_SELECTION_NOTEBOOKS:
+            return f"--methods applies to {list(METHOD_SELECTION_NOTEBOOKS)} only, not {stem}"
+        from docirl.experiments.report import TABLE2_METHODS, select_methods
+
+        try:
+            select_methods(TABLE2_METHODS, methods)
+        except (KeyError, ValueError) as exc:
+            return str(exc.args[0])
     return None
 
 
@@ -159,19 +171,10 @@ def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device
     The arguments are validated before a kernel starts (``argument_error``: ``ValueError``).
     ``methods`` (notebook 05 only): render only these of Table II's methods (docirl names); the
     recorded command is then this module's command line, which ``make paper`` has no variable for."""
-    problem = argument_error(budget, datasets, dataset, stem, device)
-    if not problem and methods and stem not in METHOD_SELECTION_NOTEBOOKS:
-        problem = f"--methods applies to {list(METHOD_SELECTION_NOTEBOOKS)} only, not {stem}"
-    if not problem and methods:
-        from docirl.experiments.report import TABLE2_METHODS, select_methods
-
-        try:
-            select_methods(TABLE2_METHODS, methods)
-        except (KeyError, ValueError) as exc:
-            problem = str(exc.args[0])
+    problem = argument_error(budget, datasets, dataset, stem, device, methods)
     if problem:
         raise ValueError(f"pipeline run: {problem}")
-    from docirl.provenance import make_command, run_environment
+    from docirl.provenance import make_command, pipeline_command, run_environment
 
     spec = _spec(stem)
     # out_dir relative to the kernel's cwd (notebooks/): no machine's absolute path in the notebook
@@ -179,13 +182,12 @@ def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device
               "out_dir": os.path.relpath(report_dir(budget), os.path.join(REPO_ROOT, "notebooks")),
               "dataset": dataset or datasets[0], "datasets": notebook_datasets(spec, budget, datasets)}
     out = output_path(spec, budget, dataset, datasets)
-    command = make_command(budget, [] if is_default_selection(budget, datasets) else datasets)
-    command += f" DEVICE={device}" if device != "cpu" else ""
+    selection = [] if is_default_selection(budget, datasets) else datasets
     if methods:
         params["methods"] = list(methods)
-        selection = f' --datasets "{" ".join(datasets)}"' if not is_default_selection(budget, datasets) else ""
-        command = (f"python -m docirl.pipeline run {stem} --budget {budget}{selection} --device {device} "
-                   f'--methods "{" ".join(methods)}"')
+        command = pipeline_command(stem, budget, selection, device, methods)
+    else:
+        command = make_command(budget, selection) + (f" DEVICE={device}" if device != "cpu" else "")
     env = run_environment(os.path.relpath(out, REPO_ROOT), command)
     saved = {key: os.environ.get(key) for key in env}
     os.environ.update(env)  # the kernel inherits these: every meta.json records them
@@ -434,7 +436,7 @@ def main(argv=None) -> None:
     if args.cmd in ("makefile", "run", "index", "check"):  # every argument, before any work
         problem = argument_error(args.budget, getattr(args, "datasets", "").split(),
                                  getattr(args, "dataset", None), getattr(args, "stem", None),
-                                 getattr(args, "device", None))
+                                 getattr(args, "device", None), getattr(args, "methods", "").split())
         if problem:
             sys.exit(f"docirl.pipeline {args.cmd}: {problem}")
     if args.cmd in ("makefile", "run"):
@@ -450,10 +452,7 @@ def main(argv=None) -> None:
     if args.cmd == "makefile":
         sys.stdout.write(makefile(args.budget, datasets, args.device))
     elif args.cmd == "run":
-        try:
-            print(run(args.stem, args.budget, args.dataset, datasets, args.device, args.methods.split() or None))
-        except ValueError as exc:
-            sys.exit(str(exc))
+        print(run(args.stem, args.budget, args.dataset, datasets, args.device, args.methods.split() or None))
     elif args.cmd == "index":
         print(write_index(args.budget))
     elif args.cmd == "build":

@@ -63,10 +63,22 @@ def git_commit(root: str = REPO_ROOT) -> str:
     return f"{sha}-dirty" if status else sha
 
 
+def _selection(flag: str, names: Iterable[str]) -> str:
+    """`` <flag>="a b"`` for a non-empty selection ``names``, else ``""``."""
+    names = " ".join(names)
+    return f' {flag}"{names}"' if names else ""
+
+
 def make_command(budget: str, datasets: Iterable[str] = ()) -> str:
     """The ``make paper`` command line for ``budget`` and a dataset selection (empty: the budget's own)."""
-    datasets = " ".join(datasets)
-    return f"make paper BUDGET={budget}" + (f' DATASETS="{datasets}"' if datasets else "")
+    return f"make paper BUDGET={budget}" + _selection("DATASETS=", datasets)
+
+
+def pipeline_command(stem: str, budget: str, datasets: Iterable[str], device: str, methods: Iterable[str]) -> str:
+    """The ``docirl.pipeline run`` command line of notebook ``stem`` with a method selection (which
+    ``make paper`` has no variable for); ``datasets`` empty: the budget's own."""
+    return (f"python -m docirl.pipeline run {stem} --budget {budget}{_selection('--datasets ', datasets)} "
+            f"--device {device}{_selection('--methods ', methods)}")
 
 
 def run_environment(notebook: str, command: str) -> dict[str, str]:

@@ -261,6 +261,10 @@ def test_error_decomposition_names_bias_as_the_cause_only_when_measured():
     assert "ranks the same bias with 0.71" in said
     without_sizes = cc.error_decomposition(_decomposition(0.9), _spread_bias(0.5, 0.51, 0.71), "other_policy")
     assert "**Measured cause**" in without_sizes and "50x" not in without_sizes
+    epistemic_larger = _term_sizes().assign(data=[0.0002, 0.01])  # the size word follows the ratio
+    said = cc.error_decomposition(_decomposition(0.9), _spread_bias(0.5, 0.51, 0.71), "other_policy", epistemic_larger)
+    assert "U is mostly the epistemic term (50x the aleatoric one on the data, medians)." in said
+    assert "mostly the aleatoric term" not in said
     # U ranks the bias as well as the heuristic does: no cause to name
     level = cc.error_decomposition(_decomposition(0.9), _spread_bias(0.6, 0.7, 0.7), "other_policy")
     assert "**Measured cause**" not in level and "at least as well as the ensemble's heuristic" in level

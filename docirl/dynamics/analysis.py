@@ -378,9 +378,9 @@ def spread_bias_ranking_table(measured: dict[str, dict], probe: str, target: str
         raise KeyError(f"spread_bias_ranking_table: target {target!r} has no 'bias_error'; models with one: {kinds}")
     rows = []
     for kind in kinds:
-        per = measured[kind][probe] if probe in measured[kind] else None
-        if per is None:
+        if probe not in measured[kind]:
             raise KeyError(f"spread_bias_ranking_table: probe {probe!r} not among {list(measured[kind])}")
+        per = measured[kind][probe]
         for term, values in per["terms"].items():
             rows.append({"model": kind, "term": term,
                          f"own spread, {probe}": spearman(values, per["sample_spread"]),
