@@ -515,6 +515,23 @@ def kept_fraction(values: np.ndarray) -> float:
     return float(np.median(end[keep] / peak[keep])) if keep.any() else math.nan
 
 
+def _change(factor: float) -> str:
+    """``factor`` (end / start) as words: "grew 1.7x", "fell to 0.3x" or "stayed level"."""
+    if factor > 1:
+        return f"grew {_f(factor)}x"
+    return f"fell to {_f(factor)}x" if factor < 1 else "stayed level"
+
+
+def _gap_growth(g0: float, g1: float) -> str:
+    """What a growing model − env gap of the learned return (``g0`` → ``g1``, g1 > g0) means: above
+    zero the model promises learned reward the environment does not pay; below it only the model's
+    under-estimate shrank."""
+    if g1 > 0:
+        return (f"the learned return the model promises rose above the real one ({_f(g0)} → {_f(g1)})" if g0 <= 0
+                else f"the model's excess over the real learned return grew ({_f(g0)} → {_f(g1)})")
+    return f"the model's under-estimate of the real learned return shrank ({_f(g0)} → {_f(g1)})"
+
+
 def _collapse_verdict(values: np.ndarray, error: tuple, u: tuple, gap: tuple) -> str:
     """The 80%-of-peak test on one method's runs and, for a collapse, the cause the diagnostics
     measure between the peak and the end (each pair: value at the seed-mean peak, at the end)."""
@@ -531,16 +548,16 @@ def _collapse_verdict(values: np.ndarray, error: tuple, u: tuple, gap: tuple) ->
     gap_grew = np.isfinite(g0) and np.isfinite(g1) and g1 > g0
     if grew_e > 1 and grew_u < grew_e:
         return text + (f" **Measured cause**: from the peak to the end the policy went where the model is more wrong "
-                       f"(its error there, relative to the data, grew {_f(grew_e)}x) while the penalty's U grew "
-                       f"{_f(grew_u)}x, so the penalty did not charge the states the policy moved to"
-                       + (f", and the learned return the model promises rose above the real one ({_f(g0)} → {_f(g1)})."
-                          if gap_grew else "."))
-    if gap_grew:
+                       f"(its error there, relative to the data, grew {_f(grew_e)}x) while the penalty's U "
+                       f"{_change(grew_u)}, so the penalty did not charge the states the policy moved to"
+                       + (f", and {_gap_growth(g0, g1)}." if gap_grew else "."))
+    if gap_grew and g1 > 0:
         return text + (f" The model's error on the policy's states did not outgrow U (error {_f(grew_e)}x, U "
-                       f"{_f(grew_u)}x), but the model − env gap of the learned return grew ({_f(g0)} → {_f(g1)}): the "
-                       f"model over-promises where the policy goes without a larger one-step error.")
+                       f"{_f(grew_u)}x), but {_gap_growth(g0, g1)}: the model over-promises where the policy goes "
+                       f"without a larger one-step error.")
     return text + (f" The diagnostics do not show the model being exploited (error {_f(grew_e)}x, U {_f(grew_u)}x, "
-                   f"model − env gap not growing): the decline is not explained by model error as measured here; "
+                   f"model − env gap {'growing only towards 0' if gap_grew else 'not growing'}): the decline is not "
+                   f"explained by model error as measured here; "
                    f"the learned reward itself is the remaining suspect.")
 
 
@@ -578,7 +595,7 @@ def collapse_diagnostics(returns: Mapping, diagnostics: Mapping, datasets: Itera
                 text += f" U there / on data: {_f(u0)} → {_f(u1)}."
                 if np.isfinite(e0) and np.isfinite(e1) and peak_i != end_i and e0 > 0 and u0 > 0:
                     grew_e, grew_u = e1 / e0, u1 / u0
-                    text += (f" From the peak to the end the error ratio grew {_f(grew_e)}x and U's {_f(grew_u)}x: "
+                    text += (f" From the peak to the end the error ratio {_change(grew_e)} and U's {_change(grew_u)}: "
                              + ("U kept up with the error." if grew_u >= grew_e else
                                 "U did **not** keep up with the error."))
             if np.isfinite(r0) and np.isfinite(r1):

@@ -204,12 +204,26 @@ def test_collapse_diagnostics_reads_the_peak_and_says_whether_u_kept_up():
 
     blind = collapse_diagnostics(returns, diag([1.0, 2.0, 6.0], [1.0, 1.5, 1.8]), ["halfcheetah-medium-v2"], ["ours"])
     assert "1,000 at its peak (iteration 20)" in blind and "400 at the end (iteration 30)" in blind
-    assert "error ratio grew 3x and U's 1.2x" in blind and "did **not** keep up" in blind
+    assert "error ratio grew 3x and U's grew 1.2x" in blind and "did **not** keep up" in blind
     assert "0.4 → 0.2" in blind and "10 → 2,000" in blind
     # per seed 300 / 900 and 500 / 1100: median 0.39 of the own peak, a collapse with a measured cause
     assert "ends at 39% of its own peak (median over seeds): a **collapse** by the 80% test" in blind
     assert "**Measured cause**" in blind and "grew 3x) while the penalty's U grew 1.2x" in blind
-    assert "rose above the real one (10 → 2,000)" in blind
+    assert "the model's excess over the real learned return grew (10 → 2,000)" in blind  # above 0 at the peak already
+    def with_gap(d, gap):
+        return {**d, ("halfcheetah-medium-v2", "ours", "diag_return_gap"): (it, np.array([gap] * 2))}
+    crossing = collapse_diagnostics(returns, with_gap(diag([1.0, 2.0, 6.0], [1.0, 1.5, 1.8]), [0.0, -10.0, 50.0]),
+                                    ["halfcheetah-medium-v2"], ["ours"])
+    assert "rose above the real one (-10 → 50)" in crossing
+    # a negative gap that grows towards 0 is a shrinking under-estimate, not a model that over-promises
+    below = with_gap(diag([1.0, 2.0, 6.0], [1.0, 1.5, 1.8]), [0.0, -2000.0, -700.0])
+    said = collapse_diagnostics(returns, below, ["halfcheetah-medium-v2"], ["ours"])
+    assert "under-estimate of the real learned return shrank (-2,000 → -700)" in said and "rose above" not in said
+    kept_up_below = with_gap(diag([1.0, 2.0, 6.0], [1.0, 2.0, 8.0]), [0.0, -2000.0, -700.0])
+    said = collapse_diagnostics(returns, kept_up_below, ["halfcheetah-medium-v2"], ["ours"])
+    assert "over-promises" not in said and "gap growing only towards 0" in said
+    falling = collapse_diagnostics(returns, diag([1.0, 4.0, 2.0], [1.0, 4.0, 1.0]), ["halfcheetah-medium-v2"], ["ours"])
+    assert "the error ratio fell to 0.5x and U's fell to 0.25x" in falling
     seeing = collapse_diagnostics(returns, diag([1.0, 2.0, 6.0], [1.0, 2.0, 8.0]), ["halfcheetah-medium-v2"], ["ours"])
     assert "U kept up with the error" in seeing
     assert "**Measured cause**" not in seeing and "model over-promises" in seeing  # the gap still grew
