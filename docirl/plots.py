@@ -72,7 +72,7 @@ def learning_curve(steps: Sequence[float], mean: Sequence[float], std: Sequence[
 DIAGNOSTIC_PANELS = (
     ("diag_model_error_ratio", "model error: policy's states / data"),
     ("diag_u_ratio", "U: policy's states / data"),
-    ("diag_u_error_spearman_policy", "Spearman(U, model error), policy's states"),
+    ("diag_u_error_spearman_policy", "Spearman(U, model error)\non the policy's states"),  # 2 lines: no overlap
     ("diag_return_gap", "learned return: model − env"),
 )
 """The panels of ``diagnostics_grid``: (metrics.csv column, y label); see ``docirl.irl.diagnostics``."""
