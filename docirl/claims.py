@@ -24,6 +24,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Iterable, Optional
 
+from docirl.conclusions import difference_spread
 from docirl.data.registry import parse_dataset_name
 from docirl.experiments.report import PAPER_TABLE2, PAPER_TABLE3
 from docirl.side_by_side import PAPER_TABLE3_LEVEL, PAPER_TABLE3_ROWS, method_of
@@ -209,7 +210,7 @@ def _spread_note(a: Optional[Cell], b: Optional[Cell]) -> str:
         return ""
     if a.std is None or b.std is None:
         return "one seed: no spread measured"
-    if abs(a.mean - b.mean) < math.hypot(a.std, b.std):
+    if abs(a.mean - b.mean) <= difference_spread(a.std, b.std):
         return "our difference is within the seeds' spread"
     return ""
 

@@ -387,16 +387,25 @@ def _means(per_seed) -> dict:
     return out
 
 
+def difference_spread(std_a: Optional[float], std_b: Optional[float]) -> float:
+    """The seeds' spread a difference of two seed means is compared with: sqrt(std_a² + std_b²)
+    (the std of the difference of two independent per-seed values) over the stds that are measured
+    (None or NaN: one seed); NaN when neither is. Shared by the notebooks' closing cells and the
+    claims page (``docirl.claims``), so that both call the same difference "within the spread"."""
+    stds = [float(x) for x in (std_a, std_b) if x is not None and np.isfinite(x)]
+    return math.hypot(*stds) if stds else math.nan
+
+
 def _difference(a: tuple, b: tuple) -> str:
-    """'+123 (larger than the seeds' spread)' for two (mean, std, n)."""
+    """'+123 (larger than the seeds' spread)' for two (mean, std, n) (``difference_spread``)."""
     d = a[0] - b[0]
-    spread = np.nanmax([a[1], b[1]]) if np.isfinite(a[1]) or np.isfinite(b[1]) else math.nan
+    spread = difference_spread(a[1], b[1])
     if not np.isfinite(spread):
         note = "one seed: no spread to compare with"
     elif abs(d) > spread:
-        note = "larger than the seeds' std"
+        note = "larger than the seeds' spread"
     else:
-        note = "within the seeds' std"
+        note = "within the seeds' spread"
     return f"{_signed(d)} ({note})"
 
 

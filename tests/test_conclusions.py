@@ -161,7 +161,11 @@ def test_irl_comparison_compares_with_the_paper_and_flips():
                                         ("hopper-medium-v2", "ML-IRL+BC"): [1100.0, 1300.0]}),
                              "Ours", baselines, paper, refs)
     assert "best is ML-IRL+BC (1,200)" in text
-    assert "Ours − ML-IRL: +600 (larger than the seeds' std) (paper +497: same sign)" in text
+    assert "Ours − ML-IRL: +600 (larger than the seeds' spread) (paper +497: same sign)" in text
+    # the spread of a difference is sqrt(std_a² + std_b²): stds 141 and 141 give 200, so +150 is within it
+    close = cc.irl_comparison(_per_seed({("hopper-medium-v2", "Ours"): [1000.0, 1200.0],
+                                         ("hopper-medium-v2", "ML-IRL"): [850.0, 1050.0]}), "Ours", {"ML-IRL": "mlirl"}, paper)
+    assert "Ours − ML-IRL: +150 (within the seeds' spread)" in close
     assert "Ours − CLARE: +1,000" in text and "(paper -926: different sign)" in text
     assert "ahead in 2 of 2 comparison(s) here and in 1 of 2 in the paper" in text
     assert "37% of the way from a random policy" in text
@@ -288,3 +292,10 @@ def test_error_decomposition_names_bias_as_the_cause_only_when_measured():
         cc.error_decomposition(_decomposition(0.9).drop(index=["ddm"]), _spread_bias(0.9, 0.4, 0.6), "other_policy")
     with pytest.raises(KeyError, match="columns"):
         cc.error_decomposition(_decomposition(0.9), _spread_bias(0.9, 0.4, 0.6), "data")
+
+
+def test_difference_spread_combines_the_measured_stds():
+    assert cc.difference_spread(3.0, 4.0) == pytest.approx(5.0)
+    assert cc.difference_spread(3.0, float("nan")) == pytest.approx(3.0)  # one method with one seed
+    assert cc.difference_spread(None, 2.0) == pytest.approx(2.0)
+    assert math.isnan(cc.difference_spread(None, float("nan")))
