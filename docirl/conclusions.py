@@ -307,8 +307,8 @@ def error_decomposition(decomp, ranking, probe: str, ood=None) -> str:
             size = "the aleatoric and the epistemic term in equal parts on the data (medians)"
         else:
             larger, smaller = ("aleatoric", "epistemic") if ratio > 1 else ("epistemic", "aleatoric")
-            size = (f"mostly the {larger} term ({_f(max(ratio, 1 / max(ratio, 1e-12)), 2)}x the {smaller} one "
-                    "on the data, medians)")
+            factor = ratio if ratio > 1 else 1 / max(ratio, 1e-12)  # the larger term over the smaller
+            size = f"mostly the {larger} term ({_f(factor, 2)}x the {smaller} one on the data, medians)"
     if len(terms) == 2:
         lines.append(f"- Per term, Spearman with that bias: aleatoric {_f(terms['aleatoric'], 2)}, epistemic (Eq. 7) "
                      f"{_f(terms['epistemic'], 2)}" + (f"; U is {size}." if size else "."))
@@ -541,19 +541,25 @@ def _gap_growth(g0: float, g1: float) -> str:
     return f"the model's under-estimate of the real learned return shrank ({_f(g0)} → {_f(g1)})"
 
 
-def _collapse_verdict(values: np.ndarray, error: tuple, u: tuple, gap: tuple) -> str:
+def _growth(start: float, end: float) -> float:
+    """``end / start`` of a diagnostic that must be positive at both ends (an error or U ratio), else NaN."""
+    return end / start if all(np.isfinite(v) and v > 0 for v in (start, end)) else math.nan
+
+
+def _collapse_verdict(values: np.ndarray, grew_e: float, grew_u: float, gap: tuple) -> str:
     """The 80%-of-peak test on one method's runs and, for a collapse, the cause the diagnostics
-    measure between the peak and the end (each pair: value at the seed-mean peak, at the end)."""
+    measure between the peak and the end: ``grew_e`` and ``grew_u`` are the end / peak factors of the
+    error ratio and of U's (``_growth``; NaN without diagnostics), ``gap`` the model − env gap at
+    the seed-mean peak and at the end."""
     kept = kept_fraction(values)
     if not np.isfinite(kept):
         return ""
     if kept >= COLLAPSE_FRACTION:
         return f" It keeps {kept:.0%} of its own peak (median over seeds): no collapse by the {COLLAPSE_FRACTION:.0%} test."
     text = f" It ends at {kept:.0%} of its own peak (median over seeds): a **collapse** by the {COLLAPSE_FRACTION:.0%} test."
-    (e0, e1), (u0, u1), (g0, g1) = error, u, gap
-    if not all(np.isfinite(v) and v > 0 for v in (e0, e1, u0, u1)):
+    g0, g1 = gap
+    if not (np.isfinite(grew_e) and np.isfinite(grew_u)):
         return text + " No model-error diagnostics for this method, so no measured cause."
-    grew_e, grew_u = e1 / e0, u1 / u0
     gap_grew = np.isfinite(g0) and np.isfinite(g1) and g1 > g0
     if grew_e > 1 and grew_u < grew_e:
         return text + (f" **Measured cause**: from the peak to the end the policy went where the model is more wrong "
@@ -598,12 +604,12 @@ def collapse_diagnostics(returns: Mapping, diagnostics: Mapping, datasets: Itera
             text = (f"- **{_task(ds)}, {m}** ({values.shape[0]} seed{'s' if values.shape[0] != 1 else ''}): "
                     f"return {_f(float(np.nanmax(mean)))} at its peak (iteration {peak_i}), {_f(float(mean[-1]))} "
                     f"at the end (iteration {end_i}).")
+            grew_e, grew_u = _growth(e0, e1), _growth(u0, u1)
             if np.isfinite(e0) and np.isfinite(e1):
                 text += f" Model error on the policy's states / on data: {_f(e0)} → {_f(e1)}."
             if np.isfinite(u0) and np.isfinite(u1):
                 text += f" U there / on data: {_f(u0)} → {_f(u1)}."
-                if np.isfinite(e0) and np.isfinite(e1) and peak_i != end_i and e0 > 0 and u0 > 0:
-                    grew_e, grew_u = e1 / e0, u1 / u0
+                if peak_i != end_i and np.isfinite(grew_e) and np.isfinite(grew_u):
                     text += (f" From the peak to the end the error ratio {_change(grew_e)} and U's {_change(grew_u)}: "
                              + ("U kept up with the error." if grew_u >= grew_e else
                                 "U did **not** keep up with the error."))
@@ -611,6 +617,6 @@ def collapse_diagnostics(returns: Mapping, diagnostics: Mapping, datasets: Itera
                 text += f" Spearman(U, error) on the policy's states: {_f(r0, 2)} → {_f(r1, 2)}."
             if np.isfinite(g0) and np.isfinite(g1):
                 text += f" Learned return, model − env: {_f(g0)} → {_f(g1)}."
-            text += _collapse_verdict(values, (e0, e1), (u0, u1), (g0, g1))
+            text += _collapse_verdict(values, grew_e, grew_u, (g0, g1))
             lines.append(text)
     return "\n".join(lines) if lines else "No finished runs with diagnostics."

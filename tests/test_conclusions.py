@@ -239,6 +239,8 @@ def test_collapse_diagnostics_reads_the_peak_and_says_whether_u_kept_up():
         steady, {}, ["hopper-medium-v2"], ["ours"])
     nodiag = collapse_diagnostics(returns, {}, ["halfcheetah-medium-v2"], ["ours"])
     assert "a **collapse**" in nodiag and "No model-error diagnostics for this method, so no measured cause." in nodiag
+    zero_at_peak = collapse_diagnostics(returns, diag([1.0, 0.0, 6.0], [1.0, 1.5, 1.8]), ["halfcheetah-medium-v2"], ["ours"])
+    assert "No model-error diagnostics" in zero_at_peak and "keep up" not in zero_at_peak  # no factor from a 0 ratio
     assert collapse_diagnostics({}, {}, ["hopper-medium-v2"], ["ours"]) == "No finished runs with diagnostics."
 
 
