@@ -8,6 +8,7 @@ Minari's 105 dims hold noisy forces; the 27 positional/velocity dims carry the d
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -59,9 +60,37 @@ def get_task(name: str) -> TaskSpec:
     return TASKS[key]
 
 
+KNOWN_MUJOCO_WARNINGS: tuple[str, ...] = ("compiler attribute 'settotalmass' is deprecated",)
+"""Starts of MuJoCo warnings about Gymnasium's own model files, dropped: HalfCheetah-v5's XML sets
+``settotalmass`` (deprecated since MuJoCo 3.3, same physics), which MuJoCo would otherwise print at
+every ``gym.make`` into each executed notebook and into a ``MUJOCO_LOG.TXT`` in the working directory."""
+
+
+class MujocoWarning(UserWarning):
+    """A warning MuJoCo raised (``mju_warning``), forwarded to Python's ``warnings``."""
+
+
+def _forward_mujoco_warning(message: str) -> None:
+    """MuJoCo's warning callback: drop ``KNOWN_MUJOCO_WARNINGS``, forward every other one."""
+    if not message.startswith(KNOWN_MUJOCO_WARNINGS):
+        warnings.warn(f"MuJoCo: {message}", MujocoWarning, stacklevel=2)
+
+
+def route_mujoco_warnings() -> None:
+    """Send MuJoCo's warnings through ``_forward_mujoco_warning`` in this process, unless the
+    user installed a callback of their own (MuJoCo's default prints to stdout and appends to
+    ``MUJOCO_LOG.TXT``)."""
+    import mujoco
+
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(_forward_mujoco_warning)
+
+
 def make_env(name: str, **kwargs) -> gym.Env:
-    """A Gymnasium environment for task ``name`` with docirl's observation layout."""
+    """A Gymnasium environment for task ``name`` with docirl's observation layout (MuJoCo's
+    warnings routed by ``route_mujoco_warnings``)."""
     spec = get_task(name)
+    route_mujoco_warnings()
     return gym.make(spec.gym_id, **{**spec.make_kwargs, **kwargs})
 
 

@@ -174,3 +174,20 @@ def test_get_task_and_make_env():
         assert env.action_space.shape == (spec.act_dim,)
         np.testing.assert_array_equal(env.action_space.low, -1.0)
         env.close()
+
+
+def test_make_env_drops_gymnasium_xml_deprecation_and_forwards_other_mujoco_warnings(capfd):
+    import warnings
+
+    import mujoco
+
+    from docirl.envs import MujocoWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        make_env("halfcheetah").close()  # its XML sets the deprecated settotalmass
+    out, err = capfd.readouterr()
+    assert "settotalmass" not in out + err and not [w for w in caught if issubclass(w.category, MujocoWarning)]
+    handler = mujoco.get_mju_user_warning()
+    with pytest.warns(MujocoWarning, match="MuJoCo: something else"):
+        handler("something else went wrong")
