@@ -6,6 +6,9 @@ import pytest
 import torch
 
 torch.set_num_threads(1)
+# the tests never read or write the repository's ledger (docirl.ledger): each test that needs one
+# passes its own root; an empty value switches the default ledger off
+os.environ["DOCIRL_LEDGER"] = ""
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "irl"))
 from irl_helpers import random_hopper  # noqa: E402
 

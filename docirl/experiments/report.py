@@ -136,15 +136,24 @@ def learning_curve(results: str, budget: str, dataset: str, method: str, seeds: 
 
 
 def learned_vs_true_reward(results: str, budget: str, dataset: str, method: str, seed: int, data,
-                           rows: int = 5000):
-    """(true rewards, learned rewards) on the first ``rows`` rows of ``data`` for a finished run."""
+                           rows: Optional[int] = None):
+    """(true rewards, learned rewards) on the first rows of ``data`` (the expert demonstrations) for a
+    finished run: its ``reward_sample.json`` (``docirl.experiments.run_records``: the learned reward on
+    the first ``REWARD_SAMPLE_ROWS`` expert tuples, also what a run restored from the ledger has), or,
+    for a run finished before samples were kept, its ``reward.pt`` evaluated there. ``rows`` caps the
+    rows (default: the sample's)."""
+    from docirl.experiments.run_records import REWARD_SAMPLE_ROWS, read_reward_sample
     from docirl.irl.reward import RewardConfig, RewardNet
 
     directory = run_dir(results, budget, dataset, method, seed)
+    sample = read_reward_sample(directory)
+    if sample is not None:
+        n = min(rows or sample["rows"], sample["rows"], len(data))
+        return data.rewards[:n].astype(np.float64), np.asarray(sample["learned"][:n], np.float64)
     cfg = read_json(os.path.join(directory, "config.json"), "an IRL run's config.json",
                     keys=("method_config",))["method_config"]["learner"]["reward"]
     cfg["hidden"] = tuple(cfg["hidden"])
     net = RewardNet(data.obs_dim, data.act_dim, RewardConfig(**cfg))
     net.load_state_dict(load_torch_state(os.path.join(directory, "reward.pt"), "a reward-net state_dict"))
-    n = min(rows, len(data))
+    n = min(rows or REWARD_SAMPLE_ROWS, len(data))
     return data.rewards[:n].astype(np.float64), net.predict_numpy(data.observations[:n], data.actions[:n])

@@ -47,10 +47,15 @@ from docirl.dynamics.store import (dynamics_dir, fit_cached_dynamics, fit_job, g
                                    model_config_key, set_aside)
 from docirl.irl.methods import MethodConfig, build_learner, canonical_method, method_config
 from docirl.experiments.parallel import default_workers, resolve_backend, run_jobs
+from docirl.experiments import run_records
+from docirl.experiments.run_records import read_metrics as _read_rows, write_metrics as _write_rows
+from docirl.ledger import ledger_root
 from docirl.utils import (atomic_path, atomic_torch_save, atomic_write_json, directory_lock, json_normalised,
                           load_torch_state, read_json)
 
 CONFIG, METRICS, SUMMARY, CHECKPOINT = "config.json", "metrics.csv", "summary.json", "checkpoint.pt"
+RUN_COMMAND = "python -m docirl.experiments.runs --method {method} --dataset {dataset} --budget {budget} --seed {seed}"
+"""The command that computes one run (recorded with its ledger record)."""
 
 
 def run_dir(out_dir: str, budget: str, dataset: str, method: str, seed: int) -> str:
@@ -65,29 +70,15 @@ def blind(data: Transitions) -> Transitions:
                        meta={**data.meta, "rewards": "removed (NaN): the IRL learner never sees them"})
 
 
-def _read_rows(path: str, up_to: int) -> list[dict[str, float]]:
-    if not os.path.exists(path):
-        return []
-    with open(path) as f:
-        rows = [{k: float(v) for k, v in r.items() if v not in ("", None)} for r in csv.DictReader(f)]
-    return [r for r in rows if r["iteration"] <= up_to]
-
-
-def _write_rows(path: str, rows: list[dict[str, float]]) -> None:
-    fields: list[str] = []
-    for r in rows:
-        fields += [k for k in r if k not in fields]
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=fields, restval="")
-        writer.writeheader()
-        writer.writerows(rows)
-
-
-def _evaluate(learner, task: str, expert_true: Transitions, episodes: int, diagnostics: bool = True) -> dict[str, float]:
+def _evaluate(learner, task: str, expert_true: Transitions, episodes: int, diagnostics: bool = True,
+              episodes_out: Optional[dict] = None) -> dict[str, float]:
     """Real-env return (deterministic actions), reward correlations and, with ``diagnostics``, the
     model's error and uncertainty on the policy's own states (``docirl.irl.diagnostics``); all
-    evaluation only: nothing here reaches the learner."""
+    evaluation only: nothing here reaches the learner. ``episodes_out`` (a dict) receives the
+    per-episode ``returns`` and ``lengths``."""
     res = evaluate_in_env(learner, task, episodes=episodes, collect=True)
+    if episodes_out is not None:
+        episodes_out.update(returns=[float(r) for r in res.returns], lengths=[int(n) for n in res.lengths])
     r_fn = learner.reward.predict_numpy
     out = {**{f"eval_{k}": v for k, v in res.summary().items()},
            "reward_corr_expert": reward_correlation(r_fn, expert_true),
@@ -139,17 +130,17 @@ class _Run:
     """What ``config.json`` holds: everything that determines the run."""
     every: int
     """Evaluate every ``every`` iterations (and at the last)."""
+    ledger: Optional[str] = None
+    """The ledger's root (``docirl.ledger.ledger_root``; None: no ledger)."""
 
     def path(self, file: str) -> str:
         return os.path.join(self.directory, file)
 
 
-def _open_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str, dynamics: Any, data: Transitions,
-              expert: Transitions, overrides: Optional[dict], eval_every: Optional[int],
-              eval_episodes: Optional[int], replace_stale: bool) -> tuple[_Run, Optional[dict]]:
-    """The run of ``seed`` and, when it is complete with this configuration, its summary. Otherwise
-    its directory holds this ``config.json`` afterwards (a run with a different one raises, or is
-    set aside with ``replace_stale``)."""
+def _describe_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str, dynamics: Any, data: Transitions,
+                  expert: Transitions, overrides: Optional[dict], eval_every: Optional[int],
+                  eval_episodes: Optional[int], ledger: Optional[str] = None) -> _Run:
+    """The run of ``seed`` as ``config.json`` describes it (nothing read or written)."""
     name = canonical_method(method)
     mc = method_config(name, dataset, b)
     if overrides:
@@ -172,8 +163,39 @@ def _open_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str, dyn
                      else {"kind": mc.spec.model_kind, "overrides": mc.dynamics_overrides,
                            "config": model_config_key(mc.spec.model_kind, b, seed, mc.dynamics_overrides)}),
     })
-    run = _Run(name, dataset, b, seed, mc, task, expert, directory, config, every)
+    return _Run(name, dataset, b, seed, mc, task, expert, directory, config, every, ledger_root(ledger))
+
+
+def run_state(method: str, dataset: str, budget: "str | Budget", seed: int, out_dir: str = "results", *,
+              data: Optional[Transitions] = None, expert: Optional[Transitions] = None,
+              ledger: Optional[str] = None) -> str:
+    """Whether the run with the default configuration needs computing: ``"complete"`` (its directory
+    holds its summary with this config), ``"recorded"`` (the ledger holds its record: restoring it
+    computes nothing) or ``"missing"``. Loads the data (the config holds its fingerprint)."""
+    b = get_budget(budget)
+    data, expert = _load_data(dataset, b.name, data, expert)
+    run = _describe_run(method, dataset, b, seed, out_dir, None, data, expert, None, None, None, ledger)
+    cfg_path = run.path(CONFIG)
+    if (os.path.exists(run.path(SUMMARY)) and os.path.exists(cfg_path)
+            and read_json(cfg_path, "the run's config.json") == run.config):
+        return "complete"
+    return "recorded" if run_records.find_record(run.ledger, run.config) is not None else "missing"
+
+
+def _open_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str, dynamics: Any, data: Transitions,
+              expert: Transitions, overrides: Optional[dict], eval_every: Optional[int],
+              eval_episodes: Optional[int], replace_stale: bool,
+              ledger: Optional[str] = None) -> tuple[_Run, Optional[dict]]:
+    """The run of ``seed`` and, when it is complete with this configuration, its summary: from its
+    directory (recorded in the ledger ``ledger`` first, when the ledger lacks it) or, when the ledger
+    holds its record, restored from there (``run_records.restore``: nothing is recomputed).
+    Otherwise its directory holds this ``config.json`` afterwards (a run with a different one
+    raises, or is set aside with ``replace_stale``)."""
+    run = _describe_run(method, dataset, b, seed, out_dir, dynamics, data, expert, overrides, eval_every,
+                        eval_episodes, ledger)
+    directory, config = run.directory, run.config
     cfg_path, sum_path = run.path(CONFIG), run.path(SUMMARY)
+    record = run_records.find_record(run.ledger, config)
     if os.path.exists(cfg_path):
         old = read_json(cfg_path, "the run's config.json")
         if old != config:
@@ -183,7 +205,12 @@ def _open_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str, dyn
                                  f"another out_dir, delete {directory}, or pass replace_stale=True to rerun")
             set_aside(directory, f"its configuration differs in {changed}")
         elif os.path.exists(sum_path):
-            return run, read_json(sum_path, "the run's summary.json")
+            summary = read_json(sum_path, "the run's summary.json")
+            if record is None and run.ledger is not None:
+                _record(run, summary, _read_rows(run.path(METRICS)), None, run_records.read_reward_sample(directory))
+            return run, summary
+    if record is not None:
+        return run, run_records.restore(directory, record, run_records.record_path(run.ledger, config))
     os.makedirs(directory, exist_ok=True)
     atomic_write_json(config, cfg_path)
     return run, None
@@ -227,9 +254,12 @@ def _finish_run(run: _Run, learner, rows: list, diagnostics: bool) -> dict:
     """The final evaluation (the budget's ``eval_episodes``), reward.pt, policy.pt and, last,
     summary.json of a run whose iterations are done."""
     _write_rows(run.path(METRICS), rows)
-    final = _evaluate(learner, run.task, run.expert, run.budget.eval_episodes, diagnostics)
+    episodes: dict = {}
+    final = _evaluate(learner, run.task, run.expert, run.budget.eval_episodes, diagnostics, episodes)
     atomic_torch_save(learner.reward.state_dict(), run.path("reward.pt"))
     atomic_torch_save(learner.sac.actor.state_dict(), run.path("policy.pt"))
+    sample = run_records.reward_sample(learner.reward.predict_numpy, run.expert)
+    atomic_write_json(sample, run.path(run_records.REWARD_SAMPLE))
     timing = {k: float(np.nansum([r.get(k, math.nan) for r in rows]))
               for k in ("time_prepare", "time_rollout", "time_sac", "time_reward", "time_eval")}
     summary = {"method": run.name, "dataset": run.dataset, "budget": run.budget.name, "seed": run.seed,
@@ -237,7 +267,15 @@ def _finish_run(run: _Run, learner, rows: list, diagnostics: bool) -> dict:
                **{f"final_{k.removeprefix('eval_')}": v for k, v in final.items()},
                **{f"total_{k}": v for k, v in timing.items()}}
     atomic_write_json(summary, run.path(SUMMARY))
+    if run.ledger is not None:
+        _record(run, summary, rows, episodes, sample)
     return summary
+
+
+def _record(run: _Run, summary: dict, rows: list, episodes: Optional[dict], sample: Optional[dict]) -> str:
+    """The ledger record of the complete ``run`` (``run_records.write_record``)."""
+    command = RUN_COMMAND.format(method=run.name, dataset=run.dataset, budget=run.budget.name, seed=run.seed)
+    return run_records.write_record(run.ledger, run.config, summary, rows, episodes, sample, command)
 
 
 @_holding_run_lock
@@ -247,7 +285,7 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
                    overrides: Optional[dict] = None, eval_every: Optional[int] = None,
                    eval_episodes: Optional[int] = None, checkpoint_every: int = 1, save_buffer: bool = True,
                    stop_after_iterations: Optional[int] = None, replace_stale: bool = False,
-                   diagnostics: bool = True) -> Optional[dict]:
+                   diagnostics: bool = True, ledger: Optional[str] = None) -> Optional[dict]:
     """Run (or resume, or skip when complete) ``method`` on ``dataset`` at ``budget`` with ``seed``.
 
     ``dynamics``: a dynamics model to use as is (else the cached/trained model of the method's
@@ -260,14 +298,16 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     run with a different configuration (e.g. the data changed because the behaviour policies did),
     move it aside (``set_aside``) and run afresh, instead of raising. ``diagnostics``: log the
     model's error and uncertainty on the policy's own states at each evaluation
-    (``docirl.irl.diagnostics``; evaluation only). Returns the summary dict.
+    (``docirl.irl.diagnostics``; evaluation only). ``ledger``: the ledger's root
+    (``docirl.ledger.ledger_root``; "" for none): a run it holds is restored from its record, a
+    completed run is recorded there. Returns the summary dict.
     A second process running the same run directory meanwhile gets ``AlreadyRunningError``.
     Several seeds of one method and dataset: ``run_seed_batch`` (same files, batched updates).
     """
     b = get_budget(budget)
     data, expert = _load_data(dataset, b.name, data, expert)
     run, summary = _open_run(method, dataset, b, seed, out_dir, dynamics, data, expert, overrides, eval_every,
-                             eval_episodes, replace_stale)
+                             eval_episodes, replace_stale, ledger)
     if summary is not None:
         return summary
     cfg = run.mc.learner
@@ -304,7 +344,7 @@ def run_seed_batch(method: str, dataset: str, budget: str, seeds: Sequence[int],
                    overrides: Optional[dict] = None, eval_every: Optional[int] = None,
                    eval_episodes: Optional[int] = None, checkpoint_every: int = 1, save_buffer: bool = True,
                    stop_after_iterations: Optional[int] = None, replace_stale: bool = False,
-                   diagnostics: bool = True) -> list[Optional[dict]]:
+                   diagnostics: bool = True, ledger: Optional[str] = None) -> list[Optional[dict]]:
     """``run_experiment`` of each of ``seeds`` (same arguments), the seeds trained as one
     ``SeedBatchedIRL`` (their SAC updates batched); the summaries in the order of ``seeds`` (a seed
     listed twice runs, and is returned, once).
@@ -332,7 +372,7 @@ def run_seed_batch(method: str, dataset: str, budget: str, seeds: Sequence[int],
     single = dict(budget=b.name, out_dir=out_dir, device=device, progress=progress, data=data, expert=expert,
                   overrides=overrides, eval_every=eval_every, eval_episodes=eval_episodes,
                   checkpoint_every=checkpoint_every, save_buffer=save_buffer, replace_stale=replace_stale,
-                  diagnostics=diagnostics)
+                  diagnostics=diagnostics, ledger=ledger)
     if len(seeds) == 1:
         return [run_experiment(method, dataset, seed=seeds[0], dynamics=models[seeds[0]],
                                stop_after_iterations=stop_after_iterations, **single)]
@@ -343,7 +383,7 @@ def run_seed_batch(method: str, dataset: str, budget: str, seeds: Sequence[int],
         runs: dict[int, _Run] = {}
         for s in seeds:
             run, summary = _open_run(method, dataset, b, s, out_dir, models[s], data, expert, overrides, eval_every,
-                                     eval_episodes, replace_stale)
+                                     eval_episodes, replace_stale, ledger)
             if summary is None:
                 runs[s] = run
             else:
@@ -444,11 +484,13 @@ def _batch_label(job: dict) -> str:
 def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: str = "results",
                     device: str = "cpu", workers: Optional[int] = None, replace_stale: bool = False,
                     progress: bool = True, backend: Optional[str] = None,
-                    batch_seeds: bool = True) -> dict[tuple[str, str, int], dict]:
+                    batch_seeds: bool = True, ledger: Optional[str] = None) -> dict[tuple[str, str, int], dict]:
     """Every ``(method, dataset, seed)`` of ``runs`` at ``budget``, ``workers`` processes at a time.
 
-    First the distinct dynamics models the runs need are fitted (in parallel, each once), then
-    the runs themselves; complete runs are read back, not recomputed, and interrupted ones resume.
+    First the distinct dynamics models the runs still to compute need are fitted (in parallel, each
+    once), then the runs themselves; complete runs are read back and runs the ledger ``ledger``
+    holds are restored from their records (``run_state``), neither recomputed nor fitted for, and
+    interrupted ones resume.
     Each job uses one torch thread (``docirl.experiments.parallel``), so results do not depend on ``workers``
     (default: one per CPU core; one on a GPU) nor on ``backend`` (``local`` or ``ray``; default
     ``docirl.experiments.parallel.resolve_backend``). ``batch_seeds``: the seeds of one (method, dataset) run as
@@ -462,9 +504,15 @@ def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: 
     workers = default_workers(device) if workers is None else workers
     common = dict(budget=budget, out_dir=out_dir, device=device, replace_stale=replace_stale)
     fits: dict[str, dict] = {}
+    data = {}
     for m, d, s in runs:
+        if d not in data:
+            data[d] = _load_data(d, get_budget(budget).name, None, None)
+        if run_state(m, d, budget, s, out_dir, data=data[d][0], expert=data[d][1], ledger=ledger) != "missing":
+            continue
         job = dynamics_job(m, d, seed=s, **common)
         fits.setdefault(job["directory"], job)
+    common["ledger"] = ledger
     grid = dict(progress=progress, backend=backend, results_dir=out_dir)
     cells: dict[tuple[str, str], list[int]] = {}
     for m, d, s in runs:

@@ -1,0 +1,214 @@
+"""The run ledger: a compact, text-only record of every expensive result, tracked in git.
+
+Weights and caches live in ``results/`` and die with a machine; the ledger is what survives. Each
+completed expensive unit (an IRL run, a dynamics model's fit and its Table I scores) writes one
+JSON record under ``ledger/`` (``ledger_root``)::
+
+    ledger/<budget>/<kind>/<dataset>/<name>/seed<k>-<key digest>.json
+
+A record holds
+
+* ``key``: everything that determines the result (an IRL run's ``config.json``: method config, data
+  and expert fingerprints, the dynamics model's config; a model's config and data fingerprint), and
+  ``key_sha256``, its digest (``key_digest``), which also names the file: a record made with another
+  config, data or budget has another name and is never found;
+* ``result``: the numbers (never weights);
+* ``provenance``: code commit, machine, torch version, date, wall-clock seconds;
+* ``sha256``: the digest of all of the above (``body_digest``), checked on every read, so a
+  truncated, edited or corrupt record fails naming the file and the field instead of being used.
+
+Readers look in the ledger first (``find``): a record whose key matches is used as it is and nothing
+is recomputed. ``DOCIRL_LEDGER`` points elsewhere; set to an empty string it switches the ledger off
+(every result is computed from scratch and nothing is recorded).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import os
+import platform
+from typing import Any, Iterable, Iterator, Optional
+
+from docirl.utils import FileFormatError, atomic_path, json_normalised
+
+SCHEMA = 1
+"""Version of the record layout; a record of another schema is refused with the file named."""
+LEDGER_ENV = "DOCIRL_LEDGER"
+"""Environment variable: the ledger's root (empty: no ledger)."""
+KINDS = ("irl", "dynamics")
+"""What a record can describe: an IRL run, a dynamics model's fit and scores."""
+DIGEST_CHARS = 12
+"""Hex characters of the key digest in a record's file name."""
+_FIELDS = ("schema", "kind", "key", "key_sha256", "result", "provenance", "sha256")
+
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+class LedgerError(FileFormatError):
+    """A ledger record is truncated, corrupt, edited or of another schema (the message names the file
+    and the field)."""
+
+
+def ledger_root(path: Optional[str] = None) -> Optional[str]:
+    """The ledger's root: ``path``, else ``$DOCIRL_LEDGER``, else ``<repo>/ledger``; None when the
+    chosen value is empty (the ledger is off: results are computed and not recorded)."""
+    chosen = path if path is not None else os.environ.get(LEDGER_ENV, os.path.join(REPO_ROOT, "ledger"))
+    return os.path.abspath(chosen) if chosen else None
+
+
+def _canonical(obj: Any) -> str:
+    """``obj`` as canonical JSON text: sorted keys, no spaces, tuples as lists, other objects as
+    ``str``; NaN and infinities as Python's ``json`` writes them (``NaN``, ``Infinity``), so a
+    summary's NaN reads back as NaN, not as a missing value."""
+    return json.dumps(json_normalised(obj), sort_keys=True, separators=(",", ":"))
+
+
+def key_digest(key: Any) -> str:
+    """sha256 (hex) of ``key`` in canonical JSON: the identity of a result."""
+    return hashlib.sha256(_canonical(key).encode()).hexdigest()
+
+
+def body_digest(record: dict) -> str:
+    """sha256 (hex) of a record without its own ``sha256`` field: what ``read_record`` checks."""
+    return hashlib.sha256(_canonical({k: v for k, v in record.items() if k != "sha256"}).encode()).hexdigest()
+
+
+def _check_name(what: str, value: str) -> str:
+    value = str(value)
+    if not value or value in (".", "..") or os.sep in value or (os.altsep and os.altsep in value):
+        raise ValueError(f"ledger: {what} {value!r} cannot name a record's folder (empty, '.', '..' or a path)")
+    return value
+
+
+def record_path(root: str, kind: str, budget: str, dataset: str, name: str, seed: int, key: Any) -> str:
+    """``<root>/<budget>/<kind>/<dataset>/<name>/seed<k>-<key digest>.json``."""
+    if kind not in KINDS:
+        raise ValueError(f"ledger: unknown record kind {kind!r}; expected one of {KINDS}")
+    parts = [_check_name(w, v) for w, v in (("budget", budget), ("dataset", dataset), ("name", name))]
+    return os.path.join(root, parts[0], kind, parts[1], parts[2],
+                        f"seed{int(seed)}-{key_digest(key)[:DIGEST_CHARS]}.json")
+
+
+def machine() -> dict:
+    """What ran it: CPU model and cores, Python and torch versions, platform."""
+    import torch
+
+    from docirl.experiments.reporting import cpu_model
+
+    return {"cpu": cpu_model(), "cores": os.cpu_count(), "python": platform.python_version(),
+            "torch": torch.__version__, "platform": platform.platform(terse=True)}
+
+
+def provenance(wall_seconds: Optional[float], **extra: Any) -> dict:
+    """A record's ``provenance``: commit (``docirl.provenance.git_commit``), machine, UTC date and the
+    wall-clock seconds of the computation, plus ``extra``."""
+    from docirl.provenance import git_commit
+
+    return {"commit": git_commit(), "machine": machine(),
+            "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+            "wall_seconds": None if wall_seconds is None else float(wall_seconds), **extra}
+
+
+def write_record(path: str, kind: str, key: Any, result: Any, prov: dict) -> dict:
+    """Write one record atomically to ``path`` (a unique temporary name, then a rename: a reader, or
+    a kill at any moment, never leaves a half-written record); returns it."""
+    record = json.loads(_canonical({"schema": SCHEMA, "kind": kind, "key": key, "key_sha256": key_digest(key),
+                                    "result": result, "provenance": prov}))
+    record["sha256"] = body_digest(record)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
+        f.write(_canonical(record) + "\n")
+    return record
+
+
+def read_record(path: str, kind: Optional[str] = None, key: Any = None) -> dict:
+    """The verified record in ``path``. ``LedgerError`` naming the file and the field when it is not
+    valid JSON, lacks a field, has another schema or kind, fails its checksum, or holds another key
+    than ``key`` (when given)."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            record = json.load(f)
+    except json.JSONDecodeError as e:
+        raise LedgerError(f"{path}: not valid JSON ({e.msg} at line {e.lineno}, column {e.colno}; truncated?); "
+                          f"expected a ledger record (docirl.ledger)") from None
+    except UnicodeDecodeError as e:
+        raise LedgerError(f"{path}: not a text file ({e.reason}); expected a ledger record") from None
+    if not isinstance(record, dict):
+        raise LedgerError(f"{path}: expected a ledger record (a JSON object), found a {type(record).__name__}")
+    missing = [k for k in _FIELDS if k not in record]
+    if missing:
+        raise LedgerError(f"{path}: missing field(s) {missing}; a ledger record has {list(_FIELDS)}")
+    if record["schema"] != SCHEMA:
+        raise LedgerError(f"{path}: field 'schema' is {record['schema']!r}; this docirl reads schema {SCHEMA}")
+    if record["kind"] not in KINDS or (kind is not None and record["kind"] != kind):
+        raise LedgerError(f"{path}: field 'kind' is {record['kind']!r}; expected {kind or KINDS!r}")
+    if record["sha256"] != body_digest(record):
+        raise LedgerError(f"{path}: field 'sha256' does not match the record's content (edited, truncated or "
+                          f"corrupt); restore it from git (git checkout -- {os.path.basename(path)}) or delete it "
+                          f"to recompute")
+    if record["key_sha256"] != key_digest(record["key"]):
+        raise LedgerError(f"{path}: field 'key_sha256' does not match field 'key'")
+    if key is not None and record["key_sha256"] != key_digest(key):
+        raise LedgerError(f"{path}: field 'key' holds another configuration than the one requested "
+                          f"(digest {record['key_sha256'][:DIGEST_CHARS]}, requested {key_digest(key)[:DIGEST_CHARS]})")
+    return record
+
+
+def find(root: Optional[str], kind: str, budget: str, dataset: str, name: str, seed: int, key: Any) -> Optional[dict]:
+    """The verified record of ``key`` (None when the ledger is off or holds none): ``record_path``
+    then ``read_record``, whose errors propagate (a damaged record is never silently recomputed
+    over)."""
+    if root is None:
+        return None
+    path = record_path(root, kind, budget, dataset, name, seed, key)
+    return read_record(path, kind, key) if os.path.exists(path) else None
+
+
+def iter_records(root: Optional[str], budget: Optional[str] = None, kind: Optional[str] = None) -> Iterator[tuple[str, dict]]:
+    """``(path, verified record)`` of every record under ``root`` (of ``budget`` and ``kind`` when
+    given), in sorted path order."""
+    if root is None or not os.path.isdir(root):
+        return
+    base = os.path.join(root, budget) if budget else root
+    for directory, dirs, files in os.walk(base):
+        dirs.sort()
+        for name in sorted(files):
+            if name.endswith(".json") and not name.startswith("."):
+                path = os.path.join(directory, name)
+                record = read_record(path)
+                if kind is None or record["kind"] == kind:
+                    yield path, record
+
+
+def display(path: str) -> str:
+    """``path`` relative to the repository when inside it (``docirl.provenance.display_path``)."""
+    from docirl.provenance import display_path
+
+    return display_path(path)
+
+
+def source_note(record: dict) -> str:
+    """'ledger <commit>, <date>, <cpu>': where a number read from ``record`` was computed."""
+    p = record.get("provenance", {})
+    return f"ledger {p.get('commit', '?')}, {p.get('date', '?')}, {p.get('machine', {}).get('cpu', '?')}"
+
+
+def columns(rows: Iterable[dict]) -> dict[str, list]:
+    """Rows ``[{column: value}]`` as columns ``{column: [value or None]}`` (a row without a column
+    gets None there): the compact form of a metrics table in a record."""
+    rows = list(rows)
+    names: list[str] = []
+    for r in rows:
+        names += [k for k in r if k not in names]
+    return {n: [r.get(n) for r in rows] for n in names}
+
+
+def rows(cols: dict[str, list], origin: str = "a ledger record") -> list[dict]:
+    """``columns``' inverse: the rows, each without the columns that were None in it."""
+    lengths = {len(v) for v in cols.values()}
+    if len(lengths) > 1:
+        raise LedgerError(f"{origin}: metrics columns have different lengths {sorted(lengths)}")
+    n = lengths.pop() if lengths else 0
+    return [{k: v[i] for k, v in cols.items() if v[i] is not None} for i in range(n)]
