@@ -61,15 +61,17 @@ paper: $(VENV_STAMP)
 
 paper-outputs: $(PAPER_OUTPUTS)
 
+# the notebooks' regression runs compute everything at smoke with the ledger off (DOCIRL_LEDGER empty):
+# they neither read nor write ledger/ (its read path has unit tests)
 test: $(VENV_STAMP)
 	$(PY) -m pytest $(UNIT_FLAGS) tests
-	$(PY) -m pytest $(NBVAL_FLAGS) notebooks
+	DOCIRL_LEDGER= $(PY) -m pytest $(NBVAL_FLAGS) notebooks
 
 unit: $(VENV_STAMP)
 	$(PY) -m pytest $(UNIT_FLAGS) tests
 
 nbval: $(VENV_STAMP)
-	$(PY) -m pytest $(NBVAL_FLAGS) notebooks
+	DOCIRL_LEDGER= $(PY) -m pytest $(NBVAL_FLAGS) notebooks
 
 lab: $(VENV_STAMP)
 	$(VENV)/bin/jupyter lab --notebook-dir=notebooks

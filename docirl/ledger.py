@@ -29,7 +29,7 @@ import hashlib
 import json
 import os
 import platform
-from typing import Any, Iterable, Iterator, Optional
+from typing import Any, Callable, Iterable, Iterator, Optional
 
 from docirl.utils import FileFormatError, atomic_path, json_normalised
 
@@ -37,8 +37,9 @@ SCHEMA = 1
 """Version of the record layout; a record of another schema is refused with the file named."""
 LEDGER_ENV = "DOCIRL_LEDGER"
 """Environment variable: the ledger's root (empty: no ledger)."""
-KINDS = ("irl", "dynamics")
-"""What a record can describe: an IRL run, a dynamics model's fit and scores."""
+KINDS = ("irl", "dynamics", "measurement")
+"""What a record can describe: an IRL run, a dynamics model's fit and scores, any other measurement
+a notebook takes long to make (``recorded``)."""
 DIGEST_CHARS = 12
 """Hex characters of the key digest in a record's file name."""
 _FIELDS = ("schema", "kind", "key", "key_sha256", "result", "provenance", "sha256")
@@ -166,6 +167,25 @@ def find(root: Optional[str], kind: str, budget: str, dataset: str, name: str, s
     return read_record(path, kind, key) if os.path.exists(path) else None
 
 
+def recorded(root: Optional[str], kind: str, budget: str, dataset: str, name: str, seed: int, key: Any,
+             compute: Callable[[], Any], command: str = "") -> tuple[Any, Optional[dict]]:
+    """``(result, record)``: the ledger's result for ``key`` when it holds one (``compute`` is not
+    called), else ``compute()``, recorded (with its wall-clock) unless the ledger is off (record
+    None). ``compute`` returns JSON-able numbers; what it returns is what a later call reads back."""
+    import time
+
+    found = find(root, kind, budget, dataset, name, seed, key)
+    if found is not None:
+        return found["result"], found
+    start = time.perf_counter()
+    result = compute()
+    if root is None:
+        return result, None
+    path = record_path(root, kind, budget, dataset, name, seed, key)
+    record = write_record(path, kind, key, result, provenance(time.perf_counter() - start, command=command))
+    return record["result"], record
+
+
 def iter_records(root: Optional[str], budget: Optional[str] = None, kind: Optional[str] = None) -> Iterator[tuple[str, dict]]:
     """``(path, verified record)`` of every record under ``root`` (of ``budget`` and ``kind`` when
     given), in sorted path order."""
@@ -193,6 +213,20 @@ def source_note(record: dict) -> str:
     """'ledger <commit>, <date>, <cpu>': where a number read from ``record`` was computed."""
     p = record.get("provenance", {})
     return f"ledger {p.get('commit', '?')}, {p.get('date', '?')}, {p.get('machine', {}).get('cpu', '?')}"
+
+
+def sources_phrase(provenances: list) -> str:
+    """'k of n cells from the ledger (commits …; machines …; dates …), m computed here' for the
+    provenances of a table's cells (None: computed in this process)."""
+    found = [p for p in provenances if p is not None]
+    text = f"{len(found)} of {len(provenances)} cells from the ledger"
+    if found:
+        commits = sorted({str(p.get("commit", "?")) for p in found})
+        cpus = sorted({str(p.get("machine", {}).get("cpu", "?")) for p in found})
+        days = sorted({str(p.get("date", "?"))[:10] for p in found})
+        span = days[0] if len(days) == 1 else f"{days[0]} to {days[-1]}"
+        text += f" (commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}; {'; '.join(cpus)}; {span})"
+    return text + f", {len(provenances) - len(found)} computed here"
 
 
 def columns(rows: Iterable[dict]) -> dict[str, list]:

@@ -140,3 +140,13 @@ def test_columns_round_trip_missing_values():
     assert ledger.rows(cols) == rows
     with pytest.raises(LedgerError, match="different lengths"):
         ledger.rows({"a": [1], "b": [1, 2]})
+
+
+def test_sources_phrase_counts_and_names_the_records():
+    p = {"commit": "abc1234", "machine": {"cpu": "AMD EPYC"}, "date": "2026-12-20 15:55 UTC"}
+    q = {**p, "commit": "def5678", "date": "2026-12-22 10:00 UTC"}
+    assert ledger.sources_phrase([p, None]) == \
+        "1 of 2 cells from the ledger (commit abc1234; AMD EPYC; 2026-12-20), 1 computed here"
+    assert "commits abc1234, def5678" in ledger.sources_phrase([p, q]) and "2026-12-20 to 2026-12-22" in \
+        ledger.sources_phrase([q, p])
+    assert ledger.sources_phrase([None]) == "0 of 1 cells from the ledger, 1 computed here"

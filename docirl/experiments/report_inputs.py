@@ -32,22 +32,14 @@ def fit_time_table(results: str, budget: str, datasets: Iterable[str], models: d
     (dataset, model) with the gradient steps, the torch threads and the fit seconds as mean ± sample
     std over the seeds that recorded one (``models``: ``{name: spec}`` with a ``label``, e.g.
     ``TABLE1_MODELS``; the directory is the name, as ``fit_job``'s ``variant``). Models saved
-    before fit times were recorded are counted in ``seeds without a time``."""
-    import pandas as pd
+    before fit times were recorded are counted in ``seeds without a time``
+    (``docirl.experiments.model_records.fit_time_frame`` on the cached files)."""
+    from docirl.experiments.model_records import Table1Book, fit_time_frame
 
-    from docirl.dynamics.table1 import mean_pm_sample_std
-
-    seeds, rows = list(seeds), []
-    for ds in datasets:
-        for name, spec in models.items():
-            records = [fit_time(dynamics_dir(results, budget, ds, name, s)) for s in seeds]
-            timed = [r for r in records if r is not None]
-            rows.append({"dataset": ds, "model": spec.label,
-                         "gradient steps": "/".join(sorted({str(r["steps"]) for r in timed})) or "—",
-                         "torch threads": "/".join(sorted({str(r["torch_threads"]) for r in timed})) or "—",
-                         "fit seconds": mean_pm_sample_std([r["seconds"] for r in timed], digits=0) if timed else "—",
-                         "seeds without a time": len(records) - len(timed)})
-    return pd.DataFrame(rows)
+    datasets = list(datasets)
+    book = Table1Book({(ds, name, s): {"fit_time": fit_time(dynamics_dir(results, budget, ds, name, s))}
+                       for ds in datasets for name in models for s in seeds})
+    return fit_time_frame(book, datasets, models)
 
 
 def irl_jobs(methods: Iterable[str], datasets: Iterable[str], seeds: Iterable[int]) -> list[tuple[str, str, int]]:
@@ -65,25 +57,22 @@ def fit_histories(results: str, budget: str, datasets: Iterable[str], kinds: Ite
     Seeds that logged at the same steps share them as they are. Where they differ (the ensemble
     logs once per epoch, and an epoch's length in steps depends on each seed's train split), every
     seed is linearly interpolated onto the first seed's steps inside the range all seeds cover, so
-    the mean over seeds is a curve, not the few steps that happen to coincide."""
-    out = {}
+    the mean over seeds is a curve, not the few steps that happen to coincide
+    (``docirl.experiments.model_records.fit_history_curves`` on the cached files)."""
+    from docirl.experiments.model_records import Table1Book, fit_history_curves
+
+    datasets, kinds, book = list(datasets), list(kinds), Table1Book()
     for ds in datasets:
         for kind in kinds:
-            per_seed = {}
             for seed in seeds:
                 path = os.path.join(dynamics_dir(results, budget, ds, kind, seed), FIT_HISTORY)
                 if not os.path.exists(path):
                     continue
                 hist = read_json(path, "a dynamics model's fit history (docirl.dynamics.store)", keys=("step",))
-                if key in hist:
-                    if len(hist[key]) != len(hist["step"]):
-                        raise ValueError(f"{path}: '{key}' has {len(hist[key])} entries, 'step' {len(hist['step'])}")
-                    steps = np.asarray(hist["step"], float)
-                    order = np.argsort(steps, kind="stable")
-                    per_seed[seed] = (steps[order], np.asarray(hist[key], float)[order])
-            if per_seed:
-                out[ds, kind] = (*_common_steps(list(per_seed.values())), list(per_seed))
-    return out
+                if key in hist and len(hist[key]) != len(hist["step"]):
+                    raise ValueError(f"{path}: '{key}' has {len(hist[key])} entries, 'step' {len(hist['step'])}")
+                book.results[ds, kind, seed] = {"fit_history": hist}
+    return fit_history_curves(book, datasets, kinds, key)
 
 
 def _common_steps(curves: list) -> tuple:
@@ -101,25 +90,14 @@ def _common_steps(curves: list) -> tuple:
 def parameter_counts(models: dict, datasets: Iterable[str], seed: int):
     """DataFrame indexed by dataset with ``ddm`` (all stored parameters of the Bayesian DDM: μ and
     ρ of every Bayesian weight, LayerNorms once), ``ddm_means`` (without the ρ's: the size of a
-    non-Bayesian copy) and ``ensemble`` (all members); ``models[(dataset, kind, seed)]``."""
-    import pandas as pd
+    non-Bayesian copy) and ``ensemble`` (all members); ``models[(dataset, kind, seed)]``
+    (``docirl.experiments.model_records.parameter_frame`` on the loaded models)."""
+    from docirl.experiments.model_records import Table1Book, parameter_count, parameter_frame
 
-    rows = {}
-    for ds in datasets:
-        row = {}
-        for kind in ("ddm", "ensemble"):
-            if (ds, kind, seed) not in models:
-                continue
-            model = models[ds, kind, seed]
-            row[kind] = model.num_parameters()
-            if kind == "ddm":
-                scales = sum(p.numel() for m in model.modules_to_count() for name, p in m.named_parameters()
-                             if name.endswith("_rho"))
-                row["ddm_means"] = row[kind] - scales
-        rows[ds] = row
-    df = pd.DataFrame(rows).T
-    df.index.name = "dataset"
-    return df[[c for c in ("ddm", "ddm_means", "ensemble") if c in df.columns]]
+    datasets = list(datasets)
+    book = Table1Book({(ds, kind, seed): {"parameters": parameter_count(models[ds, kind, seed])}
+                       for ds in datasets for kind in ("ddm", "ensemble") if (ds, kind, seed) in models})
+    return parameter_frame(book, datasets, seed)
 
 
 def curves_with_final(results: str, budget: str, dataset: str, method: str, seeds: Iterable[int],

@@ -71,38 +71,29 @@ import matplotlib.pyplot as plt
 
 from docirl import plots
 from docirl.experiments import noise_range
-from docirl.experiments import (PAPER_TABLE1, TABLE1_MODELS, SamplerConfig, accuracy_vs_nfe, bayes_tuning, cached_model,
-                                ddm_config_for, fit_histories, fit_job, fit_time_table, fit_models, heldout_metrics, load_dataset,
-                                mean_pm_std, paper_table1_frame, parameter_counts, per_seed_frame, reporting,
-                                setup, source_label, table1_frame, table1_metrics, train_heldout_split)
+from docirl.experiments import model_records
+from docirl.experiments.model_records import fit_history_curves, fit_time_frame, parameter_frame, table1_book
+from docirl.experiments import (PAPER_TABLE1, TABLE1_MODELS, bayes_tuning, ddm_config_for, load_dataset, mean_pm_std,
+                                paper_table1_frame, per_seed_frame, reporting, setup, source_label, table1_frame)
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir, experiment="dynamics")
 KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}  # Fig. 2 and the NFE sweep
 
 # %% [markdown]
-# ## Train (or load) every model
-# Models are cached under `results/<budget>/dynamics/<dataset>/<kind>/seed<k>/`, the same place the
-# IRL runs read them from, so nothing is trained twice.
+# ## Train (or read from the ledger) every model
+# Each (dataset, model, seed)'s Table I scores, fit history, fit time and parameter count are a record
+# in the ledger (`ledger/`, tracked in git; `docirl.experiments.model_records`): a record whose key (the
+# model's config, the data's fingerprint, the scoring protocol) matches is read as it is. Only the
+# models the ledger lacks are fitted (side by side, one process per core, one torch thread each),
+# cached under `results/<budget>/dynamics/<dataset>/<model>/seed<k>/` (shared with the IRL runs),
+# scored and recorded. `DOCIRL_LEDGER=` (empty) recomputes everything.
 
 # %%
-# Fit whatever is not cached yet, side by side (one process per core, one torch thread each), then load.
-fit_jobs = [fit_job(spec.kind, ds, cfg, seed, results, device, overrides=spec.overrides, replace_stale=True,
-                    variant=name) for ds in datasets for name, spec in TABLE1_MODELS.items() for seed in seeds]
-fit_jobs += [fit_job("ddm", datasets[0], cfg, seed, results, device, overrides={"target": "next"}, replace_stale=True,
-                     variant="ddm-next") for seed in seeds]  # the s'-target variant compared below
-fit_models(fit_jobs, device)
-
-models, heldouts, sources = {}, {}, {}
-for ds in datasets:
-    data = load_dataset(ds, budget=budget, seed=0)
-    sources[ds] = source_label(data)
-    for seed in seeds:
-        _, heldouts[ds, seed] = train_heldout_split(data, cfg, seed)
-        for name, spec in TABLE1_MODELS.items():
-            models[ds, name, seed] = cached_model(spec.kind, ds, data, cfg, seed, results, device,
-                                                  overrides=spec.overrides, variant=name)
-meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
-print({ds: src for ds, src in sources.items()})
+book = table1_book(results, cfg, datasets, seeds, device=device)
+sources = {ds: source_label(load_dataset(ds, budget=budget, seed=0)) for ds in datasets}
+meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets,
+                            ledger=book.source_summary())
+print(book.source_summary())
 
 # %% [markdown]
 # ## Table I: held-out accuracy, the paper's numbers beside ours
@@ -110,8 +101,7 @@ print({ds: src for ds, src in sources.items()})
 # Pearson) with ours (the Bayesian DDM against the ensemble, one-sample means over seeds).
 
 # %%
-per_seed = {(ds, name): {s: table1_metrics(models[ds, name, s], heldouts[ds, s], rows=10_000, seed=s, n_mean=8)
-                         for s in seeds} for ds in datasets for name in TABLE1_MODELS}
+per_seed = book.per_seed()
 table1 = table1_frame(per_seed, sources)
 source_text = ", ".join(sorted(set(sources.values())))
 reporting.save_table(table1.reset_index().set_index("dataset"), "table1-dynamics", out_dir, meta,
@@ -134,7 +124,7 @@ table1
 # measured on a tuning seed and did not help (`DDMConfig.lr_schedule`).
 
 # %%
-fit_times = fit_time_table(results, budget, datasets, TABLE1_MODELS, seeds)
+fit_times = fit_time_frame(book, datasets, TABLE1_MODELS)
 reporting.save_table(fit_times.set_index("dataset"), "table1-fit-time", out_dir, meta,
                      caption=f"Wall-clock of each Table I model's fit (mean ± sample std over seeds {seeds}; "
                              f"{meta.get('hardware', 'this machine')})")
@@ -198,7 +188,7 @@ pd.concat({ds_noise: noise_range.rmsd_grid(result) for ds_noise, result in noise
 
 # %%
 # NBVAL_CHECK_OUTPUT
-counts = parameter_counts(models, datasets, seeds[0])
+counts = parameter_frame(book, datasets, seeds[0])
 print(counts.to_string())
 fig = plots.parameter_figure(counts)
 reporting.save_figure(fig, "fig2-parameters", out_dir, meta)
@@ -209,7 +199,7 @@ reporting.save_figure(fig, "fig2-parameters", out_dir, meta)
 # `eval_every` steps): every seed a thin line labelled s<k>, the mean over seeds thick.
 
 # %%
-histories = fit_histories(results, budget, datasets, TABLE1_MODELS, seeds)
+histories = fit_history_curves(book, datasets, TABLE1_MODELS)
 fig = plots.convergence_figure(histories, datasets, list(TABLE1_MODELS),
                                labels={name: spec.label for name, spec in TABLE1_MODELS.items()})
 reporting.save_figure(fig, "fig3-convergence", out_dir, meta)
@@ -221,11 +211,8 @@ reporting.save_figure(fig, "fig3-convergence", out_dir, meta)
 
 # %%
 ds0 = datasets[0]
-ddm = models[ds0, "ddm", seeds[0]]
-samplers = [SamplerConfig(kind=k, steps=n, sigma_max=ddm.config.sigma_max)
-            for k, ns in (("euler", (1, 2, 3, 4, 6, 10)), ("heun", (4, 8, 18))) for n in ns]
-nfe = pd.DataFrame(accuracy_vs_nfe(ddm, heldouts[ds0, seeds[0]], samplers, rows=5000, seed=0))
-ens = heldout_metrics(models[ds0, "ensemble", seeds[0]], heldouts[ds0, seeds[0]], rows=5000, seed=0)
+sweep, _ = model_records.nfe_sweep(results, cfg, ds0, seeds[0], device)  # a ledger measurement
+nfe, ens = pd.DataFrame(sweep["samplers"]), sweep["ensemble"]
 reporting.save_table(nfe.set_index("sampler").round(4), f"ddm-nfe-{ds0}", out_dir, meta,
                      caption=f"DDM accuracy against sampler steps on {ds0} (seed {seeds[0]})")
 fig, ax = plt.subplots()
@@ -245,14 +232,7 @@ nfe
 # why: Pearson on s' hides the difference (s' ≈ s), RMSD and Pearson on Δs show it.
 
 # %%
-target_rows = []
-for seed in seeds:
-    data = load_dataset(ds0, budget=budget, seed=0)
-    ddm_next = cached_model("ddm", ds0, data, cfg, seed, results, device, overrides={"target": "next"},
-                            variant="ddm-next")
-    for name, model in (("Δs (default)", models[ds0, "ddm", seed]), ("s'", ddm_next)):
-        target_rows.append({"target": name, "seed": seed,
-                            **heldout_metrics(model, heldouts[ds0, seed], rows=10_000, seed=seed)})
+target_rows, _ = model_records.target_comparison(results, cfg, ds0, seeds, device)  # ledger measurements
 targets = pd.DataFrame(target_rows).groupby("target")[["rmsd", "pearson", "pearson_delta"]].agg(
     lambda v: mean_pm_std(v))
 reporting.save_table(targets, f"ddm-target-{ds0}", out_dir, meta, caption=f"DDM target: s' vs Δs on {ds0}")
