@@ -1,0 +1,305 @@
+"""The campaign: compute the ledger records a budget's plan still lacks, one job per core, resumably.
+
+    python -m docirl.experiments.campaign --budget cpu --dry-run      # what is missing, and its cost
+    python -m docirl.experiments.campaign --budget cpu --until 18:30  # compute; start nothing that ends later
+
+The plan (``plan``) is every cell the budget's notebooks render: Table I (notebook 02: each dataset
+x Table I model x seed of the budget's dynamics grid), Table II (notebook 05: each dataset x Table II
+method x seed) and Table III (notebook 06: each ablation dataset x Table III row x ablation seed).
+Cells run seed-major (seed k of every cell of every table before seed k + 1), so the first seeds of
+every claim exist before any cell gets more. A cell is done when the ledger holds its record
+(``docirl.ledger``); a dynamics cell records Table I's scores of its model
+(``docirl.experiments.model_records``), an IRL cell its run (``docirl.experiments.run_records``).
+
+Safe to kill at any moment: records are written atomically and last, IRL runs resume from their
+checkpoints, and a second campaign on the same plan skips the cells whose run lock the first one
+holds (``docirl.utils.directory_lock``), so no job runs twice. ``--until HH:MM`` (local time) starts
+no job whose estimate (``estimate_seconds``: the median wall-clock of the ledger's records of the same
+kind of cell, else ``GUESS_SECONDS``) would end after it. Jobs run in worker processes of the local
+pool or as Ray tasks (``docirl.experiments.parallel``'s backends).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import multiprocessing as mp
+import os
+import statistics
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from typing import Iterable, Optional
+
+from tqdm.auto import tqdm
+
+from docirl import ledger
+from docirl.config import Budget, get_budget
+
+TABLES = ("Table I", "Table II", "Table III")
+GUESS_SECONDS = {"dynamics": 600.0, "irl": 2400.0}
+"""Wall-clock guesses (seconds, one core) for a kind of cell of which the ledger holds no record yet:
+a fit plus its scoring; one IRL run. Replaced by measured medians as soon as records exist."""
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One unit of the plan: a dynamics model's record or an IRL run's."""
+
+    table: str
+    """``Table I``, ``Table II`` or ``Table III``."""
+    kind: str
+    """``dynamics`` or ``irl`` (the ledger's record kind)."""
+    dataset: str
+    name: str
+    """The Table I model (``TABLE1_MODELS``) or the method (canonical docirl name)."""
+    seed: int
+
+    def label(self) -> str:
+        return f"{self.table}: {self.name} {self.dataset} seed {self.seed}"
+
+
+def plan(budget: "str | Budget") -> list[Cell]:
+    """Every cell of ``budget``'s Tables I-III, seed-major, a cell shared by two tables once (the
+    first table that needs it)."""
+    from docirl.dynamics.table1 import TABLE1_MODELS
+    from docirl.irl.methods import TABLE2_METHODS, TABLE3_ROWS, canonical_method
+
+    b = get_budget(budget)
+    grids = [("Table I", "dynamics", b.default_datasets("dynamics"), list(TABLE1_MODELS), b.default_seeds("dynamics")),
+             ("Table II", "irl", b.default_datasets("irl"), [canonical_method(m) for m in TABLE2_METHODS.values()],
+              b.default_seeds("irl")),
+             ("Table III", "irl", b.default_datasets("ablation"), [canonical_method(m) for m in TABLE3_ROWS.values()],
+              b.default_seeds("ablation"))]
+    cells, seen = [], set()
+    for table, kind, datasets, names, seeds in grids:
+        for rank, seed in enumerate(seeds):
+            for ds in datasets:
+                for name in names:
+                    if (kind, ds, name, seed) not in seen:
+                        seen.add((kind, ds, name, seed))
+                        cells.append((rank, TABLES.index(table), Cell(table, kind, ds, name, int(seed))))
+    return [c for _, _, c in sorted(cells, key=lambda t: (t[0], t[1]))]
+
+
+def is_recorded(cell: Cell, budget: "str | Budget", results: str = "results", ledger_path: Optional[str] = None) -> bool:
+    """Whether the ledger holds ``cell``'s record with today's configuration (loads the cell's data:
+    the key holds its fingerprint)."""
+    from docirl.data.registry import load_dataset
+    from docirl.experiments.model_records import model_key
+
+    b, root = get_budget(budget), ledger.ledger_root(ledger_path)
+    if root is None:
+        return False
+    if cell.kind == "dynamics":
+        key = model_key(cell.name, cell.dataset, b, cell.seed, load_dataset(cell.dataset, budget=b.name, seed=0).fingerprint())
+        return ledger.find(root, "dynamics", b.name, cell.dataset, cell.name, cell.seed, key) is not None
+    from docirl.experiments.runs import run_state
+
+    return run_state(cell.name, cell.dataset, b, cell.seed, results, ledger=root) == "recorded"
+
+
+def measured_seconds(root: Optional[str], budget: str) -> dict[tuple[str, str, str], list[float]]:
+    """``{(kind, dataset, name): [wall-clock seconds of each record]}`` from the ledger (a dynamics
+    record's fit plus its scoring; an IRL record's run)."""
+    out: dict = {}
+    for _, record in ledger.iter_records(root, budget):
+        key, prov = record["key"], record["provenance"]
+        if record["kind"] == "dynamics":
+            fit = (record["result"].get("fit_time") or {}).get("seconds") or 0.0
+            out.setdefault(("dynamics", key["dataset"], key["model"]), []).append(fit + (prov.get("wall_seconds") or 0.0))
+        elif record["kind"] == "irl" and prov.get("wall_seconds"):
+            out.setdefault(("irl", key["dataset"], key["method"]), []).append(prov["wall_seconds"])
+    return out
+
+
+def estimate_seconds(cell: Cell, measured: dict) -> tuple[float, str]:
+    """``(seconds, basis)``: the median of the ledger's records of the same (kind, dataset, name),
+    else of the same (kind, name), else of the same kind, else ``GUESS_SECONDS``."""
+    for match, basis in ((lambda k: k == (cell.kind, cell.dataset, cell.name), "measured"),
+                         (lambda k: k[0] == cell.kind and k[2] == cell.name, "measured, other datasets"),
+                         (lambda k: k[0] == cell.kind, "measured, other cells")):
+        values = [v for k, vs in measured.items() if match(k) for v in vs]
+        if values:
+            return float(statistics.median(values)), basis
+    return GUESS_SECONDS[cell.kind], "guess"
+
+
+def missing_cells(budget: "str | Budget", results: str = "results", ledger_path: Optional[str] = None,
+                  tables: Iterable[str] = TABLES) -> list[Cell]:
+    """The cells of ``plan(budget)`` (of ``tables``) whose record the ledger lacks, in plan order."""
+    tables = list(tables)
+    return [c for c in plan(budget) if c.table in tables and not is_recorded(c, budget, results, ledger_path)]
+
+
+def dry_run(budget: "str | Budget", results: str = "results", ledger_path: Optional[str] = None,
+            tables: Iterable[str] = TABLES, workers: int = 1) -> str:
+    """The missing cells of the plan with their estimates, per table, and the totals (Markdown)."""
+    b = get_budget(budget)
+    root = ledger.ledger_root(ledger_path)
+    measured = measured_seconds(root, b.name)
+    cells = plan(b)
+    tables = list(tables)
+    missing = missing_cells(b, results, ledger_path, tables)
+    lines = [f"# Campaign plan, budget `{b.name}` (ledger: {ledger.display(root) if root else 'off'})", "",
+             "| table | cells | recorded | missing | estimated core-hours |", "|---|---|---|---|---|"]
+    total = 0.0
+    for table in tables:
+        in_table = [c for c in cells if c.table == table]
+        todo = [c for c in missing if c.table == table]
+        hours = sum(estimate_seconds(c, measured)[0] for c in todo) / 3600
+        total += hours
+        lines.append(f"| {table} | {len(in_table)} | {len(in_table) - len(todo)} | {len(todo)} | {hours:.1f} |")
+    lines += ["", f"Missing: {len(missing)} cells, about {total:.1f} core-hours "
+                  f"({total / max(1, workers):.1f} h on {workers} worker(s)).", "",
+              "| # | cell | estimate (min) | basis |", "|---|---|---|---|"]
+    for i, c in enumerate(missing, 1):
+        sec, basis = estimate_seconds(c, measured)
+        lines.append(f"| {i} | {c.label()} | {sec / 60:.0f} | {basis} |")
+    return "\n".join(lines)
+
+
+def compute_cell(table: str, kind: str, dataset: str, name: str, seed: int, budget: str, results: str,
+                 device: str = "cpu", ledger_path: Optional[str] = None) -> str:
+    """Compute one cell's record (the job a worker runs): ``"recorded"``, or ``"running elsewhere"``
+    when another process holds the cell's lock."""
+    from docirl.utils import AlreadyRunningError, directory_lock
+
+    root = ledger.ledger_root(ledger_path)
+    if root is None:
+        raise ValueError("campaign: the ledger is off (DOCIRL_LEDGER is empty): a campaign only fills a ledger")
+    try:
+        if kind == "dynamics":
+            from docirl.dynamics.store import dynamics_dir
+            from docirl.experiments.model_records import table1_book
+
+            with directory_lock(dynamics_dir(results, budget, dataset, name, seed), "dynamics record"):
+                table1_book(results, budget, [dataset], [seed], [name], device, root, workers=1)
+        else:
+            from docirl.experiments.runs import run_experiment
+
+            run_experiment(name, dataset, budget, seed, results, device=device, progress=False, replace_stale=True,
+                           ledger=root)
+    except AlreadyRunningError:
+        return "running elsewhere"
+    return "recorded"
+
+
+def _job(cell: Cell, budget: str, results: str, device: str, root: str) -> dict:
+    return dict(table=cell.table, kind=cell.kind, dataset=cell.dataset, name=cell.name, seed=cell.seed, budget=budget,
+                results=results, device=device, ledger_path=root)
+
+
+def run_campaign(budget: "str | Budget", results: str = "results", device: str = "cpu", workers: Optional[int] = None,
+                 until: Optional[_dt.datetime] = None, ledger_path: Optional[str] = None,
+                 tables: Iterable[str] = TABLES, backend: Optional[str] = None, progress: bool = True) -> dict[str, list[str]]:
+    """Compute the missing cells (``missing_cells``) in plan order, ``workers`` at a time (default: one
+    per core), starting none whose estimate would end after ``until``. Returns the cells by outcome
+    (``recorded``, ``running elsewhere``, ``not started`` for lack of time)."""
+    from docirl.experiments.parallel import _call, default_workers, resolve_backend
+
+    b = get_budget(budget)
+    root = ledger.ledger_root(ledger_path)
+    if root is None:
+        raise ValueError("campaign: the ledger is off (DOCIRL_LEDGER is empty): a campaign only fills a ledger")
+    measured = measured_seconds(root, b.name)
+    todo = missing_cells(b, results, root, tables)
+    workers = default_workers(device, len(todo) or 1) if workers is None else int(workers)
+    outcome: dict[str, list[str]] = {"recorded": [], "running elsewhere": [], "not started": []}
+
+    def fits(cell: Cell) -> bool:
+        end = time.time() + estimate_seconds(cell, measured)[0]
+        return until is None or end <= until.timestamp()
+
+    bar = tqdm(total=len(todo), desc=f"campaign {b.name}", disable=not progress)
+    if resolve_backend(backend) == "ray":  # waves of ``workers`` cells: --until is checked per wave
+        from docirl.experiments.parallel_ray import run_jobs_ray
+
+        queue = list(todo)
+        while queue:
+            wave = [c for c in queue[:workers] if fits(c)]
+            if not wave:
+                break
+            queue = queue[workers:]
+            for c, out in zip(wave, run_jobs_ray(compute_cell, [_job(c, b.name, results, device, root) for c in wave],
+                                                 threads=1, desc="campaign", progress=False, label=str,
+                                                 results_dir=results)):
+                outcome[out].append(c.label())
+                bar.update(1)
+        outcome["not started"] += [c.label() for c in todo if c.label() not in outcome["recorded"]
+                                    and c.label() not in outcome["running elsewhere"]]
+        bar.close()
+        return outcome
+    queue, running = list(todo), {}
+    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn")) as pool:
+        while queue or running:
+            while queue and len(running) < workers:
+                cell = queue.pop(0)
+                if not fits(cell):
+                    outcome["not started"].append(cell.label())
+                    bar.update(1)
+                    continue
+                running[pool.submit(_call, compute_cell, _job(cell, b.name, results, device, root), 1)] = cell
+            if not running:
+                break
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in done:
+                cell = running.pop(fut)
+                try:
+                    outcome[fut.result()].append(cell.label())
+                except Exception as exc:
+                    for other in running:
+                        other.cancel()
+                    raise RuntimeError(f"campaign: {cell.label()} failed: {exc}") from exc
+                bar.update(1)
+                bar.set_postfix(recorded=len(outcome["recorded"]))
+    bar.close()
+    return outcome
+
+
+def parse_until(text: Optional[str], now: Optional[_dt.datetime] = None) -> Optional[_dt.datetime]:
+    """``HH:MM`` (local time) as the next such moment after ``now``; None for None."""
+    if text is None:
+        return None
+    try:
+        hour, minute = (int(x) for x in text.split(":"))
+        now = now or _dt.datetime.now()
+        moment = now.replace(hour=hour, minute=minute, second=0, microsecond=0)
+    except (ValueError, TypeError):
+        raise ValueError(f"campaign --until: expected HH:MM (e.g. 18:30), got {text!r}") from None
+    return moment if moment > now else moment + _dt.timedelta(days=1)
+
+
+def main(argv: Optional[list[str]] = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--budget", default="cpu")
+    p.add_argument("--results", default="results", help="results root (weights, caches)")
+    p.add_argument("--ledger", default=None, help="the ledger's root (default $DOCIRL_LEDGER, else <repo>/ledger)")
+    p.add_argument("--tables", nargs="+", default=list(TABLES), choices=TABLES, metavar="TABLE",
+                   help=f"restrict to these tables ({', '.join(TABLES)})")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--workers", type=int, default=None, help="jobs at once (default: one per core)")
+    p.add_argument("--until", default=None, help="HH:MM: start no job that would end later")
+    p.add_argument("--dry-run", action="store_true", help="list the missing cells and their estimated cost")
+    a = p.parse_args(argv)
+    try:
+        b = get_budget(a.budget)
+        until = parse_until(a.until)
+        if a.workers is not None and a.workers < 1:
+            raise ValueError(f"campaign --workers: expected >= 1, got {a.workers}")
+        if a.device != "cpu" and not a.device.startswith("cuda"):
+            raise ValueError(f"campaign --device: expected cpu or cuda[:k], got {a.device!r}")
+    except (KeyError, ValueError) as exc:
+        raise SystemExit(f"docirl.experiments.campaign: {exc}") from None
+    if a.dry_run:
+        from docirl.experiments.parallel import default_workers
+
+        print(dry_run(b, a.results, a.ledger, a.tables, a.workers or default_workers(a.device)))
+        return
+    outcome = run_campaign(b, a.results, a.device, a.workers, until, a.ledger, a.tables)
+    for what, cells in outcome.items():
+        print(f"{what}: {len(cells)}" + "".join(f"\n  {c}" for c in cells))
+
+
+if __name__ == "__main__":
+    main()
