@@ -1,0 +1,91 @@
+"""The campaign: its plan's order, the dry run's estimates, that it records what is missing and
+nothing twice, that a held lock skips a cell, and that --until starts nothing that would end late."""
+
+import datetime as dt
+import os
+
+import pytest
+
+from docirl import ledger
+from docirl.dynamics.store import dynamics_dir
+from docirl.experiments import campaign
+from docirl.utils import directory_lock
+
+
+def test_the_plan_is_seed_major_and_lists_each_cell_once():
+    cells = campaign.plan("cpu")
+    keys = [(c.kind, c.dataset, c.name, c.seed) for c in cells]
+    assert len(keys) == len(set(keys))
+    first_seed1 = next(i for i, c in enumerate(cells) if c.seed == 1)
+    assert all(c.seed == 0 for c in cells[:first_seed1])
+    assert {c.table for c in cells[:first_seed1]} == set(campaign.TABLES)  # every table's seed 0 first
+    table3 = [c for c in cells if c.table == "Table III"]
+    assert table3 and all(c.name not in ("mlirl", "mlirl+bc", "clare", "ours-stability") for c in table3)
+    assert sum(c.table == "Table I" for c in cells) == 4 * 6 * 3
+
+
+def test_estimates_come_from_the_ledgers_records_else_a_stated_guess():
+    cell = campaign.Cell("Table II", "irl", "hopper-medium-v2", "mlirl", 0)
+    assert campaign.estimate_seconds(cell, {}) == (campaign.GUESS_SECONDS["irl"], "guess")
+    measured = {("irl", "hopper-medium-v2", "mlirl"): [100.0, 300.0, 200.0], ("irl", "ant-medium-v2", "clare"): [9.0]}
+    assert campaign.estimate_seconds(cell, measured) == (200.0, "measured")
+    other = campaign.Cell("Table II", "irl", "ant-medium-v2", "mlirl", 0)
+    assert campaign.estimate_seconds(other, measured) == (200.0, "measured, other datasets")
+    assert campaign.estimate_seconds(campaign.Cell("Table II", "irl", "x", "ours", 0), measured)[1] == "measured, other cells"
+
+
+def test_a_campaign_records_the_missing_cells_once_and_its_dry_run_says_so(tmp_path):
+    root, results = str(tmp_path / "ledger"), str(tmp_path / "results")
+    text = campaign.dry_run("smoke", results, root, ["Table I"])
+    assert "| Table I | 6 | 0 | 6 |" in text and "guess" in text
+    outcome = campaign.run_campaign("smoke", results, workers=2, ledger_path=root, tables=["Table I"], progress=False)
+    assert len(outcome["recorded"]) == 6 and not outcome["running elsewhere"] and not outcome["not started"]
+    assert len(list(ledger.iter_records(root, "smoke", "dynamics"))) == 6
+    assert campaign.missing_cells("smoke", str(tmp_path / "elsewhere"), root, ["Table I"]) == []  # a new machine
+    again = campaign.run_campaign("smoke", results, workers=2, ledger_path=root, tables=["Table I"], progress=False)
+    assert again == {"recorded": [], "running elsewhere": [], "not started": []}
+    text = campaign.dry_run("smoke", results, root, ["Table I"])
+    assert "| Table I | 6 | 6 | 0 |" in text
+
+
+def test_a_cell_locked_by_another_campaign_is_skipped(tmp_path):
+    root, results = str(tmp_path / "ledger"), str(tmp_path / "results")
+    with directory_lock(dynamics_dir(results, "smoke", "hopper-medium-v2", "ensemble", 0), "another campaign"):
+        out = campaign.compute_cell("Table I", "dynamics", "hopper-medium-v2", "ensemble", 0, "smoke", results,
+                                    ledger_path=root)
+    assert out == "running elsewhere"
+    assert list(ledger.iter_records(root)) == [] and not os.path.exists(os.path.join(results, "smoke", "dynamics",
+                                                                                     "hopper-medium-v2", "ensemble", "seed0"))
+
+
+def test_until_starts_nothing_that_would_end_later(tmp_path):
+    root = str(tmp_path / "ledger")
+    soon = dt.datetime.now() + dt.timedelta(seconds=30)  # less than any estimate
+    outcome = campaign.run_campaign("smoke", str(tmp_path / "r"), workers=1, until=soon, ledger_path=root,
+                                    tables=["Table I"], progress=False)
+    assert len(outcome["not started"]) == 6 and not outcome["recorded"]
+    assert list(ledger.iter_records(root)) == []
+
+
+def test_until_parses_hh_mm_as_the_next_such_moment():
+    now = dt.datetime(2026, 12, 20, 17, 0)
+    assert campaign.parse_until("18:30", now) == dt.datetime(2026, 12, 20, 18, 30)
+    assert campaign.parse_until("16:00", now) == dt.datetime(2026, 12, 21, 16, 0)
+    assert campaign.parse_until(None) is None
+    with pytest.raises(ValueError, match="--until: expected HH:MM"):
+        campaign.parse_until("6pm", now)
+
+
+@pytest.mark.parametrize("argv, message", [(["--budget", "nope"], "unknown budget"),
+                                           (["--until", "25:99"], "--until"),
+                                           (["--workers", "0"], "--workers"),
+                                           (["--device", "tpu"], "--device")])
+def test_bad_arguments_are_refused_before_any_work(tmp_path, argv, message):
+    with pytest.raises(SystemExit, match=message):
+        campaign.main(argv + ["--results", str(tmp_path / "r"), "--ledger", str(tmp_path / "l")])
+    assert not os.path.exists(tmp_path / "r") and not os.path.exists(tmp_path / "l")
+
+
+def test_a_campaign_refuses_to_run_without_a_ledger(tmp_path):
+    with pytest.raises(ValueError, match="the ledger is off"):
+        campaign.run_campaign("smoke", str(tmp_path), ledger_path="", progress=False)
