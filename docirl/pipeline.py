@@ -5,6 +5,7 @@
     python -m docirl.pipeline index --budget cpu
     python -m docirl.pipeline check --budget cpu --datasets "..." --device cpu   # validate only
     python -m docirl.pipeline strip notebooks/*.ipynb
+    python -m docirl.pipeline verify --budget cpu --sample 3     # recompute 3 ledger records' start
 
 Every argument is validated before any work (``argument_error``): a wrong one exits with a message
 naming it (and its ``make`` variable) and the valid values, and writes nothing.
@@ -405,6 +406,32 @@ def _write_top_index() -> None:
         f.write("\n".join(lines) + "\n")
 
 
+def _verify(args) -> int:
+    """``verify``: print one row per drawn record; exit status 1 when any record differs."""
+    from docirl.experiments.verify import DEFAULT_TOLERANCE, verify_sample
+
+    problem = argument_error(args.budget)
+    if problem or args.sample < 1 or args.iterations < 1 or args.steps < 1:
+        print(f"docirl.pipeline verify: {problem or '--sample, --iterations and --steps must be >= 1'}",
+              file=sys.stderr)
+        return 2
+    tol = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
+    try:
+        rows = verify_sample(args.budget, args.sample, args.results, args.ledger, args.seed, args.iterations,
+                             args.steps, tol)
+    except ValueError as exc:
+        print(f"docirl.pipeline verify: {exc}", file=sys.stderr)
+        return 2
+    print(f"| record | kind | values compared | largest abs diff | largest rel diff | where | made on | verdict |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['record']} | {r['kind']} | {r.get('compared', '—')} | {r.get('abs', float('nan')):.3g} | "
+              f"{r.get('rel', float('nan')):.3g} | {r.get('column') or r.get('why', '—')} | {r['made on']}"
+              f"{'' if r['same cpu'] else ' (another CPU)'} | {r['verdict']} |")
+    print(f"\ntolerance: relative difference <= {tol:g}")
+    return 0 if all(r["verdict"] in ("ok", "stale") for r in rows) else 1
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -425,6 +452,15 @@ def main(argv=None) -> None:
     c.add_argument("--budget", required=True)
     c.add_argument("--datasets", default="")
     c.add_argument("--device", default="cpu")
+    v = sub.add_parser("verify", help="recompute the beginning of N ledger records and compare")
+    v.add_argument("--budget", required=True)
+    v.add_argument("--sample", type=int, default=3)
+    v.add_argument("--seed", type=int, default=0, help="which records are drawn")
+    v.add_argument("--results", default="results")
+    v.add_argument("--ledger", default=None)
+    v.add_argument("--iterations", type=int, default=2, help="IRL iterations rerun per IRL record")
+    v.add_argument("--steps", type=int, default=500, help="gradient steps refit per dynamics record")
+    v.add_argument("--tolerance", type=float, default=None, help="largest relative difference accepted")
     s = sub.add_parser("strip")
     s.add_argument("paths", nargs="+")
     b = sub.add_parser("build", help="notebooks/src/*.py -> notebooks/*.ipynb (and --execute at smoke)")
@@ -449,6 +485,8 @@ def main(argv=None) -> None:
             sys.exit(f"make paper BACKEND=... / {exc}")
     if args.cmd == "check":
         return
+    if args.cmd == "verify":
+        sys.exit(_verify(args))
     if args.cmd == "makefile":
         sys.stdout.write(makefile(args.budget, datasets, args.device))
     elif args.cmd == "run":

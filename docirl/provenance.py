@@ -39,7 +39,7 @@ CODE_PATHS = ("docirl", "pyproject.toml", "requirements.txt")
 """What every output depends on besides its notebook (the Makefile's ``PKG_SOURCES``, policy assets
 and the venv's requirements)."""
 
-EXCLUDED_FROM_DIRTY = ("reports", "results", "behaviour_runs")
+EXCLUDED_FROM_DIRTY = ("reports", "results", "behaviour_runs", "ledger")
 """Paths whose changes do not make a commit "dirty": outputs being written are not code changes."""
 
 

@@ -109,6 +109,8 @@ def save_table(df, name: str, out_dir: str, meta: dict, caption: str = "") -> No
     else:
         note = (f"Budget `{meta['budget']}`, data: {meta['data_source']}, seeds {meta['seeds']}, "
                 f"{meta['hardware']}, {meta['date']}, commit {meta['commit']}; regenerate: `{meta['command']}`.")
+        if meta.get("ledger"):
+            note += f" Ledger: {meta['ledger']}."
     outputs = {
         "md": (f"{caption}\n\n" if caption else "") + markdown_table(df) + f"\n\n{note}\n",
         "tex": _latex(df, caption or name),

@@ -134,3 +134,12 @@ def ledger_source(directory: str) -> Optional[dict]:
     """What a restored run directory's ``ledger.json`` says (None: computed here, not restored)."""
     path = os.path.join(directory, LEDGER_SOURCE)
     return read_json(path, "the ledger source of a restored run", keys=("record",)) if os.path.exists(path) else None
+
+
+def sources_phrase(results: str, budget: str, datasets, methods, seeds) -> str:
+    """``docirl.ledger.sources_phrase`` of the runs of every (dataset, method, seed): a restored run
+    counts as from the ledger (its ``ledger.json``), a run computed here, or missing, as computed."""
+    from docirl.experiments.runs import run_dir
+
+    return ledger.sources_phrase([(ledger_source(run_dir(results, budget, ds, m, s)) or None)
+                                  for ds in datasets for m in methods for s in seeds])

@@ -105,12 +105,18 @@ meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), se
 
 # %% [markdown]
 # ## Run (or resume) every (dataset, method, seed)
+# A run the ledger (`ledger/`, tracked in git) holds with this configuration is restored from its record
+# and not recomputed; a run computed here is recorded there when it completes.
 
 # %%
+from docirl.experiments import run_records
+
 # One worker process per CPU core (one on a GPU), one torch thread each; a run whose inputs changed
 # (e.g. new behaviour policies, hence new data) is moved aside to `<run>.stale-<time>` and rerun.
 summaries = run_experiments(irl_jobs(METHODS.values(), datasets, seeds), budget, out_dir=results, device=device,
                             workers=workers, replace_stale=True)
+meta["ledger"] = run_records.sources_phrase(results, budget, datasets, METHODS.values(), seeds)  # which runs the ledger gave
+print(meta["ledger"])
 
 # %% [markdown]
 # ## Table II: reward gain (raw return in the real environment)

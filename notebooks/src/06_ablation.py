@@ -40,8 +40,12 @@ meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), se
 # %%
 # One worker process per CPU core (one on a GPU), one torch thread each; a run whose inputs changed
 # (e.g. new behaviour policies, hence new data) is moved aside to `<run>.stale-<time>` and rerun.
+from docirl.experiments import run_records
+
 summaries = run_experiments(irl_jobs(TABLE3_ROWS.values(), datasets, seeds), budget, out_dir=results, device=device,
                             workers=workers, replace_stale=True)
+meta["ledger"] = run_records.sources_phrase(results, budget, datasets, TABLE3_ROWS.values(), seeds)  # which runs the ledger gave
+print(meta["ledger"])
 
 # %% [markdown]
 # ## Table III (ours)

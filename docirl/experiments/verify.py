@@ -1,0 +1,145 @@
+"""Verify ledger records by recomputing their beginning: what lets a reader trust a shipped number
+without recomputing the whole plan.
+
+    python -m docirl.pipeline verify --budget cpu --sample 3
+
+``verify_sample`` draws records from the ledger (seeded) and, for each,
+
+* an IRL record: reruns the first ``irl_iterations`` iterations of the run with the record's
+  configuration (in a scratch directory; the dynamics model from the results cache, fit there first
+  when missing) and compares every metrics column but the timings with the record's first rows;
+* a dynamics record: refits the model for its first ``dynamics_steps`` gradient steps (same config,
+  split and seed) and compares the fit history's entries up to there with the record's.
+
+A record whose key is not what today's code would compute (another config or data) is reported as
+``stale``, not compared. The verdict per record is ``ok`` when the largest relative difference is at
+most ``tolerance``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import shutil
+import tempfile
+from typing import Iterable, Optional
+
+from docirl import ledger
+from docirl.config import get_budget
+
+DEFAULT_TOLERANCE = 1e-4
+"""Largest relative difference accepted between a record and its recomputation (verify's default)."""
+
+
+def largest_difference(recorded: Iterable[dict], recomputed: Iterable[dict], align: str,
+                       skip_prefix: tuple[str, ...] = ("time_",)) -> dict:
+    """``{"compared": n values, "abs": largest |a - b|, "rel": largest |a - b| / max(|a|, |b|), "column":
+    where it is}`` over the rows of both whose ``align`` value matches, every column both have (but
+    those starting with ``skip_prefix``); NaN against NaN counts as equal, NaN against a number as
+    a relative difference of infinity."""
+    index = {r[align]: r for r in recomputed if align in r}
+    out = {"compared": 0, "abs": 0.0, "rel": 0.0, "column": None}
+    for row in recorded:
+        other = index.get(row.get(align))
+        if other is None:
+            continue
+        for col, a in row.items():
+            if col == align or col.startswith(skip_prefix) or col not in other:
+                continue
+            b = other[col]
+            if not all(isinstance(v, (int, float)) for v in (a, b)):
+                continue
+            out["compared"] += 1
+            if math.isnan(a) and math.isnan(b):
+                continue
+            diff = abs(a - b)
+            rel = math.inf if math.isnan(diff) else diff / max(abs(a), abs(b), 1e-300) if diff else 0.0
+            if rel > out["rel"]:
+                out.update(abs=diff, rel=rel, column=col)
+    return out
+
+
+def _history_rows(history: dict) -> list[dict]:
+    """A fit history ``{column: [values]}`` as rows."""
+    n = len(history.get("step", []))
+    return [{k: v[i] for k, v in history.items() if isinstance(v, list) and len(v) == n} for i in range(n)]
+
+
+def verify_dynamics(record: dict, steps: int, device: str = "cpu") -> dict:
+    """Refit the model of a dynamics record for ``steps`` gradient steps and compare fit histories."""
+    from docirl.data.registry import load_dataset, train_heldout_split
+    from docirl.dynamics.store import dynamics_factory
+    from docirl.dynamics.table1 import TABLE1_MODELS
+    from docirl.experiments.model_records import model_key
+
+    key = record["key"]
+    b = get_budget(key["budget"])
+    data = load_dataset(key["dataset"], budget=b.name, seed=0)
+    if ledger.key_digest(model_key(key["model"], key["dataset"], b, key["seed"], data.fingerprint())) != record["key_sha256"]:
+        return {"verdict": "stale", "why": "today's code or data gives this model another key"}
+    spec = TABLE1_MODELS[key["model"]]
+    cls, config_for = dynamics_factory(spec.kind)
+    model = cls(data.obs_dim, data.act_dim, config_for(b, **{"seed": int(key["seed"]), **spec.overrides}), device)
+    train, heldout = train_heldout_split(data, b, key["seed"])
+    history = model.fit(train, heldout, steps=int(steps), progress=False)
+    recorded = [r for r in _history_rows(record["result"]["fit_history"] or {}) if r["step"] <= steps]
+    return largest_difference(recorded, _history_rows(history), "step")
+
+
+def verify_irl(record: dict, iterations: int, results: str = "results", device: str = "cpu") -> dict:
+    """Rerun the first ``iterations`` iterations of an IRL record's run and compare metrics rows."""
+    from docirl.experiments.run_records import read_metrics
+    from docirl.experiments.runs import METRICS, _describe_run, _load_data, run_dir, run_experiment
+
+    key = record["key"]
+    b = get_budget(key["budget"])
+    data, expert = _load_data(key["dataset"], b.name, None, None)
+    today = _describe_run(key["method"], key["dataset"], b, key["seed"], results, None, data, expert, None, None, None, "")
+    if ledger.key_digest(today.config) != record["key_sha256"]:
+        return {"verdict": "stale", "why": "today's code or data gives this run another configuration"}
+    scratch = tempfile.mkdtemp(prefix="docirl-verify-")
+    try:
+        models = os.path.join(os.path.abspath(results), b.name, "dynamics")
+        os.makedirs(models, exist_ok=True)  # fits made for the check stay cached for the next one
+        os.makedirs(os.path.join(scratch, b.name))
+        os.symlink(models, os.path.join(scratch, b.name, "dynamics"))
+        run_experiment(key["method"], key["dataset"], b.name, key["seed"], scratch, device=device, progress=False,
+                       data=data, expert=expert, stop_after_iterations=int(iterations), ledger="")
+        rows = read_metrics(os.path.join(run_dir(scratch, b.name, key["dataset"], key["method"], key["seed"]), METRICS))
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    recorded = [r for r in ledger.rows(record["result"]["metrics"]) if r["iteration"] <= iterations]
+    return largest_difference(recorded, rows, "iteration")
+
+
+def verify_sample(budget: str, sample: int, results: str = "results", ledger_path: Optional[str] = None,
+                  seed: int = 0, irl_iterations: int = 2, dynamics_steps: int = 500,
+                  tolerance: float = DEFAULT_TOLERANCE, device: str = "cpu") -> list[dict]:
+    """Verify ``sample`` records of ``budget`` drawn with ``seed`` from the ledger; one row per record
+    (its path, kind, what was compared, the largest differences, the CPU that made it, the verdict)."""
+    from docirl.experiments.reporting import cpu_model
+
+    root = ledger.ledger_root(ledger_path)
+    if root is None:
+        raise ValueError("verify: the ledger is off (DOCIRL_LEDGER is empty)")
+    records = [(p, r) for p, r in ledger.iter_records(root, budget) if r["kind"] in ("irl", "dynamics")]
+    if not records:
+        raise ValueError(f"verify: the ledger {ledger.display(root)} holds no record of budget {budget!r}")
+    from docirl.experiments.job_grid import torch_threads
+
+    drawn = random.Random(seed).sample(records, min(int(sample), len(records)))
+    out = []
+    for path, record in drawn:
+        with torch_threads(1):  # as every job of the campaign and the job grid: the thread count is part of the numbers
+            if record["kind"] == "irl":
+                res = verify_irl(record, irl_iterations, results, device)
+            else:
+                res = verify_dynamics(record, dynamics_steps, device)
+        if "verdict" not in res:
+            res["verdict"] = "ok" if res["compared"] and res["rel"] <= tolerance else (
+                "nothing compared" if not res["compared"] else f"differs (> {tolerance:g})")
+        made_on = record["provenance"].get("machine", {}).get("cpu", "?")
+        out.append({"record": ledger.display(path), "kind": record["kind"], **res, "made on": made_on,
+                    "same cpu": made_on == cpu_model()})
+    return out

@@ -1,0 +1,48 @@
+"""verify: recomputing a record's beginning reproduces it on this machine, and a record whose numbers
+were changed (and re-signed) is caught."""
+
+import json
+import math
+
+import pytest
+
+from docirl import ledger
+from docirl.experiments import campaign, verify
+
+
+@pytest.fixture(scope="module")
+def smoke_ledger(tmp_path_factory):
+    root, results = str(tmp_path_factory.mktemp("ledger")), str(tmp_path_factory.mktemp("results"))
+    for table, kind, name in (("Table I", "dynamics", "ensemble"), ("Table II", "irl", "mlirl")):
+        assert campaign.compute_cell(table, kind, "hopper-medium-v2", name, 0, "smoke", results,
+                                     ledger_path=root) == "recorded"
+    return root, results
+
+
+def test_records_recomputed_on_this_machine_agree(smoke_ledger):
+    root, results = smoke_ledger
+    rows = verify.verify_sample("smoke", 2, results, root, irl_iterations=1, dynamics_steps=100)
+    assert sorted(r["kind"] for r in rows) == ["dynamics", "irl"]
+    for r in rows:
+        assert r["verdict"] == "ok" and r["compared"] > 10 and r["rel"] == 0.0 and r["same cpu"]
+
+
+def test_a_changed_and_re_signed_number_is_caught(smoke_ledger, tmp_path):
+    root, results = smoke_ledger
+    (path, record), = [(p, r) for p, r in ledger.iter_records(root, "smoke", "irl")]
+    record["result"]["metrics"]["reward_loss"][0] += 1.0
+    record["sha256"] = ledger.body_digest(record)
+    forged = tmp_path / "forged"
+    target = forged / path[len(root):].lstrip("/")
+    target.parent.mkdir(parents=True)
+    target.write_text(json.dumps(record))
+    (row,) = verify.verify_sample("smoke", 1, results, str(forged), irl_iterations=1)
+    assert row["verdict"].startswith("differs") and row["column"] == "reward_loss"
+
+
+def test_largest_difference_aligns_rows_and_treats_nan():
+    a = [{"step": 1, "x": 1.0, "time_fit": 5.0}, {"step": 2, "x": float("nan")}, {"step": 3, "x": 2.0}]
+    b = [{"step": 2, "x": float("nan")}, {"step": 1, "x": 1.5, "time_fit": 9.0}]
+    d = verify.largest_difference(a, b, "step")
+    assert d["compared"] == 2 and d["abs"] == 0.5 and d["rel"] == pytest.approx(0.5 / 1.5) and d["column"] == "x"
+    assert math.isinf(verify.largest_difference([{"step": 1, "x": 1.0}], [{"step": 1, "x": float("nan")}], "step")["rel"])
