@@ -133,6 +133,7 @@ METHOD_STYLES: dict[str, dict] = {
     "mlirl": {"color": COLOURBLIND[0], "ls": "-"},
     "mlirl+bc": {"color": COLOURBLIND[9], "ls": "-"},
     "mlirl+ddm": {"color": COLOURBLIND[4], "ls": "-"},
+    "mlirl+ddm-nopenalty": {"color": COLOURBLIND[4], "ls": "--"},
     "clare": {"color": COLOURBLIND[1], "ls": "-"},
     "clare+ddm": {"color": COLOURBLIND[5], "ls": "-"},
     "clare+ddm+tsr-stability": {"color": COLOURBLIND[7], "ls": "-"},

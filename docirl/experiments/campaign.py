@@ -36,7 +36,9 @@ from tqdm.auto import tqdm
 from docirl import ledger
 from docirl.config import Budget, get_budget
 
-TABLES = ("Table I", "Table II", "Table III")
+TABLES = ("Tuning", "Table I", "Table II", "Table III")
+REPORTED_IRL = ("Table II", "Table III")
+"""Tables whose runs wait for the tuning protocol's frozen settings (``tuning_plan.frozen``)."""
 GUESS_SECONDS = {"dynamics": 600.0, "irl": 2400.0}
 """Wall-clock guesses (seconds, one core) for a kind of cell of which the ledger holds no record yet:
 a fit plus its scoring; one IRL run. Replaced by measured medians as soon as records exist."""
@@ -54,18 +56,30 @@ class Cell:
     name: str
     """The Table I model (``TABLE1_MODELS``) or the method (canonical docirl name)."""
     seed: int
+    variant: str = ""
+    """A tuning run's ``<factor>=<candidate>`` (``docirl.experiments.tuning_plan``); empty otherwise."""
 
     def label(self) -> str:
-        return f"{self.table}: {self.name} {self.dataset} seed {self.seed}"
+        return f"{self.table}: {self.name}{f' [{self.variant}]' if self.variant else ''} {self.dataset} seed {self.seed}"
 
 
 def plan(budget: "str | Budget") -> list[Cell]:
-    """Every cell of ``budget``'s Tables I-III, seed-major, a cell shared by two tables once (the
-    first table that needs it)."""
+    """Every cell of ``budget``'s tuning protocol (``docirl.experiments.tuning_plan.cells``: budgets
+    whose reported seeds are not tuning seeds) and Tables I-III, seed-major (the k-th seed of every
+    grid before any grid's (k+1)-th), a cell shared by two tables once (the first table that needs it)."""
     from docirl.dynamics.table1 import TABLE1_MODELS
+    from docirl.experiments import tuning_plan
+    from docirl.experiments.tuning import TUNING_SEEDS, check_tuning_seeds
     from docirl.irl.methods import TABLE2_METHODS, TABLE3_ROWS, canonical_method
 
     b = get_budget(budget)
+    tuning: list = []
+    try:
+        check_tuning_seeds(TUNING_SEEDS, b)
+        tuning = [(TUNING_SEEDS.index(seed), 0, Cell("Tuning", "irl", ds, method, seed, v))
+                  for v, method, ds, seed in tuning_plan.cells(budget=b)]
+    except ValueError:  # a budget that reports the tuning seeds has no tuning grid
+        pass
     grids = [("Table I", "dynamics", b.default_datasets("dynamics"), list(TABLE1_MODELS), b.default_seeds("dynamics")),
              ("Table II", "irl", b.default_datasets("irl"), [canonical_method(m) for m in TABLE2_METHODS.values()],
               b.default_seeds("irl")),
@@ -79,7 +93,7 @@ def plan(budget: "str | Budget") -> list[Cell]:
                     if (kind, ds, name, seed) not in seen:
                         seen.add((kind, ds, name, seed))
                         cells.append((rank, TABLES.index(table), Cell(table, kind, ds, name, int(seed))))
-    return [c for _, _, c in sorted(cells, key=lambda t: (t[0], t[1]))]
+    return [c for _, _, c in sorted(tuning + cells, key=lambda t: (t[0], t[1]))]
 
 
 def is_recorded(cell: Cell, budget: "str | Budget", results: str = "results", ledger_path: Optional[str] = None) -> bool:
@@ -94,6 +108,10 @@ def is_recorded(cell: Cell, budget: "str | Budget", results: str = "results", le
     if cell.kind == "dynamics":
         key = model_key(cell.name, cell.dataset, b, cell.seed, load_dataset(cell.dataset, budget=b.name, seed=0).fingerprint())
         return ledger.find(root, "dynamics", b.name, cell.dataset, cell.name, cell.seed, key) is not None
+    if cell.variant:
+        from docirl.experiments.tuning_plan import run_record
+
+        return run_record(cell.variant, cell.name, cell.dataset, cell.seed, b, results, root) is not None
     from docirl.experiments.runs import run_state
 
     return run_state(cell.name, cell.dataset, b, cell.seed, results, ledger=root) == "recorded"
@@ -160,7 +178,7 @@ def dry_run(budget: "str | Budget", results: str = "results", ledger_path: Optio
 
 
 def compute_cell(table: str, kind: str, dataset: str, name: str, seed: int, budget: str, results: str,
-                 device: str = "cpu", ledger_path: Optional[str] = None) -> str:
+                 device: str = "cpu", ledger_path: Optional[str] = None, variant: str = "") -> str:
     """Compute one cell's record (the job a worker runs): ``"recorded"``, or ``"running elsewhere"``
     when another process holds the cell's lock."""
     from docirl.utils import AlreadyRunningError, directory_lock
@@ -175,6 +193,13 @@ def compute_cell(table: str, kind: str, dataset: str, name: str, seed: int, budg
 
             with directory_lock(dynamics_dir(results, budget, dataset, name, seed), "dynamics record"):
                 table1_book(results, budget, [dataset], [seed], [name], device, root, workers=1)
+        elif variant:
+            from docirl.experiments import tuning_plan
+            from docirl.experiments.runs import run_experiment
+
+            run_experiment(name, dataset, budget, seed, tuning_plan.tuning_root(results, budget, variant), device=device,
+                           progress=False, replace_stale=True, ledger=root,
+                           overrides=tuning_plan.run_overrides(variant, dataset, budget))
         else:
             from docirl.experiments.runs import run_experiment
 
@@ -187,15 +212,18 @@ def compute_cell(table: str, kind: str, dataset: str, name: str, seed: int, budg
 
 def _job(cell: Cell, budget: str, results: str, device: str, root: str) -> dict:
     return dict(table=cell.table, kind=cell.kind, dataset=cell.dataset, name=cell.name, seed=cell.seed, budget=budget,
-                results=results, device=device, ledger_path=root)
+                results=results, device=device, ledger_path=root, variant=cell.variant)
 
 
 def run_campaign(budget: "str | Budget", results: str = "results", device: str = "cpu", workers: Optional[int] = None,
                  until: Optional[_dt.datetime] = None, ledger_path: Optional[str] = None,
-                 tables: Iterable[str] = TABLES, backend: Optional[str] = None, progress: bool = True) -> dict[str, list[str]]:
+                 tables: Iterable[str] = TABLES, backend: Optional[str] = None, progress: bool = True,
+                 force: bool = False) -> dict[str, list[str]]:
     """Compute the missing cells (``missing_cells``) in plan order, ``workers`` at a time (default: one
-    per core), starting none whose estimate would end after ``until``. Returns the cells by outcome
-    (``recorded``, ``running elsewhere``, ``not started`` for lack of time)."""
+    per core), starting none whose estimate would end after ``until``. Tables II and III wait until
+    the tuning protocol has frozen today's settings (``tuning_plan.frozen``; ``force`` runs them
+    anyway). Returns the cells by outcome (``recorded``, ``running elsewhere``, ``not started`` for
+    lack of time, ``waiting for tuning``)."""
     from docirl.experiments.parallel import _call, default_workers, resolve_backend
 
     b = get_budget(budget)
@@ -204,8 +232,17 @@ def run_campaign(budget: "str | Budget", results: str = "results", device: str =
         raise ValueError("campaign: the ledger is off (DOCIRL_LEDGER is empty): a campaign only fills a ledger")
     measured = measured_seconds(root, b.name)
     todo = missing_cells(b, results, root, tables)
+    outcome: dict[str, list[str]] = {"recorded": [], "running elsewhere": [], "not started": [],
+                                     "waiting for tuning": []}
+    if not force and any(c.table in REPORTED_IRL for c in todo):
+        from docirl.experiments.tuning_plan import frozen
+
+        ok, why = (True, "") if not any(c.table == "Tuning" for c in plan(b)) else frozen(b, results, root)
+        if not ok:
+            outcome["waiting for tuning"] = [c.label() for c in todo if c.table in REPORTED_IRL]
+            todo = [c for c in todo if c.table not in REPORTED_IRL]
+            print(f"campaign: Tables II and III wait ({why}); --force runs them with today's settings")
     workers = default_workers(device, len(todo) or 1) if workers is None else int(workers)
-    outcome: dict[str, list[str]] = {"recorded": [], "running elsewhere": [], "not started": []}
 
     def fits(cell: Cell) -> bool:
         end = time.time() + estimate_seconds(cell, measured)[0]
@@ -281,6 +318,7 @@ def main(argv: Optional[list[str]] = None) -> None:
     p.add_argument("--workers", type=int, default=None, help="jobs at once (default: one per core)")
     p.add_argument("--until", default=None, help="HH:MM: start no job that would end later")
     p.add_argument("--dry-run", action="store_true", help="list the missing cells and their estimated cost")
+    p.add_argument("--force", action="store_true", help="run Tables II and III before the tuning has frozen the settings")
     a = p.parse_args(argv)
     try:
         b = get_budget(a.budget)
@@ -296,7 +334,7 @@ def main(argv: Optional[list[str]] = None) -> None:
 
         print(dry_run(b, a.results, a.ledger, a.tables, a.workers or default_workers(a.device)))
         return
-    outcome = run_campaign(b, a.results, a.device, a.workers, until, a.ledger, a.tables)
+    outcome = run_campaign(b, a.results, a.device, a.workers, until, a.ledger, a.tables, force=a.force)
     for what, cells in outcome.items():
         print(f"{what}: {len(cells)}" + "".join(f"\n  {c}" for c in cells))
 

@@ -7,6 +7,7 @@ name                       learner  model     conservative terms
 ``mlirl+bc``               ML-IRL   ensemble  λ u; BC (the control for the BC term, see below)
 ``clare``                  CLARE    ensemble  CLARE's reward weights from max_k ||σ_k||
 ``mlirl+ddm``              ML-IRL   DDM       δ U, U = U_aleatoric + U_epistemic (Eq. 8, η = 0); BC
+``mlirl+ddm-nopenalty``    ML-IRL   DDM       none; BC (the control for the penalty: Ours minus U and Z)
 ``ours-<tsr>``             ML-IRL   DDM       δ U + η Z (Eq. 8-9), the paper's method; BC
 ``clare+ddm``              CLARE    DDM       CLARE's weights from U
 ``clare+ddm+tsr-<tsr>``    CLARE    DDM       CLARE's weights from U, - η Z in the Bellman target
@@ -142,6 +143,8 @@ def _specs() -> dict[str, MethodSpec]:
                                "Offline ML-IRL (ensemble) + BC: control, docirl"),
         "clare": MethodSpec("clare", "clare", "ensemble", None, "CLARE (ensemble)"),
         "mlirl+ddm": MethodSpec("mlirl+ddm", "mlirl", "ddm", None, "Offline ML-IRL + DDM (δU) + BC"),
+        "mlirl+ddm-nopenalty": MethodSpec("mlirl+ddm-nopenalty", "mlirl", "ddm", None,
+                                          "Offline ML-IRL + DDM, no penalty, + BC: control, docirl"),
         "clare+ddm": MethodSpec("clare+ddm", "clare", "ddm", None, "CLARE + DDM (weights from U)"),
     }
     out["ours-seeds"] = MethodSpec("ours-seeds", "mlirl", "ddm_seeds", "stability",
@@ -161,7 +164,8 @@ ALIASES: dict[str, str] = {"ours": "ours-stability", "clare+ddm+tsr": "clare+ddm
 
 
 # Table II columns -> docirl method names: the paper's three methods and docirl's BC control.
-TABLE2_METHODS = {"Off. ML-IRL": "mlirl", "Off. ML-IRL+BC (control)": "mlirl+bc", "CLARE": "clare",
+TABLE2_METHODS = {"Off. ML-IRL": "mlirl", "Off. ML-IRL+BC (control)": "mlirl+bc",
+                  "Off. ML-IRL+DDM, no penalty (+BC, control)": "mlirl+ddm-nopenalty", "CLARE": "clare",
                   "Ours (+BC)": "ours-stability"}
 
 # Table III rows -> docirl method names (TSR rows in both orientations).
@@ -274,7 +278,9 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
     floor = reward_floor(dataset)
     if spec.learner == "mlirl":
         reward = RewardConfig(hidden=s["reward_hidden"], output=reward_output(dataset))
-        if ddm:
+        if spec.name == "mlirl+ddm-nopenalty":  # the control of the penalty: the DDM's rollouts, no U, no Z
+            penalty = PenaltyConfig(kind="none", coef=0.0, reward_floor=floor)
+        elif ddm:
             delta, eta = ddm_penalty_coefficients(reward)
             penalty = PenaltyConfig(kind="ddm", coef=delta, tsr_coef=eta if spec.tsr else 0.0,
                                     tsr=spec.tsr or "stability", u_keys=spec.u_keys, u_scale="data_mean",

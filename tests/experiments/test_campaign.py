@@ -14,11 +14,12 @@ from docirl.utils import directory_lock
 
 def test_the_plan_is_seed_major_and_lists_each_cell_once():
     cells = campaign.plan("cpu")
-    keys = [(c.kind, c.dataset, c.name, c.seed) for c in cells]
+    keys = [(c.kind, c.dataset, c.name, c.seed, c.variant) for c in cells]
     assert len(keys) == len(set(keys))
-    first_seed1 = next(i for i, c in enumerate(cells) if c.seed == 1)
-    assert all(c.seed == 0 for c in cells[:first_seed1])
-    assert {c.table for c in cells[:first_seed1]} == set(campaign.TABLES)  # every table's seed 0 first
+    first_seed1 = next(i for i, c in enumerate(cells) if c.seed in (1, 101))
+    assert all(c.seed in (0, 100) for c in cells[:first_seed1])  # every grid's first seed first
+    assert {c.table for c in cells[:first_seed1]} == set(campaign.TABLES)
+    assert all(c.seed >= 100 and c.variant for c in cells if c.table == "Tuning")
     table3 = [c for c in cells if c.table == "Table III"]
     assert table3 and all(c.name not in ("mlirl", "mlirl+bc", "clare", "ours-stability") for c in table3)
     assert sum(c.table == "Table I" for c in cells) == 4 * 6 * 3
@@ -43,7 +44,7 @@ def test_a_campaign_records_the_missing_cells_once_and_its_dry_run_says_so(tmp_p
     assert len(list(ledger.iter_records(root, "smoke", "dynamics"))) == 6
     assert campaign.missing_cells("smoke", str(tmp_path / "elsewhere"), root, ["Table I"]) == []  # a new machine
     again = campaign.run_campaign("smoke", results, workers=2, ledger_path=root, tables=["Table I"], progress=False)
-    assert again == {"recorded": [], "running elsewhere": [], "not started": []}
+    assert again == {"recorded": [], "running elsewhere": [], "not started": [], "waiting for tuning": []}
     text = campaign.dry_run("smoke", results, root, ["Table I"])
     assert "| Table I | 6 | 6 | 0 |" in text
 
@@ -89,3 +90,15 @@ def test_bad_arguments_are_refused_before_any_work(tmp_path, argv, message):
 def test_a_campaign_refuses_to_run_without_a_ledger(tmp_path):
     with pytest.raises(ValueError, match="the ledger is off"):
         campaign.run_campaign("smoke", str(tmp_path), ledger_path="", progress=False)
+
+
+def test_reported_irl_tables_wait_for_the_tuning(tmp_path, monkeypatch):
+    """Tables II and III start nothing while the tuning protocol has not frozen today's settings."""
+    from docirl.experiments import tuning_plan
+
+    monkeypatch.setattr(tuning_plan, "frozen", lambda *a, **k: (False, "tuning factors without a choice yet"))
+    out = campaign.run_campaign("smoke", str(tmp_path / "r"), workers=1, ledger_path=str(tmp_path / "l"),
+                                tables=["Table II"], until=dt.datetime.now() + dt.timedelta(seconds=1), progress=False)
+    from docirl.irl.methods import TABLE2_METHODS
+
+    assert len(out["waiting for tuning"]) == len(TABLE2_METHODS) and not out["recorded"] and not out["not started"]

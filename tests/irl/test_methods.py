@@ -10,7 +10,7 @@ from docirl.experiments.runs import run_experiment
 
 
 def test_names_aliases_and_unknown_names():
-    assert set(METHODS) == {"mlirl", "mlirl+bc", "clare", "mlirl+ddm", "clare+ddm", "ours-stability",
+    assert set(METHODS) == {"mlirl", "mlirl+bc", "clare", "mlirl+ddm", "mlirl+ddm-nopenalty", "clare+ddm", "ours-stability",
                             "ours-literal", "ours-seeds", "ours-seeds-epistemic", "clare+ddm+tsr-stability", "clare+ddm+tsr-literal"}
     assert canonical_method("ours") == "ours-stability" and ALIASES["clare+ddm+tsr"] == "clare+ddm+tsr-stability"
     with pytest.raises(KeyError, match="expected one of"):
@@ -117,3 +117,16 @@ def test_config_dict_names_precisions_only_when_not_fp32():
     assert mc.learner.reward.precision == "fp32" and "precision" not in mc.to_dict()["learner"]["reward"]
     r16 = replace(mc, learner=replace(mc.learner, reward=replace(mc.learner.reward, precision="bf16")))
     assert r16.to_dict()["learner"]["reward"]["precision"] == "bf16"
+
+
+@pytest.mark.parametrize("dataset", ["hopper-medium-v2", "halfcheetah-medium-v2"])
+def test_the_no_penalty_control_is_ours_without_u_and_z(dataset):
+    """Ours -> its control changes the penalty alone: the same DDM, BC term, reward, SAC and rollouts."""
+    ours = method_config("ours-stability", dataset, "cpu")
+    control = method_config("mlirl+ddm-nopenalty", dataset, "cpu")
+    assert control.spec.model_kind == ours.spec.model_kind == "ddm"
+    assert not control.learner.penalty.active and ours.learner.penalty.active
+    assert control.learner.penalty.reward_floor == ours.learner.penalty.reward_floor
+    same = {k: v for k, v in vars(ours.learner).items() if k not in ("penalty", "uncertainty_kwargs")}
+    assert same == {k: v for k, v in vars(control.learner).items() if k not in ("penalty", "uncertainty_kwargs")}
+    assert control.learner.sac.bc_weight == ours.learner.sac.bc_weight > 0

@@ -1,0 +1,267 @@
+"""The tuning protocol: every setting chosen by measurement is re-chosen on tuning seeds, one factor at
+a time from today's defaults, by a rule stated before the runs, and the choice is read off the ledger.
+
+Each ``Factor`` names the setting (the ``MethodConfig`` field it sets), the method it is tuned on, its
+candidates (today's default among them) and how a candidate becomes the run's learner overrides.
+Every (factor, candidate, dataset, tuning seed) is one IRL run of the campaign's ``Tuning`` table
+(``docirl.experiments.campaign``), recorded in the ledger like any run; the default candidate of two
+factors tuned on one method is one run. Its results folder is
+``<results>/<budget>/tuning/<factor>=<candidate>/``, whose dynamics models are the shared ones.
+
+**Selection rule** (``SELECTION_RULE``), fixed before any tuning run: for each factor, the candidate
+with the highest mean normalised final return over ``TUNING_DATASETS`` x ``TUNING_SEEDS`` is chosen
+(``normalised_return``: 100 (R - R_random) / (R_expert - R_random) with the stand-in's own random
+and expert returns); a candidate missing any of those runs cannot be chosen, and a factor with a
+candidate not yet run has no choice yet; an exact tie keeps the default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, Callable, Optional
+
+from docirl.experiments.tuning import TUNING_SEEDS
+
+TUNING_DATASETS: tuple[str, ...] = ("hopper-medium-v2", "halfcheetah-medium-v2")
+"""Datasets every factor is tuned on (Table II's cpu datasets)."""
+SELECTION_RULE = ("highest mean normalised final return, 100 (R - R_random) / (R_expert - R_random) with the "
+                  "stand-in's own random and expert returns, over every tuning dataset and seed; a candidate "
+                  "missing a run cannot be chosen; an exact tie keeps the default")
+
+
+def _bc_weight(value: float) -> Callable[[Any], dict]:
+    return lambda learner: {"sac": replace(learner.sac, bc_weight=float(value))}
+
+
+def _penalty_share(share: float) -> Callable[[Any], dict]:
+    """δ = η = ρ·c (``docirl.irl.methods.ddm_penalty_coefficients``) at ρ = ``share`` instead of the default."""
+    def overrides(learner: Any) -> dict:
+        from docirl.irl.methods import ddm_penalty_coefficients
+
+        delta, eta = ddm_penalty_coefficients(learner.reward, share)
+        p = learner.penalty
+        return {"penalty": replace(p, coef=delta, tsr_coef=eta if p.tsr_coef > 0 else 0.0)}
+    return overrides
+
+
+def _reward_output(output: str) -> Callable[[Any], dict]:
+    return lambda learner: {"reward": replace(learner.reward, output=output)}
+
+
+def _reward_steps(steps: int) -> Callable[[Any], dict]:
+    return lambda learner: {"reward_updates_per_iteration": int(steps)}
+
+
+@dataclass(frozen=True)
+class Factor:
+    """One setting chosen by measurement."""
+
+    name: str
+    """Short name (the tuning folder's prefix)."""
+    field: str
+    """Where the setting lives (``MethodConfig.learner`` path, or the constant that sets it)."""
+    method: str
+    """The docirl method it is tuned on."""
+    default: str
+    """Today's default, one of ``candidates``."""
+    candidates: tuple[str, ...]
+    """The values tried (as written in folder names)."""
+    to_overrides: Callable[[str], Optional[Callable[[Any], dict]]]
+    """candidate -> (learner config -> ``run_experiment`` overrides); None for the default (no overrides)."""
+
+    def overrides(self, candidate: str, learner: Any) -> Optional[dict]:
+        """The learner overrides of ``candidate`` given the method's default learner config."""
+        if candidate not in self.candidates:
+            raise KeyError(f"factor {self.name!r}: unknown candidate {candidate!r}; expected one of {self.candidates}")
+        if candidate == self.default:
+            return None
+        return self.to_overrides(candidate)(learner)
+
+
+FACTORS: tuple[Factor, ...] = (
+    Factor("bc_weight", "SACConfig.bc_weight of the DDM methods (methods.DDM_BC_WEIGHT)", "ours-stability", "0.25",
+           ("0", "0.25"), lambda c: _bc_weight(float(c))),
+    Factor("penalty_share", "ρ of the penalty rule (methods.PENALTY_SHARE: δ = η = ρ·c)", "ours-stability", "0.1",
+           ("0", "0.1", "0.3"), lambda c: _penalty_share(float(c))),
+    Factor("reward_output", "RewardConfig.output (methods.reward_output: sigmoid on terminating tasks)", "mlirl",
+           "task-rule", ("task-rule", "clamp", "sigmoid"), lambda c: _reward_output(c)),
+    Factor("reward_steps", "ModelIRLConfig.reward_updates_per_iteration (ML-IRL: 1)", "mlirl", "1", ("1", "5"),
+           lambda c: _reward_steps(int(c))),
+)
+"""Every factor of the protocol (CLARE's settings join once its reward is investigated)."""
+
+PENDING: tuple[tuple[str, str], ...] = (
+    ("CLARE's K = M = 8 weight samples, u0, reward steps and batch", "waits for the CLARE investigation"),
+    ("PenaltyConfig.reward_floor = 0 on terminating tasks", "not yet a factor"),
+    ("η = δ (methods.ddm_penalty_coefficients)", "not yet a factor"),
+    ("the 80% collapse threshold (docirl.conclusions)", "a reporting threshold, not a learner setting"),
+)
+"""Choices made by measurement that the protocol does not cover yet, and why (the tuning table lists them)."""
+
+
+def factor(name: str) -> Factor:
+    for f in FACTORS:
+        if f.name == name:
+            return f
+    raise KeyError(f"unknown tuning factor {name!r}; expected one of {[f.name for f in FACTORS]}")
+
+
+def variant(factor_name: str, candidate: str) -> str:
+    """``<factor>=<candidate>``: the tuning folder of a candidate."""
+    factor(factor_name)  # validates the name
+    return f"{factor_name}={candidate}"
+
+
+def parse_variant(text: str) -> tuple[Factor, str]:
+    """``variant``'s inverse, validated."""
+    name, _, candidate = text.partition("=")
+    f = factor(name)
+    if candidate not in f.candidates:
+        raise KeyError(f"tuning variant {text!r}: unknown candidate; expected one of {f.candidates}")
+    return f, candidate
+
+
+def run_overrides(text: str, dataset: str, budget: Any) -> Optional[dict]:
+    """The ``run_experiment`` overrides of tuning variant ``text`` on ``dataset`` at ``budget``."""
+    from docirl.irl.methods import method_config
+
+    f, candidate = parse_variant(text)
+    return f.overrides(candidate, method_config(f.method, dataset, budget).learner)
+
+
+def cells(seeds: tuple[int, ...] = TUNING_SEEDS, datasets: tuple[str, ...] = TUNING_DATASETS,
+          budget: Any = "cpu") -> list[tuple[str, str, str, int]]:
+    """``(variant, method, dataset, seed)`` of every tuning run at ``budget``, seed-major; candidates
+    that give one dataset the same configuration (a default shared by two factors of one method, or
+    ``reward_output=clamp`` where the task rule is clamp) are one run, listed under the first."""
+    from docirl.irl.methods import method_config
+
+    out, seen = [], set()
+    for seed in seeds:
+        for f in FACTORS:
+            for c in f.candidates:
+                for ds in datasets:
+                    learner = method_config(f.method, ds, budget).learner
+                    ov = run_overrides(variant(f.name, c), ds, budget)
+                    ident = (f.method, ds, seed, repr(replace(learner, **(ov or {}))))
+                    if ident not in seen:
+                        seen.add(ident)
+                        out.append((variant(f.name, c), f.method, ds, int(seed)))
+    return out
+
+
+def default_variant(method: str) -> str:
+    """The variant under which ``cells`` lists ``method``'s default run."""
+    f = next(f for f in FACTORS if f.method == method)
+    return variant(f.name, f.default)
+
+
+def normalised_return(ret: float, references: dict) -> float:
+    """100 (R - R_random) / (R_expert - R_random) (``references``: ``reference_returns``' dict)."""
+    lo, hi = references["random policy"], references["expert"]
+    return 100.0 * (ret - lo) / (hi - lo)
+
+
+def choose(scores: dict[str, list[Optional[float]]], default: str, expected: int) -> Optional[str]:
+    """``SELECTION_RULE`` on ``{candidate: [normalised returns]}``: None while any candidate has fewer
+    than ``expected`` scores."""
+    if any(len([v for v in vals if v is not None]) < expected for vals in scores.values()):
+        return None
+    means = {c: sum(v) / len(v) for c, v in scores.items()}
+    best = max(means.values())
+    return default if means.get(default) == best else max(means, key=lambda c: (means[c], c == default))
+
+
+def tuning_root(results: str, budget: str, variant_name: str) -> str:
+    """``<results>/<budget>/tuning/<variant>``: a candidate's results root, made on first use, whose
+    ``<budget>/dynamics`` is the shared model cache ``<results>/<budget>/dynamics`` (a symlink), so
+    every candidate uses the same fitted models and its runs keep the default run's key form."""
+    import os
+
+    parse_variant(variant_name)
+    root = os.path.join(os.path.abspath(results), budget, "tuning", variant_name)
+    models = os.path.join(os.path.abspath(results), budget, "dynamics")
+    link = os.path.join(root, budget, "dynamics")
+    os.makedirs(models, exist_ok=True)
+    os.makedirs(os.path.dirname(link), exist_ok=True)
+    if not os.path.lexists(link):
+        try:
+            os.symlink(models, link)
+        except FileExistsError:  # another worker made it meanwhile
+            pass
+    return root
+
+
+def run_record(variant_name: str, method: str, dataset: str, seed: int, budget: Any, results: str = "results",
+               ledger_path: Optional[str] = None, data: Any = None) -> Optional[dict]:
+    """The ledger record of one tuning run (None: not run yet, or the ledger is off)."""
+    from docirl.experiments import run_records
+    from docirl.experiments.runs import _describe_run, _load_data
+
+    from docirl.config import get_budget
+
+    b = get_budget(budget)
+    data, expert = data if data is not None else _load_data(dataset, b.name, None, None)
+    run = _describe_run(method, dataset, b, seed, results, None, data, expert,
+                        run_overrides(variant_name, dataset, b), None, None, ledger_path)
+    return run_records.find_record(run.ledger, run.config)
+
+
+def tuning_table(budget: Any, results: str = "results", ledger_path: Optional[str] = None,
+                 seeds: tuple[int, ...] = TUNING_SEEDS, datasets: tuple[str, ...] = TUNING_DATASETS,
+                 references: Optional[dict] = None):
+    """One row per (factor, candidate): the field, the method, the tuning seeds and datasets, each
+    dataset's mean final return, the pooled mean normalised return, the runs done, the rule's choice
+    (``choose``) and whether it is today's default; then one row per ``PENDING`` choice."""
+    import pandas as pd
+
+    from docirl.config import get_budget
+    from docirl.experiments.report_inputs import reference_returns
+    from docirl.experiments.runs import _load_data
+    from docirl.experiments.tuning import check_tuning_seeds
+
+    b = get_budget(budget)
+    seeds = check_tuning_seeds(seeds, b)
+    data = {ds: _load_data(ds, b.name, None, None) for ds in datasets}
+    references = references or {ds: reference_returns(ds, b.name) for ds in datasets}
+    rows = []
+    for f in FACTORS:
+        scores: dict[str, list] = {}
+        per_candidate = {}
+        for c in f.candidates:
+            returns = {ds: [] for ds in datasets}
+            for ds in datasets:
+                for seed in seeds:
+                    record = run_record(variant(f.name, c), f.method, ds, seed, b, results, ledger_path, data[ds])
+                    if record is not None:
+                        returns[ds].append(record["result"]["summary"]["final_return_mean"])
+            scores[c] = [normalised_return(r, references[ds]) for ds in datasets for r in returns[ds]]
+            per_candidate[c] = returns
+        chosen = choose(scores, f.default, len(seeds) * len(datasets))
+        for c in f.candidates:
+            rows.append({"factor": f.name, "field": f.field, "method": f.method, "candidate": c,
+                         "default": "yes" if c == f.default else "",
+                         **{f"{ds} mean return": (sum(v) / len(v) if v else float("nan"))
+                            for ds, v in per_candidate[c].items()},
+                         "mean normalised return": (sum(scores[c]) / len(scores[c]) if scores[c] else float("nan")),
+                         "runs": f"{len(scores[c])}/{len(seeds) * len(datasets)}",
+                         "chosen": "" if chosen is None else ("chosen" if c == chosen else ""),
+                         "seeds": ", ".join(map(str, seeds)), "datasets": ", ".join(datasets)})
+    for what, why in PENDING:
+        rows.append({"factor": "(not tuned)", "field": what, "candidate": why})
+    return pd.DataFrame(rows)
+
+
+def frozen(budget: Any, results: str = "results", ledger_path: Optional[str] = None) -> tuple[bool, str]:
+    """``(True, "")`` when every factor has a choice and it is today's default (Tables II and III may
+    then be run with today's settings), else ``(False, why)``."""
+    table = tuning_table(budget, results, ledger_path)
+    tuned = table[table["factor"] != "(not tuned)"]
+    waiting = [f for f, g in tuned.groupby("factor", sort=False) if not (g["chosen"] == "chosen").any()]
+    if waiting:
+        return False, f"tuning factors without a choice yet: {waiting}"
+    moved = tuned[(tuned["chosen"] == "chosen") & (tuned["default"] != "yes")]
+    if len(moved):
+        return False, ("the rule chose other values than today's defaults (adopt them in docirl.irl.methods first): "
+                       + ", ".join(f"{r.factor}={r.candidate}" for r in moved.itertuples()))
+    return True, ""

@@ -1,0 +1,94 @@
+"""The tuning protocol: candidates and what each changes, tuning seeds only, the stated rule applied
+mechanically, and every value chosen by measurement covered."""
+
+import re
+from dataclasses import replace
+
+import pandas as pd
+import pytest
+
+from docirl.experiments import tuning_plan
+from docirl.experiments.tuning import TUNED_VALUES, TUNING_SEEDS
+from docirl.irl.methods import method_config
+
+
+@pytest.mark.parametrize("f", tuning_plan.FACTORS, ids=lambda f: f.name)
+def test_each_candidate_changes_only_its_setting(f):
+    assert f.default in f.candidates and len(f.candidates) >= 2
+    base = method_config(f.method, "hopper-medium-v2", "cpu").learner
+    assert f.overrides(f.default, base) is None
+    for c in f.candidates:
+        if c == f.default:
+            continue
+        changed = replace(base, **f.overrides(c, base))
+        diff = [k for k in vars(base) if getattr(base, k) != getattr(changed, k)]
+        assert len(diff) <= 1, (c, diff)
+    with pytest.raises(KeyError, match="unknown candidate"):
+        f.overrides("nope", base)
+
+
+def test_the_penalty_share_candidates_follow_the_rule():
+    base = method_config("ours-stability", "hopper-medium-v2", "cpu").learner
+    p = tuning_plan.run_overrides("penalty_share=0.3", "hopper-medium-v2", "cpu")["penalty"]
+    assert (p.coef, p.tsr_coef) == (0.3 * base.reward.clamp, 0.3 * base.reward.clamp)
+    assert tuning_plan.run_overrides("penalty_share=0", "hopper-medium-v2", "cpu")["penalty"].coef == 0.0
+    assert tuning_plan.run_overrides("bc_weight=0", "hopper-medium-v2", "cpu")["sac"].bc_weight == 0.0
+
+
+def test_tuning_cells_use_tuning_seeds_and_each_configuration_once():
+    cells = tuning_plan.cells()
+    assert {s for *_, s in cells} == set(TUNING_SEEDS)
+    assert all(ds in tuning_plan.TUNING_DATASETS for _, _, ds, _ in cells)
+    # the task rule is clamp on halfcheetah and sigmoid on hopper: one of the two candidates is that run
+    hc = [v for v, m, ds, s in cells if m == "mlirl" and ds == "halfcheetah-medium-v2" and s == 100]
+    assert "reward_output=clamp" not in hc and "reward_output=sigmoid" in hc
+    assert len(cells) == len(set(cells))
+
+
+def test_every_value_chosen_by_measurement_is_a_factor_or_listed_as_pending():
+    named = " ".join(f.field for f in tuning_plan.FACTORS)
+    for t in TUNED_VALUES:
+        code = re.search(r"\(([\w.]+)", t.name).group(1)  # e.g. methods.DDM_BC_WEIGHT
+        assert code in named, t.name
+    assert tuning_plan.PENDING
+
+
+def test_the_rule_waits_for_every_run_picks_the_best_mean_and_keeps_the_default_on_a_tie():
+    assert tuning_plan.choose({"a": [1.0, 2.0], "b": [5.0]}, "a", 2) is None
+    assert tuning_plan.choose({"a": [1.0, 2.0], "b": [5.0, 0.0]}, "a", 2) == "b"
+    assert tuning_plan.choose({"a": [1.0, 2.0], "b": [2.0, 1.0]}, "a", 2) == "a"
+    assert tuning_plan.choose({"a": [1.0, 2.0], "b": [2.0, 1.0]}, "b", 2) == "b"
+    assert tuning_plan.normalised_return(50.0, {"random policy": 0.0, "expert": 200.0}) == 25.0
+
+
+def test_a_reported_seed_is_refused():
+    with pytest.raises(ValueError, match="reported seeds"):
+        tuning_plan.tuning_table("cpu", seeds=(0, 100))
+
+
+def test_the_table_and_frozen_read_the_runs(monkeypatch):
+    """With fake records: the default wins on every factor -> frozen; one factor's other candidate
+    ahead -> not frozen, naming it; a missing run -> no choice yet."""
+    returns = {}
+
+    def fake_record(variant, method, dataset, seed, *a, **k):
+        r = returns.get(variant, 100.0)
+        return None if r is None else {"result": {"summary": {"final_return_mean": r}}}
+
+    monkeypatch.setattr(tuning_plan, "run_record", fake_record)
+    refs = {ds: {"random policy": 0.0, "expert": 1000.0} for ds in tuning_plan.TUNING_DATASETS}
+    monkeypatch.setattr(tuning_plan, "tuning_table", lambda *a, _t=tuning_plan.tuning_table, **k: _t(*a, references=refs, **k))
+    monkeypatch.setattr("docirl.experiments.runs._load_data", lambda *a: (None, None))
+    for f in tuning_plan.FACTORS:
+        returns[tuning_plan.variant(f.name, f.default)] = 500.0
+    assert tuning_plan.frozen("cpu") == (True, "")
+    returns["penalty_share=0"] = 900.0
+    ok, why = tuning_plan.frozen("cpu")
+    assert not ok and "penalty_share=0" in why
+    table = tuning_plan.tuning_table("cpu")
+    assert isinstance(table, pd.DataFrame) and (table["factor"] == "(not tuned)").sum() == len(tuning_plan.PENDING)
+    chosen = table[table["chosen"] == "chosen"]
+    assert set(chosen["factor"]) == {f.name for f in tuning_plan.FACTORS}
+    returns["reward_steps=5"] = None
+    ok, why = tuning_plan.frozen("cpu")
+    assert not ok and "reward_steps" in why
