@@ -696,8 +696,30 @@ COLUMNS = ("section", "claim", "paper", "ours", "difference", "data", "budget", 
            "commit", "note")
 
 
-def render(claims: Iterable[Claim], budget: str) -> str:
-    """The Markdown page: a summary of verdicts, how to read it, then one row per claim."""
+def ledger_lines(root: str) -> list[str]:
+    """A Markdown block: for every table under ``root`` whose metadata says which of its cells came
+    from the ledger (``docirl.ledger.sources_phrase``), that phrase; and how many tables were
+    rendered before the ledger existed (no such note)."""
+    import glob
+
+    from docirl.utils import read_json
+
+    noted, older = [], 0
+    for path in sorted(glob.glob(os.path.join(root, "tables", "*.meta.json"))):
+        meta = read_json(path, "an output's .meta.json")
+        if meta.get("ledger"):
+            noted.append(f"- `{os.path.basename(path)[:-len('.meta.json')]}`: {meta['ledger']}")
+        else:
+            older += 1
+    if not noted and not older:
+        return []
+    return (["**Where the numbers come from** (`ledger/`, docs/ledger.md):", ""] + noted
+            + [f"- {older} tables carry no ledger note (rendered before the ledger, or computed without one)", ""])
+
+
+def render(claims: Iterable[Claim], budget: str, sources: Iterable[str] = ()) -> str:
+    """The Markdown page: a summary of verdicts, how to read it, where the numbers come from
+    (``sources``: ``ledger_lines``), then one row per claim."""
     from docirl.provenance import NOT_RECORDED
 
     claims = list(claims)
@@ -719,6 +741,7 @@ def render(claims: Iterable[Claim], budget: str) -> str:
         lines += [f"**Provenance:** {unrecorded} rows come from outputs rendered before docirl recorded the commit "
                   "in each output (`commit: not recorded`); their date and seeds are in each output's "
                   "`.meta.json`.", ""]
+    lines += list(sources)
     lines += ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     for c in claims:
         cells = [getattr(c, k) for k in COLUMNS]
@@ -735,7 +758,7 @@ def write_claims(root: str, budget: str) -> str:
     from docirl.utils import atomic_path
 
     path = os.path.join(root, "claims.md")
-    text = render(all_claims(root, budget), budget)
+    text = render(all_claims(root, budget), budget, ledger_lines(root))
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(text)
     return path

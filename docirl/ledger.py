@@ -31,7 +31,7 @@ import os
 import platform
 from typing import Any, Callable, Iterable, Iterator, Optional
 
-from docirl.utils import FileFormatError, atomic_path, json_normalised
+from docirl.utils import FileFormatError, atomic_path, json_normalised, read_json
 
 SCHEMA = 1
 """Version of the record layout; a record of another schema is refused with the file named."""
@@ -129,13 +129,9 @@ def read_record(path: str, kind: Optional[str] = None, key: Any = None) -> dict:
     valid JSON, lacks a field, has another schema or kind, fails its checksum, or holds another key
     than ``key`` (when given)."""
     try:
-        with open(path, encoding="utf-8") as f:
-            record = json.load(f)
-    except json.JSONDecodeError as e:
-        raise LedgerError(f"{path}: not valid JSON ({e.msg} at line {e.lineno}, column {e.colno}; truncated?); "
-                          f"expected a ledger record (docirl.ledger)") from None
-    except UnicodeDecodeError as e:
-        raise LedgerError(f"{path}: not a text file ({e.reason}); expected a ledger record") from None
+        record = read_json(path, "a ledger record (docirl.ledger)")
+    except FileFormatError as exc:
+        raise LedgerError(str(exc)) from None
     if not isinstance(record, dict):
         raise LedgerError(f"{path}: expected a ledger record (a JSON object), found a {type(record).__name__}")
     missing = [k for k in _FIELDS if k not in record]

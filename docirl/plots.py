@@ -130,6 +130,7 @@ METHOD_STYLES: dict[str, dict] = {
     "score-subvp": {"color": COLOURBLIND[8], "ls": "-"},
     "ddm-seeds": {"color": COLOURBLIND[2], "ls": ":"},  # the seed-ensemble variant (docirl.dynamics.ddm_seeds)
     # IRL methods (docirl.irl.methods); the literal TSR orientation is dashed
+    "bc": {"color": "0.45", "ls": ":"},
     "mlirl": {"color": COLOURBLIND[0], "ls": "-"},
     "mlirl+bc": {"color": COLOURBLIND[9], "ls": "-"},
     "mlirl+ddm": {"color": COLOURBLIND[4], "ls": "-"},

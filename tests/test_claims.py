@@ -220,3 +220,17 @@ def test_committed_claims_pages_are_what_the_code_generates_from_the_committed_r
     assert os.path.exists(committed), f"{committed} missing: run python -m docirl.pipeline index --budget {budget}"
     assert open(committed).read() == claims.render(claims.all_claims(root, budget), budget), (
         f"{committed} is stale: run python -m docirl.pipeline index --budget {budget}")
+
+
+def test_the_claims_page_says_which_tables_came_from_the_ledger(tmp_path):
+    import json
+
+    from docirl.claims import ledger_lines
+
+    (tmp_path / "tables").mkdir()
+    (tmp_path / "tables" / "table2-irl.meta.json").write_text(json.dumps(
+        {"files": [], "ledger": "3 of 4 cells from the ledger (commit abc; AMD EPYC; 2026-12-20), 1 computed here"}))
+    (tmp_path / "tables" / "old.meta.json").write_text(json.dumps({"files": []}))
+    text = "\n".join(ledger_lines(str(tmp_path)))
+    assert "`table2-irl`: 3 of 4 cells from the ledger" in text and "1 tables carry no ledger note" in text
+    assert ledger_lines(str(tmp_path / "nothing")) == []

@@ -79,10 +79,12 @@ def _evaluate(learner, task: str, expert_true: Transitions, episodes: int, diagn
     res = evaluate_in_env(learner, task, episodes=episodes, collect=True)
     if episodes_out is not None:
         episodes_out.update(returns=[float(r) for r in res.returns], lengths=[int(n) for n in res.lengths])
+    out = {f"eval_{k}": v for k, v in res.summary().items()}
+    if learner.reward is None:  # BC learns no reward and has no model
+        return out
     r_fn = learner.reward.predict_numpy
-    out = {**{f"eval_{k}": v for k, v in res.summary().items()},
-           "reward_corr_expert": reward_correlation(r_fn, expert_true),
-           "reward_corr_policy": reward_correlation(r_fn, res.transitions)}
+    out.update(reward_corr_expert=reward_correlation(r_fn, expert_true),
+               reward_corr_policy=reward_correlation(r_fn, res.transitions))
     if diagnostics:
         out.update(policy_diagnostics(learner, res.transitions, seed=learner.seed + learner.iteration))
     return out
@@ -160,6 +162,7 @@ def _describe_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str,
         # the model's resolved config, not only its kind and overrides: a change of the model's
         # defaults (e.g. DDMConfig's noise range) makes the run stale, as it makes the model stale
         "dynamics": (given_model_key(dynamics) if dynamics is not None
+                     else {"kind": "none"} if mc.spec.model_kind == "none"  # BC: no model
                      else {"kind": mc.spec.model_kind, "overrides": mc.dynamics_overrides,
                            "config": model_config_key(mc.spec.model_kind, b, seed, mc.dynamics_overrides)}),
     })
@@ -218,8 +221,11 @@ def _open_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str, dyn
 
 def _run_dynamics(run: _Run, learner_data: Transitions, out_dir: str, device: str, progress: bool,
                   replace_stale: bool) -> Any:
-    """The run's cached dynamics model of its method's kind (trained first if not cached)."""
+    """The run's cached dynamics model of its method's kind (trained first if not cached); None for a
+    method without a model (BC)."""
     kind = run.mc.spec.model_kind
+    if kind == "none":
+        return None
     return load_or_train_dynamics(kind, learner_data, run.budget, run.seed,
                                   dynamics_dir(out_dir, run.budget.name, run.dataset, kind, run.seed),
                                   device, run.mc.dynamics_overrides, progress, replace_stale=replace_stale)
@@ -231,7 +237,7 @@ def _read_checkpoint(run: _Run) -> Optional[dict]:
     path = run.path(CHECKPOINT)
     if not os.path.exists(path):
         return None
-    return load_torch_state(path, "an IRL learner checkpoint (docirl.experiments.runs)", keys=("name", "iteration", "sac", "reward"))
+    return load_torch_state(path, "an IRL learner checkpoint (docirl.experiments.runs)", keys=("name", "iteration"))
 
 
 def _record_iteration(run: _Run, learner, row: dict, rows: list, diagnostics: bool, checkpoint: Optional[Any]) -> None:
@@ -256,10 +262,13 @@ def _finish_run(run: _Run, learner, rows: list, diagnostics: bool) -> dict:
     _write_rows(run.path(METRICS), rows)
     episodes: dict = {}
     final = _evaluate(learner, run.task, run.expert, run.budget.eval_episodes, diagnostics, episodes)
-    atomic_torch_save(learner.reward.state_dict(), run.path("reward.pt"))
-    atomic_torch_save(learner.sac.actor.state_dict(), run.path("policy.pt"))
-    sample = run_records.reward_sample(learner.reward.predict_numpy, run.expert)
-    atomic_write_json(sample, run.path(run_records.REWARD_SAMPLE))
+    sample = None
+    if learner.reward is not None:
+        atomic_torch_save(learner.reward.state_dict(), run.path("reward.pt"))
+        sample = run_records.reward_sample(learner.reward.predict_numpy, run.expert)
+        atomic_write_json(sample, run.path(run_records.REWARD_SAMPLE))
+    policy = learner.sac.actor if hasattr(learner, "sac") else learner.actor  # BC's actor is its own
+    atomic_torch_save(policy.state_dict(), run.path("policy.pt"))
     timing = {k: float(np.nansum([r.get(k, math.nan) for r in rows]))
               for k in ("time_prepare", "time_rollout", "time_sac", "time_reward", "time_eval")}
     summary = {"method": run.name, "dataset": run.dataset, "budget": run.budget.name, "seed": run.seed,
@@ -364,6 +373,12 @@ def run_seed_batch(method: str, dataset: str, budget: str, seeds: Sequence[int],
     if not seeds:
         raise ValueError("run_seed_batch: seeds is empty")
     b = get_budget(budget)
+    if method_config(method, dataset, b).spec.learner == "bc":  # nothing to batch: BC's steps are cheap
+        return [run_experiment(method, dataset, b.name, s, out_dir, dynamics=None, device=device, progress=progress,
+                               data=data, expert=expert, overrides=overrides, eval_every=eval_every,
+                               eval_episodes=eval_episodes, checkpoint_every=checkpoint_every, save_buffer=save_buffer,
+                               stop_after_iterations=stop_after_iterations, replace_stale=replace_stale,
+                               diagnostics=diagnostics, ledger=ledger) for s in seeds]
     data, expert = _load_data(dataset, b.name, data, expert)
     models = dynamics if isinstance(dynamics, Mapping) else {s: dynamics for s in seeds}
     missing = [s for s in seeds if s not in models] if isinstance(dynamics, Mapping) else []
@@ -458,9 +473,12 @@ def _train_batched(runs: list[_Run], models: Mapping[int, Any], states: Mapping[
 
 
 def dynamics_job(method: str, dataset: str, budget: str, seed: int, out_dir: str = "results",
-                 device: str = "cpu", replace_stale: bool = False) -> dict:
-    """The ``fit_cached_dynamics`` job that fits the model ``run_experiment`` of ``method`` will load."""
+                 device: str = "cpu", replace_stale: bool = False) -> Optional[dict]:
+    """The ``fit_cached_dynamics`` job that fits the model ``run_experiment`` of ``method`` will load
+    (None for a method without a model)."""
     mc = method_config(method, dataset, budget)
+    if mc.spec.model_kind == "none":
+        return None
     return fit_job(mc.spec.model_kind, dataset, budget, seed, out_dir, device, mc.dynamics_overrides, replace_stale)
 
 
@@ -511,7 +529,8 @@ def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: 
         if run_state(m, d, budget, s, out_dir, data=data[d][0], expert=data[d][1], ledger=ledger) != "missing":
             continue
         job = dynamics_job(m, d, seed=s, **common)
-        fits.setdefault(job["directory"], job)
+        if job is not None:
+            fits.setdefault(job["directory"], job)
     common["ledger"] = ledger
     grid = dict(progress=progress, backend=backend, results_dir=out_dir)
     cells: dict[tuple[str, str], list[int]] = {}

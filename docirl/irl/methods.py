@@ -3,6 +3,7 @@
 =========================  =======  ========  =================================================
 name                       learner  model     conservative terms
 =========================  =======  ========  =================================================
+``bc``                     BC       none      none: behaviour cloning of the demonstrations (``docirl.irl.bc``)
 ``mlirl``                  ML-IRL   ensemble  λ u (u per dataset from the public configs)
 ``mlirl+bc``               ML-IRL   ensemble  λ u; BC (the control for the BC term, see below)
 ``clare``                  CLARE    ensemble  CLARE's reward weights from max_k ||σ_k||
@@ -83,6 +84,7 @@ from typing import Any, Optional
 
 from docirl.config import Budget, get_budget
 from docirl.irl.base import ModelBasedIRL
+from docirl.irl.bc import BCConfig, BehaviourCloning
 from docirl.irl.clare import CLARE, CLAREConfig
 from docirl.irl.mlirl import MLIRL, MLIRLConfig
 from docirl.irl.penalty import PenaltyConfig
@@ -124,9 +126,9 @@ class MethodSpec:
     name: str
     """Canonical name (the results directory)."""
     learner: str
-    """``mlirl`` or ``clare``."""
+    """``mlirl``, ``clare`` or ``bc``."""
     model_kind: str
-    """``ensemble``, ``ddm`` or ``ddm_seeds`` (``docirl.dynamics.ddm_seeds``)."""
+    """``ensemble``, ``ddm``, ``ddm_seeds`` (``docirl.dynamics.ddm_seeds``) or ``none`` (BC: no model)."""
     tsr: Optional[str]
     """TSR orientation (``stability`` / ``literal``) or None without TSR."""
     description: str
@@ -138,6 +140,7 @@ class MethodSpec:
 
 def _specs() -> dict[str, MethodSpec]:
     out = {
+        "bc": MethodSpec("bc", "bc", "none", None, "Behaviour cloning of the expert demonstrations (no reward, no model)"),
         "mlirl": MethodSpec("mlirl", "mlirl", "ensemble", None, "Offline ML-IRL (ensemble)"),
         "mlirl+bc": MethodSpec("mlirl+bc", "mlirl", "ensemble", None,
                                "Offline ML-IRL (ensemble) + BC: control, docirl"),
@@ -164,7 +167,7 @@ ALIASES: dict[str, str] = {"ours": "ours-stability", "clare+ddm+tsr": "clare+ddm
 
 
 # Table II columns -> docirl method names: the paper's three methods and docirl's BC control.
-TABLE2_METHODS = {"Off. ML-IRL": "mlirl", "Off. ML-IRL+BC (control)": "mlirl+bc",
+TABLE2_METHODS = {"BC": "bc", "Off. ML-IRL": "mlirl", "Off. ML-IRL+BC (control)": "mlirl+bc",
                   "Off. ML-IRL+DDM, no penalty (+BC, control)": "mlirl+ddm-nopenalty", "CLARE": "clare",
                   "Ours (+BC)": "ours-stability"}
 
@@ -265,6 +268,10 @@ def reward_floor(dataset: str) -> Optional[float]:
 def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConfig:
     """The configs of method ``name`` on ``dataset`` at ``budget``."""
     spec, b = method_spec(name), get_budget(budget)
+    if spec.learner == "bc":  # as many actor steps as ML-IRL's SAC, the same actor
+        s = _scale(b, 5)
+        return MethodConfig(spec, BCConfig(iterations=b.irl_iterations, updates_per_iteration=s["sac_updates"],
+                                           hidden=s["sac_hidden"], batch_size=s["sac_batch"]), {})
     h, lam, kind, paper_iters = mlirl_setting(dataset)
     # ML-IRL: the public configs' iterations (2000 for walker2d) scaled by the budget; CLARE: the
     # budget's rounds, split into its 10 outer iterations (``docirl.irl.clare``)
@@ -314,7 +321,7 @@ def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConf
 
 
 def build_learner(mc: MethodConfig, data, expert, model, task: str, seed: int = 0,
-                  device="cpu") -> ModelBasedIRL:
+                  device="cpu") -> "ModelBasedIRL | BehaviourCloning":
     """The learner of ``mc`` on ``data`` / ``expert`` with dynamics ``model``."""
-    cls = MLIRL if mc.spec.learner == "mlirl" else CLARE
+    cls = {"mlirl": MLIRL, "clare": CLARE, "bc": BehaviourCloning}[mc.spec.learner]
     return cls(data, expert, model, task, mc.learner, seed=seed, device=device)

@@ -16,6 +16,13 @@
 #   **ML-IRL + BC** (the ensemble ML-IRL with the same term, a docirl control) separates the term's
 #   effect from the DDM's.
 #
+# Two more docirl rows make each step from one column to the next change one thing:
+#
+# * **BC**: behaviour cloning of the same expert demonstrations (`docirl.irl.bc`: the same actor network,
+#   as many gradient steps as ML-IRL's SAC, no reward, no model). IRL has to beat it to be worth its cost.
+# * **ML-IRL + DDM, no penalty** (+BC): Ours without U and Z. Ours against it is the paper's claim (the
+#   penalty helps); it against ML-IRL + BC is the model's contribution alone.
+#
 # On tasks that terminate (Hopper, Walker2d, Ant) every method uses a non-negative reward output
 # (`sigmoid`, `docirl.irl.methods.reward_output`): with ML-IRL's clamped reward the learned reward turns
 # negative on the agent's states and the policy learns to fall (measured; see README). HalfCheetah keeps
@@ -235,6 +242,10 @@ for r, ds in enumerate(datasets):
     demos = expert_demonstrations(ds, budget=budget)
     for c, (label, method) in enumerate(METHODS.items()):
         ax = axes[r][c]
+        if method == "bc":
+            ax.set_title(f"{ds}\n{label}: learns no reward")
+            ax.axis("off")
+            continue
         try:
             true, learned = learned_vs_true_reward(results, budget, ds, method, seeds[0], demos)
         except FileNotFoundError:
