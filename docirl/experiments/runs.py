@@ -267,8 +267,7 @@ def _finish_run(run: _Run, learner, rows: list, diagnostics: bool) -> dict:
         atomic_torch_save(learner.reward.state_dict(), run.path("reward.pt"))
         sample = run_records.reward_sample(learner.reward.predict_numpy, run.expert)
         atomic_write_json(sample, run.path(run_records.REWARD_SAMPLE))
-    policy = learner.sac.actor if hasattr(learner, "sac") else learner.actor  # BC's actor is its own
-    atomic_torch_save(policy.state_dict(), run.path("policy.pt"))
+    atomic_torch_save(learner.policy.state_dict(), run.path("policy.pt"))
     timing = {k: float(np.nansum([r.get(k, math.nan) for r in rows]))
               for k in ("time_prepare", "time_rollout", "time_sac", "time_reward", "time_eval")}
     summary = {"method": run.name, "dataset": run.dataset, "budget": run.budget.name, "seed": run.seed,

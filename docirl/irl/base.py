@@ -126,6 +126,11 @@ class ModelBasedIRL:
         self.z_scale: Optional[float] = None
         self._unc_takes_generator = "generator" in inspect.signature(model.uncertainty).parameters
 
+    @property
+    def policy(self):
+        """The learned policy network, SAC's actor (what ``policy.pt`` saves)."""
+        return self.sac.actor
+
     # ------------------------------------------------------------------------------ helpers
     def _randint(self, high: int, n: int) -> torch.Tensor:
         return torch.randint(high, (n,), generator=self.gen, device=self.gen.device).to(self.device)

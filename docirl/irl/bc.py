@@ -68,6 +68,11 @@ class BehaviourCloning:
         self.opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr)
         self.iteration = 0
 
+    @property
+    def policy(self) -> TanhGaussianActor:
+        """The learned policy network (what ``policy.pt`` saves)."""
+        return self.actor
+
     def step(self) -> dict[str, float]:
         """One iteration: ``updates_per_iteration`` steps of -log π(a_E|s_E); its metrics row."""
         t0 = time.perf_counter()

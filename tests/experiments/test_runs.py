@@ -158,7 +158,7 @@ def test_learner_numbers_do_not_depend_on_the_rewards_column(method, data, exper
             d, e = (_with_rewards(t, rng.normal(0, 1e3, len(t))) for t in (data, expert))
         learner = build_learner(mc, d, e, DriftModel(), "hopper", seed=3)
         runs.append([learner.step() for _ in range(2)])
-        runs[-1].append({k: float(v.abs().sum()) for k, v in learner.sac.actor.state_dict().items()})
+        runs[-1].append({k: float(v.abs().sum()) for k, v in learner.policy.state_dict().items()})
     clean = [[{k: v for k, v in m.items() if not k.startswith("time_")} for m in r] for r in runs]
     assert clean[0] == clean[1] == clean[2]
     assert all(math.isfinite(v) for m in clean[0] for v in m.values())

@@ -10,7 +10,7 @@ from docirl.experiments.runs import run_experiment
 
 
 def test_names_aliases_and_unknown_names():
-    assert set(METHODS) == {"mlirl", "mlirl+bc", "clare", "mlirl+ddm", "mlirl+ddm-nopenalty", "clare+ddm", "ours-stability",
+    assert set(METHODS) == {"bc", "mlirl", "mlirl+bc", "clare", "mlirl+ddm", "mlirl+ddm-nopenalty", "clare+ddm", "ours-stability",
                             "ours-literal", "ours-seeds", "ours-seeds-epistemic", "clare+ddm+tsr-stability", "clare+ddm+tsr-literal"}
     assert canonical_method("ours") == "ours-stability" and ALIASES["clare+ddm+tsr"] == "clare+ddm+tsr-stability"
     with pytest.raises(KeyError, match="expected one of"):
@@ -90,11 +90,13 @@ def test_clare_keeps_its_published_schedule_at_every_budget(dataset):
 def test_every_method_runs_end_to_end_on_the_smoke_budget(method, tmp_path, hopper_data, hopper_expert,
                                                           ensemble_model, ddm_model, ddm_seeds_model):
     """Two iterations with the REAL tiny EnsembleDynamics / Bayesian DDM / seed ensemble, evaluation in Hopper-v5."""
-    model = {"ddm": ddm_model, "ensemble": ensemble_model, "ddm_seeds": ddm_seeds_model}[METHODS[method].model_kind]
+    model = {"ddm": ddm_model, "ensemble": ensemble_model, "ddm_seeds": ddm_seeds_model,
+             "none": None}[METHODS[method].model_kind]
     summary = run_experiment(method, "hopper-medium-v2", "smoke", 0, str(tmp_path), dynamics=model,
                              progress=False, data=hopper_data, expert=hopper_expert, eval_every=2, eval_episodes=1)
     assert summary["iterations"] == 2 and math.isfinite(summary["final_return_mean"])
-    assert math.isfinite(summary["total_time_sac"]) and summary["total_time_rollout"] > 0
+    assert math.isfinite(summary["total_time_sac"])
+    assert summary["total_time_rollout"] > 0 or METHODS[method].model_kind == "none"  # BC rolls nothing out
 
 
 def test_reward_output_is_nonnegative_only_where_episodes_terminate():
