@@ -102,12 +102,24 @@ def machine() -> dict:
             "torch": torch.__version__, "platform": platform.platform(terse=True)}
 
 
-def provenance(wall_seconds: Optional[float], **extra: Any) -> dict:
-    """A record's ``provenance``: commit (``docirl.provenance.git_commit``), machine, UTC date and the
-    wall-clock seconds of the computation, plus ``extra``."""
-    from docirl.provenance import git_commit
+_CODE_COMMIT: Optional[str] = None
 
-    return {"commit": git_commit(), "machine": machine(),
+
+def code_commit() -> str:
+    """The commit of the code this process runs: ``docirl.provenance.git_commit`` when this module was
+    first imported (a campaign runs for hours while HEAD moves on; its records name the code it loaded)."""
+    global _CODE_COMMIT
+    if _CODE_COMMIT is None:
+        from docirl.provenance import git_commit
+
+        _CODE_COMMIT = git_commit()
+    return _CODE_COMMIT
+
+
+def provenance(wall_seconds: Optional[float], **extra: Any) -> dict:
+    """A record's ``provenance``: the code's commit (``code_commit``), machine, UTC date and the
+    wall-clock seconds of the computation, plus ``extra``."""
+    return {"commit": code_commit(), "machine": machine(),
             "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             "wall_seconds": None if wall_seconds is None else float(wall_seconds), **extra}
 
@@ -242,3 +254,6 @@ def rows(cols: dict[str, list], origin: str = "a ledger record") -> list[dict]:
         raise LedgerError(f"{origin}: metrics columns have different lengths {sorted(lengths)}")
     n = lengths.pop() if lengths else 0
     return [{k: v[i] for k, v in cols.items() if v[i] is not None} for i in range(n)]
+
+
+code_commit()  # at import: the code this process loaded
