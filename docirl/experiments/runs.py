@@ -240,6 +240,21 @@ def _read_checkpoint(run: _Run) -> Optional[dict]:
     return load_torch_state(path, "an IRL learner checkpoint (docirl.experiments.runs)", keys=("name", "iteration"))
 
 
+def _resumed_rows(run: _Run, iteration: int) -> list[dict]:
+    """The metrics rows 1..``iteration`` of a run resumed at ``iteration`` (its checkpoint's). A
+    ``metrics.csv`` that lacks any of them (deleted, truncated, or rows missing) is refused naming the
+    file: resuming would record and summarise a run whose learning curve has holes."""
+    rows = _read_rows(run.path(METRICS), iteration)
+    found = [int(r["iteration"]) for r in rows]
+    if found != list(range(1, iteration + 1)):
+        missing = sorted(set(range(1, iteration + 1)) - set(found))
+        raise run_records.FileFormatError(
+            f"{run.path(METRICS)}: the checkpoint is at iteration {iteration} but the file holds rows for "
+            f"iterations {found[:3]}{'...' if len(found) > 3 else ''} ({len(missing)} missing, e.g. {missing[:3]}); "
+            f"restore the file, or delete {run.directory} to rerun")
+    return rows
+
+
 def _record_iteration(run: _Run, learner, row: dict, rows: list, diagnostics: bool, checkpoint: Optional[Any]) -> None:
     """Iteration ``learner.iteration``'s row, with the evaluation on evaluation iterations, appended
     to ``rows``; with ``checkpoint`` (a callable giving the learner state), metrics.csv and then the
@@ -326,7 +341,7 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     state = _read_checkpoint(run)
     if state is not None:
         learner.load_state_dict(state)
-    rows = _read_rows(run.path(METRICS), learner.iteration)
+    rows = _resumed_rows(run, learner.iteration)
     done_now = 0
     bar = tqdm(total=cfg.iterations, initial=learner.iteration, disable=not progress, desc=f"{run.name} {dataset}")
     while learner.iteration < cfg.iterations:
@@ -443,7 +458,7 @@ def _train_batched(runs: list[_Run], models: Mapping[int, Any], states: Mapping[
         [run.seed for run in runs])
     if all(states[run.seed] is not None for run in runs):
         batched.load_state_dicts([states[run.seed] for run in runs])
-    rows = [_read_rows(run.path(METRICS), batched.iteration) for run in runs]
+    rows = [_resumed_rows(run, batched.iteration) for run in runs]
     iterations = first.mc.learner.iterations
     done_now = 0
     bar = tqdm(total=iterations, initial=batched.iteration, disable=not progress,

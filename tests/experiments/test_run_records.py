@@ -111,3 +111,23 @@ def test_metrics_with_a_bad_value_or_no_iteration_column_are_named(tmp_path):
     path.write_text("step,loss\n1,0.5\n")
     with pytest.raises(run_records.FileFormatError, match="no 'iteration' column"):
         run_records.read_metrics(str(path))
+
+
+@pytest.mark.parametrize("damage", ["deleted", "rows missing"])
+def test_a_resume_without_every_metrics_row_is_refused(tmp_path, data, expert, damage):
+    """A run whose metrics.csv lost rows up to its checkpoint would be summarised (and recorded) with a
+    learning curve full of holes: it is refused, naming the file."""
+    out = str(tmp_path)
+    kw = {**KW, "overrides": {"iterations": 4}}
+    assert run_experiment("mlirl", DATASET, "smoke", 1, out, dynamics=DriftModel(), data=data, expert=expert,
+                          ledger="", stop_after_iterations=3, **kw) is None
+    path = os.path.join(run_dir(out, "smoke", DATASET, "mlirl", 1), "metrics.csv")
+    if damage == "deleted":
+        os.remove(path)
+    else:
+        rows = run_records.read_metrics(path)
+        run_records.write_metrics(path, [rows[0], rows[2]])
+    with pytest.raises(run_records.FileFormatError, match="metrics.csv: the checkpoint is at iteration 3"):
+        run_experiment("mlirl", DATASET, "smoke", 1, out, dynamics=DriftModel(), data=data, expert=expert,
+                       ledger="", **kw)
+    assert not os.path.exists(os.path.join(os.path.dirname(path), "summary.json"))
