@@ -236,8 +236,11 @@ class DDM(DynamicsModel):
 
     # ----------------------------------------------------------------------------- training
     def fit(self, train: Transitions, heldout: Optional[Transitions] = None,
-            steps: Optional[int] = None, progress: bool = True) -> dict[str, list[float]]:
-        """``steps`` (default ``config.train_steps``) gradient steps of the (negative) ELBO."""
+            steps: Optional[int] = None, progress: bool = True,
+            stop_after: Optional[int] = None) -> dict[str, list[float]]:
+        """``steps`` (default ``config.train_steps``) gradient steps of the (negative) ELBO;
+        ``stop_after``: return after that many of them (the learning-rate schedule still spans
+        ``steps``), the beginning of the full fit exactly (what ``docirl.experiments.verify`` reruns)."""
         check_transitions(train, "train", self.obs_dim, self.act_dim)
         if heldout is not None:
             check_transitions(heldout, "heldout", self.obs_dim, self.act_dim)
@@ -277,6 +280,8 @@ class DDM(DynamicsModel):
                 if heldout is not None:
                     for k, v in self.evaluate(heldout).items():
                         history.setdefault(f"heldout_{k}", []).append(v)
+            if stop_after is not None and _ + 1 >= stop_after:
+                break
         return history
 
     @torch.no_grad()

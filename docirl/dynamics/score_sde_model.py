@@ -190,8 +190,11 @@ class ScoreSDEDynamics(DynamicsModel):
 
     # ------------------------------------------------------------------------------ training
     def fit(self, train: Transitions, heldout: Optional[Transitions] = None,
-            steps: Optional[int] = None, progress: bool = True) -> dict[str, list[float]]:
-        """``steps`` (default ``config.train_steps``) steps of DSM (Eq. 3; + KL / N if Bayesian).
+            steps: Optional[int] = None, progress: bool = True,
+            stop_after: Optional[int] = None) -> dict[str, list[float]]:
+        """``steps`` (default ``config.train_steps``) steps of DSM (Eq. 3; + KL / N if Bayesian);
+        ``stop_after``: return after that many of them (the cosine schedule still spans ``steps``),
+        the beginning of the full fit exactly (what ``docirl.experiments.verify`` reruns).
 
         History: ``step``, ``train_loss``, ``kl`` and, with ``heldout``, ``heldout_loss``,
         ``heldout_rmsd``, ``heldout_pearson``, ``heldout_pearson_delta`` (one sample per input).
@@ -238,6 +241,8 @@ class ScoreSDEDynamics(DynamicsModel):
                 if heldout is not None:
                     for key, v in self.evaluate(heldout).items():
                         hist.setdefault(f"heldout_{key}", []).append(v)
+            if stop_after is not None and k + 1 >= stop_after:
+                break
         return hist
 
     @torch.no_grad()

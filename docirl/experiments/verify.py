@@ -8,8 +8,9 @@ without recomputing the whole plan.
 * an IRL record: reruns the first ``irl_iterations`` iterations of the run with the record's
   configuration (in a scratch directory; the dynamics model from the results cache, fit there first
   when missing) and compares every metrics column but the timings with the record's first rows;
-* a dynamics record: refits the model for its first ``dynamics_steps`` gradient steps (same config,
-  split and seed) and compares the fit history's entries up to there with the record's.
+* a dynamics record: refits the model for its first ``dynamics_steps`` gradient steps of the full
+  fit (same config, split, seed and learning-rate schedule) and compares the fit history's entries
+  up to there with the record's.
 
 A record whose key is not what today's code would compute (another config or data) is reported as
 ``stale``, not compared. The verdict per record is ``ok`` when the largest relative difference is at
@@ -82,7 +83,10 @@ def verify_dynamics(record: dict, steps: int, device: str = "cpu") -> dict:
     cls, config_for = dynamics_factory(spec.kind)
     model = cls(data.obs_dim, data.act_dim, config_for(b, **{"seed": int(key["seed"]), **spec.overrides}), device)
     train, heldout = train_heldout_split(data, b, key["seed"])
-    history = model.fit(train, heldout, steps=int(steps), progress=False)
+    if spec.kind == "ensemble":  # no schedule over the fit's length: its first steps are a shorter fit's
+        history = model.fit(train, heldout, steps=int(steps), progress=False)
+    else:  # the learning-rate schedule spans the whole fit: run it, stopping early
+        history = model.fit(train, heldout, progress=False, stop_after=int(steps))
     recorded = [r for r in _history_rows(record["result"]["fit_history"] or {}) if r["step"] <= steps]
     return largest_difference(recorded, _history_rows(history), "step")
 
