@@ -124,7 +124,7 @@ def used_datasets(budget: str, datasets: list[str]) -> list[str]:
     return out
 
 
-DEVICE_PATTERN = re.compile(r"^(cpu|cuda(:\d+)?)$")
+from docirl.experiments.arguments import DEVICE_PATTERN  # noqa: E402  (one definition of a valid device)
 """Devices the notebooks accept (``--device``, make's ``DEVICE``)."""
 
 

@@ -325,8 +325,10 @@ def main(argv: Optional[list[str]] = None) -> None:
         until = parse_until(a.until)
         if a.workers is not None and a.workers < 1:
             raise ValueError(f"campaign --workers: expected >= 1, got {a.workers}")
-        if a.device != "cpu" and not a.device.startswith("cuda"):
-            raise ValueError(f"campaign --device: expected cpu or cuda[:k], got {a.device!r}")
+        from docirl.experiments.arguments import device_error
+
+        if device_error(a.device):
+            raise ValueError(f"campaign {device_error(a.device)}")
     except (KeyError, ValueError) as exc:
         raise SystemExit(f"docirl.experiments.campaign: {exc}") from None
     if a.dry_run:

@@ -574,6 +574,11 @@ def main(argv=None) -> None:
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     a = p.parse_args(argv)
+    from docirl.experiments.arguments import run_argument_error
+
+    problem = run_argument_error(a.method, a.dataset, a.budget, a.seed, a.device, a.threads)
+    if problem:  # before anything is written or locked
+        raise SystemExit(f"docirl.experiments.runs: {problem}")
     torch.set_num_threads(a.threads)
     summary = run_experiment(a.method, a.dataset, a.budget, a.seed, a.out, device=a.device)
     print(json.dumps(summary, indent=2))
