@@ -22,7 +22,6 @@ import datetime as _dt
 import glob
 import json
 import os
-import re
 import sys
 from dataclasses import dataclass
 

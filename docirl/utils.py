@@ -151,16 +151,6 @@ class AlreadyRunningError(RuntimeError):
     """Another live process holds the lock of a run directory."""
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # exists, owned by another user
-        return True
-    return True
-
-
 def lock_path(directory: str) -> str:
     """``<directory>.lock``: beside the directory, so moving the directory aside keeps the lock."""
     return os.path.normpath(directory) + ".lock"
@@ -168,42 +158,47 @@ def lock_path(directory: str) -> str:
 
 @contextlib.contextmanager
 def directory_lock(directory: str, what: str = "run") -> Iterator[str]:
-    """Hold ``<directory>.lock`` (created with ``O_EXCL``, holding ``<host> <pid>``) while the block runs.
+    """Hold ``<directory>.lock`` while the block runs: an exclusive ``fcntl.flock`` on the open file,
+    which also holds ``<host> <pid>`` of the holder.
 
-    A second process on the same directory gets ``AlreadyRunningError`` naming the directory and
-    the holder's pid. A lock left by a process of this host that no longer exists (a kill) is stale:
-    it is removed and taken over. The lock is deleted when the block ends, also on an exception.
+    A second process (or a second acquisition in this one) on the same directory gets
+    ``AlreadyRunningError`` naming the directory and the holder's pid. The kernel drops the lock when
+    its process dies, so a lock file left by a kill is simply taken. Taking the lock is atomic: the
+    file is locked first and checked to still be the one at ``<directory>.lock`` afterwards (a holder
+    releasing meanwhile unlinks it), so two processes never hold one directory's lock at once. The
+    lock file is deleted when the block ends, also on an exception.
     """
+    import fcntl
+
     path = lock_path(directory)
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
     me = f"{socket.gethostname()} {os.getpid()}"
-    for _ in range(3):
+    for _ in range(10):
+        fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
         try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            try:
-                with open(path) as f:
-                    holder = f.read().split()
-            except FileNotFoundError:
-                continue  # released meanwhile: try again
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 256, 0).decode(errors="replace").split()
+            os.close(fd)
             host, pid = holder if len(holder) == 2 else ("?", "?")
-            if host == socket.gethostname() and pid.isdigit() and not _pid_alive(int(pid)):
-                with contextlib.suppress(FileNotFoundError):
-                    os.unlink(path)  # stale: its process is gone
-                continue
             raise AlreadyRunningError(
                 f"{directory}: already running ({what} locked by process {pid} on {host}: {path}); "
-                f"wait for it to finish, or delete {path} if that process is gone") from None
-        with os.fdopen(fd, "w") as f:
-            f.write(me + "\n")
+                f"wait for it to finish") from None
+        try:
+            current = os.stat(path).st_ino
+        except FileNotFoundError:
+            current = None
+        if current != os.fstat(fd).st_ino:  # released (unlinked) between our open and our lock: retry
+            os.close(fd)
+            continue
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, (me + "\n").encode(), 0)
         break
     else:
-        raise AlreadyRunningError(f"{directory}: could not take the lock {path} (it keeps reappearing)")
+        raise AlreadyRunningError(f"{directory}: could not take the lock {path} (it keeps being replaced)")
     try:
         yield path
     finally:
         with contextlib.suppress(FileNotFoundError):
-            with open(path) as f:
-                mine = f.read().strip() == me
-            if mine:
-                os.unlink(path)
+            os.unlink(path)  # while still holding it: a process that opened this file retries
+        os.close(fd)

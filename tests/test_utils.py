@@ -135,3 +135,54 @@ def test_atomic_writes_get_the_mode_the_umask_gives_not_mkstemps_private_one(tmp
     path = str(tmp_path / "shared.json")
     atomic_write_json({"a": 1}, path)
     assert stat.S_IMODE(os.stat(path).st_mode) == expected
+
+
+def _contend(run, out, delay, rounds):
+    """Child process: take ``run``'s lock ``rounds`` times (after ``delay`` between opening the lock
+    file and locking it: the window of the old stale-lock race), log when it held it."""
+    import fcntl
+    import time
+
+    import docirl.utils as u
+
+    real = fcntl.flock
+
+    def slow(fd, op):
+        time.sleep(delay)
+        return real(fd, op)
+
+    fcntl.flock = slow
+    with open(out, "a") as log:
+        for _ in range(rounds):
+            try:
+                with u.directory_lock(run):
+                    start = time.monotonic()
+                    time.sleep(0.02)
+                    log.write(f"{start} {time.monotonic()}\n")
+                    log.flush()
+            except u.AlreadyRunningError:
+                time.sleep(0.005)
+
+
+def test_two_processes_never_hold_one_lock_at_once(tmp_path):
+    """The old O_EXCL lock with a stale-lock takeover let a slow process unlink a lock another had just
+    taken; with a delay injected between opening and locking, the intervals must still not overlap."""
+    import multiprocessing as mp
+
+    run = str(tmp_path / "seed0")
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    with open(lock_path(run), "w") as f:  # start from a lock left by a killed process, as in the race
+        f.write(f"{socket.gethostname()} {dead.pid}\n")
+    ctx = mp.get_context("fork")
+    logs = [str(tmp_path / f"held{i}.txt") for i in range(2)]
+    procs = [ctx.Process(target=_contend, args=(run, logs[i], d, 25)) for i, d in enumerate((0.0, 0.03))]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(60)
+        assert p.exitcode == 0
+    spans = sorted(tuple(map(float, line.split())) for log in logs if os.path.exists(log) for line in open(log))
+    assert len(spans) >= 10 and all(os.path.exists(log) for log in logs)  # both got it, often
+    assert all(a_end <= b_start for (_, a_end), (b_start, _) in zip(spans, spans[1:]))
+    assert not os.path.exists(lock_path(run))
