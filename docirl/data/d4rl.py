@@ -52,9 +52,40 @@ def arrays_checksum(arrays: Mapping[str, np.ndarray]) -> str:
 
 
 def has_checksum(path: str | os.PathLike) -> bool:
-    """Whether the hdf5 file at ``path`` carries docirl's checksum attribute."""
+    """Whether the hdf5 file at ``path`` carries docirl's checksum attribute and its whole-file
+    checksum (``file_checksum_path``)."""
     with h5py.File(path, "r") as f:
-        return CHECKSUM_ATTR in f.attrs
+        return CHECKSUM_ATTR in f.attrs and Path(file_checksum_path(path)).is_file()
+
+
+FILE_CHECKSUM_SUFFIX = ".sha256"
+"""Beside every file ``write_hdf5`` writes: the sha256 of the whole file (arrays, attributes and
+``docirl_meta`` alike), checked before the file is opened."""
+
+
+def file_checksum_path(path: str | os.PathLike) -> str:
+    return f"{path}{FILE_CHECKSUM_SUFFIX}"
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """sha256 (hex) of the bytes of ``path``, read in 1 MiB blocks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def verify_file(path: str | os.PathLike) -> None:
+    """``DatasetChecksumError`` naming ``path`` when it has a whole-file checksum that its bytes do
+    not match (checked before h5py parses anything: a corrupt file can hang or crash the parser)."""
+    side = Path(file_checksum_path(path))
+    if not side.is_file():
+        return
+    expected = side.read_text().strip()
+    if file_sha256(path) != expected:
+        raise DatasetChecksumError(f"{path}: its bytes do not match the sha256 in {side.name} written with it; the "
+                                   f"file is corrupt")
 
 
 def d4rl_dataset_dir() -> Path:
@@ -153,7 +184,16 @@ def validate_arrays(
             )
         out[key] = values
     for key in _FLAG_KEYS:
-        out[key] = out[key].astype(bool, copy=False)
+        values = out[key]
+        if values.dtype.kind != "b":
+            bad = ~np.isin(values, (0, 1))  # NaN, 0.5, 7: not a flag
+            if bad.any():
+                row = int(np.flatnonzero(bad)[0])
+                raise DatasetFormatError(
+                    f"{origin}: {key!r} holds {int(bad.sum())} value(s) other than 0 and 1, first "
+                    f"{values[row]!r} at row {row}; expected bool or 0/1"
+                )
+        out[key] = values.astype(bool, copy=False)
     return out, notes
 
 
@@ -168,6 +208,42 @@ def read_hdf5(path: str | os.PathLike, task: str) -> Transitions:
     spec = get_task(task)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such dataset file")
+    verify_file(path)
+    try:
+        return _read_hdf5(path, spec, task)
+    except DatasetFormatError:
+        raise
+    except (OSError, KeyError, RuntimeError, ValueError, TypeError, AttributeError) as e:  # h5py on a damaged file
+        first = (str(e).splitlines() or [""])[0]
+        raise DatasetFormatError(f"{path}: cannot read the file ({type(e).__name__}: {first}); it is truncated, "
+                                 f"corrupt, or holds links that lead nowhere") from e
+
+
+def _check_declared_sizes(f: Any, path: Path) -> None:
+    """Before any array is read: every array declares as many rows as ``observations``, and an
+    uncompressed one stores as many bytes as it declares (a file declaring 500M rows in 3 KB is
+    refused, not allocated)."""
+    rows = {}
+    for key in ARRAY_KEYS:
+        ds = f[key]
+        if not isinstance(ds, h5py.Dataset):
+            raise DatasetFormatError(
+                f"{path}: {key!r} is an hdf5 {type(ds).__name__}, expected an array dataset (D4RL "
+                f"schema: datasets {list(ARRAY_KEYS)} at the file's root)"
+            )
+        rows[key] = ds.shape[0] if ds.ndim else 0
+        declared = int(ds.size) * ds.dtype.itemsize
+        if ds.compression is None and ds.id.get_storage_size() < declared:
+            raise DatasetFormatError(
+                f"{path}: {key!r} declares shape {ds.shape} ({declared} bytes) but stores only "
+                f"{ds.id.get_storage_size()} bytes; the file is truncated or corrupt"
+            )
+    if len(set(rows.values())) != 1:
+        raise DatasetFormatError(f"{path}: arrays of unequal length {rows}")
+
+
+def _read_hdf5(path: Path, spec: Any, task: str) -> Transitions:
+    """``read_hdf5`` after the whole-file checksum: h5py's errors propagate to it."""
     try:
         f = h5py.File(path, "r")
     except OSError as e:
@@ -178,15 +254,11 @@ def read_hdf5(path: str | os.PathLike, task: str) -> Transitions:
             raise DatasetFormatError(
                 f"{path}: missing key(s) {missing}; a D4RL-schema file needs {list(ARRAY_KEYS)}"
             )
+        _check_declared_sizes(f, path)
         checksum = f.attrs.get(CHECKSUM_ATTR)
         arrays, file_widths = {}, {}
         for key in ARRAY_KEYS:
             ds = f[key]
-            if not isinstance(ds, h5py.Dataset):
-                raise DatasetFormatError(
-                    f"{path}: {key!r} is an hdf5 {type(ds).__name__}, expected an array dataset (D4RL "
-                    f"schema: datasets {list(ARRAY_KEYS)} at the file's root)"
-                )
             wide = key in ("observations", "next_observations") and ds.ndim == 2 and checksum is None
             try:
                 if wide and ds.shape[1] in spec.accepted_obs_dims and ds.shape[1] > spec.obs_dim:
@@ -217,8 +289,8 @@ def write_hdf5(path: str | os.PathLike, data: Transitions, stored_meta: Mapping[
     """Write ``data`` in D4RL's schema to ``path`` atomically (a ``*.tmp`` name, then rename).
 
     ``stored_meta`` (JSON-serialisable) goes into the root attribute ``docirl_meta``, the arrays'
-    sha256 into ``docirl_sha256``. If writing fails, the temporary file is removed and ``path`` is
-    left as it was.
+    sha256 into ``docirl_sha256``, the whole file's sha256 into ``<path>.sha256`` (``verify_file``).
+    If writing fails, the temporary file is removed and ``path`` is left as it was.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -231,6 +303,10 @@ def write_hdf5(path: str | os.PathLike, data: Transitions, stored_meta: Mapping[
             f.attrs[CHECKSUM_ATTR] = arrays_checksum(arrays)
             if stored_meta is not None:
                 f.attrs[META_ATTR] = json.dumps(stored_meta, sort_keys=True, default=str)
+        side = Path(file_checksum_path(path))
+        side_tmp = side.with_name(f"{side.name}.{os.getpid()}.tmp")
+        side_tmp.write_text(file_sha256(tmp) + "\n")
+        os.replace(side_tmp, side)  # first: an old file read with the new checksum fails, never the reverse
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)

@@ -196,12 +196,13 @@ def _read_cache(path: Path, task: str) -> Transitions | None:
     if not path.is_file():
         return None
     try:
-        data = read_hdf5(path, task)
-    except DatasetFormatError as e:
+        data = read_hdf5(path, task)  # whole-file checksum first, then every h5py error as DatasetFormatError
+        legacy = not has_checksum(path)
+    except (DatasetFormatError, OSError) as e:
         warnings.warn(f"corrupt stand-in cache file, regenerating it: {e}", stacklevel=3)
         path.unlink(missing_ok=True)
         return None
-    if not has_checksum(path):  # cached before docirl stored checksums: store this read's
+    if legacy:  # cached before docirl stored checksums: store this read's
         write_hdf5(path, data, data.meta.get("stored"))
     return data
 

@@ -175,3 +175,50 @@ def test_failed_rewrite_keeps_the_previous_complete_file(tmp_path, make_arrays, 
         with pytest.raises(OSError, match="disk full"):
             write_hdf5(path, Transitions(**make_arrays("hopper", n=10, seed=2)))
     np.testing.assert_array_equal(read_hdf5(path, "hopper").observations, good.observations)
+
+
+@pytest.mark.parametrize("bad", [0.5, float("nan"), 7.0])
+def test_terminal_flags_other_than_0_and_1_are_refused(bad):
+    from docirl.data.d4rl import DatasetFormatError, validate_arrays
+
+    n = 5
+    arrays = {"observations": np.zeros((n, 11), np.float32), "actions": np.zeros((n, 3), np.float32),
+              "next_observations": np.zeros((n, 11), np.float32), "rewards": np.zeros(n, np.float32),
+              "terminals": np.array([0, 0, bad, 0, 1], np.float32), "timeouts": np.zeros(n)}
+    with pytest.raises(DatasetFormatError, match="'terminals' holds 1 value.* other than 0 and 1.*row 2"):
+        validate_arrays(arrays, "hopper", "test arrays")
+    arrays["terminals"] = np.array([0, 0, 1, 0, 1], np.float32)
+    out, _ = validate_arrays(arrays, "hopper", "test arrays")
+    assert out["terminals"].dtype == bool and out["terminals"].sum() == 2
+
+
+def test_a_tiny_file_declaring_500m_rows_is_refused_before_allocating(tmp_path):
+    import h5py
+
+    from docirl.data.d4rl import DatasetFormatError, read_hdf5
+
+    path = tmp_path / "huge.hdf5"
+    with h5py.File(path, "w") as f:
+        for key, width in (("observations", 11), ("actions", 3), ("next_observations", 11)):
+            f.create_dataset(key, shape=(500_000_000, width), dtype="f4")  # never written: no storage
+        for key in ("rewards", "terminals", "timeouts"):
+            f.create_dataset(key, shape=(500_000_000,), dtype="f4")
+    assert path.stat().st_size < 100_000
+    with pytest.raises(DatasetFormatError, match=r"huge.hdf5: 'observations' declares shape \(500000000, 11\)"):
+        read_hdf5(path, "hopper")
+
+
+def test_a_dangling_link_is_named(tmp_path):
+    import h5py
+
+    from docirl.data.d4rl import DatasetFormatError, read_hdf5
+
+    path = tmp_path / "links.hdf5"
+    n = 4
+    with h5py.File(path, "w") as f:
+        for key, shape in (("observations", (n, 11)), ("actions", (n, 3)), ("next_observations", (n, 11)),
+                           ("terminals", (n,)), ("timeouts", (n,))):
+            f.create_dataset(key, data=np.zeros(shape, np.float32))
+        f["rewards"] = h5py.SoftLink("/nowhere")
+    with pytest.raises(DatasetFormatError, match="links.hdf5"):
+        read_hdf5(path, "hopper")

@@ -210,8 +210,8 @@ def test_a_corrupted_cache_file_is_detected_and_regenerated(isolated_data_dirs, 
         again = generate_standin("hopper", "medium", 400, policy=policy, progress=False)
     assert policy.calls == calls + 400  # rolled out again
     np.testing.assert_array_equal(again.observations, data.observations)
-    _zero_bytes(path, 0, 64)  # the hdf5 superblock: not even readable
-    with pytest.warns(UserWarning, match="not a readable hdf5 file"):
+    _zero_bytes(path, 0, 64)  # the hdf5 superblock: caught by the whole-file checksum before h5py parses it
+    with pytest.warns(UserWarning, match="corrupt stand-in cache file.*do not match the sha256"):
         generate_standin("hopper", "medium", 400, policy=policy, progress=False)
     assert policy.calls == calls + 800
     read_hdf5(path, "hopper")  # the regenerated file verifies
@@ -228,8 +228,32 @@ def test_a_cache_file_without_checksum_gets_one_on_first_read(isolated_data_dirs
     path = data.meta["path"]
     with h5py.File(path, "r+") as f:
         del f.attrs[CHECKSUM_ATTR]
+    os.remove(path + ".sha256")  # a file of before either checksum existed
     calls = policy.calls
     again = generate_standin("hopper", "expert", 120, policy=policy, progress=False)
     assert policy.calls == calls and has_checksum(path)
     np.testing.assert_array_equal(again.observations, data.observations)
     assert again.meta["policy_info"] == data.meta["policy_info"]
+
+
+def test_damage_anywhere_in_a_cache_file_is_regenerated_quickly_and_never_read(isolated_data_dirs, make_policy):
+    """Damaged bytes in the metadata or anywhere else (once a hang in h5py's attribute reader): the
+    whole-file checksum is checked before h5py opens the file, so each is regenerated in seconds."""
+    import time
+
+    policy = make_policy("hopper")
+    data = generate_standin("hopper", "medium", 400, policy=policy, progress=False)
+    path = data.meta["path"]
+    size = os.path.getsize(path)
+    for offset in (size // 3, size // 2, size - 200):
+        with open(path, "r+b") as f:  # flip 16 bytes (zeroing could leave zero padding unchanged)
+            f.seek(offset)
+            block = f.read(16)
+            f.seek(offset)
+            f.write(bytes(b ^ 0xFF for b in block))
+        start = time.perf_counter()
+        with pytest.warns(UserWarning, match="corrupt stand-in cache file"):
+            again = generate_standin("hopper", "medium", 400, policy=policy, progress=False)
+        assert time.perf_counter() - start < 10
+        np.testing.assert_array_equal(again.observations, data.observations)
+        assert again.meta["policy_info"] == data.meta["policy_info"]
