@@ -56,15 +56,70 @@ def atomic_path(path: str, suffix: str = ".tmp") -> Iterator[str]:
         raise
 
 
+CHECKSUM_SUFFIX = ".sha256"
+"""``<file>.sha256`` beside a file written with a checksum: the sha256 of its bytes, one per line
+(during a write, the old file's and the new one's, so a kill between the two renames leaves a
+readable pair)."""
+
+
+def checksum_path(path: str) -> str:
+    return f"{path}{CHECKSUM_SUFFIX}"
+
+
+def file_sha256(path: "str | os.PathLike") -> str:
+    """sha256 (hex) of the bytes of ``path``, read in 1 MiB blocks."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _write_digests(path: str, digests: list[str]) -> None:
+    with atomic_path(checksum_path(path)) as tmp, open(tmp, "w") as f:
+        f.write("".join(d + "\n" for d in digests))
+
+
+@contextlib.contextmanager
+def checked_atomic_path(path: str, suffix: str = ".tmp") -> Iterator[str]:
+    """``atomic_path`` that also records the new file's sha256 in ``<path>.sha256``: first the old
+    file's digest and the new one's, then the rename, then the new one's alone (``verify_checksum``
+    accepts either, so a kill at any moment leaves a file that verifies)."""
+    with atomic_path(path, suffix) as tmp:
+        yield tmp
+        new = file_sha256(tmp)
+        old = [file_sha256(path)] if os.path.exists(path) else []
+        _write_digests(path, old + [new])
+    _write_digests(path, [new])
+
+
+def verify_checksum(path: str, expected: str) -> None:
+    """``FileFormatError`` naming ``path`` when ``<path>.sha256`` exists and none of its digests is the
+    file's (a flipped bit, an edit, a truncation); nothing for a file written without one."""
+    side = checksum_path(path)
+    if not os.path.isfile(side):
+        return
+    with open(side) as f:
+        accepted = {line.strip() for line in f if line.strip()}
+    if file_sha256(path) not in accepted:
+        raise FileFormatError(f"{path}: its bytes do not match the sha256 written with it ({os.path.basename(side)}): "
+                              f"corrupt or edited; expected {expected}; delete it (and {os.path.basename(side)}) to "
+                              f"recompute")
+
+
 def atomic_torch_save(obj: Any, path: str) -> None:
-    """``torch.save`` to a unique temporary name, then rename: a reader never sees a half file."""
-    with atomic_path(path) as tmp:
+    """``torch.save`` to a unique temporary name, then rename: a reader never sees a half file; its
+    sha256 goes to ``<path>.sha256`` (``checked_atomic_path``), verified by ``load_torch_state``."""
+    with checked_atomic_path(path) as tmp:
         torch.save(obj, tmp)
 
 
-def atomic_write_json(obj: Any, path: str) -> None:
-    """Write JSON atomically (unique temporary name in the same directory, then rename)."""
-    with atomic_path(path) as tmp:
+def atomic_write_json(obj: Any, path: str, checksum: bool = False) -> None:
+    """Write JSON atomically (unique temporary name in the same directory, then rename); with
+    ``checksum``, its sha256 too (``checked_atomic_path``), which ``read_json`` verifies."""
+    with (checked_atomic_path(path) if checksum else atomic_path(path)) as tmp:
         with open(tmp, "w") as f:
             json.dump(obj, f, indent=2, sort_keys=True, default=str)
             f.write("\n")
@@ -102,12 +157,13 @@ def load_torch_state(path: str, expected: str, keys: Iterable[str] = (),
     """``torch.load(path, weights_only=True)``: state only (tensors, numbers, strings, lists, dicts).
 
     ``expected`` says what the file should hold (for the error message); ``keys`` are top-level
-    keys it must have. A truncated or corrupt file, a file holding other Python objects (which may
+    keys it must have. A file whose ``<path>.sha256`` it does not match, a truncated or corrupt file, a file holding other Python objects (which may
     run code when unpickled: never loaded) or a missing key raise ``FileFormatError`` naming
     ``path``; a missing file raises ``FileNotFoundError``.
     """
     if not os.path.isfile(path):
         raise FileNotFoundError(f"{path}: no such file; expected {expected}")
+    verify_checksum(path, expected)
     try:
         state = torch.load(path, map_location=map_location, weights_only=True)
     except pickle.UnpicklingError as e:
@@ -131,8 +187,11 @@ def load_torch_state(path: str, expected: str, keys: Iterable[str] = (),
 
 
 def read_json(path: str, expected: str, keys: Iterable[str] = ()) -> Any:
-    """The JSON in ``path``; a truncated / invalid file or a missing key raises ``FileFormatError``
-    naming the file, the position and what was expected."""
+    """The JSON in ``path``; a truncated / invalid file, one whose ``<path>.sha256`` it does not match
+    (``verify_checksum``), or a missing key raises ``FileFormatError`` naming the file, the position
+    and what was expected."""
+    if os.path.exists(path):
+        verify_checksum(path, expected)
     try:
         with open(path) as f:
             obj = json.load(f)

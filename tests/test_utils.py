@@ -41,7 +41,7 @@ def test_two_writers_of_one_path_do_not_collide(tmp_path, monkeypatch):
     monkeypatch.setattr(torch, "save", save_then_interleave)
     atomic_torch_save({"w": 1}, pt)
     assert load_torch_state(pt, "a test value") == {"w": 1}
-    assert sorted(os.listdir(tmp_path)) == ["x.json", "x.pt"]
+    assert sorted(os.listdir(tmp_path)) == ["x.json", "x.pt", "x.pt.sha256"]  # no temporary left
 
 
 def test_a_failed_write_leaves_no_temporary_and_keeps_the_old_file(tmp_path):
@@ -186,3 +186,44 @@ def test_two_processes_never_hold_one_lock_at_once(tmp_path):
     assert len(spans) >= 10 and all(os.path.exists(log) for log in logs)  # both got it, often
     assert all(a_end <= b_start for (_, a_end), (b_start, _) in zip(spans, spans[1:]))
     assert not os.path.exists(lock_path(run))
+
+
+def test_a_flipped_bit_in_a_checked_file_is_refused_naming_it(tmp_path):
+    """checkpoint.pt / weights.pt / summary.json: a sha256 recorded at write time, verified before
+    parsing (a one-bit flip in a checkpoint once loaded silently and changed the resumed run)."""
+    pt, js = str(tmp_path / "checkpoint.pt"), str(tmp_path / "summary.json")
+    atomic_torch_save({"w": torch.arange(100.0)}, pt)
+    atomic_write_json({"final_return_mean": 13.56}, js, checksum=True)
+    for path in (pt, js):
+        with open(path, "r+b") as f:
+            f.seek(os.path.getsize(path) // 2)
+            byte = f.read(1)
+            f.seek(-1, 1)
+            f.write(bytes([byte[0] ^ 0x01]))
+    with pytest.raises(FileFormatError, match="checkpoint.pt: its bytes do not match the sha256"):
+        load_torch_state(pt, "a checkpoint")
+    with pytest.raises(FileFormatError, match="summary.json: its bytes do not match the sha256"):
+        read_json(js, "a summary")
+
+
+def test_a_kill_between_the_renames_leaves_a_file_that_verifies(tmp_path, monkeypatch):
+    """The sidecar lists the old and the new digest while the file is renamed: a kill right before
+    or right after the file's rename leaves a pair that verifies."""
+    import docirl.utils as u
+
+    pt = str(tmp_path / "state.pt")
+    atomic_torch_save({"step": 1}, pt)
+    real_replace = os.replace
+
+    def die_before_the_files_rename(src, dst):
+        if dst == pt:
+            raise KeyboardInterrupt
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(u.os, "replace", die_before_the_files_rename)
+    with pytest.raises(KeyboardInterrupt):
+        atomic_torch_save({"step": 2}, pt)
+    monkeypatch.undo()
+    assert load_torch_state(pt, "a state") == {"step": 1}
+    with open(pt + ".sha256") as f:
+        assert len(f.read().split()) == 2  # the old digest and the one that was never renamed in

@@ -25,6 +25,7 @@ import numpy as np
 
 from docirl.data.transitions import ARRAY_KEYS, Transitions
 from docirl.envs import get_task
+from docirl.utils import file_sha256
 
 LEVELS = ("medium", "expert", "medium-expert")
 META_ATTR = "docirl_meta"
@@ -65,15 +66,6 @@ FILE_CHECKSUM_SUFFIX = ".sha256"
 
 def file_checksum_path(path: str | os.PathLike) -> str:
     return f"{path}{FILE_CHECKSUM_SUFFIX}"
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    """sha256 (hex) of the bytes of ``path``, read in 1 MiB blocks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def verify_file(path: str | os.PathLike) -> None:

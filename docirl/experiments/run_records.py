@@ -20,7 +20,7 @@ from typing import Any, Optional
 import numpy as np
 
 from docirl import ledger
-from docirl.utils import FileFormatError, atomic_path, atomic_write_json, read_json
+from docirl.utils import FileFormatError, atomic_write_json, checked_atomic_path, read_json, verify_checksum
 
 CONFIG, METRICS, SUMMARY = "config.json", "metrics.csv", "summary.json"
 REWARD_SAMPLE = "reward_sample.json"
@@ -39,6 +39,7 @@ def read_metrics(path: str, up_to: Optional[int] = None) -> list[dict[str, float
     ``FileFormatError`` naming the file, the row and the column."""
     if not os.path.exists(path):
         return []
+    verify_checksum(path, "an IRL run's metrics.csv")
     out = []
     with open(path, newline="") as f:
         reader = csv.DictReader(f)
@@ -64,7 +65,7 @@ def write_metrics(path: str, rows: list[dict[str, float]]) -> None:
     fields: list[str] = []
     for r in rows:
         fields += [k for k in r if k not in fields]
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+    with checked_atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=fields, restval="")
         writer.writeheader()
         writer.writerows(rows)
@@ -126,7 +127,7 @@ def restore(directory: str, record: dict, path: str) -> dict:
         atomic_write_json(result["reward_sample"], os.path.join(directory, REWARD_SAMPLE))
     atomic_write_json({"record": ledger.display(path), "sha256": record["sha256"], **record["provenance"]},
                       os.path.join(directory, LEDGER_SOURCE))
-    atomic_write_json(result["summary"], os.path.join(directory, SUMMARY))
+    atomic_write_json(result["summary"], os.path.join(directory, SUMMARY), checksum=True)
     return result["summary"]
 
 

@@ -289,7 +289,7 @@ def _finish_run(run: _Run, learner, rows: list, diagnostics: bool) -> dict:
                "iterations": learner.iteration,
                **{f"final_{k.removeprefix('eval_')}": v for k, v in final.items()},
                **{f"total_{k}": v for k, v in timing.items()}}
-    atomic_write_json(summary, run.path(SUMMARY))
+    atomic_write_json(summary, run.path(SUMMARY), checksum=True)
     if run.ledger is not None:
         _record(run, summary, rows, episodes, sample)
     return summary
