@@ -208,7 +208,7 @@ def _open_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str, dyn
                                  f"another out_dir, delete {directory}, or pass replace_stale=True to rerun")
             set_aside(directory, f"its configuration differs in {changed}")
         elif os.path.exists(sum_path):
-            summary = read_json(sum_path, "the run's summary.json")
+            summary = read_json(sum_path, "the run's summary.json", keys=("method", "iterations", "final_return_mean"))
             if record is None and run.ledger is not None:
                 _record(run, summary, _read_rows(run.path(METRICS)), None, run_records.read_reward_sample(directory))
             return run, summary
@@ -238,6 +238,18 @@ def _read_checkpoint(run: _Run) -> Optional[dict]:
     if not os.path.exists(path):
         return None
     return load_torch_state(path, "an IRL learner checkpoint (docirl.experiments.runs)", keys=("name", "iteration"))
+
+
+def _load_checkpoint(run: _Run, load: Any, which: Optional[str] = None) -> None:
+    """``load()`` (a learner's ``load_state_dict`` of the run's checkpoint); a checkpoint of another
+    learner or of other shapes fails naming the file instead of with the learner's KeyError."""
+    try:
+        load()
+    except (KeyError, ValueError, RuntimeError, TypeError, IndexError) as exc:
+        first = (str(exc).splitlines() or [""])[0]
+        raise run_records.FileFormatError(
+            f"{which or run.path(CHECKPOINT)}: not a checkpoint of this run's learner ({run.name}; "
+            f"{type(exc).__name__}: {first}); delete it to rerun from the start") from None
 
 
 def _resumed_rows(run: _Run, iteration: int) -> list[dict]:
@@ -340,7 +352,7 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     learner = build_learner(run.mc, learner_data, learner_expert, dynamics, run.task, seed, device)
     state = _read_checkpoint(run)
     if state is not None:
-        learner.load_state_dict(state)
+        _load_checkpoint(run, lambda: learner.load_state_dict(state))
     rows = _resumed_rows(run, learner.iteration)
     done_now = 0
     bar = tqdm(total=cfg.iterations, initial=learner.iteration, disable=not progress, desc=f"{run.name} {dataset}")
@@ -457,7 +469,8 @@ def _train_batched(runs: list[_Run], models: Mapping[int, Any], states: Mapping[
         lambda seed: build_learner(first.mc, learner_data, learner_expert, dyn[seed], first.task, seed, device),
         [run.seed for run in runs])
     if all(states[run.seed] is not None for run in runs):
-        batched.load_state_dicts([states[run.seed] for run in runs])
+        _load_checkpoint(runs[0], lambda: batched.load_state_dicts([states[run.seed] for run in runs]),
+                         f"one of {[run.path(CHECKPOINT) for run in runs]}")
     rows = [_resumed_rows(run, batched.iteration) for run in runs]
     iterations = first.mc.learner.iterations
     done_now = 0

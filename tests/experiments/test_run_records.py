@@ -131,3 +131,30 @@ def test_a_resume_without_every_metrics_row_is_refused(tmp_path, data, expert, d
         run_experiment("mlirl", DATASET, "smoke", 1, out, dynamics=DriftModel(), data=data, expert=expert,
                        ledger="", **kw)
     assert not os.path.exists(os.path.join(os.path.dirname(path), "summary.json"))
+
+
+def test_a_checkpoint_of_another_learner_or_a_list_as_summary_is_named(tmp_path, data, expert):
+    import torch
+
+    out = str(tmp_path)
+    kw = {**KW, "overrides": {"iterations": 4}}
+    assert run_experiment("bc", DATASET, "smoke", 1, out, data=data, expert=expert, ledger="",
+                          stop_after_iterations=2, **kw) is None
+    bc_ckpt = os.path.join(run_dir(out, "smoke", DATASET, "bc", 1), "checkpoint.pt")
+    assert run_experiment("mlirl", DATASET, "smoke", 1, out, dynamics=DriftModel(), data=data, expert=expert,
+                          ledger="", stop_after_iterations=2, **kw) is None
+    d = run_dir(out, "smoke", DATASET, "mlirl", 1)
+    from docirl.utils import atomic_torch_save
+
+    atomic_torch_save(torch.load(bc_ckpt, weights_only=True), os.path.join(d, "checkpoint.pt"))
+    with pytest.raises(run_records.FileFormatError, match="checkpoint.pt: not a checkpoint of this run's learner"):
+        run_experiment("mlirl", DATASET, "smoke", 1, out, dynamics=DriftModel(), data=data, expert=expert,
+                       ledger="", **kw)
+    s = run_experiment("bc", DATASET, "smoke", 1, out, data=data, expert=expert, ledger="", **kw)
+    summary = os.path.join(run_dir(out, "smoke", DATASET, "bc", 1), "summary.json")
+    os.remove(summary + ".sha256")  # an unchecked summary that holds a list
+    with open(summary, "w") as f:
+        f.write("[]")
+    with pytest.raises(run_records.FileFormatError, match="summary.json: expected the run's summary.json"):
+        run_experiment("bc", DATASET, "smoke", 1, out, data=data, expert=expert, ledger="", **kw)
+    assert s["iterations"] == 4
