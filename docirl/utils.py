@@ -112,8 +112,13 @@ def verify_checksum(path: str, expected: str) -> None:
 def atomic_torch_save(obj: Any, path: str) -> None:
     """``torch.save`` to a unique temporary name, then rename: a reader never sees a half file; its
     sha256 goes to ``<path>.sha256`` (``checked_atomic_path``), verified by ``load_torch_state``."""
-    with checked_atomic_path(path) as tmp:
-        torch.save(obj, tmp)
+    try:
+        with checked_atomic_path(path) as tmp:
+            torch.save(obj, tmp)
+    except (RuntimeError, OSError) as exc:  # e.g. torch's "[enforce fail at inline_container.cc]" on a full disk
+        first = (str(exc).splitlines() or [""])[0]
+        raise OSError(f"{path}: could not be written ({type(exc).__name__}: {first}); is the disk full, or a "
+                      f"file-size limit (ulimit -f) reached? The previous file, if any, is unchanged") from exc
 
 
 def atomic_write_json(obj: Any, path: str, checksum: bool = False) -> None:

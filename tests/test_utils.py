@@ -227,3 +227,18 @@ def test_a_kill_between_the_renames_leaves_a_file_that_verifies(tmp_path, monkey
     assert load_torch_state(pt, "a state") == {"step": 1}
     with open(pt + ".sha256") as f:
         assert len(f.read().split()) == 2  # the old digest and the one that was never renamed in
+
+
+def test_a_failed_torch_write_names_the_file_and_keeps_the_old_one(tmp_path, monkeypatch):
+    pt = str(tmp_path / "checkpoint.pt")
+    atomic_torch_save({"step": 1}, pt)
+
+    def full_disk(obj, f, *a, **k):
+        raise RuntimeError("[enforce fail at inline_container.cc:672] . PytorchStreamWriter failed writing file")
+
+    monkeypatch.setattr(torch, "save", full_disk)
+    with pytest.raises(OSError, match="checkpoint.pt: could not be written .*file-size limit"):
+        atomic_torch_save({"step": 2}, pt)
+    monkeypatch.undo()
+    assert load_torch_state(pt, "a state") == {"step": 1}
+    assert sorted(os.listdir(tmp_path)) == ["checkpoint.pt", "checkpoint.pt.sha256"]

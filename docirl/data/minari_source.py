@@ -105,8 +105,14 @@ def load_minari(task: str, level: str, download: bool = False) -> Transitions:
         raise ImportError("reading Minari datasets needs the 'minari' package (pip install minari)") from e
     parts = []
     for dataset_id in ids:
-        dataset = minari.load_dataset(dataset_id, download=download)
-        part = episodes_to_transitions(dataset.iterate_episodes(), task, f"Minari {dataset_id}")
+        try:
+            dataset = minari.load_dataset(dataset_id, download=download)
+            episodes = list(dataset.iterate_episodes())
+        except Exception as exc:  # minari raises bare AssertionErrors, KeyErrors, OSErrors on a broken store
+            first = (str(exc).splitlines() or [""])[0]
+            raise DatasetFormatError(f"Minari store {minari_data_path(dataset_id)}: cannot be read "
+                                     f"({type(exc).__name__}: {first or 'no message'})") from exc
+        part = episodes_to_transitions(episodes, task, f"Minari {dataset_id}")
         part.meta.update(dataset_id=dataset_id, path=str(minari_data_path(dataset_id)))
         parts.append(part)
     data = parts[0] if len(parts) == 1 else Transitions.concatenate(parts)

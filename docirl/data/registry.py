@@ -13,7 +13,7 @@ import re
 from typing import Any
 
 from docirl.config import ALL_DATASETS, Budget, get_budget
-from docirl.data.d4rl import d4rl_dataset_dir, d4rl_filename, find_d4rl_file, read_hdf5
+from docirl.data.d4rl import DatasetFormatError, d4rl_dataset_dir, d4rl_filename, find_d4rl_file, read_hdf5
 from docirl.data.generate import generate_standin, standin_demonstrations
 from docirl.data.minari_source import load_minari, minari_available, minari_ids
 from docirl.data.stats import policy_infos
@@ -72,10 +72,19 @@ def load_dataset(
         desc = (f"D4RL {name} ({len(data)} transitions) from {path}; recorded with mujoco-py "
                 f"(MuJoCo 2.x), whose physics differ slightly from Gymnasium v5")
     elif chosen == "minari":
-        data = load_minari(task, level, download=download)
-        desc = (f"Minari {' + '.join(minari_ids(task, level))} ({len(data)} transitions), "
-                f"generated in Gymnasium v5, standing for D4RL {name}")
-    else:
+        try:
+            data = load_minari(task, level, download=download)
+            desc = (f"Minari {' + '.join(minari_ids(task, level))} ({len(data)} transitions), "
+                    f"generated in Gymnasium v5, standing for D4RL {name}")
+        except DatasetFormatError as exc:
+            if source != "auto":
+                raise
+            import warnings
+
+            warnings.warn(f"{exc}; using docirl's stand-in for {name} instead (pass source='minari' to "
+                          f"get the error)", stacklevel=2)
+            chosen = "standin"
+    if chosen == "standin":
         b = get_budget(budget)
         n = b.dataset_transitions * (2 if level == "medium-expert" else 1)
         data = generate_standin(task, level, n, seed)

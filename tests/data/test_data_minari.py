@@ -76,3 +76,21 @@ def test_missing_minari_dataset_raises_a_specific_error_without_download(isolate
     with pytest.raises(MinariDatasetNotFound, match=r"\['mujoco/hopper/expert-v0'\]"):
         load_dataset("hopper-medium-expert-v2", source="minari")
     assert isinstance(MinariDatasetNotFound("x"), FileNotFoundError)
+
+
+def test_a_broken_minari_store_is_named_and_never_shadows_the_stand_in(isolated_data_dirs, random_policies):
+    """Garbage files in the local Minari store: a named error when Minari is asked for, a warning
+    naming the store (and the working stand-in) when the source is resolved automatically."""
+    from docirl.data import load_dataset
+    from docirl.data.d4rl import DatasetFormatError
+    from docirl.data.minari_source import minari_data_path, minari_ids
+
+    for dataset_id in minari_ids("hopper", "medium"):
+        store = minari_data_path(dataset_id)
+        store.mkdir(parents=True)
+        (store / "main_data.hdf5").write_bytes(b"not an hdf5 file" * 64)
+    with pytest.raises(DatasetFormatError, match="Minari store .*cannot be read"):
+        load_dataset("hopper-medium-v2", budget="smoke", source="minari")
+    with pytest.warns(UserWarning, match="Minari store .*using docirl's stand-in"):
+        data = load_dataset("hopper-medium-v2", budget="smoke")
+    assert data.meta["source"] == "standin" and len(data) > 0
