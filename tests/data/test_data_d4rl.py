@@ -208,7 +208,8 @@ def test_a_tiny_file_declaring_500m_rows_is_refused_before_allocating(tmp_path):
         read_hdf5(path, "hopper")
 
 
-def test_a_dangling_link_is_named(tmp_path):
+@pytest.mark.parametrize("link", ["soft", "external"])
+def test_a_dangling_link_is_named(tmp_path, link):
     import h5py
 
     from docirl.data.d4rl import DatasetFormatError, read_hdf5
@@ -219,6 +220,6 @@ def test_a_dangling_link_is_named(tmp_path):
         for key, shape in (("observations", (n, 11)), ("actions", (n, 3)), ("next_observations", (n, 11)),
                            ("terminals", (n,)), ("timeouts", (n,))):
             f.create_dataset(key, data=np.zeros(shape, np.float32))
-        f["rewards"] = h5py.SoftLink("/nowhere")
+        f["rewards"] = h5py.SoftLink("/nowhere") if link == "soft" else h5py.ExternalLink("missing.hdf5", "/rewards")
     with pytest.raises(DatasetFormatError, match="links.hdf5"):
         read_hdf5(path, "hopper")

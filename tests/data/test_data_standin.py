@@ -257,3 +257,18 @@ def test_damage_anywhere_in_a_cache_file_is_regenerated_quickly_and_never_read(i
         assert time.perf_counter() - start < 10
         np.testing.assert_array_equal(again.observations, data.observations)
         assert again.meta["policy_info"] == data.meta["policy_info"]
+
+
+def test_a_changed_byte_in_the_stored_metadata_is_caught(isolated_data_dirs, make_policy):
+    """docirl_meta (e.g. a key turned into 'ta\\udc8ck') is covered by the whole-file checksum."""
+    policy = make_policy("hopper")
+    data = generate_standin("hopper", "medium", 400, policy=policy, progress=False)
+    path = data.meta["path"]
+    raw = bytearray(open(path, "rb").read())
+    at = raw.find(b'"task"')
+    assert at > 0  # the JSON of docirl_meta is in the file
+    raw[at + 3] ^= 0x40
+    open(path, "wb").write(bytes(raw))
+    with pytest.warns(UserWarning, match="corrupt stand-in cache file"):
+        again = generate_standin("hopper", "medium", 400, policy=policy, progress=False)
+    assert again.meta["task"] == "hopper"
