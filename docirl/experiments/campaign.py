@@ -169,7 +169,14 @@ def dry_run(budget: "str | Budget", results: str = "results", ledger_path: Optio
         total += hours
         lines.append(f"| {table} | {len(in_table)} | {len(in_table) - len(todo)} | {len(todo)} | {hours:.1f} |")
     lines += ["", f"Missing: {len(missing)} cells, about {total:.1f} core-hours "
-                  f"({total / max(1, workers):.1f} h on {workers} worker(s)).", "",
+                  f"({total / max(1, workers):.1f} h on {workers} worker(s))."]
+    if any(c.table == "Tuning" for c in cells) and any(c.table in REPORTED_IRL for c in missing):
+        from docirl.experiments.tuning_plan import frozen
+
+        ok, why = frozen(b, results, root)
+        lines.append("Tables II and III: the tuning has frozen today's settings." if ok else
+                     f"Tables II and III wait for the tuning ({why}); `--force` runs them with today's settings.")
+    lines += ["",
               "| # | cell | estimate (min) | basis |", "|---|---|---|---|"]
     for i, c in enumerate(missing, 1):
         sec, basis = estimate_seconds(c, measured)

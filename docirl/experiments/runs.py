@@ -172,17 +172,20 @@ def _describe_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str,
 def run_state(method: str, dataset: str, budget: "str | Budget", seed: int, out_dir: str = "results", *,
               data: Optional[Transitions] = None, expert: Optional[Transitions] = None,
               ledger: Optional[str] = None) -> str:
-    """Whether the run with the default configuration needs computing: ``"complete"`` (its directory
-    holds its summary with this config), ``"recorded"`` (the ledger holds its record: restoring it
-    computes nothing) or ``"missing"``. Loads the data (the config holds its fingerprint)."""
+    """Whether the run with the default configuration needs computing: ``"recorded"`` (the ledger
+    holds its record: restoring it computes nothing), ``"complete"`` (not in the ledger, but its
+    directory holds its summary with this config: reading it records it) or ``"missing"``. Loads the
+    data (the config holds its fingerprint)."""
     b = get_budget(budget)
     data, expert = _load_data(dataset, b.name, data, expert)
     run = _describe_run(method, dataset, b, seed, out_dir, None, data, expert, None, None, None, ledger)
+    if run_records.find_record(run.ledger, run.config) is not None:
+        return "recorded"
     cfg_path = run.path(CONFIG)
     if (os.path.exists(run.path(SUMMARY)) and os.path.exists(cfg_path)
             and read_json(cfg_path, "the run's config.json") == run.config):
         return "complete"
-    return "recorded" if run_records.find_record(run.ledger, run.config) is not None else "missing"
+    return "missing"
 
 
 def _open_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str, dynamics: Any, data: Transitions,
