@@ -56,6 +56,10 @@ from docirl.utils import (atomic_path, atomic_torch_save, atomic_write_json, dir
 CONFIG, METRICS, SUMMARY, CHECKPOINT = "config.json", "metrics.csv", "summary.json", "checkpoint.pt"
 RUN_COMMAND = "python -m docirl.experiments.runs --method {method} --dataset {dataset} --budget {budget} --seed {seed}"
 """The command that computes one run (recorded with its ledger record)."""
+OVERRIDDEN_COMMAND = ("run_experiment({method!r}, {dataset!r}, {budget!r}, {seed}, overrides=...) with the overrides "
+                      "the record's method_config holds (a tuning run: python -m docirl.experiments.campaign "
+                      "--budget {budget} --tables Tuning)")
+"""What a run with learner overrides records instead (no command line takes overrides)."""
 
 
 def run_dir(out_dir: str, budget: str, dataset: str, method: str, seed: int) -> str:
@@ -312,7 +316,9 @@ def _finish_run(run: _Run, learner, rows: list, diagnostics: bool) -> dict:
 
 def _record(run: _Run, summary: dict, rows: list, episodes: Optional[dict], sample: Optional[dict]) -> str:
     """The ledger record of the complete ``run`` (``run_records.write_record``)."""
-    command = RUN_COMMAND.format(method=run.name, dataset=run.dataset, budget=run.budget.name, seed=run.seed)
+    default = method_config(run.name, run.dataset, run.budget).to_dict()
+    command = (RUN_COMMAND if run.config["method_config"] == json_normalised(default) else OVERRIDDEN_COMMAND).format(
+        method=run.name, dataset=run.dataset, budget=run.budget.name, seed=run.seed)
     return run_records.write_record(run.ledger, run.config, summary, rows, episodes, sample, command)
 
 

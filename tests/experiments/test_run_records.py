@@ -48,7 +48,7 @@ def test_a_completed_run_writes_one_small_record_with_every_row(tmp_path, record
     assert sum(episodes["returns"]) / len(episodes["returns"]) == pytest.approx(summary["final_return_mean"])
     assert result["reward_sample"]["rows"] == len(result["reward_sample"]["learned"]) > 0
     assert record["provenance"]["wall_seconds"] > 0
-    assert "--method mlirl" in record["provenance"]["command"]
+    assert record["provenance"]["command"].startswith("run_experiment('mlirl'")  # overridden: no CLI for it
 
 
 def test_a_recorded_run_is_restored_without_computing(tmp_path, recorded, data, expert, monkeypatch):
