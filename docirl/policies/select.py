@@ -55,7 +55,7 @@ from docirl.envs import get_task, make_env
 from docirl.policies import ASSETS_DIR, asset_paths
 from docirl.rl.online import evaluate_policy
 from docirl.rl.sac import TanhGaussianActor
-from docirl.utils import atomic_path, atomic_torch_save, atomic_write_json, load_torch_state, read_json
+from docirl.utils import atomic_path, atomic_torch_save, atomic_write_json, checksum_path, load_torch_state, read_json
 
 SELECT_SEED = 20_000
 """First episode seed of candidate re-evaluation (training evaluations use 10_000...)."""
@@ -340,6 +340,7 @@ def prune_snapshots(run_dir: Union[str, Path], fraction: float = MEDIUM_LOW) -> 
     for step, path in snaps.items():
         if step != latest and step in curve and curve[step] < fraction * best:
             path.unlink()
+            Path(checksum_path(str(path))).unlink(missing_ok=True)  # its sha256 goes with it
             removed.append(path)
     return removed
 

@@ -9,7 +9,7 @@ import torch
 from docirl.data.transitions import Transitions
 from docirl.dynamics.base import (DynamicsNormalizers, as_batch, check_transitions,
                                   prediction_metrics, read_checkpoint, validate_obs_act, write_checkpoint)
-from docirl.utils import FileFormatError
+from docirl.utils import FileFormatError, atomic_torch_save
 
 
 def make_data(rng, n=50, obs_dim=3, act_dim=2):
@@ -80,9 +80,15 @@ def test_broken_checkpoints_name_the_file_and_what_was_expected(tmp_path, rng):
     weights, meta = tmp_path / "weights.pt", tmp_path / "model.json"
     good_weights, good_meta = weights.read_bytes(), meta.read_text()
     weights.write_bytes(good_weights[: len(good_weights) // 2])
+    with pytest.raises(FileFormatError, match=rf"{weights}: its bytes do not match the sha256"):
+        read_checkpoint(d, "ddm_edm")  # the checksum beside it catches the truncation first
+    side = tmp_path / "weights.pt.sha256"
+    good_side = side.read_text()
+    side.unlink()  # a file written before checksums: torch's own error, named
     with pytest.raises(FileFormatError, match=rf"{weights}: not a readable torch file \(truncated or corrupt"):
         read_checkpoint(d, "ddm_edm")
     weights.write_bytes(good_weights)
+    side.write_text(good_side)
     meta.write_text(good_meta[:40])
     with pytest.raises(FileFormatError, match=rf"{meta}: not valid JSON .*line \d+, column \d+"):
         read_checkpoint(d, "ddm_edm")
@@ -97,7 +103,7 @@ def test_broken_checkpoints_name_the_file_and_what_was_expected(tmp_path, rng):
     with pytest.raises(FileFormatError, match=r"\['normalizers'\]: missing key\(s\) \['obs_std'\]"):
         read_checkpoint(d, "ddm_edm")
     meta.write_text(good_meta)
-    torch.save({"w": [1, 2]}, str(weights))
+    atomic_torch_save({"w": [1, 2]}, str(weights))  # well-formed, checksum and all, but not tensors
     with pytest.raises(FileFormatError, match=f"{weights}: expected a state_dict"):
         read_checkpoint(d, "ddm_edm")
 

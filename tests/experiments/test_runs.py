@@ -258,6 +258,9 @@ def test_a_truncated_checkpoint_or_config_is_named(tmp_path, data, expert):
     good = open(ckpt, "rb").read()
     with open(ckpt, "wb") as f:
         f.write(good[: len(good) // 3])
+    with pytest.raises(FileFormatError, match=rf"{ckpt}: its bytes do not match the sha256"):
+        run_experiment("mlirl", DATASET, "smoke", 0, str(tmp_path), **kw)
+    os.remove(ckpt + ".sha256")  # a checkpoint written before checksums: torch's own error, named
     with pytest.raises(FileFormatError, match=rf"{ckpt}: not a readable torch file \(truncated or corrupt"):
         run_experiment("mlirl", DATASET, "smoke", 0, str(tmp_path), **kw)
     text = open(cfg).read()

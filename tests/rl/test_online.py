@@ -35,7 +35,9 @@ def test_a_checkpoint_missing_state_is_named(tmp_path):
     ckpt = os.path.join(out, "checkpoint.pt")
     state = torch.load(ckpt, weights_only=True)
     del state["numpy_rng"]
-    torch.save(state, ckpt)
+    from docirl.utils import atomic_torch_save
+
+    atomic_torch_save(state, ckpt)  # a well-formed file (its checksum matches) that lacks a key
     with pytest.raises(FileFormatError, match=r"checkpoint.pt: missing key\(s\) \['numpy_rng'\]"):
         train_online(_make, out, OnlineConfig(**{**CFG.__dict__, "total_steps": 90}), progress=False)
 
@@ -47,7 +49,7 @@ def test_info_is_recorded_and_a_resume_with_other_info_refused(tmp_path):
     assert cfg["task"] == "pendulum" and cfg["total_steps"] == 60
     with pytest.raises(ValueError, match=r"config.json: this run was started with \{'task': 'pendulum'\}"):
         train_online(_make, out, CFG, progress=False, info={"task": "hopper"})
-    assert sorted(os.listdir(out)) == ["checkpoint.pt", "config.json", "curve.csv", "snapshots"]
+    assert sorted(os.listdir(out)) == ["checkpoint.pt", "checkpoint.pt.sha256", "config.json", "curve.csv", "snapshots"]
 
 
 def test_committed_training_checkpoints_load_as_state_only():

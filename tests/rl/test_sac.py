@@ -227,8 +227,8 @@ def test_train_online_resume_continues_counters(tmp_path):
     assert state["step"] == 500 and agent.num_updates == 400  # resumed, not restarted
     assert state["episodes"] > 0
     assert _curve_steps(out) == [100, 200, 300, 400, 500]
-    assert sorted(os.listdir(os.path.join(out, "snapshots"))) == [
-        f"actor_{s:07d}.pt" for s in (100, 200, 300, 400, 500)]
+    assert sorted(os.listdir(os.path.join(out, "snapshots"))) == sorted(
+        f"actor_{s:07d}.pt{ext}" for s in (100, 200, 300, 400, 500) for ext in ("", ".sha256"))
     # Time-limited stop: checkpoints where it stopped, and the next call resumes from there.
     out2 = str(tmp_path / "run2")
     train_online(make, out2, OnlineConfig(total_steps=500, **cfg), progress=False, stop_after_seconds=0.0)
