@@ -96,7 +96,7 @@ def machine() -> dict:
     """What ran it: CPU model and cores, Python and torch versions, platform."""
     import torch
 
-    from docirl.experiments.reporting import cpu_model
+    from docirl.provenance import cpu_model
 
     return {"cpu": cpu_model(), "cores": os.cpu_count(), "python": platform.python_version(),
             "torch": torch.__version__, "platform": platform.platform(terse=True)}

@@ -10,6 +10,7 @@ Nothing here fails when git or ``.git`` is missing (a tarball of the repository)
 from __future__ import annotations
 
 import os
+import platform
 import subprocess
 import time
 from typing import Iterable, Optional
@@ -41,6 +42,18 @@ and the venv's requirements)."""
 
 EXCLUDED_FROM_DIRTY = ("reports", "results", "behaviour_runs", "ledger")
 """Paths whose changes do not make a commit "dirty": outputs being written are not code changes."""
+
+
+def cpu_model() -> str:
+    """The CPU model name from /proc/cpuinfo (or what ``platform`` knows)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
 
 
 def _git(*args: str, root: str = REPO_ROOT) -> Optional[str]:

@@ -16,6 +16,8 @@ import os
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Optional
 
+import numpy as np
+
 from docirl import ledger
 from docirl.config import Budget, get_budget
 from docirl.dynamics.store import FIT_TIME_FILE, dynamics_dir, fit_job, model_config_key
@@ -142,13 +144,23 @@ def fit_time_frame(book: Table1Book, datasets: Iterable[str], models: dict):
     return pd.DataFrame(rows)
 
 
+def common_steps(curves: list) -> tuple:
+    """``(steps [T], values [S, T])`` of curves ``[(steps [T_s], values [T_s]), ...]`` on common steps:
+    the shared steps when all curves have the same ones, else the first curve's steps within the
+    range every curve covers, each curve interpolated there (``np.interp``)."""
+    first = curves[0][0]
+    if all(len(st) == len(first) and np.array_equal(st, first) for st, _ in curves):
+        return first, np.stack([v for _, v in curves])
+    lo, hi = max(st[0] for st, _ in curves), min(st[-1] for st, _ in curves)
+    grid = first[(first >= lo) & (first <= hi)]
+    return grid, np.stack([np.interp(grid, st, v) for st, v in curves])
+
+
 def fit_history_curves(book: Table1Book, datasets: Iterable[str], models: Iterable[str],
                        key: str = "heldout_pearson_delta") -> dict:
     """``{(dataset, model): (steps [T], values [S, T], seeds)}`` of ``key`` in the records' fit
     histories (``docirl.experiments.report_inputs.fit_histories``' output, same alignment)."""
     import numpy as np
-
-    from docirl.experiments.report_inputs import _common_steps
 
     out = {}
     for ds in datasets:
@@ -161,7 +173,7 @@ def fit_history_curves(book: Table1Book, datasets: Iterable[str], models: Iterab
                     order = np.argsort(steps, kind="stable")
                     per_seed[seed] = (steps[order], np.asarray(hist[key], float)[order])
             if per_seed:
-                out[ds, name] = (*_common_steps(list(per_seed.values())), list(per_seed))
+                out[ds, name] = (*common_steps(list(per_seed.values())), list(per_seed))
     return out
 
 

@@ -75,18 +75,6 @@ def fit_histories(results: str, budget: str, datasets: Iterable[str], kinds: Ite
     return fit_history_curves(book, datasets, kinds, key)
 
 
-def _common_steps(curves: list) -> tuple:
-    """``(steps [T], values [S, T])`` of curves ``[(steps [T_s], values [T_s]), ...]`` on common steps:
-    the shared steps when all curves have the same ones, else the first curve's steps within the
-    range every curve covers, each curve interpolated there (``np.interp``)."""
-    first = curves[0][0]
-    if all(len(st) == len(first) and np.array_equal(st, first) for st, _ in curves):
-        return first, np.stack([v for _, v in curves])
-    lo, hi = max(st[0] for st, _ in curves), min(st[-1] for st, _ in curves)
-    grid = first[(first >= lo) & (first <= hi)]
-    return grid, np.stack([np.interp(grid, st, v) for st, v in curves])
-
-
 def parameter_counts(models: dict, datasets: Iterable[str], seed: int):
     """DataFrame indexed by dataset with ``ddm`` (all stored parameters of the Bayesian DDM: μ and
     ρ of every Bayesian weight, LayerNorms once), ``ddm_means`` (without the ρ's: the size of a

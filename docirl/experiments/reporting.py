@@ -9,21 +9,10 @@ import os
 import platform
 from typing import Any, Iterable, Optional
 
+from docirl.provenance import cpu_model  # noqa: F401 (offered from here as before)
 from docirl.utils import atomic_path, atomic_write_json, read_json
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-
-def cpu_model() -> str:
-    """The CPU model name from /proc/cpuinfo (or what ``platform`` knows)."""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown"
 
 
 def hardware_description(device: str = "cpu") -> str:

@@ -33,6 +33,13 @@ REWARD_SAMPLE_DIGITS = 6
 """Significant digits kept of each learned reward in the sample."""
 
 
+def run_dir(out_dir: str, budget: str, dataset: str, method: str, seed: int) -> str:
+    """``<out_dir>/<budget>/irl/<dataset>/<canonical method>/seed<k>``: an IRL run's directory."""
+    from docirl.irl.methods import canonical_method
+
+    return os.path.join(out_dir, budget, "irl", dataset, canonical_method(method), f"seed{seed}")
+
+
 def read_metrics(path: str, up_to: Optional[int] = None) -> list[dict[str, float]]:
     """The rows of ``metrics.csv`` (iteration <= ``up_to`` when given); [] when the file is missing.
     A value that is not a number, or a file without an ``iteration`` column, raises
@@ -140,7 +147,5 @@ def ledger_source(directory: str) -> Optional[dict]:
 def sources_phrase(results: str, budget: str, datasets, methods, seeds) -> str:
     """``docirl.ledger.sources_phrase`` of the runs of every (dataset, method, seed): a restored run
     counts as from the ledger (its ``ledger.json``), a run computed here, or missing, as computed."""
-    from docirl.experiments.runs import run_dir
-
     return ledger.sources_phrase([(ledger_source(run_dir(results, budget, ds, m, s)) or None)
                                   for ds in datasets for m in methods for s in seeds])

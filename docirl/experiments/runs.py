@@ -48,7 +48,7 @@ from docirl.dynamics.store import (dynamics_dir, fit_cached_dynamics, fit_job, g
 from docirl.irl.methods import MethodConfig, build_learner, canonical_method, method_config
 from docirl.experiments.parallel import default_workers, resolve_backend, run_jobs
 from docirl.experiments import run_records
-from docirl.experiments.run_records import read_metrics as _read_rows, write_metrics as _write_rows
+from docirl.experiments.run_records import read_metrics as _read_rows, run_dir, write_metrics as _write_rows
 from docirl.ledger import ledger_root
 from docirl.utils import (atomic_path, atomic_torch_save, atomic_write_json, directory_lock, json_normalised,
                           load_torch_state, read_json)
@@ -60,11 +60,6 @@ OVERRIDDEN_COMMAND = ("run_experiment({method!r}, {dataset!r}, {budget!r}, {seed
                       "the record's method_config holds (a tuning run: python -m docirl.experiments.campaign "
                       "--budget {budget} --tables Tuning)")
 """What a run with learner overrides records instead (no command line takes overrides)."""
-
-
-def run_dir(out_dir: str, budget: str, dataset: str, method: str, seed: int) -> str:
-    """``<out_dir>/<budget>/irl/<dataset>/<canonical method>/seed<k>``."""
-    return os.path.join(out_dir, budget, "irl", dataset, canonical_method(method), f"seed{seed}")
 
 
 def blind(data: Transitions) -> Transitions:

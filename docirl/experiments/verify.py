@@ -122,7 +122,7 @@ def verify_sample(budget: str, sample: int, results: str = "results", ledger_pat
                   tolerance: float = DEFAULT_TOLERANCE, device: str = "cpu") -> list[dict]:
     """Verify ``sample`` records of ``budget`` drawn with ``seed`` from the ledger; one row per record
     (its path, kind, what was compared, the largest differences, the CPU that made it, the verdict)."""
-    from docirl.experiments.reporting import cpu_model
+    from docirl.provenance import cpu_model
 
     root = ledger.ledger_root(ledger_path)
     if root is None:
