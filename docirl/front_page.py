@@ -23,14 +23,13 @@ Markdown output), then the claims of that notebook's sections.
 from __future__ import annotations
 
 import glob
-import json
 import os
 import re
 from dataclasses import dataclass
 from typing import Iterable, Optional
 
 from docirl.provenance import REPO_ROOT
-from docirl.utils import atomic_path
+from docirl.utils import atomic_path, read_json
 
 BLOCK = re.compile(r"(<!-- generated:(?P<name>[a-z]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)", re.S)
 HEADLINE_BUDGET = "cpu"
@@ -84,18 +83,13 @@ GUIDE: tuple[NotebookGuide, ...] = (
 
 
 # ----------------------------------------------------------------------------- reading the outputs
-def _read_json(path: str) -> dict:
-    with open(path) as f:
-        return json.load(f)
-
-
 def output_metas(root: str) -> list[dict]:
     """Every table's and figure's ``.meta.json`` under ``root`` (``reports/<budget>``), each with
     ``name`` and ``folder`` (``tables`` / ``figures``) added."""
     metas = []
     for folder in ("tables", "figures"):
         for path in sorted(glob.glob(os.path.join(root, folder, "*.meta.json"))):
-            meta = _read_json(path)
+            meta = read_json(path, "an output's .meta.json")
             metas.append({**meta, "name": os.path.basename(path)[: -len(".meta.json")], "folder": folder})
     return metas
 
@@ -152,10 +146,6 @@ def campaign_summary(root: str) -> Optional[str]:
 
 
 # ----------------------------------------------------------------------------- the blocks
-def _md(text: str) -> str:
-    return str(text).replace("|", "\\|").replace("\n", " ")
-
-
 def headline_claims(claims: Iterable, selection: Optional[Iterable[tuple[str, str]]] = None) -> list:
     """The claims of ``selection``, in its order; a selection entry that matches no claim or several
     is an error naming it (the claims page changed its wording)."""
@@ -172,7 +162,7 @@ def headline_claims(claims: Iterable, selection: Optional[Iterable[tuple[str, st
 
 def headline_block(claims: Iterable, budget: str) -> str:
     """Markdown: the headline claims and the verdict counts per section."""
-    from docirl.claims import MATH_VERDICTS, VERDICTS
+    from docirl.claims import MATH_VERDICTS, VERDICTS, _md
 
     claims = list(claims)
     lines = [f"At the `{budget}` budget, from [`reports/{budget}/claims.md`](reports/{budget}/claims.md) "
@@ -235,7 +225,7 @@ def commands_block(reports: str, budget: str = HEADLINE_BUDGET) -> str:
     """Markdown: the two commands with their last measured wall time (``bench/make_test.py``'s
     ``reports/bench/make_test.json``; ``make paper``: the render time of ``budget``'s committed outputs)."""
     path = os.path.join(reports, "bench", "make_test.json")
-    test = _read_json(path) if os.path.exists(path) else None
+    test = read_json(path, "bench/make_test.py's report") if os.path.exists(path) else None
     if test and test.get("returncode") == 0:
         busy = f", {test['busy_cores_other']:.1f} cores busy with other work" if test.get("busy_cores_other", 0) >= 0.5 else ""
         test_time = f"{fmt_duration(test['wall_s'])} ({test['hardware']}{busy}; commit {test['commit']}, {test['date'][:10]})"
@@ -300,11 +290,11 @@ def update_readme(readme: Optional[str] = None, reports: Optional[str] = None) -
 
 # ----------------------------------------------------------------------------- RESULTS.md
 def notebook_conclusion(path: str) -> Optional[str]:
-    """The last Markdown output of an executed notebook (its generated conclusion), or None."""
-    try:
-        nb = _read_json(path)
-    except (OSError, ValueError):
+    """The last Markdown output of an executed notebook (its generated conclusion), or None (no such
+    notebook, or no Markdown output)."""
+    if not os.path.exists(path):
         return None
+    nb = read_json(path, "an executed notebook")
     last = None
     for cell in nb.get("cells", []):
         for out in cell.get("outputs", []) if cell.get("cell_type") == "code" else []:

@@ -157,9 +157,9 @@ def done_fraction(cell: Cell, budget: str, results: str = "results") -> float:
 
     if cell.kind != "irl":
         return 0.0
-    root = results
-    if cell.variant:
-        root = os.path.join(os.path.abspath(results), budget, "tuning", cell.variant)
+    from docirl.experiments.tuning_plan import tuning_dir
+
+    root = tuning_dir(results, budget, cell.variant) if cell.variant else results
     directory = run_dir(root, budget, cell.dataset, cell.name, cell.seed)
     try:
         with open(os.path.join(directory, "config.json")) as f:

@@ -42,17 +42,14 @@ def learnability_table(budget: Any, results: str = "results", ledger_path: Optio
     import pandas as pd
 
     from docirl.config import get_budget
-    from docirl.experiments import run_records
     from docirl.experiments.report_inputs import reference_returns
-    from docirl.experiments.runs import _describe_run, _load_data
+    from docirl.experiments.runs import find_run_record
 
     b = get_budget(budget)
     rows = []
     for dataset, method, seed in CELLS:
         refs = (references or {}).get(dataset) or reference_returns(dataset, b.name)
-        data, expert = _load_data(dataset, b.name, None, None)
-        run = _describe_run(method, dataset, b, seed, results, None, data, expert, None, None, None, ledger_path)
-        record = run_records.find_record(run.ledger, run.config)
+        record = find_run_record(method, dataset, b, seed, results, ledger_path)
         final = None if record is None else record["result"]["summary"]["final_return_mean"]
         rows.append({"dataset": dataset, "method": method, "seed": seed, "final return": final,
                      "medium data's mean return": refs["behaviour data"],

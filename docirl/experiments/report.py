@@ -102,6 +102,13 @@ def results_table(results: str, budget: str, datasets: Iterable[str], methods: d
     return cells_table(per_seed_values(results, budget, datasets, methods, seeds, key), methods, datasets, digits)
 
 
+def normalised_return(ret: float, references: dict) -> float:
+    """100 (R - R_random) / (R_expert - R_random) (``references``: ``reference_returns``' dict): the
+    score of the tuning rule and of Table II's normalised cells on the stand-in."""
+    lo, hi = references["random policy"], references["expert"]
+    return 100.0 * (ret - lo) / (hi - lo)
+
+
 def normalised_per_seed(raw, d4rl, references: dict, d4rl_data: dict):
     """Per-seed normalised scores (``per_seed_frame`` form, plus ``scale``): on a stand-in dataset
     100 (R - R_random) / (R_expert - R_random) with the stand-in's own random and expert returns
@@ -116,8 +123,8 @@ def normalised_per_seed(raw, d4rl, references: dict, d4rl_data: dict):
             out.at[i, "scale"] = "D4RL reference scores"
         else:
             ref = references[row["dataset"]]
-            lo, hi = ref["random policy"], ref["expert"]
-            out.at[i, "value"] = 100.0 * (row["value"] - lo) / (hi - lo) if hi != lo else float("nan")
+            out.at[i, "value"] = (normalised_return(row["value"], ref) if ref["expert"] != ref["random policy"]
+                                  else float("nan"))
             out.at[i, "scale"] = "the stand-in's own random and expert returns"
     return out
 

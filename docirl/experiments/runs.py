@@ -138,6 +138,19 @@ class _Run:
         return os.path.join(self.directory, file)
 
 
+def find_run_record(method: str, dataset: str, budget: "str | Budget", seed: int, results: str = "results",
+                    ledger_path: Optional[str] = None, overrides: Optional[dict] = None, data: Any = None
+                    ) -> Optional[dict]:
+    """The ledger record of the run ``run_experiment`` would make for these arguments (``data``: the
+    ``(data, expert)`` pair when already loaded); None when not recorded or the ledger is off."""
+    from docirl.experiments import run_records
+
+    b = get_budget(budget)
+    data, expert = data if data is not None else _load_data(dataset, b.name, None, None)
+    run = _describe_run(method, dataset, b, seed, results, None, data, expert, overrides, None, None, ledger_path)
+    return run_records.find_record(run.ledger, run.config)
+
+
 def _describe_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str, dynamics: Any, data: Transitions,
                   expert: Transitions, overrides: Optional[dict], eval_every: Optional[int],
                   eval_episodes: Optional[int], ledger: Optional[str] = None) -> _Run:

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any, Callable, Optional
 
+from docirl.experiments.report import normalised_return  # noqa: F401 (the rule's score, shared with Table II)
 from docirl.experiments.tuning import TUNING_SEEDS
 
 TUNING_DATASETS: tuple[str, ...] = ("hopper-medium-v2", "halfcheetah-medium-v2")
@@ -171,12 +172,6 @@ def default_variant(method: str) -> str:
     return variant(f.name, f.default)
 
 
-def normalised_return(ret: float, references: dict) -> float:
-    """100 (R - R_random) / (R_expert - R_random) (``references``: ``reference_returns``' dict)."""
-    lo, hi = references["random policy"], references["expert"]
-    return 100.0 * (ret - lo) / (hi - lo)
-
-
 def choose(scores: dict[str, list[Optional[float]]], default: str, expected: int) -> Optional[str]:
     """``SELECTION_RULE`` on ``{candidate: [normalised returns]}``: None while any candidate has fewer
     than ``expected`` scores."""
@@ -187,14 +182,21 @@ def choose(scores: dict[str, list[Optional[float]]], default: str, expected: int
     return default if means.get(default) == best else max(means, key=lambda c: (means[c], c == default))
 
 
-def tuning_root(results: str, budget: str, variant_name: str) -> str:
-    """``<results>/<budget>/tuning/<variant>``: a candidate's results root, made on first use, whose
-    ``<budget>/dynamics`` is the shared model cache ``<results>/<budget>/dynamics`` (a symlink), so
-    every candidate uses the same fitted models and its runs keep the default run's key form."""
+def tuning_dir(results: str, budget: str, variant_name: str) -> str:
+    """``<results>/<budget>/tuning/<variant>``: a candidate's results root (a path; nothing made)."""
     import os
 
     parse_variant(variant_name)
-    root = os.path.join(os.path.abspath(results), budget, "tuning", variant_name)
+    return os.path.join(os.path.abspath(results), budget, "tuning", variant_name)
+
+
+def tuning_root(results: str, budget: str, variant_name: str) -> str:
+    """``tuning_dir``, made on first use, whose ``<budget>/dynamics`` is the shared model cache
+    ``<results>/<budget>/dynamics`` (a symlink), so every candidate uses the same fitted models and its
+    runs keep the default run's key form."""
+    import os
+
+    root = tuning_dir(results, budget, variant_name)
     models = os.path.join(os.path.abspath(results), budget, "dynamics")
     link = os.path.join(root, budget, "dynamics")
     os.makedirs(models, exist_ok=True)
@@ -210,16 +212,10 @@ def tuning_root(results: str, budget: str, variant_name: str) -> str:
 def run_record(variant_name: str, method: str, dataset: str, seed: int, budget: Any, results: str = "results",
                ledger_path: Optional[str] = None, data: Any = None) -> Optional[dict]:
     """The ledger record of one tuning run (None: not run yet, or the ledger is off)."""
-    from docirl.experiments import run_records
-    from docirl.experiments.runs import _describe_run, _load_data
+    from docirl.experiments.runs import find_run_record
 
-    from docirl.config import get_budget
-
-    b = get_budget(budget)
-    data, expert = data if data is not None else _load_data(dataset, b.name, None, None)
-    run = _describe_run(method, dataset, b, seed, results, None, data, expert,
-                        run_overrides(variant_name, dataset, b), None, None, ledger_path)
-    return run_records.find_record(run.ledger, run.config)
+    return find_run_record(method, dataset, budget, seed, results, ledger_path,
+                           run_overrides(variant_name, dataset, budget), data)
 
 
 def tuning_table(budget: Any, results: str = "results", ledger_path: Optional[str] = None,

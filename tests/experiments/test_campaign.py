@@ -140,3 +140,15 @@ def test_the_learnability_check_runs_on_a_tuning_seed_before_the_tables_and_its_
     assert learnability.verdict(1600.0, 1540.0) == "learns"
     assert learnability.verdict(303.0, 1540.0) == "does not learn"
     assert learnability.verdict(None, 1540.0) == "not run"
+
+
+def test_the_learnability_table_reads_each_check_s_record_and_applies_the_rule(monkeypatch):
+    from docirl.experiments import learnability
+
+    finals = {"walker2d-medium-v2": 1600.0, "ant-medium-v2": None}
+    monkeypatch.setattr("docirl.experiments.runs.find_run_record", lambda method, dataset, *a, **k: (
+        None if finals[dataset] is None else {"result": {"summary": {"final_return_mean": finals[dataset]}}}))
+    refs = {ds: {"behaviour data": 1540.0} for ds in finals}
+    table = learnability.learnability_table("cpu", references=refs).set_index("dataset")
+    assert table.loc["walker2d-medium-v2", "verdict"] == "learns"
+    assert table.loc["ant-medium-v2", "verdict"] == "not run"
