@@ -22,14 +22,17 @@ import sys
 import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from docirl.data import load_dataset  # noqa: E402
-from docirl.data.registry import train_heldout_split  # noqa: E402
-from docirl.dynamics.analysis import heldout_metrics, sampling_throughput  # noqa: E402
-from docirl.dynamics.ddm import DDM, ddm_config_for  # noqa: E402
-from docirl.dynamics.ensemble import EnsembleDynamics, ensemble_config_for  # noqa: E402
+from docirl.paper.data import load_dataset  # noqa: E402
+from docirl.paper.data import train_heldout_split  # noqa: E402
+from docirl.measure.analysis import heldout_metrics, sampling_throughput  # noqa: E402
+from docirl.dynamics.ddm import DDM  # noqa: E402
+from docirl.paper.model_configs import ddm_config_for  # noqa: E402
+from docirl.dynamics.ensemble import EnsembleDynamics  # noqa: E402
+from docirl.paper.model_configs import ensemble_config_for  # noqa: E402
 from docirl.dynamics.sampler import network_evaluations  # noqa: E402
 from docirl.experiments.reporting import REPO_ROOT, busy_cores, hardware_description  # noqa: E402
 from docirl.utils import atomic_write_json  # noqa: E402
+from docirl.config import get_budget
 
 
 def main(argv=None) -> None:
@@ -49,16 +52,16 @@ def main(argv=None) -> None:
     torch.set_num_threads(args.threads)
     busy = busy_cores()
     batch, fit_steps = (2000, 50) if args.quick else (args.batch, args.fit_steps)
-    data = load_dataset("hopper-medium-v2", budget="smoke" if args.quick else "cpu")
-    train, held = train_heldout_split(data, "cpu", 0)
+    data = load_dataset("hopper-medium-v2", get_budget("smoke" if args.quick else "cpu"))
+    train, held = train_heldout_split(data, get_budget("cpu"), 0)
     rows = []
-    ens = EnsembleDynamics(data.obs_dim, data.act_dim, ensemble_config_for("cpu", max_steps=fit_steps))
+    ens = EnsembleDynamics(data.obs_dim, data.act_dim, ensemble_config_for(get_budget("cpu"), max_steps=fit_steps))
     ens.fit(train, progress=False)
     rows.append({"model": "ensemble 7x4x200", "sampler": "-", "nfe": 1,
                  "samples_per_s": sampling_throughput(ens, data.obs_dim, data.act_dim, batch),
                  **heldout_metrics(ens, held, rows=5000)})
     for bayesian in (False, True):
-        ddm = DDM(data.obs_dim, data.act_dim, ddm_config_for("cpu", bayesian=bayesian, train_steps=fit_steps))
+        ddm = DDM(data.obs_dim, data.act_dim, ddm_config_for(get_budget("cpu"), bayesian=bayesian, train_steps=fit_steps))
         ddm.fit(train, progress=False)
         for kind, steps in (("euler", 1), ("euler", 2), ("euler", 3), ("euler", 4), ("euler", 6), ("heun", 8)):
             ddm.sampler_cfg = replace(ddm.config.sampler_config(), kind=kind, steps=steps)  # the rollout sampler only

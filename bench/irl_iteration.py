@@ -5,7 +5,7 @@
     python bench/irl_iteration.py --quick          # a seconds-long check of the script itself
 
 Times ``mlirl`` (Gaussian ensemble) and ``ours-stability`` (Bayesian DDM, δU + ηZ) with the
-budget's method configs (``docirl.irl.methods.method_config``) and writes
+budget's method configs (``docirl.paper.methods.method_config``) and writes
 ``reports/bench/irl_iteration{,_quick}.{md,json}`` with the hardware and settings. The dynamics
 models are fitted briefly first (``--fit-steps``): timing barely depends on their accuracy, except
 through how early Hopper branches terminate. The first iteration also does once-per-run work
@@ -30,12 +30,13 @@ import time
 import numpy as np
 import torch
 
-from docirl.config import get_budget
+from docirl.config import Budget, get_budget
 from docirl.data.transitions import Transitions
 from docirl.envs import get_task, make_env
 from docirl.irl.batched import SeedBatchedIRL
-from docirl.dynamics.store import dynamics_factory
-from docirl.irl.methods import build_learner, method_config
+from docirl.paper.store import dynamics_factory
+from docirl.irl.methods import build_learner
+from docirl.paper.methods import method_config
 from docirl.experiments.reporting import REPO_ROOT, busy_cores, hardware_description
 from docirl.experiments.runs import blind
 from docirl.utils import atomic_write_json
@@ -66,10 +67,10 @@ def random_data(task: str, n: int, seed: int, max_steps: int = 1000) -> Transiti
                        meta={"task": task, "description": f"{n} random-action transitions of {spec.gym_id}"})
 
 
-def load_data(dataset: str, budget: str, n_fallback: int, n_expert: int, expert_len: int):
+def load_data(dataset: str, budget: "Budget", n_fallback: int, n_expert: int, expert_len: int):
     task = dataset.split("-")[0]
     try:
-        from docirl.data.registry import expert_demonstrations, load_dataset
+        from docirl.paper.data import expert_demonstrations, load_dataset
 
         data = load_dataset(dataset, budget=budget, seed=0)
         expert = expert_demonstrations(dataset, budget=budget, seed=0)
@@ -87,7 +88,7 @@ def per_seed_rows(batched_rows: list[list[dict]]) -> list[dict]:
     return [{k: float(np.mean([r.get(k, np.nan) for r in rows])) for k in keys} for rows in batched_rows]
 
 
-def bench_method(method: str, dataset: str, budget: str, data, expert, iterations: int, fit_steps: int,
+def bench_method(method: str, dataset: str, budget: "Budget", data, expert, iterations: int, fit_steps: int,
                  overrides: dict, variants: list[tuple[int, str]] = ((1, "fp32"),)) -> list[dict]:
     from dataclasses import replace
 
@@ -180,11 +181,11 @@ def main(argv=None) -> dict:
         budget, a.iterations, a.fit_steps = "smoke", 2, 20
         overrides = {"sac_updates_per_iteration": 5}
     b = get_budget(budget)
-    data, expert, desc = load_data(a.dataset, budget, 2000 if a.quick else b.dataset_transitions,
+    data, expert, desc = load_data(a.dataset, b, 2000 if a.quick else b.dataset_transitions,
                                    b.expert_trajectories, b.expert_trajectory_length)
     variants = [(int(s), pr) for s in a.seeds.split(",") for pr in a.precisions.split(",")]
     results = [r for m in a.methods.split(",")
-               for r in bench_method(m, a.dataset, budget, data, expert, a.iterations, a.fit_steps, overrides,
+               for r in bench_method(m, a.dataset, b, data, expert, a.iterations, a.fit_steps, overrides,
                                      variants)]
     report = {"dataset": a.dataset, "budget": budget, "quick": a.quick, "iterations": a.iterations, "data": desc,
               "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),

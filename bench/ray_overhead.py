@@ -36,6 +36,7 @@ import torch
 from docirl.experiments.parallel import default_workers, run_jobs
 from docirl.experiments.reporting import busy_cores, hardware_description
 from docirl.utils import atomic_write_json
+from docirl.config import get_budget
 
 RUNS = [("mlirl", "hopper-medium-v2", 0), ("clare", "hopper-medium-v2", 0)]
 
@@ -87,9 +88,9 @@ def smoke_grid(backend: str) -> tuple[float, dict]:
 def run(repeats: int, n_jobs: int) -> dict:
     import ray
 
-    from docirl.data.registry import load_dataset
+    from docirl.paper.data import load_dataset
 
-    data = load_dataset(RUNS[0][1], budget="smoke", seed=0)  # generated once, before anything is timed
+    data = load_dataset(RUNS[0][1], budget=get_budget("smoke"), seed=0)  # generated once, before anything is timed
     result = {
         "date": f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M UTC}",
         "hardware": hardware_description(), "busy_cores_before": busy_cores(2.0),

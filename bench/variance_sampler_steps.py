@@ -21,10 +21,11 @@ from dataclasses import replace
 import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from docirl.dynamics.ddm import ddm_config_for  # noqa: E402
+from docirl.paper.model_configs import ddm_config_for  # noqa: E402
 from docirl.dynamics.sampler import edm_sample, network_evaluations  # noqa: E402
 from docirl.experiments.reporting import REPO_ROOT, hardware_description  # noqa: E402
 from docirl.utils import atomic_write_json  # noqa: E402
+from docirl.config import get_budget
 
 STDS = (0.02, 0.05, 0.1, 0.3, 1.0, 2.0)
 SIGMA_MAX = (20.0, 10.0, 5.0)
@@ -47,7 +48,7 @@ def main(argv=None) -> dict:
     p.add_argument("--out", default=os.path.join(REPO_ROOT, "reports", "bench"))
     a = p.parse_args(argv)
     torch.set_num_threads(1)
-    base = ddm_config_for("cpu").variance_sampler_config()
+    base = ddm_config_for(get_budget("cpu")).variance_sampler_config()
     rows = []
     for smax in SIGMA_MAX:
         for rho in RHOS:

@@ -309,7 +309,7 @@ def _paper_table1(out: Output) -> dict:
 
 def _table1_model(label: str):
     """``ddm`` / ``ensemble`` / None for a row label of our Table I: the paper's DDM has Bayesian
-    layers, so of today's rows (``docirl.dynamics.table1``) the Bayesian EDM DDM stands for it;
+    layers, so of today's rows (``docirl.measure.table1``) the Bayesian EDM DDM stands for it;
     older tables had one "Diffusion (DDM)" row."""
     if label.startswith("Ensemble"):
         return "ensemble"

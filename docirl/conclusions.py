@@ -597,7 +597,7 @@ def uncertainty_ranking(calibration, ood, probe: str, dataset: str = "") -> str:
     ensemble's heuristics, and does it rise off the data as much as the error does?
 
     ``calibration``: Spearman(term, error) indexed by (model, term) with a column per probe and
-    ``pooled`` (``docirl.dynamics.analysis.calibration_table``); ``ood``: medians with ``<probe> /
+    ``pooled`` (``docirl.measure.analysis.calibration_table``); ``ood``: medians with ``<probe> /
     data`` columns and ``actual error`` rows (``ood_table``). A table without the DDM's U or any
     ensemble heuristic gives one sentence saying so."""
     missing = _missing_rows("calibration", calibration)
@@ -657,7 +657,7 @@ def uncertainty_ranking(calibration, ood, probe: str, dataset: str = "") -> str:
 def common_target_ranking(common, noise, probe: str) -> str:
     """Sec. III-B, the controlled comparison: every uncertainty ranking the *same* error.
 
-    ``common``: ``docirl.dynamics.analysis.common_target_table`` (index (model, term), columns
+    ``common``: ``docirl.measure.analysis.common_target_table`` (index (model, term), columns
     ``"<target> error, pooled"`` / ``"<target> error, <probe>"``); ``noise``: ``error_noise_table``.
     Says, for the DDM's and the ensemble's expected error, whether the DDM's U or the ensemble's best
     heuristic ranks it better, and how predictable each model's one-sample error is. Comparisons
@@ -735,7 +735,7 @@ def error_decomposition(decomp, ranking, probe: str, ood=None) -> str:
     is bias (samples that agree on a wrong s'), what U and each of its terms rank, and how the
     ensemble's heuristic ranks the same bias.
 
-    ``decomp``: ``docirl.dynamics.analysis.error_decomposition_table`` (index model, columns
+    ``decomp``: ``docirl.measure.analysis.error_decomposition_table`` (index model, columns
     ``bias share, data`` / ``bias share, <probe>``); ``ranking``: ``spread_bias_ranking_table`` (index
     (model, term), columns ``own spread, <probe>``, ``own bias², <probe>``, ``ddm bias², <probe>``);
     ``ood`` (optional): ``ood_table``, for the aleatoric term's size against the epistemic one on the data.
@@ -806,7 +806,7 @@ def error_decomposition(decomp, ranking, probe: str, ood=None) -> str:
 def tsr_orientation(tsr_summary, sampler: str) -> str:
     """Eq. 8-9 in sentences: on which probes Var[s'] is larger than on the data, hence which of
     them the ``stability`` orientation penalises more (and ``literal`` less). ``tsr_summary``:
-    ``docirl.dynamics.analysis.tsr_table`` (index (sampler, probe)); ``sampler``: one of its labels.
+    ``docirl.measure.analysis.tsr_table`` (index (sampler, probe)); ``sampler``: one of its labels.
     A sampler or a data probe that is missing gives one sentence saying so."""
     try:
         rows = tsr_summary.loc[sampler]
@@ -1162,7 +1162,7 @@ def collapse_diagnostics(returns: Mapping, diagnostics: Mapping, datasets: Itera
 
     ``returns[(dataset, method)]`` and ``diagnostics[(dataset, method, column)]`` are
     ``(iterations [T], values [S, T])`` (``docirl.experiments.report.learning_curve``), the columns
-    those of ``docirl.irl.diagnostics``. A U whose ratio grows less than the error's between the peak
+    those of ``docirl.measure.diagnostics``. A U whose ratio grows less than the error's between the peak
     and the end cannot be what keeps the policy where the model is right (paper Sec. III-B)."""
     datasets, methods = list(datasets), list(methods)
     lines = []

@@ -2,17 +2,19 @@
 
 ``smoke`` is what tests and nbval run (seconds to a minute per notebook); ``cpu`` is the default
 of ``make paper``, sized for a 2-core machine; ``paper`` is the paper's
-scale, meant for a GPU. Each module turns a budget into its own config with a small function
-(e.g. ``docirl.dynamics.ddm_config_for(budget)``) that reads the sizes from the budget's fields:
-no code branches on a budget's name.
+scale, meant for a GPU. The paper layer (``docirl.paper``) turns a budget into each model's and
+method's concrete config with a small function (e.g. ``docirl.paper.model_configs.ddm_config_for``)
+that reads the sizes from the budget's fields: no code branches on a budget's name. A name is
+resolved (``get_budget``) only at the entry points; everything below them takes the ``Budget``.
 """
 
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from typing import Optional
+
+from docirl.dataset_names import ALL_DATASETS
 
 EXPERIMENTS = ("irl", "dynamics", "ablation")
 """What a notebook runs, for its default datasets and seeds (``Budget.default_datasets``)."""
@@ -139,12 +141,6 @@ class Budget:
             return self.dynamics_seeds or self.seeds
         return self.ablation_seeds if experiment == "ablation" else self.seeds
 
-
-ALL_DATASETS: tuple[str, ...] = tuple(
-    f"{task}-{level}-v2"
-    for task in ("ant", "halfcheetah", "hopper", "walker2d")
-    for level in ("medium", "expert", "medium-expert")
-)
 
 BUDGETS: dict[str, Budget] = {
     "smoke": Budget(

@@ -28,6 +28,7 @@ import re
 from dataclasses import dataclass
 from typing import Iterable, Optional
 
+from docirl.config import Budget
 from docirl.provenance import REPO_ROOT
 from docirl.utils import atomic_path, read_json
 
@@ -355,10 +356,10 @@ def results_page(root: str, budget: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_campaign_page(root: str, budget: str) -> str:
+def write_campaign_page(root: str, budget: "Budget") -> str:
     """Write ``<root>/campaign.md``: the campaign's dry run for ``budget`` (the cells its plan still
-    lacks in the ledger, with their estimated cost; ``docirl.experiments.campaign.dry_run``)."""
-    from docirl.experiments.campaign import dry_run
+    lacks in the ledger, with their estimated cost; ``docirl.campaign.dry_run``)."""
+    from docirl.campaign import dry_run
 
     path = os.path.join(root, "campaign.md")
     text = dry_run(budget) + "\n"

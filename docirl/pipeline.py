@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import glob
-import json
 import os
 import sys
 from dataclasses import dataclass
@@ -239,7 +238,7 @@ def _is_cache_notice(output: dict, notebook: str) -> bool:
     """Whether ``output`` is a stderr stream of only ``StaleResultWarning`` notices (a cached result
     moved aside; about the machine's cache, not the results). They are printed here, for whoever
     runs ``make paper``, instead of being committed inside the notebook."""
-    from docirl.dynamics.store import StaleResultWarning
+    from docirl.paper.store import StaleResultWarning
 
     if output.get("output_type") != "stream" or output.get("name") != "stderr":
         return False
@@ -309,7 +308,6 @@ def write_index(budget: str) -> str:
     (``docirl.side_by_side``), its claims page (``docirl.claims``), ``RESULTS.md`` and the campaign's
     dry run (``docirl.front_page``) from the result files there; last, the README's generated blocks."""
     from docirl.claims import write_claims
-    from docirl.config import get_budget
     from docirl.provenance import NOT_RECORDED, PAPER_SOURCE, PUBLISHED, stale_reason
     from docirl.side_by_side import write_side_by_side
 
@@ -322,10 +320,11 @@ def write_index(budget: str) -> str:
         write_side_by_side(root, budget)
     claims = write_claims(root, budget) if os.path.isdir(root) else None
     if os.path.isdir(root):
+        from docirl.config import get_budget
         from docirl.front_page import write_campaign_page, write_results_page
 
         write_results_page(root, budget)
-        write_campaign_page(root, budget)
+        write_campaign_page(root, get_budget(budget))
     lines = [f"# docirl reports ({budget} budget)", "",
              f"Generated {_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M UTC} on "
              f"{hardware_description()}. Each entry lists the budget, data source and seeds that "

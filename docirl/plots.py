@@ -6,6 +6,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from docirl.config import Budget
+
 
 def set_style() -> None:
     """Seaborn's paper context with a colour-blind palette; call once per notebook."""
@@ -75,22 +77,22 @@ DIAGNOSTIC_PANELS = (
     ("diag_u_error_spearman_policy", "Spearman(U, model error)\non the policy's states"),  # 2 lines: no overlap
     ("diag_return_gap", "learned return:\nmodel − env (r_θ units)"),
 )
-"""The panels of ``diagnostics_grid``: (metrics.csv column, y label); see ``docirl.irl.diagnostics``."""
+"""The panels of ``diagnostics_grid``: (metrics.csv column, y label); see ``docirl.measure.diagnostics``."""
 
 U_QUANTITIES = {"mopo_max_sigma": "ensemble maxᵢ ‖σᵢ‖ (MOPO)", "ensemble_std": "ensemble std",
                 "ensemble_var": "ensemble variance"}
 """Ensemble penalty kind (``docirl.irl.penalty.ENSEMBLE_KINDS``) -> how ``u_quantity`` names it."""
 
 
-def u_quantity(method: str, dataset: str, budget: str) -> Optional[str]:
+def u_quantity(method: str, dataset: str, budget: "Budget") -> Optional[str]:
     """What the diagnostics' U of ``method`` (a name or table label) is on ``dataset``: the
     uncertainty the method itself uses (its Bellman penalty's, else CLARE's weight uncertainty, as
-    ``docirl.irl.diagnostics`` measures it), e.g. ``"ensemble std"`` or ``"DDM aleatoric +
+    ``docirl.measure.diagnostics`` measures it), e.g. ``"ensemble std"`` or ``"DDM aleatoric +
     epistemic"``; None for a method without one (BC, the no-penalty control)."""
     from types import SimpleNamespace
 
-    from docirl.irl.diagnostics import _u_config
-    from docirl.irl.methods import method_config
+    from docirl.measure.diagnostics import _u_config
+    from docirl.paper.methods import method_config
 
     mc = method_config(_label_to_method().get(method, method), dataset, budget)
     if not hasattr(mc.learner, "penalty"):
@@ -185,7 +187,7 @@ METHOD_STYLES: dict[str, dict] = {
     "ensemble": {"color": COLOURBLIND[0], "ls": "-"},
     "ddm": {"color": COLOURBLIND[2], "ls": "-"},
     "ddm-next": {"color": COLOURBLIND[2], "ls": "--"},
-    # Table I's other DDMs (docirl.dynamics.table1): a colour each, none shared with the ensemble or
+    # Table I's other DDMs (docirl.measure.table1): a colour each, none shared with the ensemble or
     # the Bayesian DDM (Fig. 3 draws all six together); the ScoreSDE family dash-dotted
     "ddm-plain": {"color": COLOURBLIND[4], "ls": "--"},
     "score-ve": {"color": COLOURBLIND[1], "ls": "-."},
@@ -220,7 +222,7 @@ REFERENCE_STYLES = {"random policy": {"color": "0.45", "ls": ":"},
 
 PROBE_COLOURS = {"data": "k", "random_actions": COLOURBLIND[3], "perturbed_states": COLOURBLIND[4],
                  "other_policy": COLOURBLIND[9]}
-"""Input probes of notebooks 03-04 (``docirl.dynamics.analysis.probe_inputs``); not methods."""
+"""Input probes of notebooks 03-04 (``docirl.measure.analysis.probe_inputs``); not methods."""
 
 
 def _label_to_method() -> dict[str, str]:

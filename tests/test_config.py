@@ -7,10 +7,11 @@ import json
 import pytest
 
 from docirl.config import BUDGETS, EXPERIMENTS, IRLSizes, get_budget
-from docirl.dynamics.ddm import ddm_config_for
-from docirl.dynamics.ensemble import ensemble_config_for
-from docirl.dynamics.score_sde_model import score_sde_config_for
-from docirl.irl.methods import METHODS, method_config
+from docirl.paper.model_configs import ddm_config_for
+from docirl.paper.model_configs import ensemble_config_for
+from docirl.paper.model_configs import score_sde_config_for
+from docirl.irl.methods import METHODS
+from docirl.paper.methods import method_config
 
 
 def _configs(budget):
@@ -30,11 +31,11 @@ def test_a_renamed_budget_configures_everything_alike(name):
 
 
 def test_budgets_differ_where_their_fields_do():
-    assert ddm_config_for("smoke").hidden == get_budget("smoke").ddm_hidden == 64
-    assert ddm_config_for("cpu").hidden == 256
-    assert ddm_config_for("paper").sampler_steps == 4 and ddm_config_for("cpu").sampler_steps == 3
-    assert method_config("mlirl", "hopper-medium-v2", "smoke").learner.horizon == 5  # capped at smoke
-    assert method_config("mlirl", "hopper-medium-v2", "cpu").learner.horizon == 43
+    assert ddm_config_for(get_budget("smoke")).hidden == get_budget("smoke").ddm_hidden == 64
+    assert ddm_config_for(get_budget("cpu")).hidden == 256
+    assert ddm_config_for(get_budget("paper")).sampler_steps == 4 and ddm_config_for(get_budget("cpu")).sampler_steps == 3
+    assert method_config("mlirl", "hopper-medium-v2", get_budget("smoke")).learner.horizon == 5  # capped at smoke
+    assert method_config("mlirl", "hopper-medium-v2", get_budget("cpu")).learner.horizon == 43
 
 
 def test_rollout_batch_rules():

@@ -9,6 +9,7 @@ import pytest
 
 from docirl import ledger
 from docirl.ledger import LedgerError
+from docirl.config import get_budget
 
 KEY = {"method": "mlirl", "budget": "cpu", "dataset": "hopper-medium-v2", "seed": 3, "lr": 1e-3}
 
@@ -155,10 +156,11 @@ def test_sources_phrase_counts_and_names_the_records():
 def test_a_changed_method_config_makes_its_record_stale_and_a_changed_docstring_does_not(tmp_path, monkeypatch):
     """Records are keyed on the resolved config: a changed default (here Ours' BC weight) gives another
     key, so the old record is not found; a docstring is not part of any key."""
-    from docirl.irl import methods
+    from docirl.paper import methods
+    from docirl.paper.store import method_key
 
     def key():
-        return methods.method_config("ours-stability", "hopper-medium-v2", "smoke").to_dict()
+        return method_key(methods.method_config("ours-stability", "hopper-medium-v2", get_budget("smoke")))
 
     _write(tmp_path, key=key())
     assert ledger.find(str(tmp_path), "irl", "cpu", "hopper-medium-v2", "mlirl", 3, key()) is not None

@@ -91,7 +91,7 @@ def _prepare_sources(root) -> dict[str, dict]:
     """Environment of each source: stand-in caches pre-filled here (so parallel notebooks never write
     the same file), a D4RL folder with ``hopper_medium_expert-v2.hdf5``, a Minari store with walker2d's
     medium and expert datasets."""
-    from docirl.data import load_dataset
+    from docirl.paper.data import load_dataset
 
     base = {"DOCIRL_DATA": str(root / "data"), "DOCIRL_RESULTS": str(root / "results"),
             "D4RL_DATASET_DIR": str(root / "no-d4rl"), "MINARI_DATASETS_PATH": str(root / "no-minari"),
@@ -102,7 +102,7 @@ def _prepare_sources(root) -> dict[str, dict]:
         (root / d).mkdir()
     with mock.patch.dict(os.environ, base):  # restored on exit
         for ds in ALL_DATASETS:
-            load_dataset(ds, budget="smoke", seed=0)
+            load_dataset(ds, get_budget("smoke"), seed=0)
         write_d4rl_file(root / "d4rl" / "hopper_medium_expert-v2.hdf5",
                         synthetic_arrays("hopper", n=400, episode_len=40, seed=3))
         os.environ["MINARI_DATASETS_PATH"] = minari_env["MINARI_DATASETS_PATH"]

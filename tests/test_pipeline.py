@@ -227,7 +227,7 @@ def test_make_paper_with_a_bad_budget_ends_with_the_reason_and_leaves_no_tmp():
 def test_strip_moves_stale_cache_notices_out_of_the_notebook(tmp_path, capsys):
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1")])
     notice = nbformat.v4.new_output("stream", name="stderr", text=(
-        "docirl/dynamics/store.py:107: StaleResultWarning: results/cpu/dynamics/x: holds a model fit on "
+        "docirl/paper/store.py:107: StaleResultWarning: results/cpu/dynamics/x: holds a model fit on "
         "other data; moved to results/cpu/dynamics/x.stale-1 and recomputing\n"))
     other = nbformat.v4.new_output("stream", name="stderr", text="a real problem\n")
     nb.cells[0].outputs = [notice, other]

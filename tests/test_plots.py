@@ -5,6 +5,7 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 
 from docirl import plots  # noqa: E402
+from docirl.config import get_budget
 
 
 def test_diagnostics_grid_draws_seeds_and_means_and_skips_missing_runs():
@@ -136,12 +137,12 @@ def test_learning_curves_band_shades_the_seed_range_and_says_one_seed_otherwise(
 def test_diagnostics_legend_names_each_methods_u_beside_its_dataset():
     it = np.array([1, 2, 3])
     curves = {("hopper-medium-v2", m, "diag_u_ratio"): (it, np.array([[1.0, 2.0, 3.0]])) for m in ("mlirl", "ours-stability")}
-    labels = {("hopper-medium-v2", "mlirl"): plots.u_quantity("mlirl", "hopper-medium-v2", "smoke"),
-              ("hopper-medium-v2", "ours-stability"): plots.u_quantity("Ours (+BC)", "hopper-medium-v2", "smoke")}
+    labels = {("hopper-medium-v2", "mlirl"): plots.u_quantity("mlirl", "hopper-medium-v2", get_budget("smoke")),
+              ("hopper-medium-v2", "ours-stability"): plots.u_quantity("Ours (+BC)", "hopper-medium-v2", get_budget("smoke"))}
     fig = plots.diagnostics_grid(curves, ["hopper-medium-v2"], ["mlirl", "ours-stability"], labels)
     text = [t.get_text() for t in fig.legends[0].get_texts()]
     assert text == ["mlirl\n  U = ensemble std", "ours-stability\n  U = DDM aleatoric + epistemic"]
-    assert plots.u_quantity("bc", "hopper-medium-v2", "smoke") is None
+    assert plots.u_quantity("bc", "hopper-medium-v2", get_budget("smoke")) is None
     assert all(ax.get_legend() is None for ax in fig.axes)  # no legend over the data
 
 

@@ -1,7 +1,8 @@
 """Datasets in D4RL's schema: real D4RL files, Minari datasets, or the built-in stand-in.
 
-``load_dataset(name)`` is the entry point (see ``docirl.data.registry`` for the resolution order);
-``expert_demonstrations(task)`` gives IRL's expert trajectories.
+``load_dataset(name, sizes)`` is the entry point (see ``docirl.data.registry`` for the resolution
+order); ``expert_demonstrations(task, sizes)`` gives IRL's expert trajectories. A budget's sizes:
+``docirl.paper.data``.
 """
 
 from docirl.data.d4rl import DatasetFormatError, read_hdf5, validate_arrays, write_hdf5
@@ -10,6 +11,7 @@ from docirl.data.minari_source import MinariDatasetNotFound, episodes_to_transit
 from docirl.data.registry import (
     DATASETS,
     SOURCES,
+    DataSizes,
     expert_demonstrations,
     first_steps,
     load_dataset,
@@ -20,7 +22,7 @@ from docirl.data.registry import (
 from docirl.data.transitions import Normalizer, Transitions
 
 __all__ = [
-    "Transitions", "Normalizer", "DATASETS", "SOURCES", "load_dataset", "expert_demonstrations",
+    "Transitions", "Normalizer", "DATASETS", "DataSizes", "SOURCES", "load_dataset", "expert_demonstrations",
     "train_heldout_split", "first_steps", "parse_dataset_name", "resolve_source",
     "read_hdf5", "write_hdf5", "validate_arrays", "DatasetFormatError",
     "load_minari", "episodes_to_transitions", "MinariDatasetNotFound",

@@ -164,7 +164,7 @@ def prediction_metrics(pred_next: torch.Tensor, obs: torch.Tensor, next_obs: tor
                        ) -> dict[str, float]:
     """RMSD over raw state entries, Pearson over flattened s' entries and over flattened Δs.
 
-    ``pred_next``, ``obs``, ``next_obs``: ``[B, obs_dim]`` (one sampled s' per input, as ``docirl.dynamics.analysis`` scores them).
+    ``pred_next``, ``obs``, ``next_obs``: ``[B, obs_dim]`` (one sampled s' per input, as ``docirl.measure.analysis`` scores them).
     """
     def pearson(a: torch.Tensor, b: torch.Tensor) -> float:
         a, b = a.flatten().double(), b.flatten().double()

@@ -17,7 +17,6 @@ from typing import Any, Optional
 import torch
 from tqdm.auto import tqdm
 
-from docirl.config import Budget, get_budget
 from docirl.data.transitions import Transitions
 from docirl.dynamics.base import (DynamicsModel, DynamicsNormalizers, check_transitions,
                                   prediction_metrics, read_checkpoint, write_checkpoint)
@@ -43,7 +42,7 @@ class DDMConfig:
     """Mean of ln sigma of EDM's training noise distribution, ln sigma ~ N(P_mean, P_std^2) (paper
     Eq. 4; EDM's image default is -1.2, which trains mostly below sigma 1, while the few-step rollout
     sampler queries the network at sigma_max, about 2.5 and sigma_min). Chosen with ``sigma_max`` by
-    measurement on tuning seeds (``docirl.experiments.noise_range``, rule ``noise_range.common_best``):
+    measurement on tuning seeds (``docirl.tuning.noise_range``, rule ``noise_range.common_best``):
     docs/measurement-log.md#ddm-noise-range."""
     P_std: float = 1.2
     """Std of ln sigma during training."""
@@ -71,7 +70,7 @@ class DDMConfig:
     lr_schedule: str = "constant"
     """``constant`` or ``cosine`` (annealed to 0 over each ``fit`` call, as the score-SDE models).
     ``constant``: the EMA already averages the late iterates; chosen by measurement on a tuning seed
-    (``docirl.experiments.lr_schedule``): docs/measurement-log.md#ddm-lr-schedule."""
+    (``docirl.tuning.lr_schedule``): docs/measurement-log.md#ddm-lr-schedule."""
     weight_decay: float = 0.0
     """AdamW weight decay (not used on Bayesian layers' KL-regularised weights if 0)."""
     batch_size: int = 256
@@ -87,7 +86,7 @@ class DDMConfig:
     init_sigma: float = 0.002
     """Initial posterior std of every Bayesian weight (the factorised Gaussian posterior of Sec. III-B's
     Bayesian layers, ``docirl.dynamics.networks.BayesLinear``). Chosen with ``kl_weight`` by
-    measurement on a tuning seed (``docirl.experiments.bayes_tuning``):
+    measurement on a tuning seed (``docirl.tuning.bayes_tuning``):
     docs/measurement-log.md#ddm-posterior."""
     block2_norm: bool = True
     """LayerNorms in MLP block 2 (App. F). They flatten epistemic variance off-data (see
@@ -146,27 +145,6 @@ class DDMConfig:
         """The sampler of ``uncertainty``: ``variance_sampler`` with its steps, from ``variance_sigma_max``."""
         return replace(self.sampler_config(), kind=self.variance_sampler, steps=self.variance_sampler_steps,
                        sigma_max=self.variance_sigma_max)
-
-
-def ddm_config_for(budget: "str | Budget", **overrides: Any) -> DDMConfig:
-    """The DDM config of a budget (``smoke``: a 64-wide net; ``cpu``/``paper``: App. F's 256).
-
-    This is the one DDM every notebook and IRL run shares (cached per dataset and seed): Bayesian
-    layers on (epistemic uncertainty, Eq. 7), Euler sampling with ``Budget.ddm_sampler_steps`` steps
-    (3; 4 at ``paper``). The posterior's ``init_sigma`` 0.002, ``kl_weight`` 0.01 and
-    ``prediction_weights`` ``posterior_sample`` are the choice of ``docirl.experiments.bayes_tuning``
-    on a tuning seed: the most accurate Bayesian variant whose epistemic term rises off-data
-    (docs/measurement-log.md#ddm-posterior; notebook 02 shows the measurement).
-    """
-    b = get_budget(budget)
-    steps = b.dynamics_train_steps
-    base = DDMConfig(hidden=b.ddm_hidden, emb_dim=b.ddm_emb_dim,
-                     train_steps=steps, eval_every=max(1, steps // 20),
-                     ema_decay=0.99 if steps < 5000 else 0.999,
-                     # the paper's DDM has Bayesian layers (Sec. III-B); few-step Euler for speed
-                     bayesian=True, init_sigma=0.002, kl_weight=0.01, prediction_weights="posterior_sample",
-                     sampler="euler", sampler_steps=b.ddm_sampler_steps)
-    return replace(base, **overrides)
 
 
 def grid_uncertainty(y: torch.Tensor, sampler: SamplerConfig) -> dict[str, torch.Tensor]:

@@ -20,7 +20,7 @@ random elite).
 Two ways to get one: ``DDMSeedEnsemble.from_members`` over DDMs fit elsewhere (notebook 03 reuses
 Table I's plain DDM as member 0), or ``DDMSeedEnsemble(obs_dim, act_dim, DDMSeedsConfig, device)``
 with ``fit`` / ``save`` / ``load`` like every dynamics model (kind ``ddm_seeds`` in
-``docirl.dynamics.store``; the IRL variant ``ours-seeds`` rolls out in it). Member k is initialised
+``docirl.paper.store``; the IRL variant ``ours-seeds`` rolls out in it). Member k is initialised
 with seed ``config.seed + 1000 k``.
 """
 
@@ -33,7 +33,7 @@ from typing import Any, Optional, Sequence
 import torch
 
 from docirl.dynamics.base import MODEL_JSON
-from docirl.dynamics.ddm import DDM, DDMConfig, ddm_config_for, grid_uncertainty
+from docirl.dynamics.ddm import DDM, DDMConfig, grid_uncertainty
 from docirl.dynamics.sampler import SamplerConfig, draw_sampler_noise
 from docirl.utils import atomic_write_json, read_json
 
@@ -60,11 +60,6 @@ class DDMSeedsConfig:
 
     def member_config(self, k: int) -> DDMConfig:
         return replace(self.member, seed=self.seed + MEMBER_SEED_STRIDE * k)
-
-
-def ddm_seeds_config_for(budget, **overrides: Any) -> DDMSeedsConfig:
-    """The budget's seed ensemble: ``members`` plain copies of the budget's DDM (``ddm_config_for``)."""
-    return DDMSeedsConfig(member=ddm_config_for(budget, bayesian=False), **overrides)
 
 
 class DDMSeedEnsemble:

@@ -21,14 +21,13 @@ non-elite members, a defect not reproduced here); Var_i is the population varian
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from typing import Any, Optional
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-from docirl.config import Budget, get_budget
 from docirl.data.transitions import Transitions
 from docirl.dynamics.base import (DynamicsModel, DynamicsNormalizers, as_batch, check_transitions,
                                   prediction_metrics, read_checkpoint, write_checkpoint)
@@ -97,11 +96,6 @@ class EnsembleConfig:
         for name in ("batch_size", "patience", "max_steps"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"EnsembleConfig.{name} must be >= 1, got {getattr(self, name)}")
-
-
-def ensemble_config_for(budget: "str | Budget", **overrides: Any) -> EnsembleConfig:
-    """The ensemble config of a budget: ``max_steps = budget.dynamics_train_steps``."""
-    return replace(EnsembleConfig(max_steps=get_budget(budget).dynamics_train_steps), **overrides)
 
 
 class EnsembleNet(nn.Module):

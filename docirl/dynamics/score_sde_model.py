@@ -23,7 +23,6 @@ from typing import Any, Optional
 import torch
 from tqdm.auto import tqdm
 
-from docirl.config import Budget, get_budget
 from docirl.data.transitions import Transitions
 from docirl.dynamics.base import (DynamicsModel, DynamicsNormalizers, as_batch, check_transitions,
                                   prediction_metrics, read_checkpoint, write_checkpoint)
@@ -110,18 +109,6 @@ class ScoreSDEConfig:
         if self.sde == "ve":
             return sde_from_config({"kind": "ve", "sigma_min": self.sigma_min, "sigma_max": self.sigma_max})
         return sde_from_config({"kind": self.sde, "beta_min": self.beta_min, "beta_max": self.beta_max})
-
-
-def score_sde_config_for(budget: "str | Budget", **overrides) -> ScoreSDEConfig:
-    """The score-SDE config of a budget: ``train_steps = budget.dynamics_train_steps``; a 64-wide
-    net, 20 sampler steps and a faster EMA at the ``smoke`` budget."""
-    b = get_budget(budget)
-    steps = b.dynamics_train_steps
-    base: dict[str, Any] = {"train_steps": steps, "eval_every": max(1, steps // 20),
-                            "ema_decay": 0.99 if steps < 5000 else 0.999, "hidden": b.score_sde_hidden,
-                            "emb_dim": b.score_sde_emb_dim, "sampler_steps": b.score_sde_sampler_steps,
-                            "eval_rows": b.score_sde_eval_rows}
-    return ScoreSDEConfig(**{**base, **overrides})
 
 
 class ScoreSDEDynamics(DynamicsModel):

@@ -1,6 +1,8 @@
 """The experiment layer, and the one room the notebooks import (besides ``docirl.plots`` and what a
-notebook teaches): the one-line ``setup``, the job grids (dynamics fits, IRL runs), the measurements
-and tables, and saving figures and tables with their provenance (``reporting``).
+notebook teaches): the one-line ``setup``, the job grids (dynamics fits, IRL runs), the campaign and
+the ledger's records, the tables, and saving figures and tables with their provenance (``reporting``).
+It re-exports what the notebooks use from ``docirl.paper`` (budget-sized data, model configs, the
+model store), ``docirl.measure`` and ``docirl.tuning``.
 
 Modules: ``setup`` (budget, seeds, datasets, output dirs), ``models`` (fit a grid of dynamics
 models; a dataset with its held-out split and cached models), ``runs`` (IRL runs, resumable, and
@@ -20,17 +22,17 @@ from docirl.experiments.setup import Setup, setup
 # then does not import that module while importing the package (runpy's RuntimeWarning), and a
 # notebook imports only what it uses.
 _NAMES_BY_MODULE: dict[str, tuple[str, ...]] = {
-    "docirl.data": ("load_dataset",),
-    "docirl.data.registry": ("expert_demonstrations", "parse_dataset_name", "train_heldout_split"),
+    "docirl.paper.data": ("expert_demonstrations", "load_dataset", "train_heldout_split"),
+    "docirl.data.registry": ("parse_dataset_name",),
     "docirl.data.stats": ("behaviour_returns", "source_label", "state_statistics", "summary"),
-    "docirl.dynamics.analysis": ("POLICY_PROBE", "accuracy_vs_nfe", "calibration_table", "common_target_table",
+    "docirl.measure.analysis": ("POLICY_PROBE", "accuracy_vs_nfe", "calibration_table", "common_target_table",
         "error_decomposition_table", "error_noise_table", "heldout_metrics", "ood_table", "probe_inputs",
         "probe_uncertainties", "spread_bias_ranking_table", "tsr_table"),
-    "docirl.dynamics.ddm": ("ddm_config_for",),
+    "docirl.paper.model_configs": ("ddm_config_for",),
     "docirl.dynamics.sampler": ("SamplerConfig",),
-    "docirl.dynamics.table1": ("PAPER_TABLE1", "TABLE1_MODELS", "paper_table1_frame", "per_seed_frame",
+    "docirl.measure.table1": ("PAPER_TABLE1", "TABLE1_MODELS", "paper_table1_frame", "per_seed_frame",
         "table1_frame", "table1_metrics"),
-    "docirl.dynamics.store": ("cached_model", "fit_job"),
+    "docirl.paper.store": ("cached_model", "fit_job"),
     "docirl.envs": ("get_task", "normalized_score"),
     "docirl.evaluate": ("random_policy_return",),
     "docirl.experiments.models": ("fit_models", "prepare_models", "seed_ensemble", "seed_ensemble_jobs"),
@@ -50,7 +52,7 @@ _ALIASES: dict[str, tuple[str, str]] = {
 }
 """Names re-exported under another name: name -> (module, attribute)."""
 _MODULES: dict[str, str] = {
-    "bayes_tuning": "docirl.experiments.bayes_tuning",
+    "bayes_tuning": "docirl.tuning.bayes_tuning",
     "conclusions": "docirl.conclusions",
     "provenance": "docirl.provenance",
     "reporting": "docirl.experiments.reporting",

@@ -2,7 +2,7 @@
 fit's wall-clock and the parameter count (Fig. 2) of each (dataset, Table I model, seed), so that
 notebook 02 renders them on a machine that has no fitted model.
 
-A record's key is the model's comparable config (``docirl.dynamics.store.model_config_key``), the
+A record's key is the model's comparable config (``docirl.paper.store.model_config_key``), the
 fingerprint of the data it is fit on, the budget's held-out share and the scoring protocol
 (``TABLE1_ROWS`` held-out rows, ``TABLE1_MEAN_SAMPLES`` samples for the mean prediction, the seed
 as scoring seed). ``table1_book`` returns every record of a grid, fitting (side by side) and scoring
@@ -19,9 +19,9 @@ from typing import Any, Iterable, Optional
 import numpy as np
 
 from docirl import ledger
-from docirl.config import Budget, get_budget
-from docirl.dynamics.store import FIT_TIME_FILE, dynamics_dir, fit_job, model_config_key
-from docirl.dynamics.table1 import TABLE1_MODELS
+from docirl.config import Budget
+from docirl.paper.store import FIT_TIME_FILE, dynamics_dir, fit_job, model_config_key
+from docirl.measure.table1 import TABLE1_MODELS
 from docirl.utils import read_json
 
 TABLE1_ROWS = 10_000
@@ -50,14 +50,14 @@ def parameter_count(model: Any) -> dict[str, int]:
 
 def _score(name: str, dataset: str, data, budget: Budget, seed: int, results: str, device: str) -> dict:
     """Fit (if not cached) and score one model: what its record's result holds."""
-    from docirl.data.registry import train_heldout_split
-    from docirl.dynamics.store import cached_model
-    from docirl.dynamics.table1 import table1_metrics
+    from docirl.paper.data import train_heldout_split
+    from docirl.paper.store import cached_model
+    from docirl.measure.table1 import table1_metrics
 
     spec = TABLE1_MODELS[name]
     model = cached_model(spec.kind, dataset, data, budget, seed, results, device, overrides=spec.overrides, variant=name)
     _, heldout = train_heldout_split(data, budget, seed)
-    directory = dynamics_dir(results, budget, dataset, name, seed)
+    directory = dynamics_dir(results, budget.name, dataset, name, seed)
     history_path, time_path = os.path.join(directory, FIT_HISTORY), os.path.join(directory, FIT_TIME_FILE)
     return {"table1": table1_metrics(model, heldout, rows=TABLE1_ROWS, seed=seed, n_mean=TABLE1_MEAN_SAMPLES),
             "fit_history": read_json(history_path, "a model's fit history") if os.path.exists(history_path) else None,
@@ -75,7 +75,7 @@ class Table1Book:
     """``{(dataset, model, seed): the record's provenance, or None when computed here}``."""
 
     def per_seed(self) -> dict:
-        """``{(dataset, model): {seed: Table I metrics}}`` (``docirl.dynamics.table1.table1_frame``'s input)."""
+        """``{(dataset, model): {seed: Table I metrics}}`` (``docirl.measure.table1.table1_frame``'s input)."""
         out: dict = {}
         for (ds, name, seed), r in self.results.items():
             out.setdefault((ds, name), {})[seed] = r["table1"]
@@ -90,20 +90,20 @@ class Table1Book:
         return ledger.sources_phrase(list(self.sources.values()))
 
 
-def table1_book(results: str, budget: "str | Budget", datasets: Iterable[str], seeds: Iterable[int],
+def table1_book(results: str, budget: Budget, datasets: Iterable[str], seeds: Iterable[int],
                 models: Iterable[str] = tuple(TABLE1_MODELS), device: str = "cpu", ledger_path: Optional[str] = None,
                 workers: Optional[int] = None) -> Table1Book:
     """Every (dataset, model, seed) record: read from the ledger ``ledger_path``
     (``docirl.ledger.ledger_root``) where it holds one, else the models fit side by side
     (``docirl.experiments.models.fit_models``), scored and recorded."""
-    from docirl.data.registry import load_dataset
+    from docirl.paper.data import load_dataset
     from docirl.experiments.models import fit_models
 
-    b, root = get_budget(budget), ledger.ledger_root(ledger_path)
+    b, root = budget, ledger.ledger_root(ledger_path)
     datasets, seeds, models = list(datasets), [int(s) for s in seeds], list(models)
     book, missing, data = Table1Book(), [], {}
     for ds in datasets:
-        data[ds] = load_dataset(ds, budget=b.name, seed=0)
+        data[ds] = load_dataset(ds, b, seed=0)
         for name in models:
             for seed in seeds:
                 key = model_key(name, ds, b, seed, data[ds].fingerprint())
@@ -118,7 +118,7 @@ def table1_book(results: str, budget: "str | Budget", datasets: Iterable[str], s
     for ds, name, seed, key in missing:
         result, _ = ledger.recorded(root, "dynamics", b.name, ds, name, seed, key,
                                     lambda: _score(name, ds, data[ds], b, seed, results, device),
-                                    command=f"python -m docirl.experiments.campaign --budget {b.name}")
+                                    command=f"python -m docirl.campaign --budget {b.name}")
         book.results[ds, name, seed] = result
         book.sources[ds, name, seed] = None
     return book
@@ -129,7 +129,7 @@ def fit_time_frame(book: Table1Book, datasets: Iterable[str], models: dict):
     the records: one row per (dataset, model), the fit seconds as mean ± sample std over seeds."""
     import pandas as pd
 
-    from docirl.dynamics.table1 import mean_pm_sample_std
+    from docirl.measure.table1 import mean_pm_sample_std
 
     rows = []
     for ds in datasets:
@@ -210,25 +210,25 @@ SWEEP_ROWS = 5_000
 
 def _load(name: str, dataset: str, data, budget: Budget, seed: int, results: str, device: str,
           overrides: Optional[dict] = None, kind: Optional[str] = None):
-    from docirl.dynamics.store import cached_model
+    from docirl.paper.store import cached_model
 
     spec = TABLE1_MODELS.get(name)
     return cached_model(kind or spec.kind, dataset, data, budget, seed, results, device,
                         overrides=spec.overrides if overrides is None else overrides, variant=name)
 
 
-def nfe_sweep(results: str, budget: "str | Budget", dataset: str, seed: int, device: str = "cpu",
+def nfe_sweep(results: str, budget: Budget, dataset: str, seed: int, device: str = "cpu",
               ledger_path: Optional[str] = None) -> tuple[dict, Optional[dict]]:
     """``({"samplers": [accuracy_vs_nfe rows], "ensemble": heldout_metrics}, record)``: the Bayesian
     DDM's one-sample held-out accuracy (and samples/s) for each sampler of ``NFE_SAMPLERS`` against
     the ensemble's, on ``SWEEP_ROWS`` held-out rows of ``seed``'s split; from the ledger when it holds
     the measurement (record: its record, None when computed here with the ledger off)."""
-    from docirl.data.registry import load_dataset, train_heldout_split
-    from docirl.dynamics.analysis import accuracy_vs_nfe, heldout_metrics
+    from docirl.paper.data import load_dataset, train_heldout_split
+    from docirl.measure.analysis import accuracy_vs_nfe, heldout_metrics
     from docirl.dynamics.sampler import SamplerConfig
 
-    b = get_budget(budget)
-    data = load_dataset(dataset, budget=b.name, seed=0)
+    b = budget
+    data = load_dataset(dataset, b, seed=0)
     key = measurement_key("nfe-sweep", [model_key(n, dataset, b, seed, data.fingerprint()) for n in ("ddm", "ensemble")],
                           samplers=NFE_SAMPLERS, rows=SWEEP_ROWS, scoring_seed=0)
 
@@ -244,16 +244,16 @@ def nfe_sweep(results: str, budget: "str | Budget", dataset: str, seed: int, dev
                            compute, command=f"make paper BUDGET={b.name}")
 
 
-def target_comparison(results: str, budget: "str | Budget", dataset: str, seeds: Iterable[int], device: str = "cpu",
+def target_comparison(results: str, budget: Budget, dataset: str, seeds: Iterable[int], device: str = "cpu",
                       ledger_path: Optional[str] = None) -> tuple[list, list]:
     """``(rows, records)``: per seed, the held-out metrics (``TABLE1_ROWS`` rows) of the Bayesian DDM
     predicting Δs (the default) and of the same DDM predicting s' (``target="next"``, cached as
     ``ddm-next``); each seed one ledger measurement."""
-    from docirl.data.registry import load_dataset, train_heldout_split
-    from docirl.dynamics.analysis import heldout_metrics
+    from docirl.paper.data import load_dataset, train_heldout_split
+    from docirl.measure.analysis import heldout_metrics
 
-    b = get_budget(budget)
-    data = load_dataset(dataset, budget=b.name, seed=0)
+    b = budget
+    data = load_dataset(dataset, b, seed=0)
     root, rows, records = ledger.ledger_root(ledger_path), [], []
     for seed in seeds:
         next_key = {"kind": "ddm", "variant": "ddm-next", "config": model_config_key("ddm", b, seed, {"target": "next"}),

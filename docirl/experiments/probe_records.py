@@ -19,7 +19,7 @@ from typing import Any, Callable, Iterable, Mapping, Optional
 import numpy as np
 
 from docirl import ledger
-from docirl.config import get_budget
+from docirl.config import Budget
 
 MEASUREMENT = "probe_uncertainties"
 """The ledger name of a probe measurement (one record per model kind and options)."""
@@ -63,20 +63,20 @@ def decode_measured(encoded: Mapping) -> dict:
     return out
 
 
-def probe_key(dataset: str, budget: Any, seed: int, fingerprint: str, models: Mapping[str, Any], level: Optional[str],
+def probe_key(dataset: str, budget: Budget, seed: int, fingerprint: str, models: Mapping[str, Any], level: Optional[str],
               error_samples: int, options: Optional[Mapping] = None) -> dict:
     """What determines one probe measurement (``models``: kind -> its comparable config key)."""
-    b = get_budget(budget)
+    b = budget
     return {"measurement": MEASUREMENT, "budget": b.name, "dataset": dataset, "seed": int(seed), "data": fingerprint,
             "models": dict(models), "probes": {"rows": b.probe_rows, "level": level, "seed": int(seed)},
             "heldout_fraction": b.heldout_fraction, "error_samples": int(error_samples),
             "options": dict(options or {})}
 
 
-def model_keys(kind: str, budget: Any, seed: int) -> Any:
+def model_keys(kind: str, budget: Budget, seed: int) -> Any:
     """The comparable config of the model notebook 03/04 measure as ``kind``: a store kind
     (``ddm``, ``ensemble``, ...) or ``ddm-seeds``, the seed ensemble's members."""
-    from docirl.dynamics.store import model_config_key
+    from docirl.paper.store import model_config_key
     from docirl.experiments.models import SEED_ENSEMBLE_MEMBERS, _seed_member
 
     if kind == "ddm-seeds":
@@ -85,7 +85,7 @@ def model_keys(kind: str, budget: Any, seed: int) -> Any:
     return model_config_key(kind, budget, seed)
 
 
-def recorded_probes(dataset: str, budget: Any, seed: int, fingerprint: str, level: Optional[str], kinds: Iterable[str],
+def recorded_probes(dataset: str, budget: Budget, seed: int, fingerprint: str, level: Optional[str], kinds: Iterable[str],
                     compute: Callable[[str], tuple[dict, dict]], error_samples: int = 1,
                     options: Optional[Mapping] = None, ledger_path: Optional[str] = None,
                     label: str = "") -> tuple[dict[str, dict], dict[str, dict], list[Optional[dict]]]:
@@ -94,7 +94,7 @@ def recorded_probes(dataset: str, budget: Any, seed: int, fingerprint: str, leve
     may load or fit the models), recorded unless the ledger is off (its source: None, computed here;
     ``docirl.ledger.sources_phrase`` reads the list). ``label`` distinguishes measurements of one kind with other ``options``
     in the ledger's file names (``{kind}`` is filled in, e.g. ``{kind}-rollout-sampler``)."""
-    b = get_budget(budget)
+    b = budget
     root = ledger.ledger_root(ledger_path)
     measured, extras, records = {}, {}, []
     for kind in kinds:
@@ -121,23 +121,23 @@ SAMPLERS = ("variance", "rollout")
 the fast rollout sampler (``DDM.sampler_cfg``; notebook 04 compares the two)."""
 
 
-def notebook_probes(dataset: str, budget: Any, seed: int, kinds: Iterable[str], results: str, device: str = "cpu",
+def notebook_probes(dataset: str, budget: Budget, seed: int, kinds: Iterable[str], results: str, device: str = "cpu",
                     error_samples: int = 1, sampler: str = "variance", ledger_path: Optional[str] = None):
     """``(data, {kind: measured}, {kind: extras}, sources)`` for notebooks 03 and 04: each kind's
     ``probe_uncertainties`` on the budget's probes of ``seed``'s held-out split, from the ledger when
     recorded, else computed with the cached (or freshly fitted) model (``ddm-seeds``: the seed
     ensemble, its members fitted side by side). Extras: the ensemble's ``max_sigma_norm``
     (‖exp(ℓ_max / 2)‖, where its max-σ heuristic saturates)."""
-    from docirl.data import load_dataset
-    from docirl.data.registry import train_heldout_split
-    from docirl.dynamics.analysis import probe_inputs, probe_uncertainties
-    from docirl.dynamics.store import cached_model
+    from docirl.paper.data import load_dataset
+    from docirl.paper.data import train_heldout_split
+    from docirl.measure.analysis import probe_inputs, probe_uncertainties
+    from docirl.paper.store import cached_model
     from docirl.experiments.models import fit_models, seed_ensemble, seed_ensemble_jobs
 
     if sampler not in SAMPLERS:
         raise ValueError(f"notebook_probes: sampler must be one of {SAMPLERS}, got {sampler!r}")
-    b = get_budget(budget)
-    data = load_dataset(dataset, budget=b.name, seed=0)
+    b = budget
+    data = load_dataset(dataset, b, seed=0)
     cache: dict = {}
 
     def probes() -> dict:

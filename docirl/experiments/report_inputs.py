@@ -21,14 +21,15 @@ from typing import Iterable, Optional
 
 import numpy as np
 
-from docirl.dynamics.store import dynamics_dir, fit_time
+from docirl.config import Budget
+from docirl.paper.store import dynamics_dir, fit_time
 from docirl.utils import read_json
 
 FIT_HISTORY = "fit_history.json"
 
 
 def fit_time_table(results: str, budget: str, datasets: Iterable[str], models: dict, seeds: Iterable[int]):
-    """Wall-clock of each cached model's fit (``docirl.dynamics.store.fit_time``): one row per
+    """Wall-clock of each cached model's fit (``docirl.paper.store.fit_time``): one row per
     (dataset, model) with the gradient steps, the torch threads and the fit seconds as mean ± sample
     std over the seeds that recorded one (``models``: ``{name: spec}`` with a ``label``, e.g.
     ``TABLE1_MODELS``; the directory is the name, as ``fit_job``'s ``variant``). Models saved
@@ -51,7 +52,7 @@ def irl_jobs(methods: Iterable[str], datasets: Iterable[str], seeds: Iterable[in
 def fit_histories(results: str, budget: str, datasets: Iterable[str], kinds: Iterable[str], seeds: Iterable[int],
                   key: str = "heldout_pearson_delta") -> dict:
     """``{(dataset, kind): (steps [T], values [S, T], seeds)}`` of ``key`` in each cached model's
-    ``fit_history.json`` (``docirl.dynamics.store``); a model without the file, or whose history
+    ``fit_history.json`` (``docirl.paper.store``); a model without the file, or whose history
     lacks ``key``, is left out (and a (dataset, kind) with no seed at all).
 
     Seeds that logged at the same steps share them as they are. Where they differ (the ensemble
@@ -68,7 +69,7 @@ def fit_histories(results: str, budget: str, datasets: Iterable[str], kinds: Ite
                 path = os.path.join(dynamics_dir(results, budget, ds, kind, seed), FIT_HISTORY)
                 if not os.path.exists(path):
                     continue
-                hist = read_json(path, "a dynamics model's fit history (docirl.dynamics.store)", keys=("step",))
+                hist = read_json(path, "a dynamics model's fit history (docirl.paper.store)", keys=("step",))
                 if key in hist and len(hist[key]) != len(hist["step"]):
                     raise ValueError(f"{path}: '{key}' has {len(hist[key])} entries, 'step' {len(hist['step'])}")
                 book.results[ds, kind, seed] = {"fit_history": hist}
@@ -114,20 +115,20 @@ def curves_with_final(results: str, budget: str, dataset: str, method: str, seed
             list(per_seed))
 
 
-def reference_returns(dataset: str, budget: str, random_episodes: int = 10) -> dict[str, Optional[float]]:
+def reference_returns(dataset: str, budget: "Budget", random_episodes: int = 10) -> dict[str, Optional[float]]:
     """The returns a learned policy on ``dataset`` is read against: ``random policy`` (uniform
     random actions in the environment, ``random_episodes`` episodes), ``behaviour data`` (the mean
     trajectory return of the offline dataset; truncated trajectories count as they are) and
     ``expert`` (the return of the policy behind the task's expert data: its behaviour policy for
     the stand-in, D4RL's reference expert score otherwise)."""
     from docirl import envs
-    from docirl.data import load_dataset
+    from docirl.paper.data import load_dataset
     from docirl.data.registry import parse_dataset_name
     from docirl.evaluate import random_policy_return
 
     task, _ = parse_dataset_name(dataset)
-    data = load_dataset(dataset, budget=budget)
-    expert_data = load_dataset(f"{task}-expert-v2", budget=budget)
+    data = load_dataset(dataset, budget)
+    expert_data = load_dataset(f"{task}-expert-v2", budget)
     expert = (expert_data.meta.get("policy_info") or {}).get("return_mean", envs.get_task(task).ref_max_score)
     return {"random policy": float(random_policy_return(task, episodes=random_episodes).return_mean),
             "behaviour data": float(np.mean(data.episode_returns())),

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
-import platform
 from typing import Any, Iterable, Optional
 
 from docirl.provenance import cpu_model  # noqa: F401 (offered from here as before)

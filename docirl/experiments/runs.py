@@ -24,7 +24,6 @@ SAC updates batched, ``docirl.irl.batched``) into the same per-seed directories;
 from __future__ import annotations
 
 import argparse
-import csv
 import functools
 import json
 import math
@@ -41,23 +40,24 @@ from tqdm.auto import tqdm
 from docirl.config import Budget, get_budget
 from docirl.data.transitions import Transitions
 from docirl.evaluate import evaluate_in_env, reward_correlation
-from docirl.irl.diagnostics import policy_diagnostics
+from docirl.measure.diagnostics import policy_diagnostics
 from docirl.irl.batched import SeedBatchedIRL
-from docirl.dynamics.store import (dynamics_dir, fit_cached_dynamics, fit_job, given_model_key, load_or_train_dynamics,
-                                   model_config_key, set_aside)
-from docirl.irl.methods import MethodConfig, build_learner, canonical_method, method_config
+from docirl.paper.store import (dynamics_dir, fit_cached_dynamics, fit_job, given_model_key, load_or_train_dynamics,
+                                method_key, model_config_key, set_aside)
+from docirl.irl.methods import MethodConfig, build_learner, canonical_method
+from docirl.paper.methods import method_config
 from docirl.experiments.parallel import default_workers, resolve_backend, run_jobs
 from docirl.experiments import run_records
 from docirl.experiments.run_records import read_metrics as _read_rows, run_dir, write_metrics as _write_rows
 from docirl.ledger import ledger_root
-from docirl.utils import (atomic_path, atomic_torch_save, atomic_write_json, directory_lock, json_normalised,
+from docirl.utils import (atomic_torch_save, atomic_write_json, directory_lock, json_normalised,
                           load_torch_state, read_json)
 
 CONFIG, METRICS, SUMMARY, CHECKPOINT = "config.json", "metrics.csv", "summary.json", "checkpoint.pt"
 RUN_COMMAND = "python -m docirl.experiments.runs --method {method} --dataset {dataset} --budget {budget} --seed {seed}"
 """The command that computes one run (recorded with its ledger record)."""
 OVERRIDDEN_COMMAND = ("run_experiment({method!r}, {dataset!r}, {budget!r}, {seed}, overrides=...) with the overrides "
-                      "the record's method_config holds (a tuning run: python -m docirl.experiments.campaign "
+                      "the record's method_config holds (a tuning run: python -m docirl.campaign "
                       "--budget {budget} --tables Tuning)")
 """What a run with learner overrides records instead (no command line takes overrides)."""
 
@@ -72,7 +72,7 @@ def blind(data: Transitions) -> Transitions:
 def _evaluate(learner, task: str, expert_true: Transitions, episodes: int, diagnostics: bool = True,
               episodes_out: Optional[dict] = None) -> dict[str, float]:
     """Real-env return (deterministic actions), reward correlations and, with ``diagnostics``, the
-    model's error and uncertainty on the policy's own states (``docirl.irl.diagnostics``); all
+    model's error and uncertainty on the policy's own states (``docirl.measure.diagnostics``); all
     evaluation only: nothing here reaches the learner. ``episodes_out`` (a dict) receives the
     per-episode ``returns`` and ``lengths``."""
     res = evaluate_in_env(learner, task, episodes=episodes, collect=True)
@@ -89,12 +89,12 @@ def _evaluate(learner, task: str, expert_true: Transitions, episodes: int, diagn
     return out
 
 
-def _load_data(dataset: str, budget: str, data: Optional[Transitions], expert: Optional[Transitions]):
+def _load_data(dataset: str, budget: Budget, data: Optional[Transitions], expert: Optional[Transitions]):
     if data is None or expert is None:
-        from docirl.data.registry import expert_demonstrations, load_dataset
+        from docirl.paper.data import expert_demonstrations, load_dataset
 
-        data = load_dataset(dataset, budget=budget, seed=0) if data is None else data
-        expert = expert_demonstrations(dataset, budget=budget, seed=0) if expert is None else expert
+        data = load_dataset(dataset, budget, seed=0) if data is None else data
+        expert = expert_demonstrations(dataset, budget, seed=0) if expert is None else expert
     for name, d in (("data", data), ("expert", expert)):
         if not np.isfinite(d.rewards).all():
             raise ValueError(f"run_experiment: {name}.rewards must hold the true rewards (evaluation needs "
@@ -102,13 +102,17 @@ def _load_data(dataset: str, budget: str, data: Optional[Transitions], expert: O
     return data, expert
 
 
-def _holding_run_lock(run: Any) -> Any:
-    """``run_experiment`` under the lock of its run directory (``docirl.utils.directory_lock``): a
-    second process on the same run gets ``AlreadyRunningError`` instead of both writing into it."""
+def _resolved_and_locked(run: Any) -> Any:
+    """``run_experiment`` with its budget resolved once (``get_budget``: a name or a ``Budget``; the
+    wrapped function, ``run_experiment.__wrapped__``, takes the ``Budget``) and under the lock of its run
+    directory (``docirl.utils.directory_lock``): a second process on the same run gets
+    ``AlreadyRunningError`` instead of both writing into it."""
     @functools.wraps(run)
-    def locked(method: str, dataset: str, budget: str, seed: int, out_dir: str = "results", *args, **kwargs):
-        with directory_lock(run_dir(out_dir, get_budget(budget).name, dataset, method, seed), "IRL run"):
-            return run(method, dataset, budget, seed, out_dir, *args, **kwargs)
+    def locked(method: str, dataset: str, budget: "str | Budget", seed: int, out_dir: str = "results", *args,
+               **kwargs):
+        b = get_budget(budget)
+        with directory_lock(run_dir(out_dir, b.name, dataset, method, seed), "IRL run"):
+            return run(method, dataset, b, seed, out_dir, *args, **kwargs)
     return locked
 
 
@@ -138,15 +142,15 @@ class _Run:
         return os.path.join(self.directory, file)
 
 
-def find_run_record(method: str, dataset: str, budget: "str | Budget", seed: int, results: str = "results",
+def find_run_record(method: str, dataset: str, budget: Budget, seed: int, results: str = "results",
                     ledger_path: Optional[str] = None, overrides: Optional[dict] = None, data: Any = None
                     ) -> Optional[dict]:
     """The ledger record of the run ``run_experiment`` would make for these arguments (``data``: the
     ``(data, expert)`` pair when already loaded); None when not recorded or the ledger is off."""
     from docirl.experiments import run_records
 
-    b = get_budget(budget)
-    data, expert = data if data is not None else _load_data(dataset, b.name, None, None)
+    b = budget
+    data, expert = data if data is not None else _load_data(dataset, b, None, None)
     run = _describe_run(method, dataset, b, seed, results, None, data, expert, overrides, None, None, ledger_path)
     return run_records.find_record(run.ledger, run.config)
 
@@ -165,7 +169,7 @@ def _describe_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str,
     every = eval_every or max(1, cfg.iterations // 10)
     config = json_normalised({
         "method": name, "dataset": dataset, "task": task, "budget": b.name,
-        "seed": seed, "method_config": mc.to_dict(), "eval_every": every,
+        "seed": seed, "method_config": method_key(mc), "eval_every": every,
         "eval_episodes": eval_episodes or min(5, b.eval_episodes), "final_eval_episodes": b.eval_episodes,
         "data": {"description": data.meta.get("description", ""), "n": len(data),
                  "fingerprint": data.fingerprint()},
@@ -181,15 +185,15 @@ def _describe_run(method: str, dataset: str, b: Budget, seed: int, out_dir: str,
     return _Run(name, dataset, b, seed, mc, task, expert, directory, config, every, ledger_root(ledger))
 
 
-def run_state(method: str, dataset: str, budget: "str | Budget", seed: int, out_dir: str = "results", *,
+def run_state(method: str, dataset: str, budget: Budget, seed: int, out_dir: str = "results", *,
               data: Optional[Transitions] = None, expert: Optional[Transitions] = None,
               ledger: Optional[str] = None) -> str:
     """Whether the run with the default configuration needs computing: ``"recorded"`` (the ledger
     holds its record: restoring it computes nothing), ``"complete"`` (not in the ledger, but its
     directory holds its summary with this config: reading it records it) or ``"missing"``. Loads the
     data (the config holds its fingerprint)."""
-    b = get_budget(budget)
-    data, expert = _load_data(dataset, b.name, data, expert)
+    b = budget
+    data, expert = _load_data(dataset, b, data, expert)
     run = _describe_run(method, dataset, b, seed, out_dir, None, data, expert, None, None, None, ledger)
     if run_records.find_record(run.ledger, run.config) is not None:
         return "recorded"
@@ -324,14 +328,14 @@ def _finish_run(run: _Run, learner, rows: list, diagnostics: bool) -> dict:
 
 def _record(run: _Run, summary: dict, rows: list, episodes: Optional[dict], sample: Optional[dict]) -> str:
     """The ledger record of the complete ``run`` (``run_records.write_record``)."""
-    default = method_config(run.name, run.dataset, run.budget).to_dict()
+    default = method_key(method_config(run.name, run.dataset, run.budget))
     command = (RUN_COMMAND if run.config["method_config"] == json_normalised(default) else OVERRIDDEN_COMMAND).format(
         method=run.name, dataset=run.dataset, budget=run.budget.name, seed=run.seed)
     return run_records.write_record(run.ledger, run.config, summary, rows, episodes, sample, command)
 
 
-@_holding_run_lock
-def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: str = "results",
+@_resolved_and_locked
+def run_experiment(method: str, dataset: str, budget: Budget, seed: int, out_dir: str = "results",
                    dynamics: Any = None, device: str = "cpu", progress: bool = True, *,
                    data: Optional[Transitions] = None, expert: Optional[Transitions] = None,
                    overrides: Optional[dict] = None, eval_every: Optional[int] = None,
@@ -350,14 +354,14 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     run with a different configuration (e.g. the data changed because the behaviour policies did),
     move it aside (``set_aside``) and run afresh, instead of raising. ``diagnostics``: log the
     model's error and uncertainty on the policy's own states at each evaluation
-    (``docirl.irl.diagnostics``; evaluation only). ``ledger``: the ledger's root
+    (``docirl.measure.diagnostics``; evaluation only). ``ledger``: the ledger's root
     (``docirl.ledger.ledger_root``; "" for none): a run it holds is restored from its record, a
     completed run is recorded there. Returns the summary dict.
     A second process running the same run directory meanwhile gets ``AlreadyRunningError``.
     Several seeds of one method and dataset: ``run_seed_batch`` (same files, batched updates).
     """
-    b = get_budget(budget)
-    data, expert = _load_data(dataset, b.name, data, expert)
+    b = budget  # resolved by the decorator
+    data, expert = _load_data(dataset, b, data, expert)
     run, summary = _open_run(method, dataset, b, seed, out_dir, dynamics, data, expert, overrides, eval_every,
                              eval_episodes, replace_stale, ledger)
     if summary is not None:
@@ -390,7 +394,7 @@ def run_experiment(method: str, dataset: str, budget: str, seed: int, out_dir: s
     return _finish_run(run, learner, rows, diagnostics)
 
 
-def run_seed_batch(method: str, dataset: str, budget: str, seeds: Sequence[int], out_dir: str = "results",
+def run_seed_batch(method: str, dataset: str, budget: "str | Budget", seeds: Sequence[int], out_dir: str = "results",
                    dynamics: Any = None, device: str = "cpu", progress: bool = True, *,
                    data: Optional[Transitions] = None, expert: Optional[Transitions] = None,
                    overrides: Optional[dict] = None, eval_every: Optional[int] = None,
@@ -417,17 +421,17 @@ def run_seed_batch(method: str, dataset: str, budget: str, seeds: Sequence[int],
         raise ValueError("run_seed_batch: seeds is empty")
     b = get_budget(budget)
     if method_config(method, dataset, b).spec.learner == "bc":  # nothing to batch: BC's steps are cheap
-        return [run_experiment(method, dataset, b.name, s, out_dir, dynamics=None, device=device, progress=progress,
+        return [run_experiment(method, dataset, b, s, out_dir, dynamics=None, device=device, progress=progress,
                                data=data, expert=expert, overrides=overrides, eval_every=eval_every,
                                eval_episodes=eval_episodes, checkpoint_every=checkpoint_every, save_buffer=save_buffer,
                                stop_after_iterations=stop_after_iterations, replace_stale=replace_stale,
                                diagnostics=diagnostics, ledger=ledger) for s in seeds]
-    data, expert = _load_data(dataset, b.name, data, expert)
+    data, expert = _load_data(dataset, b, data, expert)
     models = dynamics if isinstance(dynamics, Mapping) else {s: dynamics for s in seeds}
     missing = [s for s in seeds if s not in models] if isinstance(dynamics, Mapping) else []
     if missing:
         raise ValueError(f"run_seed_batch: dynamics has no model for seeds {missing} (keys: {sorted(models)})")
-    single = dict(budget=b.name, out_dir=out_dir, device=device, progress=progress, data=data, expert=expert,
+    single = dict(budget=b, out_dir=out_dir, device=device, progress=progress, data=data, expert=expert,
                   overrides=overrides, eval_every=eval_every, eval_episodes=eval_episodes,
                   checkpoint_every=checkpoint_every, save_buffer=save_buffer, replace_stale=replace_stale,
                   diagnostics=diagnostics, ledger=ledger)
@@ -516,7 +520,7 @@ def _train_batched(runs: list[_Run], models: Mapping[int, Any], states: Mapping[
         summaries[run.seed] = _finish_run(run, learner, seed_rows, diagnostics)
 
 
-def dynamics_job(method: str, dataset: str, budget: str, seed: int, out_dir: str = "results",
+def dynamics_job(method: str, dataset: str, budget: Budget, seed: int, out_dir: str = "results",
                  device: str = "cpu", replace_stale: bool = False) -> Optional[dict]:
     """The ``fit_cached_dynamics`` job that fits the model ``run_experiment`` of ``method`` will load
     (None for a method without a model)."""
@@ -543,7 +547,7 @@ def _batch_label(job: dict) -> str:
     return f"{job['method']} {job['dataset']} seeds {list(job['seeds'])}"
 
 
-def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: str = "results",
+def run_experiments(runs: Iterable[tuple[str, str, int]], budget: "str | Budget", out_dir: str = "results",
                     device: str = "cpu", workers: Optional[int] = None, replace_stale: bool = False,
                     progress: bool = True, backend: Optional[str] = None,
                     batch_seeds: bool = True, ledger: Optional[str] = None) -> dict[tuple[str, str, int], dict]:
@@ -562,20 +566,21 @@ def run_experiments(runs: Iterable[tuple[str, str, int]], budget: str, out_dir: 
     its canonical name ``ours-stability``: one run directory) runs once. Returns ``{(canonical
     method, dataset, seed): summary}``.
     """
+    b = get_budget(budget)
     runs = list(dict.fromkeys((canonical_method(m), d, int(s)) for m, d, s in runs))  # aliases: once
     workers = default_workers(device) if workers is None else workers
-    common = dict(budget=budget, out_dir=out_dir, device=device, replace_stale=replace_stale)
+    common = dict(budget=b, out_dir=out_dir, device=device, replace_stale=replace_stale)
     fits: dict[str, dict] = {}
     data = {}
     for m, d, s in runs:
         if d not in data:
-            data[d] = _load_data(d, get_budget(budget).name, None, None)
-        if run_state(m, d, budget, s, out_dir, data=data[d][0], expert=data[d][1], ledger=ledger) != "missing":
+            data[d] = _load_data(d, b, None, None)
+        if run_state(m, d, b, s, out_dir, data=data[d][0], expert=data[d][1], ledger=ledger) != "missing":
             continue
         job = dynamics_job(m, d, seed=s, **common)
         if job is not None:
             fits.setdefault(job["directory"], job)
-    common["ledger"] = ledger
+    common["ledger"] = ledger  # the jobs carry the resolved Budget (it pickles): no worker resolves a name
     grid = dict(progress=progress, backend=backend, results_dir=out_dir)
     cells: dict[tuple[str, str], list[int]] = {}
     for m, d, s in runs:

@@ -9,7 +9,7 @@ fits. While they run, or when only some are wanted, this scores the models alrea
         --models ensemble ddm-plain ddm --seeds 0 1 2
 
 A model that is not cached (no ``model.json``) is listed as missing; one cached with another config
-or on other data raises, as everywhere (``docirl.dynamics.store``).
+or on other data raises, as everywhere (``docirl.paper.store``).
 """
 
 from __future__ import annotations
@@ -18,32 +18,32 @@ import argparse
 import os
 from typing import Iterable, Optional
 
-from docirl.config import get_budget
-from docirl.dynamics.store import cached_model, dynamics_dir
-from docirl.dynamics.table1 import TABLE1_MODELS, per_seed_frame, table1_frame, table1_metrics
+from docirl.config import Budget, get_budget
+from docirl.paper.store import cached_model, dynamics_dir
+from docirl.measure.table1 import TABLE1_MODELS, per_seed_frame, table1_frame, table1_metrics
 from docirl.experiments.reporting import markdown_table
 
 
-def score_cached(budget: str, datasets: Iterable[str], models: Iterable[str], seeds: Iterable[int],
+def score_cached(budget: Budget, datasets: Iterable[str], models: Iterable[str], seeds: Iterable[int],
                  results: str = "results", device: str = "cpu", rows: int = 10_000):
     """(per_seed ``{(dataset, model): {seed: metrics}}``, sources ``{dataset: label}``, missing
     ``[(dataset, model, seed)]``) for the cached models among the requested ones."""
-    from docirl.data.registry import load_dataset, train_heldout_split
+    from docirl.paper.data import load_dataset, train_heldout_split
     from docirl.data.stats import source_label
 
     models = list(models)
     unknown = [m for m in models if m not in TABLE1_MODELS]
     if unknown:
         raise KeyError(f"score_cached: unknown models {unknown}; expected names of TABLE1_MODELS {list(TABLE1_MODELS)}")
-    b = get_budget(budget)
+    b = budget
     per_seed, sources, missing = {}, {}, []
     for ds in datasets:
-        data = load_dataset(ds, budget=b.name, seed=0)
+        data = load_dataset(ds, b, seed=0)
         sources[ds] = source_label(data)
         for seed in seeds:
             _, heldout = train_heldout_split(data, b, seed)
             for name in models:
-                if not os.path.exists(os.path.join(dynamics_dir(results, b, ds, name, seed), "model.json")):
+                if not os.path.exists(os.path.join(dynamics_dir(results, b.name, ds, name, seed), "model.json")):
                     missing.append((ds, name, seed))
                     continue
                 spec = TABLE1_MODELS[name]
@@ -63,7 +63,7 @@ def main(argv: Optional[list[str]] = None) -> None:
     p.add_argument("--results", default="results")
     p.add_argument("--device", default="cpu")
     args = p.parse_args(argv)
-    per_seed, sources, missing = score_cached(args.budget, args.datasets, args.models, args.seeds,
+    per_seed, sources, missing = score_cached(get_budget(args.budget), args.datasets, args.models, args.seeds,
                                               args.results, args.device)
     if per_seed:
         print(markdown_table(table1_frame(per_seed, sources).reset_index().set_index("dataset")))

@@ -69,14 +69,14 @@ def _history_rows(history: dict) -> list[dict]:
 
 def verify_dynamics(record: dict, steps: int, device: str = "cpu") -> dict:
     """Refit the model of a dynamics record for ``steps`` gradient steps and compare fit histories."""
-    from docirl.data.registry import load_dataset, train_heldout_split
-    from docirl.dynamics.store import dynamics_factory
-    from docirl.dynamics.table1 import TABLE1_MODELS
+    from docirl.paper.data import load_dataset, train_heldout_split
+    from docirl.paper.store import dynamics_factory
+    from docirl.measure.table1 import TABLE1_MODELS
     from docirl.experiments.model_records import model_key
 
     key = record["key"]
     b = get_budget(key["budget"])
-    data = load_dataset(key["dataset"], budget=b.name, seed=0)
+    data = load_dataset(key["dataset"], b, seed=0)
     if ledger.key_digest(model_key(key["model"], key["dataset"], b, key["seed"], data.fingerprint())) != record["key_sha256"]:
         return {"verdict": "stale", "why": "today's code or data gives this model another key"}
     spec = TABLE1_MODELS[key["model"]]
@@ -98,7 +98,7 @@ def verify_irl(record: dict, iterations: int, results: str = "results", device: 
 
     key = record["key"]
     b = get_budget(key["budget"])
-    data, expert = _load_data(key["dataset"], b.name, None, None)
+    data, expert = _load_data(key["dataset"], b, None, None)
     today = _describe_run(key["method"], key["dataset"], b, key["seed"], results, None, data, expert, None, None, None, "")
     if ledger.key_digest(today.config) != record["key_sha256"]:
         return {"verdict": "stale", "why": "today's code or data gives this run another configuration"}
@@ -108,7 +108,7 @@ def verify_irl(record: dict, iterations: int, results: str = "results", device: 
         os.makedirs(models, exist_ok=True)  # fits made for the check stay cached for the next one
         os.makedirs(os.path.join(scratch, b.name))
         os.symlink(models, os.path.join(scratch, b.name, "dynamics"))
-        run_experiment(key["method"], key["dataset"], b.name, key["seed"], scratch, device=device, progress=False,
+        run_experiment(key["method"], key["dataset"], b, key["seed"], scratch, device=device, progress=False,
                        data=data, expert=expert, stop_after_iterations=int(iterations), ledger="")
         rows = read_metrics(os.path.join(run_dir(scratch, b.name, key["dataset"], key["method"], key["seed"]), METRICS))
     finally:

@@ -1,4 +1,6 @@
-"""The named methods of Tables II and III and their configs per dataset and budget.
+"""The named methods of Tables II and III: what each is made of, and the rules their configs follow.
+
+Each method's config at a budget: ``docirl.paper.methods.method_config``.
 
 =========================  =======  ========  =================================================
 name                       learner  model     conservative terms
@@ -40,7 +42,7 @@ the DDM (``mlirl+ddm``, ``ours-*``); the ensemble ``mlirl`` keeps the public ML-
 change one thing: mlirl -> mlirl+bc is the BC term, mlirl+bc -> mlirl+ddm the model. Why BC:
 the DDM's U does not see off-data *actions*, so without the term the SAC inside the DDM finds
 actions where the model is wrong and the policy collapses (chosen by measurement on a reported seed,
-``docirl.experiments.tuning.TUNED_VALUES``: docs/measurement-log.md#bc-term).
+``docirl.tuning.choices.TUNED_VALUES``: docs/measurement-log.md#bc-term).
 
 CLARE follows its own paper's schedule (``docirl.irl.clare``): 10 outer iterations of 5 reward steps
 (50 in all), the first outer iteration 20/500 of the others, and D_B as large as D_E (w- = -2); its
@@ -64,26 +66,21 @@ on a reported seed: docs/measurement-log.md#reward-steps-cpu).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from typing import Any, Optional
 
-from docirl.config import Budget, get_budget
 from docirl.irl.base import ModelBasedIRL
-from docirl.irl.bc import BCConfig, BehaviourCloning
+from docirl.irl.bc import BehaviourCloning
 from docirl.irl.clare import CLARE, CLAREConfig
-from docirl.irl.mlirl import MLIRL, MLIRLConfig
-from docirl.irl.penalty import PenaltyConfig
+from docirl.irl.mlirl import MLIRL
 from docirl.irl.reward import RewardConfig
-from docirl.rl.sac import SACConfig
 from docirl.uncertainty import TSR_KINDS
-
-from docirl.irl.dataset_settings import DEFAULT_SETTING, MLIRL_SETTINGS, clare_u0, mlirl_setting  # noqa: F401 (re-exported)
 
 PENALTY_SHARE = 0.1
 """ρ of the penalty rule: each of δ U / mean(U) and η Z / mean(Z) costs ρ · (reward bound) on
 average over the offline data (module docstring; δ = 1 as before at the default bound 10).
 
-Chosen on a reported seed (``docirl.experiments.tuning.TUNED_VALUES``); re-checked, not re-chosen,
+Chosen on a reported seed (``docirl.tuning.choices.TUNED_VALUES``); re-checked, not re-chosen,
 on a tuning seed (``reports/cpu/tables/tuning-penalty-ours-*``): docs/measurement-log.md#penalty-rule."""
 DDM_BC_WEIGHT = CLAREConfig().sac.bc_weight
 """CLARE's BC weight (0.25), given to ML-IRL's SAC when the model is the DDM (see the module docstring)."""
@@ -178,29 +175,9 @@ class MethodConfig:
     """Overrides of the dynamics model's budget config (e.g. DDM ``bayesian``, sampler steps)."""
 
     def to_dict(self) -> dict:
-        learner = asdict(self.learner)
-        spec = asdict(self.spec)
-        if self.spec.u_keys == MethodSpec.u_keys:
-            del spec["u_keys"]  # Eq. 8's U, as before the field existed: runs cached then keep their key
-        if learner.get("sac", {}).get("bootstrap") == "1 - done":
-            del learner["sac"]["bootstrap"]  # the correct target, as before the option existed: keys kept
-        for part in ("sac", "reward"):
-            if learner.get(part, {}).get("precision") == "fp32":
-                # fp32 computes bit for bit as before the option existed: runs cached then keep their key
-                del learner[part]["precision"]
-        return {"spec": spec, "learner": learner,
+        """Every field, as plain data (a run record's key is ``docirl.paper.store.method_key``)."""
+        return {"spec": asdict(self.spec), "learner": asdict(self.learner),
                 "learner_class": type(self.learner).__name__, "dynamics_overrides": dict(self.dynamics_overrides)}
-
-
-def _scale(b: Budget, horizon: int) -> dict[str, Any]:
-    """Budget-dependent sizes shared by every method (``Budget.irl``)."""
-    z = b.irl
-    if z is None:
-        raise ValueError(f"budget {b.name!r} has no IRL sizes (Budget.irl)")
-    h = z.horizon(horizon)
-    return dict(horizon=h, rollout_batch=z.rollout_batch(h), sac_updates=z.sac_updates, sac_hidden=z.sac_hidden,
-                sac_batch=z.sac_batch, reward_hidden=z.reward_hidden, reward_batch=z.reward_batch,
-                unc=dict(zip("KM", z.uncertainty_samples)), weight_unc=dict(zip("KM", z.weight_uncertainty_samples)))
 
 
 TERMINATING_TASKS = ("hopper", "walker2d", "ant")
@@ -228,61 +205,6 @@ def reward_floor(dataset: str) -> Optional[float]:
     """0 on tasks that terminate (the penalty may not make a transition worth less than ending the
     episode: ``docirl.irl.penalty``), None (Eq. 8 unclipped) otherwise."""
     return 0.0 if dataset.split("-")[0] in TERMINATING_TASKS else None
-
-
-def method_config(name: str, dataset: str, budget: "str | Budget") -> MethodConfig:
-    """The configs of method ``name`` on ``dataset`` at ``budget``."""
-    spec, b = method_spec(name), get_budget(budget)
-    if spec.learner == "bc":  # as many actor steps as ML-IRL's SAC, the same actor
-        s = _scale(b, 5)
-        return MethodConfig(spec, BCConfig(iterations=b.irl_iterations, updates_per_iteration=s["sac_updates"],
-                                           hidden=s["sac_hidden"], batch_size=s["sac_batch"]), {})
-    h, lam, kind, paper_iters = mlirl_setting(dataset)
-    # ML-IRL: the public configs' iterations (2000 for walker2d) scaled by the budget; CLARE: the
-    # budget's rounds, split into its 10 outer iterations (``docirl.irl.clare``)
-    iterations = max(1, round(b.irl_iterations * (paper_iters if spec.learner == "mlirl" else 1000) / 1000))
-    s = _scale(b, h if spec.learner == "mlirl" else 5)
-    ddm = spec.model_kind in ("ddm", "ddm_seeds")
-    unc_kwargs = dict(s["unc"]) if ddm else {}
-    sac_common = dict(hidden=s["sac_hidden"], batch_size=s["sac_batch"])
-    common = dict(iterations=iterations, horizon=s["horizon"], rollout_batch=s["rollout_batch"],
-                  sac_updates_per_iteration=s["sac_updates"], uncertainty_kwargs=unc_kwargs)
-    floor = reward_floor(dataset)
-    if spec.learner == "mlirl":
-        reward = RewardConfig(hidden=s["reward_hidden"], output=reward_output(dataset))
-        if spec.name == "mlirl+ddm-nopenalty":  # the control of the penalty: the DDM's rollouts, no U, no Z
-            penalty = PenaltyConfig(kind="none", coef=0.0, reward_floor=floor)
-        elif ddm:
-            delta, eta = ddm_penalty_coefficients(reward)
-            penalty = PenaltyConfig(kind="ddm", coef=delta, tsr_coef=eta if spec.tsr else 0.0,
-                                    tsr=spec.tsr or "stability", u_keys=spec.u_keys, u_scale="data_mean",
-                                    z_scale="data_mean" if spec.tsr else "none", reward_floor=floor)
-        else:
-            penalty = PenaltyConfig(kind=kind, coef=lam, reward_floor=floor)
-        learner = MLIRLConfig(**common, penalty=penalty, reward=reward,
-                              sac=SACConfig(**sac_common, target_entropy_scale=0.5,
-                                            bc_weight=DDM_BC_WEIGHT if ddm or spec.name == "mlirl+bc" else 0.0),
-                              agent_trajectory_length=b.expert_trajectory_length)
-    else:
-        base = CLAREConfig()
-        penalty = PenaltyConfig(kind="none")
-        if spec.tsr:
-            _, eta = ddm_penalty_coefficients(base.reward)
-            penalty = PenaltyConfig(kind="ddm", coef=0.0, tsr_coef=eta, tsr=spec.tsr, z_scale="data_mean",
-                                    reward_floor=floor)
-        learner = CLAREConfig(
-            **common, penalty=penalty,
-            reward=replace(base.reward, hidden=b.irl.clare_reward_hidden or base.reward.hidden,
-                           output=reward_output(dataset)),
-            reward_batch_size=s["reward_batch"],
-            sac=replace(base.sac, **sac_common),
-            weight_uncertainty=PenaltyConfig(kind="ddm" if ddm else "mopo_max_sigma"),
-            weight_uncertainty_kwargs=dict(s["weight_unc"]) if ddm else {},
-            u0=clare_u0(dataset))
-    # The DDM is the budget's shared one (``ddm_config_for``: Bayesian, few-step Euler), so the
-    # model cached by notebook 02 is the model the IRL runs use.
-    overrides: dict = {}
-    return MethodConfig(spec, learner, overrides)
 
 
 def build_learner(mc: MethodConfig, data, expert, model, task: str, seed: int = 0,

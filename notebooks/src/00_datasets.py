@@ -50,7 +50,7 @@ from docirl.experiments import (behaviour_returns, get_task, load_dataset, norma
                                 source_label, state_statistics, summary)
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir)
-data = load_dataset(dataset, budget=budget, seed=seeds[0])
+data = load_dataset(dataset, cfg, seed=seeds[0])
 task = data.meta["task"]
 meta = reporting.provenance(budget, source_label(data), seeds, device, dataset=dataset)
 print(data.meta["description"])

@@ -87,7 +87,7 @@ import pandas as pd
 import matplotlib.pyplot as plt
 
 from docirl import plots
-from docirl.experiments import noise_range
+from docirl.tuning import noise_range
 from docirl.experiments import model_records
 from docirl.experiments.model_records import fit_history_curves, fit_time_frame, parameter_frame, table1_book
 from docirl.experiments import (PAPER_TABLE1, TABLE1_MODELS, bayes_tuning, ddm_config_for, load_dataset, mean_pm_std,
@@ -107,7 +107,7 @@ KINDS = {"ddm": "Diffusion (DDM)", "ensemble": "Ensemble"}  # Fig. 2 and the NFE
 
 # %%
 book = table1_book(results, cfg, datasets, seeds, device=device)
-sources = {ds: source_label(load_dataset(ds, budget=budget, seed=0)) for ds in datasets}
+sources = {ds: source_label(load_dataset(ds, cfg, seed=0)) for ds in datasets}
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets,
                             ledger=book.source_summary())
 print(book.source_summary())
@@ -150,7 +150,7 @@ fit_times
 # %% [markdown]
 # ## The Bayesian DDM's posterior, chosen by measurement
 # A Bayesian DDM should predict as accurately as the plain one while its epistemic term (Eq. 7) rises
-# off the data. `docirl.experiments.bayes_tuning` fit the plain DDM and Bayesian DDMs with several initial
+# off the data. `docirl.tuning.bayes_tuning` fit the plain DDM and Bayesian DDMs with several initial
 # posterior stds on a *tuning* seed that no table uses, and scored both prediction rules (one posterior
 # draw shared by the batch, or the posterior-mean weights); `ddm_config_for`'s defaults are its choice.
 # The committed measurement (`reports/bench/bayes_tuning.json`, its command and machine in
@@ -165,7 +165,7 @@ tuning = bayes_tuning.load_result(os.path.join(reporting.REPO_ROOT, "reports", "
 print(bayes_tuning.describe_settings(tuning))
 chosen = bayes_tuning.chosen_defaults(tuning)  # the most accurate Bayesian case whose epistemic term rises off-data
 print("measured best:", chosen)
-print("this budget's DDM:", {k: getattr(ddm_config_for(budget), k) for k in chosen})
+print("this budget's DDM:", {k: getattr(ddm_config_for(cfg), k) for k in chosen})
 bayes_tuning.tuning_table(tuning)
 
 # %% [markdown]
@@ -174,7 +174,7 @@ bayes_tuning.tuning_table(tuning)
 # (EDM's schedule). EDM's image settings, P_mean = −1.2 and σ_max = 80, were made for 18+-step
 # samplers; docirl's rollout sampler takes 3 Euler steps, which query the network at σ_max, at an
 # intermediate σ of order 1 and at σ_min, so how well training covers those levels decides what a
-# sample is worth. `docirl.experiments.noise_range` fitted the plain DDM under several training
+# sample is worth. `docirl.tuning.noise_range` fitted the plain DDM under several training
 # distributions on a *tuning* seed (no table uses it) and sampled each fit from several σ_max with the
 # rollout sampler. The committed measurements (`reports/bench/noise_range*.json`, one per dataset,
 # each with its command, machine and the share of training noise levels at or above each σ_max in the
@@ -187,7 +187,7 @@ bayes_tuning.tuning_table(tuning)
 
 # %%
 noise = noise_range.committed_results(os.path.join(reporting.REPO_ROOT, "reports", "bench"))
-noise_setting = (ddm_config_for(budget).P_mean, ddm_config_for(budget).sigma_max)  # this budget's DDM
+noise_setting = (ddm_config_for(cfg).P_mean, ddm_config_for(cfg).sigma_max)  # this budget's DDM
 noise_best = noise_range.common_best(noise)
 print(f"rule's choice: P_mean {noise_best[0]:g}, sigma_max {noise_best[1]:g} (RMSD relative to each dataset's best: "
       + ", ".join(f"{ds} {v:.3f}" for ds, v in noise_best[2].items()) + f"); this budget's DDM: P_mean "

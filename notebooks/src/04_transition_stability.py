@@ -55,7 +55,7 @@ import matplotlib.pyplot as plt
 
 from docirl import plots
 from docirl import ledger
-from docirl.dynamics.ddm import ddm_config_for
+from docirl.paper.model_configs import ddm_config_for
 from docirl.experiments import reporting, setup, source_label, tsr_table
 from docirl.experiments.probe_records import notebook_probes
 

@@ -100,7 +100,7 @@
 # and $\delta = \eta = \rho\,c$ with $c$ the reward's output bound (10) and $\rho = 0.1$, so on data-like
 # transitions each term costs a tenth of the reward bound on average; only where U or Z exceed their
 # on-data level does the penalty grow. $\rho$ has not been tuned yet: tuning runs use seeds 100+ only
-# (`docirl.experiments.tuning`, which refuses a reported seed).
+# (`docirl.tuning.choices`, which refuses a reported seed).
 #
 # **No survival bias from the penalty.** On the tasks that terminate (Hopper, Walker2d, Ant) a
 # penalised reward below 0 makes ending the episode worth more than going on. Every penalised
@@ -134,7 +134,7 @@ from docirl.experiments.report import cells_table, normalised_per_seed
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir, experiment="irl")
 METHODS = select_methods(TABLE2_METHODS, methods)  # label -> method; "+BC": docirl's BC term, "ML-IRL+BC" its control
-sources = {ds: source_label(load_dataset(ds, budget=budget)) for ds in datasets}
+sources = {ds: source_label(load_dataset(ds, cfg)) for ds in datasets}
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
 
 # %% [markdown]
@@ -147,7 +147,7 @@ from docirl.experiments import run_records
 
 # One worker process per CPU core (one on a GPU), one torch thread each; a run whose inputs changed
 # (e.g. new behaviour policies, hence new data) is moved aside to `<run>.stale-<time>` and rerun.
-summaries = run_experiments(irl_jobs(METHODS.values(), datasets, seeds), budget, out_dir=results, device=device,
+summaries = run_experiments(irl_jobs(METHODS.values(), datasets, seeds), cfg, out_dir=results, device=device,
                             workers=workers, replace_stale=True)
 meta["ledger"] = run_records.sources_phrase(results, budget, datasets, METHODS.values(), seeds)  # which runs the ledger gave
 print(meta["ledger"])
@@ -159,7 +159,7 @@ print(meta["ledger"])
 table2 = results_table(results, budget, datasets, METHODS, seeds, key="final_return_mean")
 # Normalised score: D4RL's reference scores only on D4RL data; on the stand-in its own random and
 # expert returns (a stand-in score is never read against D4RL's references)
-references = {ds: reference_returns(ds, budget) for ds in datasets}
+references = {ds: reference_returns(ds, cfg) for ds in datasets}
 d4rl_data = {ds: sources[ds].startswith("D4RL") for ds in datasets}
 per_seed_normalised = normalised_per_seed(per_seed_values(results, budget, datasets, METHODS, seeds),
                                           per_seed_values(results, budget, datasets, METHODS, seeds, key="final_normalized_mean"),
@@ -245,7 +245,7 @@ reporting.save_figure(fig, "irl-learning-curves", out_dir, meta,
 # %% [markdown]
 # ## Where the policy goes: model error, uncertainty and the model's optimism
 # At every evaluation the runner also measures, on the states and actions the policy visits in the
-# real environment (evaluation only, `docirl.irl.diagnostics`; the learner never sees them):
+# real environment (evaluation only, `docirl.measure.diagnostics`; the learner never sees them):
 # the model's one-step error there relative to its error on the offline data, the method's own
 # uncertainty U there relative to the data, and how much more learned reward the policy collects in
 # the model than in the environment over the same episodes. A penalty that can keep the policy where
@@ -255,7 +255,7 @@ reporting.save_figure(fig, "irl-learning-curves", out_dir, meta,
 # %%
 diag_curves = {(ds, label, column): learning_curve(results, budget, ds, method, seeds, key=column)
                for ds in datasets for label, method in METHODS.items() for column, _ in plots.DIAGNOSTIC_PANELS}
-u_labels = {(ds, label): plots.u_quantity(method, ds, budget) for ds in datasets for label, method in METHODS.items()}
+u_labels = {(ds, label): plots.u_quantity(method, ds, cfg) for ds in datasets for label, method in METHODS.items()}
 fig = plots.diagnostics_grid(diag_curves, datasets, list(METHODS), u_labels)
 reporting.save_figure(fig, "irl-diagnostics", out_dir, meta,
                       caption="Diagnostics at each evaluation, on the states and actions the policy visits in the real "
@@ -298,7 +298,7 @@ fig, axes = plt.subplots(len(datasets) * rows_per_ds, cols, figsize=(4.2 * cols,
 for ax in axes.ravel():
     ax.axis("off")
 for r, ds in enumerate(datasets):
-    demos = expert_demonstrations(ds, budget=budget)
+    demos = expert_demonstrations(ds, cfg)
     for k, (label, method) in enumerate(REWARD_METHODS.items()):
         ax = axes[r * rows_per_ds + k // cols][k % cols]
         ax.axis("on")

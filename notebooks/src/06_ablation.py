@@ -51,7 +51,7 @@ from docirl.experiments import (PAPER_TABLE3, TABLE3_ROWS, curves_with_final, ir
                                 source_label, statistics_frame)
 
 cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir, experiment="ablation")
-sources = {ds: source_label(load_dataset(ds, budget=budget)) for ds in datasets}
+sources = {ds: source_label(load_dataset(ds, cfg)) for ds in datasets}
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
 
 # %%
@@ -59,7 +59,7 @@ meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), se
 # (e.g. new behaviour policies, hence new data) is moved aside to `<run>.stale-<time>` and rerun.
 from docirl.experiments import run_records
 
-summaries = run_experiments(irl_jobs(TABLE3_ROWS.values(), datasets, seeds), budget, out_dir=results, device=device,
+summaries = run_experiments(irl_jobs(TABLE3_ROWS.values(), datasets, seeds), cfg, out_dir=results, device=device,
                             workers=workers, replace_stale=True)
 meta["ledger"] = run_records.sources_phrase(results, budget, datasets, TABLE3_ROWS.values(), seeds)  # which runs the ledger gave
 print(meta["ledger"])
@@ -93,7 +93,7 @@ ablation_stats
 # lines are a random policy, the offline data's mean trajectory return and the expert.
 
 # %%
-references = {ds: reference_returns(ds, budget) for ds in datasets}
+references = {ds: reference_returns(ds, cfg) for ds in datasets}
 ablation_curves = {(ds, label): curves_with_final(results, budget, ds, method, seeds)
                    for ds in datasets for label, method in TABLE3_ROWS.items()}
 fig = plots.learning_curves_figure(

@@ -10,6 +10,7 @@ import torch
 
 import docirl.policies
 from docirl.config import get_budget
+from docirl.paper.data import data_sizes
 from docirl.data.transitions import Transitions
 from docirl.envs import get_task
 from docirl.rl.sac import TanhGaussianActor
@@ -79,9 +80,9 @@ def random_policies(monkeypatch):
 
 
 @pytest.fixture
-def tiny_budget():
-    """The smoke budget with 300-transition stand-ins (keeps rollouts well under a second)."""
-    return dataclasses.replace(get_budget("smoke"), name="tiny", dataset_transitions=300)
+def tiny_sizes():
+    """The smoke budget's data sizes with 300-transition stand-ins (keeps rollouts well under a second)."""
+    return dataclasses.replace(data_sizes(get_budget("smoke")), standin_transitions=300, label="tiny")
 
 
 def synthetic_transitions(task: str, **kwargs) -> Transitions:

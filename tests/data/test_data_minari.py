@@ -7,6 +7,8 @@ import pytest
 from tests.data.data_builders import make_minari as _make_minari
 
 from docirl.data import MinariDatasetNotFound, load_dataset, resolve_source
+from docirl.config import get_budget
+from docirl.paper.data import data_sizes
 
 
 def test_minari_episodes_become_transitions():
@@ -90,7 +92,7 @@ def test_a_broken_minari_store_is_named_and_never_shadows_the_stand_in(isolated_
         store.mkdir(parents=True)
         (store / "main_data.hdf5").write_bytes(b"not an hdf5 file" * 64)
     with pytest.raises(DatasetFormatError, match="Minari store .*cannot be read"):
-        load_dataset("hopper-medium-v2", budget="smoke", source="minari")
+        load_dataset("hopper-medium-v2", data_sizes(get_budget("smoke")), source="minari")
     with pytest.warns(UserWarning, match="Minari store .*using docirl's stand-in"):
-        data = load_dataset("hopper-medium-v2", budget="smoke")
+        data = load_dataset("hopper-medium-v2", data_sizes(get_budget("smoke")))
     assert data.meta["source"] == "standin" and len(data) > 0

@@ -48,17 +48,17 @@ def test_empty_stores_resolve_to_the_standin():
     assert resolve_source("hopper-medium-v2", source="d4rl") == "d4rl"
 
 
-def test_expert_demonstrations_from_the_standin(random_policies, tiny_budget):
-    demos = expert_demonstrations("hopper", n_trajectories=3, max_steps=20, budget=tiny_budget)
+def test_expert_demonstrations_from_the_standin(random_policies, tiny_sizes):
+    demos = expert_demonstrations("hopper", tiny_sizes, n_trajectories=3, max_steps=20)
     lengths = [s.stop - s.start for s in demos.episode_slices()]
     assert len(lengths) == 3 and all(1 <= n <= 20 for n in lengths)
     assert demos.meta["source"] == "standin" and demos.meta["name"] == "hopper-expert-v2"
     assert demos.meta["n_trajectories"] == 3 and demos.meta["max_steps"] == 20
     assert set(random_policies) == {("hopper", "expert")}  # only the expert policy was used
-    # budget defaults: expert_trajectories x expert_trajectory_length
-    default = expert_demonstrations("hopper-medium-v2", budget=tiny_budget)
-    assert len(default.episode_slices()) == tiny_budget.expert_trajectories
-    assert default.meta["max_steps"] == tiny_budget.expert_trajectory_length
+    # the sizes' defaults: expert_trajectories x expert_steps
+    default = expert_demonstrations("hopper-medium-v2", tiny_sizes)
+    assert len(default.episode_slices()) == tiny_sizes.expert_trajectories
+    assert default.meta["max_steps"] == tiny_sizes.expert_steps
 
 
 def test_expert_demonstrations_from_d4rl_are_first_steps_of_expert_trajectories(isolated_data_dirs, make_arrays):
@@ -90,13 +90,13 @@ def test_first_steps_keeps_whole_short_trajectories(make_arrays):
     assert len(whole) == 12
 
 
-def test_split_is_disjoint_by_trajectory(tiny_budget, make_arrays):
+def test_split_is_disjoint_by_trajectory(tiny_sizes, make_arrays):
     data = Transitions(**make_arrays("hopper", n=400, episode_len=10))
     data.observations[:, 0] = np.repeat(np.arange(40), 10)  # tag every row with its trajectory id
-    train, held = train_heldout_split(data, budget=tiny_budget, seed=0)
+    train, held = train_heldout_split(data, tiny_sizes, seed=0)
     train_ids, held_ids = set(train.observations[:, 0]), set(held.observations[:, 0])
     assert not train_ids & held_ids and len(train_ids | held_ids) == 40
-    assert len(held_ids) == round(tiny_budget.heldout_fraction * 40)
+    assert len(held_ids) == round(tiny_sizes.heldout_fraction * 40)
     assert all(s.stop - s.start == 10 for s in held.episode_slices())  # whole trajectories only
-    again, _ = train_heldout_split(data, budget=tiny_budget, seed=0)
+    again, _ = train_heldout_split(data, tiny_sizes, seed=0)
     np.testing.assert_array_equal(again.observations, train.observations)

@@ -143,14 +143,14 @@ def test_standin_demonstrations_are_capped_and_cached(make_policy):
     assert policy.calls == calls
 
 
-def test_load_dataset_standin_is_sized_by_the_budget(random_policies, tiny_budget):
-    data = load_dataset("hopper-medium-v2", budget=tiny_budget)
+def test_load_dataset_standin_is_sized_by_the_budget(random_policies, tiny_sizes):
+    data = load_dataset("hopper-medium-v2", tiny_sizes)
     assert data.meta["source"] == "standin" and data.meta["budget"] == "tiny"
-    assert len(data) == tiny_budget.dataset_transitions
+    assert len(data) == tiny_sizes.standin_transitions
     assert "built-in stand-in" in data.meta["description"] and "(provisional)" in data.meta["description"]
     assert "not D4RL data" in data.meta["description"]
-    me = load_dataset("hopper-medium-expert-v2", budget=tiny_budget)
-    assert len(me) == 2 * tiny_budget.dataset_transitions
+    me = load_dataset("hopper-medium-expert-v2", tiny_sizes)
+    assert len(me) == 2 * tiny_sizes.standin_transitions
     np.testing.assert_array_equal(me.observations[: len(data)], data.observations)
 
 

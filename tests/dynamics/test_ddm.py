@@ -8,7 +8,8 @@ import torch
 
 from docirl.config import get_budget
 from docirl.data.transitions import Transitions
-from docirl.dynamics.ddm import DDM, DDMConfig, ddm_config_for
+from docirl.dynamics.ddm import DDM, DDMConfig
+from docirl.paper.model_configs import ddm_config_for
 from docirl.dynamics.base import DynamicsModel
 from docirl.dynamics.sampler import SamplerConfig, injected_noise_variance
 
@@ -131,12 +132,12 @@ def test_bayesian_epistemic_grows_off_data():
 
 
 def test_ddm_config_for_budgets():
-    smoke, cpu = ddm_config_for("smoke"), ddm_config_for("cpu")
+    smoke, cpu = ddm_config_for(get_budget("smoke")), ddm_config_for(get_budget("cpu"))
     assert smoke.train_steps == 200 and smoke.hidden == 64
     assert cpu.train_steps == get_budget("cpu").dynamics_train_steps and cpu.hidden == 256
-    assert ddm_config_for("cpu", bayesian=True).bayesian
-    with pytest.raises(KeyError, match="unknown budget"):
-        ddm_config_for("huge")
+    assert ddm_config_for(get_budget("cpu"), bayesian=True).bayesian
+    with pytest.raises(TypeError, match="ddm_config_for: budget must be a docirl.config.Budget"):
+        ddm_config_for("cpu")  # a name is resolved at the entry point, not here
 
 
 def test_posterior_mean_prediction_keeps_weight_noise_out_of_samples():

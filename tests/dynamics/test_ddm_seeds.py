@@ -11,6 +11,7 @@ from docirl.data.transitions import Transitions
 from docirl.dynamics.ddm import DDM
 from docirl.dynamics.ddm_seeds import DDMSeedEnsemble
 from tests.dynamics.ddm_helpers import SMALL, linear_data
+from docirl.config import get_budget
 
 FEW = replace(SMALL, variance_sampler_steps=6)  # a cheap sampler: the test is about the members
 
@@ -60,7 +61,7 @@ def test_members_must_share_the_training_split(members):
 
 def test_a_fitted_seed_ensemble_saves_loads_and_is_a_cached_dynamics_kind(tmp_path):
     from docirl.dynamics.ddm_seeds import DDMSeedsConfig
-    from docirl.dynamics.store import load_or_train_dynamics
+    from docirl.paper.store import load_or_train_dynamics
 
     data = linear_data(1200, 2)
     cfg = DDMSeedsConfig(members=2, seed=7, member=FEW)
@@ -80,7 +81,7 @@ def test_a_fitted_seed_ensemble_saves_loads_and_is_a_cached_dynamics_kind(tmp_pa
     ends[99::100] = True
     data = Transitions(data.observations, data.actions, data.next_observations, data.rewards, data.terminals, ends)
     d = str(tmp_path / "cached")
-    first = load_or_train_dynamics("ddm_seeds", data, "smoke", 0, d, overrides={"members": 2}, progress=False)
-    again = load_or_train_dynamics("ddm_seeds", data, "smoke", 0, d, overrides={"members": 2}, progress=False)
+    first = load_or_train_dynamics("ddm_seeds", data, get_budget("smoke"), 0, d, overrides={"members": 2}, progress=False)
+    again = load_or_train_dynamics("ddm_seeds", data, get_budget("smoke"), 0, d, overrides={"members": 2}, progress=False)
     assert len(again) == 2 and again.steps_done == first.steps_done
     assert [m.config.seed for m in again.members] == [0, 1000] and not again.members[0].config.bayesian

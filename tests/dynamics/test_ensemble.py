@@ -6,8 +6,10 @@ import torch
 from torch import nn
 
 from docirl.data.transitions import Transitions
-from docirl.dynamics.ensemble import EnsembleConfig, EnsembleDynamics, ensemble_config_for
+from docirl.dynamics.ensemble import EnsembleConfig, EnsembleDynamics
+from docirl.paper.model_configs import ensemble_config_for
 from docirl.uncertainty import ensemble_heuristics
+from docirl.config import get_budget
 
 A = np.array([[0.5, -0.3, 0.2], [0.1, 0.4, -0.6], [0.3, 0.2, 0.1]], np.float32)
 B = np.array([[1.0, 0.0, 0.5], [0.0, 1.0, -0.5]], np.float32)
@@ -40,8 +42,8 @@ def test_defaults_match_ml_irl_and_budget():
     c = EnsembleConfig()
     assert (c.members, c.elites, c.hidden, c.batch_size, c.patience) == (7, 5, (200,) * 4, 256, 5)
     assert (c.init_max_logvar, c.init_min_logvar, c.logvar_bound_coef, c.lr) == (0.5, -10.0, 0.01, 1e-3)
-    assert ensemble_config_for("smoke").max_steps == 200
-    assert ensemble_config_for("cpu", members=3, elites=2).members == 3
+    assert ensemble_config_for(get_budget("smoke")).max_steps == 200
+    assert ensemble_config_for(get_budget("cpu"), members=3, elites=2).members == 3
 
 
 def test_beats_predicting_no_change(trained):

@@ -2,13 +2,14 @@
 
 import pytest
 
-from docirl.dynamics.store import dynamics_factory
+from docirl.paper.store import dynamics_factory
+from docirl.config import get_budget
 
 
 @pytest.mark.parametrize("kind, overrides", [("score_sde", {"sde": "vp"}), ("ddm", {"lr_schedule": "cosine"})])
 def test_stop_after_reproduces_the_beginning_of_the_full_fit(kind, overrides, hopper_data):
     cls, config_for = dynamics_factory(kind)
-    cfg = config_for("smoke", seed=0, eval_every=20, **overrides)
+    cfg = config_for(get_budget("smoke"), seed=0, eval_every=20, **overrides)
     train, heldout = hopper_data, hopper_data
     full = cls(train.obs_dim, train.act_dim, cfg).fit(train, heldout, steps=100, progress=False)
     part = cls(train.obs_dim, train.act_dim, cfg).fit(train, heldout, steps=100, progress=False, stop_after=40)

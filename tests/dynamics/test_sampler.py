@@ -7,6 +7,7 @@ import torch
 
 from docirl.dynamics.sampler import (SamplerConfig, churn_levels, draw_sampler_noise, edm_sample,
                                      edm_schedule, injected_noise_variance, network_evaluations)
+from docirl.config import get_budget
 
 MU, S = 1.5, 0.4  # data N(MU, S^2) per coordinate
 
@@ -107,11 +108,11 @@ def test_the_ddm_variance_sampler_keeps_the_spread_and_the_rollout_sampler_does_
     """Conditional Gaussian y ~ N(0.7, std^2) with its exact denoiser, through the DDM's two sampler
     configurations: ``uncertainty``'s (Heun, 18 steps) must return the std within 10%; the fast
     rollout sampler (Euler, 3 steps, the cpu budget's) shrinks it (documented in ``DDMConfig``)."""
-    from docirl.dynamics.ddm import ddm_config_for
+    from docirl.paper.model_configs import ddm_config_for
 
     mu = 0.7
     den = lambda x, sigma: mu + std ** 2 / (std ** 2 + sigma ** 2) * (x - mu)  # noqa: E731
-    cfg = ddm_config_for("cpu")
+    cfg = ddm_config_for(get_budget("cpu"))
     variance = edm_sample(den, (20000, 1), cfg.variance_sampler_config(), torch.Generator().manual_seed(1))
     assert abs(float(variance.std()) / std - 1) < 0.10
     assert abs(float(variance.mean()) - mu) < 0.05 * max(std, 0.1)

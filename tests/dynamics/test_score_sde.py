@@ -12,9 +12,11 @@ from docirl.data.transitions import Transitions
 from docirl.dynamics.networks import ResidualDenoiser
 from docirl.dynamics.score_sde import (SubVPSDE, VESDE, VPSDE, forward_sde_moments, sde_from_config,
                                        theorem_checks)
-from docirl.dynamics.score_sde_model import ScoreSDEConfig, ScoreSDEDynamics, score_sde_config_for
+from docirl.dynamics.score_sde_model import ScoreSDEConfig, ScoreSDEDynamics
+from docirl.paper.model_configs import score_sde_config_for
 from docirl.dynamics.score_sde_sampling import (dsm_loss, make_score_fn, prior_sample,
                                                 probability_flow_sample, reverse_sde_sample)
+from docirl.config import get_budget
 
 SDES = [VESDE(), VESDE(0.1, 1.0), VESDE(0.002, 80.0), VPSDE(), VPSDE(0.5, 5.0), VPSDE(1.0, 1.0),
         SubVPSDE(), SubVPSDE(0.5, 5.0), SubVPSDE(2.0, 3.0)]
@@ -279,5 +281,5 @@ def test_bayesian_model_has_epistemic_uncertainty_and_budget_config():
     assert torch.allclose(u["aleatoric_bound"], torch.full((4,), SubVPSDE().aleatoric_bound()))
     s1 = model.sample(obs, act, 2, torch.Generator().manual_seed(1))
     assert torch.equal(s1, model.sample(obs, act, 2, torch.Generator().manual_seed(1)))
-    assert score_sde_config_for("smoke").train_steps == 200
-    assert score_sde_config_for("cpu", sde="ve").sde == "ve"
+    assert score_sde_config_for(get_budget("smoke")).train_steps == 200
+    assert score_sde_config_for(get_budget("cpu"), sde="ve").sde == "ve"

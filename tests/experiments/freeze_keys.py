@@ -10,11 +10,11 @@ import sys
 
 from docirl import ledger
 from docirl.config import get_budget
-from docirl.dynamics.store import model_config_key
-from docirl.dynamics.table1 import TABLE1_MODELS
-from docirl.experiments.campaign import plan
-from docirl.experiments.tuning_plan import run_overrides
-from docirl.irl.methods import method_config
+from docirl.paper.store import method_key, model_config_key
+from docirl.measure.table1 import TABLE1_MODELS
+from docirl.campaign import plan
+from docirl.tuning.plan import run_overrides
+from docirl.paper.methods import method_config
 
 BUDGETS = ("smoke", "cpu")
 
@@ -39,7 +39,7 @@ def current_keys() -> dict[str, str]:
                 if ov:
                     mc = replace(mc, learner=replace(mc.learner, **ov))
                 kind = mc.spec.model_kind
-                key = {"method_config": mc.to_dict(),
+                key = {"method_config": method_key(mc),
                        "model": None if kind == "none" else model_config_key(kind, b, c.seed, mc.dynamics_overrides)}
             out[label] = ledger.key_digest(key)
     return out

@@ -10,8 +10,8 @@ import pytest
 import docirl.experiments.models as models_module
 from docirl import ledger
 from docirl.config import get_budget
-from docirl.dynamics import store
-from docirl.dynamics.table1 import TABLE1_MODELS
+from docirl.paper import store
+from docirl.measure.table1 import TABLE1_MODELS
 from docirl.experiments import model_records
 
 DS = "hopper-medium-v2"
@@ -22,7 +22,7 @@ MODELS = ("ensemble", "ddm-plain")
 def recorded(tmp_path_factory):
     root = str(tmp_path_factory.mktemp("ledger"))
     results = str(tmp_path_factory.mktemp("results"))
-    book = model_records.table1_book(results, "smoke", [DS], [0], MODELS, ledger_path=root, workers=1)
+    book = model_records.table1_book(results, get_budget("smoke"), [DS], [0], MODELS, ledger_path=root, workers=1)
     return root, results, book
 
 
@@ -40,7 +40,7 @@ def test_a_machine_without_the_models_reads_the_records(recorded, tmp_path, monk
     root, _, book = recorded
     monkeypatch.setattr(models_module, "run_jobs", lambda fn, jobs, *a, **k: [] if not jobs else pytest.fail("fit"))
     monkeypatch.setattr(store, "load_or_train_dynamics", lambda *a, **k: pytest.fail("no model may be loaded"))
-    again = model_records.table1_book(str(tmp_path), "smoke", [DS], [0], MODELS, ledger_path=root)
+    again = model_records.table1_book(str(tmp_path), get_budget("smoke"), [DS], [0], MODELS, ledger_path=root)
     assert again.results == book.results
     assert again.from_ledger() == 2 and "2 of 2 cells from the ledger" in again.source_summary()
     frame = model_records.fit_time_frame(again, [DS], {m: TABLE1_MODELS[m] for m in MODELS})

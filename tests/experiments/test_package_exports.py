@@ -53,7 +53,7 @@ import docirl.experiments.setup  # the submodule of the same name does not repla
 import sys
 assert inspect.isfunction(pkg.setup) and inspect.isfunction(setup)
 assert pkg.Setup is sys.modules["docirl.experiments.setup"].Setup
-from docirl.experiments import noise_range, run_records  # submodules that are not re-exported
+from docirl.experiments import run_records  # a submodule that is not re-exported
 try:
     pkg.no_such_name
 except AttributeError as exc:

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from docirl.experiments import probe_records as pr
+from docirl.config import get_budget
 
 
 def _measured(rng):
@@ -36,7 +37,7 @@ def test_a_measurement_is_computed_once_then_read_back_and_the_key_follows_its_i
         calls.append(kind)
         return _measured(rng), {"max_sigma_norm": 3.5}
 
-    args = dict(dataset="hopper-medium-v2", budget="smoke", seed=0, fingerprint="abc", level="medium",
+    args = dict(dataset="hopper-medium-v2", budget=get_budget("smoke"), seed=0, fingerprint="abc", level="medium",
                 kinds=["ddm", "ensemble"], compute=compute, error_samples=4, ledger_path=str(tmp_path))
     first, extras, sources = pr.recorded_probes(**args)
     assert calls == ["ddm", "ensemble"] and sources == [None, None]  # computed here (and recorded)
@@ -53,6 +54,6 @@ def test_a_measurement_is_computed_once_then_read_back_and_the_key_follows_its_i
 
 
 def test_the_seed_ensemble_key_names_each_member():
-    keys = pr.model_keys("ddm-seeds", "smoke", 0)
+    keys = pr.model_keys("ddm-seeds", get_budget("smoke"), 0)
     assert isinstance(keys, list) and len(keys) == 3 and len({repr(k) for k in keys}) == 3
-    assert pr.model_keys("ddm", "smoke", 0) != pr.model_keys("ddm", "smoke", 1)
+    assert pr.model_keys("ddm", get_budget("smoke"), 0) != pr.model_keys("ddm", get_budget("smoke"), 1)

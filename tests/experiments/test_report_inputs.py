@@ -118,8 +118,8 @@ def test_expert_gap_table_averages_finished_runs(tmp_path):
 
 
 def test_fit_time_table_averages_the_recorded_fits_and_counts_the_missing(tmp_path):
-    from docirl.dynamics.store import FIT_TIME_FILE
-    from docirl.dynamics.table1 import TABLE1_MODELS
+    from docirl.paper.store import FIT_TIME_FILE
+    from docirl.measure.table1 import TABLE1_MODELS
 
     results = str(tmp_path)
     for seed, seconds in ((0, 100.0), (1, 140.0)):

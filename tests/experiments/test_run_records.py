@@ -13,6 +13,7 @@ from docirl import ledger
 from docirl.experiments import run_records
 from docirl.experiments.report import learned_vs_true_reward
 from docirl.experiments.runs import run_dir, run_experiment, run_state
+from docirl.config import get_budget
 
 DATASET = "hopper-medium-v2"
 KW = dict(progress=False, overrides={"iterations": 3}, eval_every=2, eval_episodes=1)
@@ -53,7 +54,7 @@ def test_a_recorded_run_is_restored_without_computing(tmp_path, recorded, data, 
     root, summary = recorded
     monkeypatch.setattr(runs_module, "build_learner", lambda *a, **k: pytest.fail("restoring must not compute"))
     fresh = str(tmp_path / "fresh")  # a new machine: no results, the ledger only
-    assert run_state("mlirl", DATASET, "smoke", 1, fresh, data=data, expert=expert, ledger=root) == "missing"  # default config
+    assert run_state("mlirl", DATASET, get_budget("smoke"), 1, fresh, data=data, expert=expert, ledger=root) == "missing"  # default config
     again = run_experiment("mlirl", DATASET, "smoke", 1, fresh, dynamics=DriftModel(), data=data, expert=expert,
                            ledger=root, **KW)
     assert again == summary

@@ -14,12 +14,14 @@ from tests.irl.irl_helpers import DriftModel, tiny_ddm
 
 from docirl.data.transitions import Transitions
 from docirl.irl.clare import CLARE
-from docirl.dynamics.store import _config_key, given_model_key, load_or_train_dynamics, model_config_key
-from docirl.irl.methods import METHODS, build_learner, method_config
+from docirl.paper.store import _config_key, given_model_key, load_or_train_dynamics, model_config_key
+from docirl.irl.methods import METHODS, build_learner
+from docirl.paper.methods import method_config
 from docirl.irl.mlirl import MLIRL
 from docirl.experiments.runs import blind, run_dir, run_experiment, run_experiments
 import docirl.experiments.runs as runs_module
 from docirl.utils import AlreadyRunningError, FileFormatError, directory_lock, lock_path
+from docirl.config import get_budget
 
 DATASET = "hopper-medium-v2"
 
@@ -130,9 +132,9 @@ def test_a_run_records_its_models_config_and_goes_stale_when_the_model_changes(t
         run_experiment("mlirl", DATASET, "smoke", 1, str(tmp_path), dynamics=ConfiguredDrift(other), data=data,
                        expert=expert, **KW)
     # the store's path: the key is the config load_or_train_dynamics builds, so it moves with a default
-    assert model_config_key("ddm", "smoke", 0) != model_config_key("ddm", "smoke", 0, {"sigma_max": 1.0})
-    assert model_config_key("ddm", "smoke", 0)["sigma_max"] == DDMConfig().sigma_max
-    assert model_config_key("ddm", "smoke", 0) != model_config_key("ddm", "smoke", 1)  # the seed initialises it
+    assert model_config_key("ddm", get_budget("smoke"), 0) != model_config_key("ddm", get_budget("smoke"), 0, {"sigma_max": 1.0})
+    assert model_config_key("ddm", get_budget("smoke"), 0)["sigma_max"] == DDMConfig().sigma_max
+    assert model_config_key("ddm", get_budget("smoke"), 0) != model_config_key("ddm", get_budget("smoke"), 1)  # the seed initialises it
 
 
 def _with_rewards(t: Transitions, rewards) -> Transitions:
@@ -144,7 +146,7 @@ def _with_rewards(t: Transitions, rewards) -> Transitions:
 def test_learner_numbers_do_not_depend_on_the_rewards_column(method, data, expert):
     """Every method of Tables II and III: rewards NaN, garbage or true give identical training
     numbers, all finite."""
-    mc = method_config(method, DATASET, "smoke")
+    mc = method_config(method, DATASET, get_budget("smoke"))
     rng = np.random.default_rng(0)
     runs = []
     for fill in ("true", "nan", "garbage"):
@@ -183,9 +185,9 @@ def test_runner_blinds_the_learner(tmp_path, data, expert):
 def test_dynamics_are_trained_once_and_cached(tmp_path, data):
     tiny = {"members": 3, "elites": 2, "hidden": (16, 16), "weight_decays": (1e-5, 1e-5, 1e-5), "max_steps": 10}
     d = str(tmp_path / "dyn")
-    m1 = load_or_train_dynamics("ensemble", blind(data), "smoke", 0, d, overrides=tiny, progress=False)
+    m1 = load_or_train_dynamics("ensemble", blind(data), get_budget("smoke"), 0, d, overrides=tiny, progress=False)
     assert os.path.exists(os.path.join(d, "model.json")) and os.path.exists(os.path.join(d, "fit_history.json"))
-    m2 = load_or_train_dynamics("ensemble", blind(data), "smoke", 0, d, overrides=tiny, progress=False)
+    m2 = load_or_train_dynamics("ensemble", blind(data), get_budget("smoke"), 0, d, overrides=tiny, progress=False)
     o, a = data.observations[:7], data.actions[:7]
     for k in ("ensemble_std", "mopo_max_std"):
         torch.testing.assert_close(m1.uncertainty(o, a)[k], m2.uncertainty(o, a)[k])
@@ -193,19 +195,19 @@ def test_dynamics_are_trained_once_and_cached(tmp_path, data):
     # a run's key of this model (store path and given path) is the comparable config the store wrote
     with open(os.path.join(d, "model.json")) as f:
         saved = _config_key(json.load(f)["config"])
-    assert model_config_key("ensemble", "smoke", 0, tiny) == saved == given_model_key(m2)["config"]
+    assert model_config_key("ensemble", get_budget("smoke"), 0, tiny) == saved == given_model_key(m2)["config"]
     with pytest.raises(ValueError, match="different config"):
-        load_or_train_dynamics("ensemble", data, "smoke", 0, d, overrides={**tiny, "max_steps": 11}, progress=False)
+        load_or_train_dynamics("ensemble", data, get_budget("smoke"), 0, d, overrides={**tiny, "max_steps": 11}, progress=False)
     with pytest.raises(KeyError, match="unknown dynamics kind"):
-        load_or_train_dynamics("gp", data, "smoke", 0, d)
+        load_or_train_dynamics("gp", data, get_budget("smoke"), 0, d)
     other = data.subset(slice(0, len(data) - 1))  # different data behind the same directory
     with pytest.raises(ValueError, match="other data"):
-        load_or_train_dynamics("ensemble", other, "smoke", 0, d, overrides=tiny, progress=False)
+        load_or_train_dynamics("ensemble", other, get_budget("smoke"), 0, d, overrides=tiny, progress=False)
     with pytest.warns(UserWarning, match="other data"):
-        m3 = load_or_train_dynamics("ensemble", other, "smoke", 0, d, overrides=tiny, progress=False,
+        m3 = load_or_train_dynamics("ensemble", other, get_budget("smoke"), 0, d, overrides=tiny, progress=False,
                                     replace_stale=True)
     assert m3.steps_done == 10 and len([p for p in os.listdir(tmp_path) if p.startswith("dyn.stale-")]) == 1
-    assert load_or_train_dynamics("ensemble", other, "smoke", 0, d, overrides=tiny, progress=False).steps_done == 10
+    assert load_or_train_dynamics("ensemble", other, get_budget("smoke"), 0, d, overrides=tiny, progress=False).steps_done == 10
 
 
 def test_fingerprint_ignores_rewards_but_not_states(data):

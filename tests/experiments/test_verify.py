@@ -7,7 +7,8 @@ import math
 import pytest
 
 from docirl import ledger
-from docirl.experiments import campaign, verify
+from docirl import campaign
+from docirl.experiments import verify
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,8 @@ from docirl import ledger
 from docirl.data.transitions import Transitions
 from docirl.experiments.runs import blind, run_dir, run_experiment
 from docirl.irl.bc import BCConfig, BehaviourCloning
-from docirl.irl.methods import method_config
+from docirl.paper.methods import method_config
+from docirl.config import get_budget
 
 DATASET = "hopper-medium-v2"
 KW = dict(progress=False, overrides={"iterations": 4}, eval_every=2, eval_episodes=1)
@@ -64,7 +65,7 @@ def test_bc_config_refuses_nonpositive_sizes(name):
 
 
 def test_the_bc_method_gets_the_budgets_actor_and_as_many_steps_as_sac():
-    bc, mlirl = method_config("bc", DATASET, "cpu"), method_config("mlirl", DATASET, "cpu")
+    bc, mlirl = method_config("bc", DATASET, get_budget("cpu")), method_config("mlirl", DATASET, get_budget("cpu"))
     assert bc.spec.model_kind == "none"
     assert bc.learner.hidden == mlirl.learner.sac.hidden and bc.learner.batch_size == mlirl.learner.sac.batch_size
     assert bc.learner.iterations * bc.learner.updates_per_iteration == \

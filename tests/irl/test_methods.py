@@ -4,9 +4,12 @@ from dataclasses import replace
 import pytest
 
 from docirl.irl.clare import CLAREConfig
-from docirl.irl.methods import ALIASES, METHODS, canonical_method, method_config
+from docirl.irl.methods import ALIASES, METHODS, canonical_method
+from docirl.paper.methods import method_config
+from docirl.paper.store import method_key
 from docirl.irl.mlirl import MLIRLConfig
 from docirl.experiments.runs import run_experiment
+from docirl.config import get_budget
 
 
 def test_names_aliases_and_unknown_names():
@@ -18,51 +21,51 @@ def test_names_aliases_and_unknown_names():
 
 
 def test_per_dataset_settings_come_from_the_public_mlirl_configs():
-    mc = method_config("mlirl", "hopper-medium-v2", "paper")
+    mc = method_config("mlirl", "hopper-medium-v2", get_budget("paper"))
     assert isinstance(mc.learner, MLIRLConfig)
     p = mc.learner.penalty
     assert (mc.learner.horizon, p.coef, p.kind) == (43, 37.28, "ensemble_std")
     assert mc.learner.rollout_batch == 50_000 and mc.learner.sac_updates_per_iteration == 1000
     assert mc.learner.sac.hidden == (256, 256, 256) and mc.learner.sac.target_entropy_scale == 0.5
-    assert method_config("mlirl", "walker2d-medium-v2", "paper").learner.iterations == 2000
-    hc = method_config("mlirl", "halfcheetah-medium-v2", "cpu").learner
+    assert method_config("mlirl", "walker2d-medium-v2", get_budget("paper")).learner.iterations == 2000
+    hc = method_config("mlirl", "halfcheetah-medium-v2", get_budget("cpu")).learner
     assert (hc.horizon, hc.penalty.kind, hc.penalty.coef) == (6, "ensemble_var", 5.92)
     assert hc.rollout_batch * hc.horizon >= 5_000 and hc.iterations == 100
 
 
 def test_ddm_methods_and_clare_variants():
-    ours = method_config("ours-literal", "hopper-medium-v2", "cpu")
+    ours = method_config("ours-literal", "hopper-medium-v2", get_budget("cpu"))
     assert ours.spec.model_kind == "ddm" and ours.dynamics_overrides == {}
-    from docirl.dynamics.ddm import ddm_config_for
-    assert ddm_config_for("cpu").bayesian is True  # the shared DDM carries epistemic uncertainty
+    from docirl.paper.model_configs import ddm_config_for
+    assert ddm_config_for(get_budget("cpu")).bayesian is True  # the shared DDM carries epistemic uncertainty
     assert ours.learner.penalty.tsr == "literal" and ours.learner.penalty.tsr_coef > 0
-    assert method_config("mlirl+ddm", "hopper-medium-v2", "cpu").learner.penalty.tsr_coef == 0
+    assert method_config("mlirl+ddm", "hopper-medium-v2", get_budget("cpu")).learner.penalty.tsr_coef == 0
     # BC (docirl's addition) for ML-IRL's SAC exactly when its model is the DDM
     for name in ("mlirl+ddm", "ours-stability", "ours-literal"):
-        assert method_config(name, "halfcheetah-medium-v2", "cpu").learner.sac.bc_weight == 0.25, name
-    assert method_config("mlirl", "halfcheetah-medium-v2", "cpu").learner.sac.bc_weight == 0
+        assert method_config(name, "halfcheetah-medium-v2", get_budget("cpu")).learner.sac.bc_weight == 0.25, name
+    assert method_config("mlirl", "halfcheetah-medium-v2", get_budget("cpu")).learner.sac.bc_weight == 0
     # the control: the ensemble ML-IRL with the same BC term and nothing else changed
-    base, control = (method_config(m, "halfcheetah-medium-v2", "cpu") for m in ("mlirl", "mlirl+bc"))
+    base, control = (method_config(m, "halfcheetah-medium-v2", get_budget("cpu")) for m in ("mlirl", "mlirl+bc"))
     assert control.spec.model_kind == "ensemble" and control.learner.sac.bc_weight == 0.25
     assert replace(control.learner, sac=base.learner.sac) == base.learner
     from docirl.experiments.report import TABLE2_METHODS, TABLE3_ROWS
     for labels in (TABLE2_METHODS, TABLE3_ROWS):  # every ML-IRL label with docirl's BC term says so
         for label, m in labels.items():  # (CLARE's BC term is CLARE's own)
-            mc = method_config(m, "hopper-medium-v2", "cpu")
+            mc = method_config(m, "hopper-medium-v2", get_budget("cpu"))
             if mc.spec.learner == "mlirl":
                 assert ("BC" in label) == (mc.learner.sac.bc_weight > 0), label
-    clare = method_config("clare", "halfcheetah-medium-v2", "cpu").learner
+    clare = method_config("clare", "halfcheetah-medium-v2", get_budget("cpu")).learner
     assert isinstance(clare, CLAREConfig) and clare.u0 == 0.1 and clare.sac.bc_weight == 0.25
     assert clare.start_states == "expert" and clare.horizon == 5 and clare.penalty.kind == "none"
-    seeds = method_config("ours-seeds", "hopper-medium-v2", "cpu")  # the variant differs from Ours in its model only
+    seeds = method_config("ours-seeds", "hopper-medium-v2", get_budget("cpu"))  # the variant differs from Ours in its model only
     assert seeds.spec.model_kind == "ddm_seeds"
-    assert seeds.learner == method_config("ours-stability", "hopper-medium-v2", "cpu").learner
-    epi = method_config("ours-seeds-epistemic", "hopper-medium-v2", "cpu")  # ... and this one in U's terms only
+    assert seeds.learner == method_config("ours-stability", "hopper-medium-v2", get_budget("cpu")).learner
+    epi = method_config("ours-seeds-epistemic", "hopper-medium-v2", get_budget("cpu"))  # ... and this one in U's terms only
     assert epi.learner.penalty.u_keys == ("epistemic",) and seeds.learner.penalty.u_keys == ("aleatoric", "epistemic")
     assert replace(epi.learner, penalty=seeds.learner.penalty) == seeds.learner
     # Eq. 8's U leaves the run key as it was before u_keys existed (cached runs stay valid); the variant's differs
-    assert "u_keys" not in seeds.to_dict()["spec"] and epi.to_dict()["spec"]["u_keys"] == ("epistemic",)
-    tsr = method_config("clare+ddm+tsr-stability", "hopper-medium-v2", "cpu").learner
+    assert "u_keys" not in method_key(seeds)["spec"] and method_key(epi)["spec"]["u_keys"] == ("epistemic",)
+    tsr = method_config("clare+ddm+tsr-stability", "hopper-medium-v2", get_budget("cpu")).learner
     assert tsr.penalty.kind == "ddm" and tsr.penalty.coef == 0 and tsr.weight_uncertainty.kind == "ddm"
 
 
@@ -73,7 +76,7 @@ def test_clare_keeps_its_published_schedule_at_every_budget(dataset):
     from docirl.irl.clare import outer_iteration_ends
 
     for budget in ("cpu", "paper"):
-        clare = method_config("clare", dataset, budget).learner
+        clare = method_config("clare", dataset, get_budget(budget)).learner
         b_iters = {"cpu": 100, "paper": 1000}[budget]
         assert clare.iterations == b_iters and clare.outer_iterations == 10
         ends = outer_iteration_ends(clare.iterations, clare.outer_iterations, clare.first_outer_epochs,
@@ -81,7 +84,7 @@ def test_clare_keeps_its_published_schedule_at_every_budget(dataset):
         assert len(ends) * clare.reward_updates_per_iteration == 50
         assert ends[0] < ends[1] - ends[0]  # the short first outer iteration
         assert clare.diverse_tuples is None and clare.weight_uncertainty_kwargs == {}
-        ddm = method_config("clare+ddm", dataset, budget).learner
+        ddm = method_config("clare+ddm", dataset, get_budget(budget)).learner
         assert ddm.weight_uncertainty_kwargs == {"K": 8, "M": 8}
         assert ddm.uncertainty_kwargs["K"] < 8  # the rollouts keep the cheap estimate
 
@@ -101,31 +104,31 @@ def test_every_method_runs_end_to_end_on_the_smoke_budget(method, tmp_path, hopp
 
 def test_reward_output_is_nonnegative_only_where_episodes_terminate():
     for method in ("mlirl", "clare", "ours"):
-        assert method_config(method, "hopper-medium-v2", "cpu").learner.reward.output == "sigmoid"
-        assert method_config(method, "halfcheetah-medium-v2", "cpu").learner.reward.output == "clamp"
+        assert method_config(method, "hopper-medium-v2", get_budget("cpu")).learner.reward.output == "sigmoid"
+        assert method_config(method, "halfcheetah-medium-v2", get_budget("cpu")).learner.reward.output == "clamp"
 
 
 def test_config_dict_names_precisions_only_when_not_fp32():
     """fp32 SAC and reward keep the cache key runs had before the precision option; bf16 gets its own."""
     from dataclasses import replace
 
-    mc = method_config("mlirl", "hopper-medium-v2", "cpu")
-    assert mc.learner.sac.precision == "fp32" and "precision" not in mc.to_dict()["learner"]["sac"]
+    mc = method_config("mlirl", "hopper-medium-v2", get_budget("cpu"))
+    assert mc.learner.sac.precision == "fp32" and "precision" not in method_key(mc)["learner"]["sac"]
     bf16 = replace(mc, learner=replace(mc.learner, sac=replace(mc.learner.sac, precision="bf16")))
-    assert bf16.to_dict()["learner"]["sac"]["precision"] == "bf16"
-    assert mc.to_dict()["learner"]["sac"] == {k: v for k, v in bf16.to_dict()["learner"]["sac"].items()
+    assert method_key(bf16)["learner"]["sac"]["precision"] == "bf16"
+    assert method_key(mc)["learner"]["sac"] == {k: v for k, v in method_key(bf16)["learner"]["sac"].items()
                                               if k != "precision"}
     assert "precision" in mc.learner.sac.__dataclass_fields__  # the dict drops it, the config has it
-    assert mc.learner.reward.precision == "fp32" and "precision" not in mc.to_dict()["learner"]["reward"]
+    assert mc.learner.reward.precision == "fp32" and "precision" not in method_key(mc)["learner"]["reward"]
     r16 = replace(mc, learner=replace(mc.learner, reward=replace(mc.learner.reward, precision="bf16")))
-    assert r16.to_dict()["learner"]["reward"]["precision"] == "bf16"
+    assert method_key(r16)["learner"]["reward"]["precision"] == "bf16"
 
 
 @pytest.mark.parametrize("dataset", ["hopper-medium-v2", "halfcheetah-medium-v2"])
 def test_the_no_penalty_control_is_ours_without_u_and_z(dataset):
     """Ours -> its control changes the penalty alone: the same DDM, BC term, reward, SAC and rollouts."""
-    ours = method_config("ours-stability", dataset, "cpu")
-    control = method_config("mlirl+ddm-nopenalty", dataset, "cpu")
+    ours = method_config("ours-stability", dataset, get_budget("cpu"))
+    control = method_config("mlirl+ddm-nopenalty", dataset, get_budget("cpu"))
     assert control.spec.model_kind == ours.spec.model_kind == "ddm"
     assert not control.learner.penalty.active and ours.learner.penalty.active
     assert control.learner.penalty.reward_floor == ours.learner.penalty.reward_floor

@@ -4,11 +4,13 @@ import pytest
 import torch
 
 from docirl.irl.base import penalized_rewards
-from docirl.irl.methods import ddm_penalty_coefficients, method_config
+from docirl.irl.methods import ddm_penalty_coefficients
+from docirl.paper.methods import method_config
 from docirl.irl.mlirl import MLIRL, MLIRLConfig
 from docirl.irl.penalty import PenaltyConfig, floored_penalized_reward, penalty_terms
 from docirl.irl.reward import RewardConfig
 from docirl.rl.sac import SACConfig
+from docirl.config import get_budget
 
 UNC = {"mopo_max_std": torch.tensor([0.1, 0.4]), "ensemble_var": torch.tensor([0.04, 0.25]),
        "ensemble_std": torch.tensor([0.2, 0.5]), "aleatoric": torch.tensor([0.1, 0.3]),
@@ -77,7 +79,7 @@ def test_penalty_lowers_the_critic_target_by_exactly_the_penalty(hopper_data, ho
 
 
 def test_ours_uses_a_unit_free_ddm_penalty(hopper_data, hopper_expert, drift_model):
-    mc = method_config("ours-literal", "hopper-medium-v2", "smoke")
+    mc = method_config("ours-literal", "hopper-medium-v2", get_budget("smoke"))
     assert mc.learner.penalty.kind == "ddm" and mc.learner.penalty.tsr == "literal"
     learner = MLIRL(hopper_data, hopper_expert, drift_model, "hopper", mc.learner, seed=0)
     learner.prepare()
@@ -125,13 +127,13 @@ def test_floor_reaches_the_sac_batch_and_the_survival_diagnostics(hopper_data, h
 
 def test_penalty_rule_and_survival_guard_per_task():
     for name in ("ours", "mlirl+ddm", "mlirl", "clare+ddm+tsr"):
-        hop = method_config(name, "hopper-medium-v2", "cpu").learner.penalty
-        cheetah = method_config(name, "halfcheetah-medium-v2", "cpu").learner.penalty
+        hop = method_config(name, "hopper-medium-v2", get_budget("cpu")).learner.penalty
+        cheetah = method_config(name, "halfcheetah-medium-v2", get_budget("cpu")).learner.penalty
         assert hop.reward_floor == 0.0 and cheetah.reward_floor is None, name
-    ours = method_config("ours", "hopper-medium-v2", "cpu").learner
+    ours = method_config("ours", "hopper-medium-v2", get_budget("cpu")).learner
     delta, eta = ddm_penalty_coefficients(ours.reward)
     assert (ours.penalty.coef, ours.penalty.tsr_coef) == (delta, eta) == (1.0, 1.0)
     assert ours.penalty.u_scale == ours.penalty.z_scale == "data_mean"
     assert ddm_penalty_coefficients(ours.reward, share=0.2) == (2.0, 2.0)
-    plain = method_config("mlirl+ddm", "hopper-medium-v2", "cpu").learner.penalty
+    plain = method_config("mlirl+ddm", "hopper-medium-v2", get_budget("cpu")).learner.penalty
     assert plain.tsr_coef == 0.0 and plain.coef == delta  # the +TSR step of Table III adds η only

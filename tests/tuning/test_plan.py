@@ -7,15 +7,16 @@ from dataclasses import replace
 import pandas as pd
 import pytest
 
-from docirl.experiments import tuning_plan
-from docirl.experiments.tuning import TUNED_VALUES, TUNING_SEEDS
-from docirl.irl.methods import method_config
+from docirl.tuning import plan as tuning_plan
+from docirl.tuning.choices import TUNED_VALUES, TUNING_SEEDS
+from docirl.paper.methods import method_config
+from docirl.config import get_budget
 
 
 @pytest.mark.parametrize("f", tuning_plan.FACTORS, ids=lambda f: f.name)
 def test_each_candidate_changes_only_its_setting(f):
     assert f.default in f.candidates and len(f.candidates) >= 2
-    base = method_config(f.method, "hopper-medium-v2", "cpu").learner
+    base = method_config(f.method, "hopper-medium-v2", get_budget("cpu")).learner
     assert f.overrides(f.default, base) is None
     for c in f.candidates:
         if c == f.default:
@@ -28,13 +29,13 @@ def test_each_candidate_changes_only_its_setting(f):
 
 
 def test_the_penalty_share_candidates_follow_the_rule():
-    base = method_config("ours-stability", "hopper-medium-v2", "cpu").learner
-    p = tuning_plan.run_overrides("penalty_share=0.3", "hopper-medium-v2", "cpu")["penalty"]
+    base = method_config("ours-stability", "hopper-medium-v2", get_budget("cpu")).learner
+    p = tuning_plan.run_overrides("penalty_share=0.3", "hopper-medium-v2", get_budget("cpu"))["penalty"]
     assert (p.coef, p.tsr_coef) == (0.3 * base.reward.clamp, 0.3 * base.reward.clamp)
-    assert tuning_plan.run_overrides("penalty_share=0", "hopper-medium-v2", "cpu")["penalty"].coef == 0.0
-    assert tuning_plan.run_overrides("bc_weight=0", "hopper-medium-v2", "cpu")["sac"].bc_weight == 0.0
-    assert tuning_plan.run_overrides("clare_critic=published", "hopper-medium-v2", "cpu")["sac"].bootstrap == "done"
-    assert tuning_plan.run_overrides("clare_reward_output=clamp", "hopper-medium-v2", "cpu")["reward"].output == "clamp"
+    assert tuning_plan.run_overrides("penalty_share=0", "hopper-medium-v2", get_budget("cpu"))["penalty"].coef == 0.0
+    assert tuning_plan.run_overrides("bc_weight=0", "hopper-medium-v2", get_budget("cpu"))["sac"].bc_weight == 0.0
+    assert tuning_plan.run_overrides("clare_critic=published", "hopper-medium-v2", get_budget("cpu"))["sac"].bootstrap == "done"
+    assert tuning_plan.run_overrides("clare_reward_output=clamp", "hopper-medium-v2", get_budget("cpu"))["reward"].output == "clamp"
 
 
 def test_tuning_cells_use_tuning_seeds_and_each_configuration_once():
@@ -65,7 +66,7 @@ def test_the_rule_waits_for_every_run_picks_the_best_mean_and_keeps_the_default_
 
 def test_a_reported_seed_is_refused():
     with pytest.raises(ValueError, match="reported seeds"):
-        tuning_plan.tuning_table("cpu", seeds=(0, 100))
+        tuning_plan.tuning_table(get_budget("cpu"), seeds=(0, 100))
 
 
 def test_the_table_and_frozen_read_the_runs(monkeypatch):
@@ -83,11 +84,11 @@ def test_the_table_and_frozen_read_the_runs(monkeypatch):
     monkeypatch.setattr("docirl.experiments.runs._load_data", lambda *a: (None, None))
     for f in tuning_plan.FACTORS:
         returns[tuning_plan.variant(f.name, f.default)] = 500.0
-    assert tuning_plan.frozen("cpu") == (True, "")
+    assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
     returns["penalty_share=0"] = 900.0
-    ok, why = tuning_plan.frozen("cpu")
+    ok, why = tuning_plan.frozen(get_budget("cpu"))
     assert not ok and "penalty_share=0" in why
-    table = tuning_plan.tuning_table("cpu")
+    table = tuning_plan.tuning_table(get_budget("cpu"))
     assert isinstance(table, pd.DataFrame) and (table["factor"] == "(not tuned)").sum() == len(tuning_plan.PENDING)
     chosen = table[table["chosen"] == "chosen"]
     assert set(chosen["factor"]) == {f.name for f in tuning_plan.FACTORS if f.selectable}
@@ -95,7 +96,7 @@ def test_the_table_and_frozen_read_the_runs(monkeypatch):
     assert set(measured["factor"]) == {f.name for f in tuning_plan.FACTORS if not f.selectable} == {"clare_critic"}
     returns["penalty_share=0"] = 100.0
     returns["clare_critic=published"] = 5000.0  # a labelled variant ahead is shown, never chosen
-    assert tuning_plan.frozen("cpu") == (True, "")
+    assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
     returns["reward_steps=5"] = None
-    ok, why = tuning_plan.frozen("cpu")
+    ok, why = tuning_plan.frozen(get_budget("cpu"))
     assert not ok and "reward_steps" in why

@@ -6,23 +6,25 @@ rises off the data (Eq. 7). This module fits, on a *tuning* seed that no report 
 and Bayesian DDMs with a few posterior initialisations (``init_sigma``) and KL weights, and scores
 each fit with both prediction rules of ``DDMConfig.prediction_weights``:
 
-* held-out RMSD / Pearson of ONE sample per input (``docirl.dynamics.analysis.heldout_metrics``),
+* held-out RMSD / Pearson of ONE sample per input (``docirl.measure.analysis.heldout_metrics``),
   mean and spread over ``eval_draws`` evaluation seeds (a posterior draw is a random variable);
 * the epistemic term on the data and on the off-data probes of notebook 03
-  (``docirl.dynamics.analysis.probe_inputs``: random actions, perturbed states), as medians and
+  (``docirl.measure.analysis.probe_inputs``: random actions, perturbed states), as medians and
   their ratio to the on-data median;
 * the learned posterior's mean std per layer, and the fit's wall time.
 
 Results go to a resumable JSON (one entry per case, written atomically after each fit) and a
 Markdown report next to it::
 
-    python -m docirl.experiments.bayes_tuning --dataset hopper-medium-v2 --seed 100 --steps 4000 \\
+    python -m docirl.tuning.bayes_tuning --dataset hopper-medium-v2 --seed 100 --steps 4000 \\
         --out reports/bench/bayes_tuning
 
 Single-threaded (``--threads 1``) by default. ``ddm_config_for`` records which defaults this chose.
 """
 
 from __future__ import annotations
+
+from docirl.config import BUDGETS, Budget, get_budget
 
 import argparse
 import json
@@ -83,7 +85,7 @@ def posterior_sigma_summary(ddm) -> dict[str, float]:
 def score_prediction(ddm, heldout, rule: str, rows: int, eval_draws: int) -> dict[str, float]:
     """One-sample held-out RMSD / Pearson of ``ddm`` under prediction ``rule``: mean and sample std
     (ddof=1) over ``eval_draws`` evaluation seeds (0 .. eval_draws-1)."""
-    from docirl.dynamics.analysis import heldout_metrics_over_draws
+    from docirl.measure.analysis import heldout_metrics_over_draws
 
     saved = ddm.config
     try:
@@ -95,7 +97,7 @@ def score_prediction(ddm, heldout, rule: str, rows: int, eval_draws: int) -> dic
 
 def score_epistemic(ddm, probes: dict, K: int, M: int, seed: int = 0) -> dict[str, float]:
     """Median epistemic term (Eq. 7, ``DDM.uncertainty``) per probe and its ratio off-data / on-data."""
-    from docirl.dynamics.analysis import probe_uncertainties
+    from docirl.measure.analysis import probe_uncertainties
 
     measured = probe_uncertainties(ddm, probes, seed=seed, K=K, M=M)
     med = {p: float(np.median(measured[p]["terms"]["epistemic"])) for p in measured}
@@ -106,10 +108,11 @@ def score_epistemic(ddm, probes: dict, K: int, M: int, seed: int = 0) -> dict[st
     return out
 
 
-def measure_case(case: TuningCase, train, heldout, probes: Optional[dict], budget: str, seed: int,
+def measure_case(case: TuningCase, train, heldout, probes: Optional[dict], budget: Budget, seed: int,
                  steps: int, rows: int, eval_draws: int, K: int, M: int) -> dict:
     """Fit ``case`` for ``steps`` steps and score it (see the module docstring)."""
-    from docirl.dynamics.ddm import DDM, ddm_config_for
+    from docirl.dynamics.ddm import DDM
+    from docirl.paper.model_configs import ddm_config_for
 
     cfg = ddm_config_for(budget, seed=seed, train_steps=steps, eval_every=steps, **case.overrides())
     ddm = DDM(train.obs_dim, train.act_dim, cfg)
@@ -135,7 +138,7 @@ def _load(path: str) -> dict:
 
 def load_result(path: str) -> dict:
     """A tuning result file written by ``run_tuning``; a clear error when it is missing or broken."""
-    from docirl.experiments.measurement_file import read_measurement
+    from docirl.tuning.measurement_file import read_measurement
 
     return read_measurement(path, "bayes_tuning", ("settings", "cases", "data_source"))
 
@@ -149,7 +152,7 @@ def describe_settings(result: dict) -> str:
             f"(K={s['K']}, M={s['M']}); {result['hardware']}, {s['threads']} torch thread(s).")
 
 
-def run_tuning(out_prefix: str, dataset: str = "hopper-medium-v2", budget: str = "cpu", seed: int = 100,
+def run_tuning(out_prefix: str, dataset: str = "hopper-medium-v2", budget: Budget = BUDGETS["cpu"], seed: int = 100,
                steps: int = 4000, cases: Iterable[TuningCase] = DEFAULT_CASES, rows: int = 5000,
                eval_draws: int = 3, probe_rows: int = 256, K: int = 8, M: int = 4,
                with_probes: bool = True) -> dict:
@@ -158,16 +161,17 @@ def run_tuning(out_prefix: str, dataset: str = "hopper-medium-v2", budget: str =
 
     A result file of other settings (dataset, budget, seed, steps, rows, ...) is refused.
     """
-    from docirl.data import load_dataset
-    from docirl.data.registry import parse_dataset_name, train_heldout_split
+    from docirl.paper.data import load_dataset
+    from docirl.data.registry import parse_dataset_name
+    from docirl.paper.data import train_heldout_split
     from docirl.data.stats import source_label
-    from docirl.dynamics.analysis import probe_inputs
-    from docirl.experiments.measurement_file import measure_missing_cases
+    from docirl.measure.analysis import probe_inputs
+    from docirl.tuning.measurement_file import measure_missing_cases
     from docirl.experiments.reporting import hardware_description
 
     if seed in range(5):
         raise ValueError(f"run_tuning: seed {seed} is a reported seed (0-4); tune on another one (e.g. 100)")
-    settings = {"dataset": dataset, "budget": budget, "seed": seed, "steps": steps, "rows": rows,
+    settings = {"dataset": dataset, "budget": budget.name, "seed": seed, "steps": steps, "rows": rows,
                 "eval_draws": eval_draws, "probe_rows": probe_rows, "K": K, "M": M,
                 "threads": torch.get_num_threads()}
     path = f"{out_prefix}.json"
@@ -176,7 +180,7 @@ def run_tuning(out_prefix: str, dataset: str = "hopper-medium-v2", budget: str =
             {k: v for k, v in settings.items() if k != "threads"}:
         raise ValueError(f"{path}: measured with other settings ({saved['settings']}, requested {settings}); "
                          "delete it or use another --out")
-    data = load_dataset(dataset, budget=budget, seed=0)
+    data = load_dataset(dataset, budget, seed=0)
     result = saved or {"settings": settings, "data_source": source_label(data),
                        "hardware": hardware_description("cpu"), "cases": {}}
     train, heldout = train_heldout_split(data, budget, seed)
@@ -239,14 +243,14 @@ def chosen_defaults(result: dict) -> dict:
 
 def write_report(result: dict, path: str) -> None:
     """The Markdown report of a tuning result (atomically)."""
-    from docirl.experiments.measurement_file import busy_cores_sentence, write_markdown
+    from docirl.tuning.measurement_file import busy_cores_sentence, write_markdown
     from docirl.experiments.reporting import markdown_table
 
     s = result["settings"]
     table = tuning_table(result)
     lines = [
         "# Bayesian DDM tuning (posterior init, prediction rule)", "",
-        f"`python -m docirl.experiments.bayes_tuning --dataset {s['dataset']} --budget {s['budget']} "
+        f"`python -m docirl.tuning.bayes_tuning --dataset {s['dataset']} --budget {s['budget']} "
         f"--seed {s['seed']} --steps {s['steps']}`", "",
         f"Data: {s['dataset']} ({result['data_source']}), the `{s['budget']}` budget's DDM architecture, "
         f"{s['steps']} training steps, tuning seed {s['seed']} (split and initialisation; no report uses it). "
@@ -285,7 +289,7 @@ def main(argv=None) -> None:
         name, values = spec.rsplit("=", 1)
         bayes, sigma, kl = values.split(",")
         cases.append(TuningCase(name, bool(int(bayes)), float(sigma), float(kl)))
-    run_tuning(args.out, args.dataset, args.budget, args.seed, args.steps, cases, args.rows,
+    run_tuning(args.out, args.dataset, get_budget(args.budget), args.seed, args.steps, cases, args.rows,
                args.eval_draws, args.probe_rows)
 
 

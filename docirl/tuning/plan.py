@@ -4,7 +4,7 @@ a time from today's defaults, by a rule stated before the runs, and the choice i
 Each ``Factor`` names the setting (the ``MethodConfig`` field it sets), the method it is tuned on, its
 candidates (today's default among them) and how a candidate becomes the run's learner overrides.
 Every (factor, candidate, dataset, tuning seed) is one IRL run of the campaign's ``Tuning`` table
-(``docirl.experiments.campaign``), recorded in the ledger like any run; the default candidate of two
+(``docirl.campaign``), recorded in the ledger like any run; the default candidate of two
 factors tuned on one method is one run. Its results folder is
 ``<results>/<budget>/tuning/<factor>=<candidate>/``, whose dynamics models are the shared ones.
 
@@ -17,11 +17,13 @@ candidate not yet run has no choice yet; an exact tie keeps the default.
 
 from __future__ import annotations
 
+from docirl.config import BUDGETS, Budget
+
 from dataclasses import dataclass, replace
 from typing import Any, Callable, Optional
 
 from docirl.experiments.report import normalised_return  # noqa: F401 (the rule's score, shared with Table II)
-from docirl.experiments.tuning import TUNING_SEEDS
+from docirl.tuning.choices import TUNING_SEEDS
 
 TUNING_DATASETS: tuple[str, ...] = ("hopper-medium-v2", "halfcheetah-medium-v2")
 """Datasets every factor is tuned on (Table II's cpu datasets)."""
@@ -137,20 +139,20 @@ def parse_variant(text: str) -> tuple[Factor, str]:
     return f, candidate
 
 
-def run_overrides(text: str, dataset: str, budget: Any) -> Optional[dict]:
+def run_overrides(text: str, dataset: str, budget: Budget) -> Optional[dict]:
     """The ``run_experiment`` overrides of tuning variant ``text`` on ``dataset`` at ``budget``."""
-    from docirl.irl.methods import method_config
+    from docirl.paper.methods import method_config
 
     f, candidate = parse_variant(text)
     return f.overrides(candidate, method_config(f.method, dataset, budget).learner)
 
 
 def cells(seeds: tuple[int, ...] = TUNING_SEEDS, datasets: tuple[str, ...] = TUNING_DATASETS,
-          budget: Any = "cpu") -> list[tuple[str, str, str, int]]:
+          budget: Budget = BUDGETS["cpu"]) -> list[tuple[str, str, str, int]]:
     """``(variant, method, dataset, seed)`` of every tuning run at ``budget``, seed-major; candidates
     that give one dataset the same configuration (a default shared by two factors of one method, or
     ``reward_output=clamp`` where the task rule is clamp) are one run, listed under the first."""
-    from docirl.irl.methods import method_config
+    from docirl.paper.methods import method_config
 
     out, seen = [], set()
     for seed in seeds:
@@ -209,7 +211,7 @@ def tuning_root(results: str, budget: str, variant_name: str) -> str:
     return root
 
 
-def run_record(variant_name: str, method: str, dataset: str, seed: int, budget: Any, results: str = "results",
+def run_record(variant_name: str, method: str, dataset: str, seed: int, budget: Budget, results: str = "results",
                ledger_path: Optional[str] = None, data: Any = None) -> Optional[dict]:
     """The ledger record of one tuning run (None: not run yet, or the ledger is off)."""
     from docirl.experiments.runs import find_run_record
@@ -218,7 +220,7 @@ def run_record(variant_name: str, method: str, dataset: str, seed: int, budget: 
                            run_overrides(variant_name, dataset, budget), data)
 
 
-def tuning_table(budget: Any, results: str = "results", ledger_path: Optional[str] = None,
+def tuning_table(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
                  seeds: tuple[int, ...] = TUNING_SEEDS, datasets: tuple[str, ...] = TUNING_DATASETS,
                  references: Optional[dict] = None):
     """One row per (factor, candidate): the field, the method, the tuning seeds and datasets, each
@@ -226,15 +228,14 @@ def tuning_table(budget: Any, results: str = "results", ledger_path: Optional[st
     (``choose``) and whether it is today's default; then one row per ``PENDING`` choice."""
     import pandas as pd
 
-    from docirl.config import get_budget
     from docirl.experiments.report_inputs import reference_returns
     from docirl.experiments.runs import _load_data
-    from docirl.experiments.tuning import check_tuning_seeds
+    from docirl.tuning.choices import check_tuning_seeds
 
-    b = get_budget(budget)
+    b = budget
     seeds = check_tuning_seeds(seeds, b)
-    data = {ds: _load_data(ds, b.name, None, None) for ds in datasets}
-    references = references or {ds: reference_returns(ds, b.name) for ds in datasets}
+    data = {ds: _load_data(ds, b, None, None) for ds in datasets}
+    references = references or {ds: reference_returns(ds, b) for ds in datasets}
     rows = []
     for f in FACTORS:
         scores: dict[str, list] = {}
@@ -264,7 +265,7 @@ def tuning_table(budget: Any, results: str = "results", ledger_path: Optional[st
     return pd.DataFrame(rows)
 
 
-def frozen(budget: Any, results: str = "results", ledger_path: Optional[str] = None) -> tuple[bool, str]:
+def frozen(budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> tuple[bool, str]:
     """``(True, "")`` when every factor has a choice and it is today's default (Tables II and III may
     then be run with today's settings), else ``(False, why)``."""
     table = tuning_table(budget, results, ledger_path)

@@ -11,20 +11,22 @@ module measures whether that costs accuracy:
   initialisation of a tuning seed (no report uses it);
 * each fit is sampled with the budget's rollout sampler (Euler, its steps) from every ``sigma_max`` of
   a sweep, and scored by one-sample held-out RMSD and Pearson of Δs (mean ± sample std over
-  ``eval_draws`` evaluation seeds, ``docirl.dynamics.analysis.heldout_metrics``);
+  ``eval_draws`` evaluation seeds, ``docirl.measure.analysis.heldout_metrics``);
 * next to each sigma_max: the fraction of training noise levels at or above it
   (``training_coverage``).
 
 Results go to a resumable JSON (one entry per case, written atomically after each fit) and a
 Markdown report next to it; notebook 02 shows the table::
 
-    python -m docirl.experiments.noise_range --dataset hopper-medium-v2 --budget cpu --seed 100 \\
+    python -m docirl.tuning.noise_range --dataset hopper-medium-v2 --budget cpu --seed 100 \\
         --out reports/bench/noise_range
 
 ``DDMConfig.sigma_max`` and ``DDMConfig.P_mean`` record what this chose.
 """
 
 from __future__ import annotations
+
+from docirl.config import BUDGETS, Budget, get_budget
 
 import argparse
 import math
@@ -76,7 +78,7 @@ def sweep_sigma_max(ddm, heldout, sigma_maxes: Iterable[float], rows: int, eval_
     evaluation seeds 0 .. eval_draws-1. The model's own sampler is restored afterwards."""
     from dataclasses import replace
 
-    from docirl.dynamics.analysis import heldout_metrics_over_draws
+    from docirl.measure.analysis import heldout_metrics_over_draws
 
     default = ddm.sampler_cfg
     out = {}
@@ -90,10 +92,11 @@ def sweep_sigma_max(ddm, heldout, sigma_maxes: Iterable[float], rows: int, eval_
     return out
 
 
-def measure_case(case: NoiseCase, train, heldout, budget: str, seed: int, steps: Optional[int],
+def measure_case(case: NoiseCase, train, heldout, budget: Budget, seed: int, steps: Optional[int],
                  sigma_maxes: Iterable[float], rows: int, eval_draws: int) -> dict:
     """Fit the budget's plain DDM under ``case``'s training distribution and sweep sigma_max."""
-    from docirl.dynamics.ddm import DDM, ddm_config_for
+    from docirl.dynamics.ddm import DDM
+    from docirl.paper.model_configs import ddm_config_for
 
     overrides = {"bayesian": False, "seed": seed, "P_mean": case.P_mean, "P_std": case.P_std}
     if steps is not None:
@@ -110,7 +113,7 @@ def measure_case(case: NoiseCase, train, heldout, budget: str, seed: int, steps:
 
 def load_result(path: str) -> dict:
     """A result file written by ``run_measurement``; a clear error when it is missing or broken."""
-    from docirl.experiments.measurement_file import read_measurement
+    from docirl.tuning.measurement_file import read_measurement
 
     return read_measurement(path, "noise_range", ("settings", "cases", "data_source"))
 
@@ -123,7 +126,7 @@ def committed_results(bench_dir: str) -> dict[str, dict]:
     out: dict[str, dict] = {}
     paths = sorted(glob.glob(os.path.join(bench_dir, "noise_range*.json")))
     if not paths:
-        raise FileNotFoundError(f"{bench_dir}: no noise_range*.json; run python -m docirl.experiments.noise_range")
+        raise FileNotFoundError(f"{bench_dir}: no noise_range*.json; run python -m docirl.tuning.noise_range")
     for path in paths:
         result = load_result(path)
         ds = result["settings"]["dataset"]
@@ -133,21 +136,20 @@ def committed_results(bench_dir: str) -> dict[str, dict]:
     return out
 
 
-def run_measurement(out_prefix: str, dataset: str = "hopper-medium-v2", budget: str = "cpu", seed: int = 100,
+def run_measurement(out_prefix: str, dataset: str = "hopper-medium-v2", budget: Budget = BUDGETS["cpu"], seed: int = 100,
                     steps: Optional[int] = None, cases: Iterable[NoiseCase] = DEFAULT_CASES,
                     sigma_maxes: Iterable[float] = SIGMA_MAX_SWEEP, rows: int = 5000, eval_draws: int = 3) -> dict:
     """Measure every case not yet in ``<out_prefix>.json`` (each finished case is written at once,
     atomically) and write ``<out_prefix>.md``; returns the result dict. A result file of other
     settings is refused; a reported seed is refused."""
-    from docirl.config import get_budget
-    from docirl.data import load_dataset
-    from docirl.data.registry import train_heldout_split
+    from docirl.paper.data import load_dataset
+    from docirl.paper.data import train_heldout_split
     from docirl.data.stats import source_label
-    from docirl.experiments.measurement_file import measure_missing_cases
+    from docirl.tuning.measurement_file import measure_missing_cases
     from docirl.experiments.reporting import hardware_description
-    from docirl.experiments.tuning import check_tuning_seeds
+    from docirl.tuning.choices import check_tuning_seeds
 
-    b = get_budget(budget)
+    b = budget
     check_tuning_seeds([seed], b)
     sigma_maxes = [float(s) for s in sigma_maxes]
     settings = {"dataset": dataset, "budget": b.name, "seed": int(seed), "steps": steps or b.dynamics_train_steps,
@@ -157,12 +159,12 @@ def run_measurement(out_prefix: str, dataset: str = "hopper-medium-v2", budget: 
     if saved and saved["settings"] != settings:
         raise ValueError(f"{path}: measured with other settings ({saved['settings']}, requested {settings}); "
                          "delete it or use another --out")
-    data = load_dataset(dataset, budget=b.name, seed=0)
+    data = load_dataset(dataset, b, seed=0)
     result = saved or {"settings": settings, "data_source": source_label(data),
                        "hardware": hardware_description("cpu"), "threads": torch.get_num_threads(), "cases": {}}
     train, heldout = train_heldout_split(data, b, seed)
     measure_missing_cases(result, path, cases,
-                          lambda case: measure_case(case, train, heldout, b.name, seed, settings["steps"],
+                          lambda case: measure_case(case, train, heldout, b, seed, settings["steps"],
                                                     sigma_maxes, rows, eval_draws),
                           lambda entry: f"fitted in {entry['fit_seconds']:.0f} s")
     write_report(result, f"{out_prefix}.md")
@@ -263,14 +265,14 @@ def command(result: dict, out_prefix: str) -> str:
 
     s = result["settings"]
     p_means = " ".join(f"{e['P_mean']:g}" for e in sorted(result["cases"].values(), key=lambda e: e["P_mean"]))
-    return (f"python -m docirl.experiments.noise_range --dataset {s['dataset']} --budget {s['budget']} "
+    return (f"python -m docirl.tuning.noise_range --dataset {s['dataset']} --budget {s['budget']} "
             f"--seed {s['seed']} --steps {s['steps']} --rows {s['rows']} --eval-draws {s['eval_draws']} "
             f"--p-means {p_means} --out {display_path(out_prefix)}")
 
 
 def write_report(result: dict, path: str) -> None:
     """The Markdown report of a result (atomically)."""
-    from docirl.experiments.measurement_file import busy_cores_sentence, write_markdown
+    from docirl.tuning.measurement_file import busy_cores_sentence, write_markdown
     from docirl.experiments.reporting import markdown_table
 
     s = result["settings"]
@@ -310,7 +312,7 @@ def main(argv=None) -> None:
         if unknown:
             p.error(f"--p-means {sorted(unknown)}: not a DEFAULT_CASES value ({[c.P_mean for c in DEFAULT_CASES]})")
         cases = tuple(c for c in DEFAULT_CASES if c.P_mean in args.p_means)
-    run_measurement(args.out, args.dataset, args.budget, args.seed, args.steps, cases=cases, rows=args.rows,
+    run_measurement(args.out, args.dataset, get_budget(args.budget), args.seed, args.steps, cases=cases, rows=args.rows,
                     eval_draws=args.eval_draws)
 
 

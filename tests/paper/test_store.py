@@ -6,8 +6,9 @@ import os
 import numpy as np
 import pytest
 
+from docirl.config import get_budget
 from docirl.data.transitions import Transitions
-from docirl.dynamics.store import load_or_train_dynamics
+from docirl.paper.store import load_or_train_dynamics
 
 TINY = {"members": 3, "elites": 2, "hidden": (8, 8), "weight_decays": (1e-5, 1e-5, 1e-5), "max_steps": 5}
 
@@ -23,7 +24,7 @@ def _data(n=400, seed=0):
 
 def test_model_cached_before_the_precision_option_still_loads_for_fp32(tmp_path):
     d, data = str(tmp_path / "dyn"), _data()
-    m1 = load_or_train_dynamics("ensemble", data, "smoke", 0, d, overrides=TINY, progress=False)
+    m1 = load_or_train_dynamics("ensemble", data, get_budget("smoke"), 0, d, overrides=TINY, progress=False)
     meta_path = os.path.join(d, "model.json")
     with open(meta_path) as f:
         meta = json.load(f)
@@ -31,48 +32,46 @@ def test_model_cached_before_the_precision_option_still_loads_for_fp32(tmp_path)
     del meta["config"]["precision"]  # as a model.json written before the option existed
     with open(meta_path, "w") as f:
         json.dump(meta, f)
-    m2 = load_or_train_dynamics("ensemble", data, "smoke", 0, d, overrides=TINY, progress=False)
+    m2 = load_or_train_dynamics("ensemble", data, get_budget("smoke"), 0, d, overrides=TINY, progress=False)
     assert m2.steps_done == m1.steps_done and m2.config.precision == "fp32"  # loaded, not refit
     with pytest.raises(ValueError, match="different config"):
-        load_or_train_dynamics("ensemble", data, "smoke", 0, d, overrides={**TINY, "precision": "bf16"},
+        load_or_train_dynamics("ensemble", data, get_budget("smoke"), 0, d, overrides={**TINY, "precision": "bf16"},
                                progress=False)
 
 
 def test_the_store_owns_the_model_path_and_the_fit_job(tmp_path):
-    from docirl.config import get_budget
-    from docirl.dynamics.store import dynamics_dir, fit_job
+    from docirl.paper.store import dynamics_dir, fit_job
 
     root = str(tmp_path)
     expected = os.path.join(root, "smoke", "dynamics", "hopper-medium-v2", "ddm", "seed3")
     assert dynamics_dir(root, "smoke", "hopper-medium-v2", "ddm", 3) == expected
-    assert dynamics_dir(root, get_budget("smoke"), "hopper-medium-v2", "ddm", 3) == expected
     job = fit_job("ddm", "hopper-medium-v2", get_budget("smoke"), 3, root)
-    assert job == dict(kind="ddm", dataset="hopper-medium-v2", budget="smoke", seed=3, directory=expected,
+    assert job == dict(kind="ddm", dataset="hopper-medium-v2", budget=get_budget("smoke"), seed=3, directory=expected,
                        device="cpu", overrides={}, replace_stale=False)
-    variant = fit_job("ddm", "hopper-medium-v2", "smoke", 0, root, overrides={"target": "next"}, variant="ddm-next")
+    variant = fit_job("ddm", "hopper-medium-v2", get_budget("smoke"), 0, root, overrides={"target": "next"}, variant="ddm-next")
     assert variant["directory"].endswith(os.path.join("hopper-medium-v2", "ddm-next", "seed0"))
     assert variant["overrides"] == {"target": "next"}
 
 
 def test_cached_model_fits_once_into_its_directory_then_loads(tmp_path):
-    from docirl.dynamics.store import cached_model, dynamics_dir
+    from docirl.paper.store import cached_model, dynamics_dir
 
     data = _data()
-    m1 = cached_model("ensemble", "hopper-medium-v2", data, "smoke", 0, str(tmp_path), overrides=TINY)
+    m1 = cached_model("ensemble", "hopper-medium-v2", data, get_budget("smoke"), 0, str(tmp_path), overrides=TINY)
     d = dynamics_dir(str(tmp_path), "smoke", "hopper-medium-v2", "ensemble", 0)
     assert os.path.exists(os.path.join(d, "model.json"))
     stamp = os.path.getmtime(os.path.join(d, "model.json"))
-    m2 = cached_model("ensemble", "hopper-medium-v2", data, "smoke", 0, str(tmp_path), overrides=TINY)
+    m2 = cached_model("ensemble", "hopper-medium-v2", data, get_budget("smoke"), 0, str(tmp_path), overrides=TINY)
     assert os.path.getmtime(os.path.join(d, "model.json")) == stamp  # loaded, not refit
     obs, act = data.observations[:5], data.actions[:5]
     assert np.allclose(m1.predict_members(obs, act)[0].detach().numpy(), m2.predict_members(obs, act)[0].detach().numpy())
 
 
 def test_a_fit_records_its_wall_clock_and_an_old_model_has_none(tmp_path):
-    from docirl.dynamics.store import FIT_TIME_FILE, fit_time
+    from docirl.paper.store import FIT_TIME_FILE, fit_time
 
     d = str(tmp_path / "dyn")
-    load_or_train_dynamics("ensemble", _data(), "smoke", 0, d, overrides=TINY, progress=False)
+    load_or_train_dynamics("ensemble", _data(), get_budget("smoke"), 0, d, overrides=TINY, progress=False)
     record = fit_time(d)
     assert record["seconds"] > 0 and record["steps"] > 0 and record["torch_threads"] >= 1
     os.remove(os.path.join(d, FIT_TIME_FILE))  # as a model cached before fit times were recorded
@@ -82,7 +81,7 @@ def test_a_fit_records_its_wall_clock_and_an_old_model_has_none(tmp_path):
 def test_a_ddm_cached_before_the_lr_schedule_option_still_loads(tmp_path):
     d, data = str(tmp_path / "ddm"), _data()
     tiny = {"hidden": 16, "emb_dim": 8, "train_steps": 3, "bayesian": False}
-    load_or_train_dynamics("ddm", data, "smoke", 0, d, overrides=tiny, progress=False)
+    load_or_train_dynamics("ddm", data, get_budget("smoke"), 0, d, overrides=tiny, progress=False)
     meta_path = os.path.join(d, "model.json")
     with open(meta_path) as f:
         meta = json.load(f)
@@ -90,10 +89,10 @@ def test_a_ddm_cached_before_the_lr_schedule_option_still_loads(tmp_path):
     with open(meta_path, "w") as f:
         json.dump(meta, f)
     stamp = os.path.getmtime(meta_path)
-    m = load_or_train_dynamics("ddm", data, "smoke", 0, d, overrides=tiny, progress=False)
+    m = load_or_train_dynamics("ddm", data, get_budget("smoke"), 0, d, overrides=tiny, progress=False)
     assert os.path.getmtime(meta_path) == stamp and m.config.lr_schedule == "constant"
     with pytest.raises(ValueError, match="different config"):
-        load_or_train_dynamics("ddm", data, "smoke", 0, d, overrides={**tiny, "lr_schedule": "cosine"},
+        load_or_train_dynamics("ddm", data, get_budget("smoke"), 0, d, overrides={**tiny, "lr_schedule": "cosine"},
                                progress=False)
 
 
@@ -102,17 +101,17 @@ def test_cached_model_refits_a_stale_model_only_when_asked(tmp_path):
     refit; the default raises with the directory in the message."""
     import warnings
 
-    from docirl.dynamics.store import StaleResultWarning, cached_model, dynamics_dir
+    from docirl.paper.store import StaleResultWarning, cached_model, dynamics_dir
 
     data, root = _data(), str(tmp_path)
-    cached_model("ensemble", "hopper-medium-v2", data, "smoke", 0, root, overrides=TINY)
+    cached_model("ensemble", "hopper-medium-v2", data, get_budget("smoke"), 0, root, overrides=TINY)
     changed = {**TINY, "max_steps": 6}
     d = dynamics_dir(root, "smoke", "hopper-medium-v2", "ensemble", 0)
     with pytest.raises(ValueError, match="different config"):
-        cached_model("ensemble", "hopper-medium-v2", data, "smoke", 0, root, overrides=changed)
+        cached_model("ensemble", "hopper-medium-v2", data, get_budget("smoke"), 0, root, overrides=changed)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        m = cached_model("ensemble", "hopper-medium-v2", data, "smoke", 0, root, overrides=changed, replace_stale=True)
+        m = cached_model("ensemble", "hopper-medium-v2", data, get_budget("smoke"), 0, root, overrides=changed, replace_stale=True)
     assert m.config.max_steps == 6 and any(issubclass(w.category, StaleResultWarning) for w in caught)
     assert any(name.startswith("seed0.stale-") for name in os.listdir(os.path.dirname(d)))  # set aside, not deleted
 
@@ -120,6 +119,6 @@ def test_cached_model_refits_a_stale_model_only_when_asked(tmp_path):
 def test_seed_ensemble_jobs_pass_replace_stale_on():
     from docirl.experiments.models import SEED_ENSEMBLE_MEMBERS, seed_ensemble_jobs
 
-    jobs = seed_ensemble_jobs("hopper-medium-v2", "smoke", 0, "results", replace_stale=True)
+    jobs = seed_ensemble_jobs("hopper-medium-v2", get_budget("smoke"), 0, "results", replace_stale=True)
     assert len(jobs) == SEED_ENSEMBLE_MEMBERS and all(j["replace_stale"] for j in jobs)
-    assert not any(j["replace_stale"] for j in seed_ensemble_jobs("hopper-medium-v2", "smoke", 0, "results"))
+    assert not any(j["replace_stale"] for j in seed_ensemble_jobs("hopper-medium-v2", get_budget("smoke"), 0, "results"))

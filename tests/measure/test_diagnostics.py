@@ -5,8 +5,10 @@ import pytest
 import torch
 
 from docirl.data.transitions import Transitions
-from docirl.irl.diagnostics import policy_diagnostics
-from docirl.irl.methods import build_learner, method_config
+from docirl.measure.diagnostics import policy_diagnostics
+from docirl.irl.methods import build_learner
+from docirl.paper.methods import method_config
+from docirl.config import get_budget
 
 
 def _visited(data, rows=60, shift=0.0):
@@ -21,7 +23,7 @@ def _visited(data, rows=60, shift=0.0):
 
 @pytest.mark.parametrize("method", ["mlirl", "ours", "clare"])
 def test_diagnostics_report_error_u_and_return_gap(method, hopper_data, hopper_expert, drift_model):
-    learner = build_learner(method_config(method, "hopper-medium-v2", "smoke"), hopper_data, hopper_expert,
+    learner = build_learner(method_config(method, "hopper-medium-v2", get_budget("smoke")), hopper_data, hopper_expert,
                             drift_model, "hopper", seed=0)
     learner.step()
     near, far = (policy_diagnostics(learner, _visited(hopper_data, shift=s)) for s in (0.0, 1.0))
@@ -59,7 +61,7 @@ class _LoudDrift:
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_diagnostics_rank_the_error_on_the_policy_states_by_u(sign, hopper_data, hopper_expert, drift_model):
-    learner = build_learner(method_config("mlirl", "hopper-medium-v2", "smoke"), hopper_data, hopper_expert,
+    learner = build_learner(method_config("mlirl", "hopper-medium-v2", get_budget("smoke")), hopper_data, hopper_expert,
                             _LoudDrift(drift_model, sign), "hopper", seed=0)
     visited = _visited(hopper_data, rows=200)
     ramp = np.linspace(-1, 1, 200, dtype=np.float32)[:, None]  # actions from small to large |a|

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from docirl.data.transitions import Transitions
-from docirl.dynamics.analysis import spearman
+from docirl.measure.analysis import spearman
 from docirl.irl.penalty import PenaltyConfig, penalty_terms, uncertainty_u
 
 

@@ -12,7 +12,7 @@ that plus the guard, and the current rule) on tuning seeds; each variant is an o
 ``run_experiment`` in its own results root ``<out>/<budget>/tuning/<variant>`` (resumable; the
 dynamics model is fitted once per seed in ``<out>`` and shared by all variants)::
 
-    python -m docirl.experiments.tuning --method ours --dataset hopper-medium-v2 --budget cpu --seeds 100
+    python -m docirl.tuning.choices --method ours --dataset hopper-medium-v2 --budget cpu --seeds 100
 """
 
 from __future__ import annotations
@@ -26,7 +26,8 @@ import numpy as np
 import pandas as pd
 
 from docirl.config import Budget, get_budget
-from docirl.irl.methods import PENALTY_SHARE, method_config
+from docirl.irl.methods import PENALTY_SHARE
+from docirl.paper.methods import method_config
 from docirl.irl.penalty import PenaltyConfig
 from docirl.utils import atomic_path
 
@@ -34,9 +35,9 @@ TUNING_SEEDS: tuple[int, ...] = (100, 101, 102)
 """Seeds of tuning runs: disjoint from every budget's reported seeds."""
 
 
-def check_tuning_seeds(seeds: Iterable[int], budget: "str | Budget") -> tuple[int, ...]:
+def check_tuning_seeds(seeds: Iterable[int], budget: Budget) -> tuple[int, ...]:
     """``seeds`` as a tuple; ``ValueError`` naming the seeds when any is a reported seed of ``budget``."""
-    b, out = get_budget(budget), tuple(int(s) for s in seeds)
+    b, out = budget, tuple(int(s) for s in seeds)
     reported = set(b.seeds) | set(b.ablation_seeds)
     clash = sorted(set(out) & reported)
     if clash:
@@ -62,9 +63,9 @@ class TunedValue:
     tuning_runs: str
     """Where the runs are recorded (a docstring or a tuning table)."""
 
-    def follows_protocol(self, budget: "str | Budget" = "cpu") -> bool:
+    def follows_protocol(self, budget: Budget) -> bool:
         """Whether every seed it was chosen on is a tuning seed (none is reported at ``budget``)."""
-        b = get_budget(budget)
+        b = budget
         return bool(self.seeds) and not set(self.seeds) & (set(b.seeds) | set(b.ablation_seeds))
 
 
@@ -85,7 +86,7 @@ TUNED_VALUES: tuple[TunedValue, ...] = (
 are listed as such (``tuning_record``) until re-chosen on ``TUNING_SEEDS``."""
 
 
-def tuning_record(budget: "str | Budget" = "cpu") -> pd.DataFrame:
+def tuning_record(budget: Budget) -> pd.DataFrame:
     """``TUNED_VALUES`` as a table, with whether each follows the protocol at ``budget``."""
     rows = []
     for t in TUNED_VALUES:
@@ -151,7 +152,7 @@ def summarise_run(variant: str, seed: int, rows: pd.DataFrame, summary: dict) ->
     return out
 
 
-def run_penalty_tuning(method: str, dataset: str, budget: "str | Budget", seeds: Sequence[int],
+def run_penalty_tuning(method: str, dataset: str, budget: Budget, seeds: Sequence[int],
                        variants: Sequence[str] = tuple(PENALTY_VARIANTS), out_dir: str = "results",
                        device: str = "cpu", progress: bool = True,
                        iterations: Optional[int] = None, report_dir: Optional[str] = None) -> pd.DataFrame:
@@ -161,22 +162,22 @@ def run_penalty_tuning(method: str, dataset: str, budget: "str | Budget", seeds:
     (Markdown, LaTeX, CSV and a ``.meta.json`` with budget, data source, seeds, hardware, commit and
     the command that regenerates it). ``iterations`` (tests) shortens every run."""
     from docirl.experiments.runs import METRICS, blind, dynamics_job, run_dir, run_experiment
-    from docirl.data.registry import load_dataset
+    from docirl.paper.data import load_dataset
     from docirl.data.stats import source_label
-    from docirl.dynamics.store import load_or_train_dynamics
+    from docirl.paper.store import load_or_train_dynamics
 
-    b = get_budget(budget)
+    b = budget
     seeds = check_tuning_seeds(seeds, b)
     for v in variants:
         penalty_variant(v, PenaltyConfig())  # unknown names fail before any work
     base = method_config(method, dataset, b).learner
-    data = load_dataset(dataset, budget=b.name, seed=0)
+    data = load_dataset(dataset, b, seed=0)
     data_source = source_label(data)
     rows = []
     path = os.path.join(out_dir, b.name, "tuning", f"penalty-{method}-{dataset}.csv")
     os.makedirs(os.path.dirname(path), exist_ok=True)
     for seed in seeds:
-        job = dynamics_job(method, dataset, b.name, seed, out_dir=out_dir, device=device)
+        job = dynamics_job(method, dataset, b, seed, out_dir=out_dir, device=device)
         # a model or run of another config (a changed default) is set aside and redone, never reused
         model = load_or_train_dynamics(job["kind"], blind(data), b, seed, job["directory"], device,
                                        job["overrides"], progress=progress, replace_stale=True)
@@ -185,7 +186,7 @@ def run_penalty_tuning(method: str, dataset: str, budget: "str | Budget", seeds:
             if iterations is not None:
                 overrides["iterations"] = int(iterations)
             root = os.path.join(out_dir, b.name, "tuning", v)
-            summary = run_experiment(method, dataset, b.name, seed, root, dynamics=model, device=device,
+            summary = run_experiment(method, dataset, b, seed, root, dynamics=model, device=device,
                                      progress=progress, data=data, overrides=overrides, replace_stale=True)
             metrics = pd.read_csv(os.path.join(run_dir(root, b.name, dataset, method, seed), METRICS))
             rows.append(summarise_run(v, seed, metrics, summary))
@@ -206,7 +207,7 @@ def publish_tuning_table(table: pd.DataFrame, method: str, dataset: str, budget:
     from docirl.experiments.reporting import provenance, resolve_out_dir, save_table
 
     seeds = sorted({int(s) for s in table["seed"]})
-    command = (f"python -m docirl.experiments.tuning --method {method} --dataset {dataset} --budget {budget} "
+    command = (f"python -m docirl.tuning.choices --method {method} --dataset {dataset} --budget {budget} "
                f"--seeds {' '.join(map(str, seeds))} --variants {' '.join(variants)} --report {report_dir}")
     described = "; ".join(f"`{v}`: {PENALTY_VARIANTS[v][0]}" for v in variants)
     caption = (f"Penalty tuning of `{method}` on {dataset} (tuning seeds {', '.join(map(str, seeds))}, never "
@@ -234,7 +235,7 @@ def main(argv=None) -> None:
                    "(e.g. reports/cpu)")
     a = p.parse_args(argv)
     torch.set_num_threads(a.threads)
-    table = run_penalty_tuning(a.method, a.dataset, a.budget, a.seeds, a.variants, a.out, report_dir=a.report)
+    table = run_penalty_tuning(a.method, a.dataset, get_budget(a.budget), a.seeds, a.variants, a.out, report_dir=a.report)
     with pd.option_context("display.width", 200, "display.max_columns", 20):
         print(table.to_string(index=False, float_format=lambda x: f"{x:.3g}" if np.isfinite(x) else "nan"))
 

@@ -1,11 +1,11 @@
 """The DDM's learning-rate schedule, measured on a tuning seed (``DDMConfig.lr_schedule``).
 
-    python -m docirl.experiments.lr_schedule --dataset hopper-medium-v2 --budget cpu --seed 100
+    python -m docirl.tuning.lr_schedule --dataset hopper-medium-v2 --budget cpu --seed 100
 
 Fits the budget's DDM (plain by default, ``--bayesian`` for the Bayesian one) once per schedule
 (``constant``, ``cosine``) on the split of seed 0 with the initialisation seed ``--seed`` (a tuning
 seed: no reported number uses it), and prints each fit's held-out one-sample and mean-prediction
-metrics (``docirl.dynamics.table1.table1_metrics``) and its wall-clock, as JSON lines. The committed
+metrics (``docirl.measure.table1.table1_metrics``) and its wall-clock, as JSON lines. The committed
 measurement that chose ``DDMConfig.lr_schedule``: docs/measurement-log.md#ddm-lr-schedule.
 """
 
@@ -18,22 +18,23 @@ from typing import Optional
 
 import torch
 
-from docirl.config import get_budget
-from docirl.experiments.tuning import check_tuning_seeds
+from docirl.config import Budget, get_budget
+from docirl.tuning.choices import check_tuning_seeds
 
 SCHEDULES = ("constant", "cosine")
 
 
-def measure(dataset: str, budget: str, seed: int, bayesian: bool = False, steps: Optional[int] = None,
+def measure(dataset: str, budget: Budget, seed: int, bayesian: bool = False, steps: Optional[int] = None,
             rows: Optional[int] = None) -> list[dict]:
     """One dict per schedule: its metrics, fit seconds and the settings."""
-    from docirl.data.registry import load_dataset, train_heldout_split
-    from docirl.dynamics.ddm import DDM, ddm_config_for
-    from docirl.dynamics.table1 import table1_metrics
+    from docirl.paper.data import load_dataset, train_heldout_split
+    from docirl.dynamics.ddm import DDM
+    from docirl.paper.model_configs import ddm_config_for
+    from docirl.measure.table1 import table1_metrics
 
-    b = get_budget(budget)
+    b = budget
     check_tuning_seeds([seed], b)
-    data = load_dataset(dataset, budget=b.name, seed=0)
+    data = load_dataset(dataset, b, seed=0)
     train, heldout = train_heldout_split(data, b, 0)
     out = []
     for schedule in SCHEDULES:
@@ -56,7 +57,7 @@ def main(argv: Optional[list[str]] = None) -> None:
     p.add_argument("--threads", type=int, default=1)
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
-    for row in measure(args.dataset, args.budget, args.seed, args.bayesian):
+    for row in measure(args.dataset, get_budget(args.budget), args.seed, args.bayesian):
         print(json.dumps(row))
 
 

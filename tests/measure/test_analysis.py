@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from docirl.dynamics.analysis import spearman, tsr_table
+from docirl.measure.analysis import spearman, tsr_table
 
 
 def _measured(var_data, var_off, rng):
@@ -30,7 +30,7 @@ def test_tsr_table_per_sampler_and_probe():
 
 
 def test_policy_probe_is_real_transitions_of_another_policy():
-    from docirl.dynamics.analysis import OTHER_POLICY, policy_probe
+    from docirl.measure.analysis import OTHER_POLICY, policy_probe
     from docirl.simulate import simulate_next_observations
 
     obs, act, nxt = policy_probe("hopper", "medium", rows=40, seed=0)
@@ -48,7 +48,7 @@ def test_policy_probe_is_real_transitions_of_another_policy():
 
 
 def test_ood_and_calibration_tables():
-    from docirl.dynamics.analysis import calibration_table, ood_table
+    from docirl.measure.analysis import calibration_table, ood_table
 
     rng = np.random.default_rng(1)
     err = {"data": rng.random(30), "other_policy": 4 + rng.random(30)}
@@ -89,7 +89,7 @@ def _probes(rows=400, seed=0):
 
 
 def test_probe_uncertainties_expected_error_and_scaled_u():
-    from docirl.dynamics.analysis import SCALED_U, probe_uncertainties
+    from docirl.measure.analysis import SCALED_U, probe_uncertainties
 
     probes = _probes()
     one = probe_uncertainties(_NoisyModel(), probes, seed=3)
@@ -110,7 +110,7 @@ def test_probe_uncertainties_expected_error_and_scaled_u():
 
 
 def test_common_target_and_noise_tables():
-    from docirl.dynamics.analysis import common_target_table, error_noise_table, probe_uncertainties
+    from docirl.measure.analysis import common_target_table, error_noise_table, probe_uncertainties
 
     probes = _probes()
     measured = {"ddm": probe_uncertainties(_NoisyModel(), probes, seed=1, error_samples=16)}
@@ -134,7 +134,7 @@ def test_common_target_and_noise_tables():
 
 
 def test_error_decomposition_splits_expected_error_into_bias_and_spread():
-    from docirl.dynamics.analysis import error_decomposition_table, probe_uncertainties, spread_bias_ranking_table
+    from docirl.measure.analysis import error_decomposition_table, probe_uncertainties, spread_bias_ranking_table
 
     probes = _probes()
     measured = {"ddm": probe_uncertainties(_NoisyModel(), probes, seed=2, error_samples=8)}

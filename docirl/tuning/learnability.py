@@ -14,7 +14,9 @@ reads the verdict off the ledger.
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from docirl.config import Budget
+
+from typing import Optional
 
 CELLS: tuple[tuple[str, str, int], ...] = (
     ("walker2d-medium-v2", "ours-seeds-epistemic", 100),
@@ -35,20 +37,19 @@ def verdict(final_return: Optional[float], behaviour_return: float) -> str:
     return "learns" if final_return >= behaviour_return else "does not learn"
 
 
-def learnability_table(budget: Any, results: str = "results", ledger_path: Optional[str] = None,
+def learnability_table(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
                        references: Optional[dict] = None):
     """One row per ``CELLS`` entry: the run's final return (from its ledger record), the medium data's
     mean return, and the verdict by ``RULE``."""
     import pandas as pd
 
-    from docirl.config import get_budget
     from docirl.experiments.report_inputs import reference_returns
     from docirl.experiments.runs import find_run_record
 
-    b = get_budget(budget)
+    b = budget
     rows = []
     for dataset, method, seed in CELLS:
-        refs = (references or {}).get(dataset) or reference_returns(dataset, b.name)
+        refs = (references or {}).get(dataset) or reference_returns(dataset, b)
         record = find_run_record(method, dataset, b, seed, results, ledger_path)
         final = None if record is None else record["result"]["summary"]["final_return_mean"]
         rows.append({"dataset": dataset, "method": method, "seed": seed, "final return": final,

@@ -32,7 +32,7 @@ class Table1Model:
     label: str
     """Row label."""
     kind: str
-    """``docirl.dynamics.store.dynamics_factory`` kind."""
+    """``docirl.paper.store.dynamics_factory`` kind."""
     overrides: dict = field(default_factory=dict)
     """Config overrides on top of the budget's config of ``kind``."""
 

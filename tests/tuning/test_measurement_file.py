@@ -1,11 +1,11 @@
-"""Resumable measurement files (docirl.experiments.measurement_file)."""
+"""Resumable measurement files (docirl.tuning.measurement_file)."""
 
 import json
 from types import SimpleNamespace
 
 import pytest
 
-from docirl.experiments.measurement_file import measure_missing_cases, read_measurement
+from docirl.tuning.measurement_file import measure_missing_cases, read_measurement
 
 
 def test_measures_only_missing_cases_and_writes_after_each(tmp_path):

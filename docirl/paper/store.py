@@ -20,6 +20,7 @@ from typing import Any, Callable, Optional
 import torch
 
 from docirl.config import Budget, get_budget
+from docirl.irl.methods import MethodConfig, MethodSpec
 from docirl.data.transitions import Transitions
 from docirl.utils import atomic_write_json, json_normalised, read_json
 
@@ -28,39 +29,43 @@ FIT_TIME_FILE = "fit_time.json"
 """Wall-clock of the fit beside each cached model (``fit_time``)."""
 
 
-def dynamics_dir(results: str, budget: "str | Budget", dataset: str, kind: str, seed: int) -> str:
-    """``<results>/<budget>/dynamics/<dataset>/<kind>/seed<k>``: the cached dynamics model."""
-    return os.path.join(results, get_budget(budget).name, "dynamics", dataset, kind, f"seed{seed}")
+def dynamics_dir(results: str, budget_name: str, dataset: str, kind: str, seed: int) -> str:
+    """``<results>/<budget_name>/dynamics/<dataset>/<kind>/seed<k>``: the cached dynamics model."""
+    return os.path.join(results, budget_name, "dynamics", dataset, kind, f"seed{seed}")
 
 
-def fit_job(kind: str, dataset: str, budget: "str | Budget", seed: int, results: str = "results",
+def fit_job(kind: str, dataset: str, budget: Budget, seed: int, results: str = "results",
             device: str = "cpu", overrides: dict | None = None, replace_stale: bool = False,
             variant: str | None = None) -> dict:
     """The ``fit_cached_dynamics`` arguments that fit (or find) the ``kind`` model of ``dataset``
     at ``budget`` with ``seed`` in its ``dynamics_dir``; ``variant`` names the directory of a
-    model with ``overrides`` kept beside the budget's own (default ``kind``)."""
-    name = get_budget(budget).name
-    return dict(kind=kind, dataset=dataset, budget=name, seed=int(seed),
-                directory=dynamics_dir(results, name, dataset, variant or kind, seed), device=device,
+    model with ``overrides`` kept beside the budget's own (default ``kind``). The job carries the
+    resolved ``Budget`` itself (it pickles), so a worker never resolves a name again."""
+    return dict(kind=kind, dataset=dataset, budget=budget, seed=int(seed),
+                directory=dynamics_dir(results, budget.name, dataset, variant or kind, seed), device=device,
                 overrides=dict(overrides or {}), replace_stale=replace_stale)
 
 
 def dynamics_factory(kind: str) -> tuple[type, Callable[..., Any]]:
     """(model class, ``config_for(budget, **overrides)``) of ``kind``."""
     if kind == "ensemble":
-        from docirl.dynamics.ensemble import EnsembleDynamics, ensemble_config_for
+        from docirl.dynamics.ensemble import EnsembleDynamics
+        from docirl.paper.model_configs import ensemble_config_for
 
         return EnsembleDynamics, ensemble_config_for
     if kind == "ddm":
-        from docirl.dynamics.ddm import DDM, ddm_config_for
+        from docirl.dynamics.ddm import DDM
+        from docirl.paper.model_configs import ddm_config_for
 
         return DDM, ddm_config_for
     if kind == "score_sde":
-        from docirl.dynamics.score_sde_model import ScoreSDEDynamics, score_sde_config_for
+        from docirl.dynamics.score_sde_model import ScoreSDEDynamics
+        from docirl.paper.model_configs import score_sde_config_for
 
         return ScoreSDEDynamics, score_sde_config_for
     if kind == "ddm_seeds":
-        from docirl.dynamics.ddm_seeds import DDMSeedEnsemble, ddm_seeds_config_for
+        from docirl.dynamics.ddm_seeds import DDMSeedEnsemble
+        from docirl.paper.model_configs import ddm_seeds_config_for
 
         return DDMSeedEnsemble, ddm_seeds_config_for
     raise KeyError(f"unknown dynamics kind {kind!r}; expected one of {DYNAMICS_KINDS}")
@@ -81,12 +86,32 @@ def _config_key(config: dict) -> Any:
     return json_normalised(config)
 
 
-def model_config_key(kind: str, budget: "str | Budget", seed: int, overrides: dict | None = None) -> Any:
+METHOD_LATER_OPTIONS = {("spec", "u_keys"): MethodSpec.u_keys, ("learner", "sac", "bootstrap"): "1 - done",
+                        ("learner", "sac", "precision"): "fp32", ("learner", "reward", "precision"): "fp32"}
+"""Method config fields added after runs were first recorded, with the value that computes exactly as
+before they existed (Eq. 8's U; the correct ``1 - done`` target; fp32): ``method_key`` leaves them out
+at that value, so the records made before the field existed keep their key."""
+
+
+def method_key(mc: MethodConfig) -> dict:
+    """A method config as a run's key holds it (``MethodConfig.to_dict`` with each of
+    ``METHOD_LATER_OPTIONS`` left out at its old behaviour)."""
+    out = mc.to_dict()
+    for path, old in METHOD_LATER_OPTIONS.items():
+        parent = out
+        for part in path[:-1]:
+            parent = parent.get(part) if isinstance(parent, dict) else None
+        if isinstance(parent, dict) and path[-1] in parent and parent[path[-1]] == old:
+            del parent[path[-1]]
+    return out
+
+
+def model_config_key(kind: str, budget: Budget, seed: int, overrides: dict | None = None) -> Any:
     """The comparable config (``_config_key``) of the ``kind`` model that ``load_or_train_dynamics``
     builds for ``budget``, ``seed`` and ``overrides``: what a cached result that used this model
     records, so that a change of the model's defaults makes that result stale too."""
     _, config_for = dynamics_factory(kind)
-    return _config_key(asdict(config_for(get_budget(budget), **{"seed": int(seed), **(overrides or {})})))
+    return _config_key(asdict(config_for(budget, **{"seed": int(seed), **(overrides or {})})))
 
 
 def given_model_key(model: Any) -> dict:
@@ -119,7 +144,7 @@ def set_aside(directory: str, why: str) -> str:
     return target
 
 
-def load_or_train_dynamics(kind: str, data: Transitions, budget: "str | Budget", seed: int, directory: str,
+def load_or_train_dynamics(kind: str, data: Transitions, budget: Budget, seed: int, directory: str,
                            device: str = "cpu", overrides: dict | None = None, progress: bool = True,
                            replace_stale: bool = False):
     """The ``kind`` model of ``data`` at ``budget`` with ``seed``, from ``directory`` or freshly fit.
@@ -129,10 +154,10 @@ def load_or_train_dynamics(kind: str, data: Transitions, budget: "str | Budget",
     moved aside (``set_aside``) and a new one is fit. ``seed`` picks the train / held-out split and,
     unless ``overrides`` has its own ``seed``, the model's initialisation.
     """
-    from docirl.data.registry import train_heldout_split
+    from docirl.paper.data import train_heldout_split
 
     cls, config_for = dynamics_factory(kind)
-    b = get_budget(budget)
+    b = budget
     config = config_for(b, **{"seed": int(seed), **(overrides or {})})  # an override may reseed the init
     meta_path = os.path.join(directory, "model.json")
     data_path = os.path.join(directory, "data.json")
@@ -182,21 +207,23 @@ def fit_cached_dynamics(kind: str, dataset: str, budget: "str | Budget", seed: i
                         device: str = "cpu", overrides: dict | None = None, replace_stale: bool = False) -> str:
     """Make sure ``directory`` holds the ``kind`` model of registry dataset ``dataset`` (fit it if
     not); returns ``directory``. The picklable job that ``docirl.experiments.parallel.run_jobs`` runs in a
-    worker process: it loads the data itself and hands back only the path."""
-    from docirl.data.registry import load_dataset
+    worker process (an entry point: ``budget`` a ``Budget``, as ``fit_job`` writes it, or a name, resolved
+    here): it loads the data itself and hands back only the path."""
+    from docirl.paper.data import load_dataset
 
-    data = load_dataset(dataset, budget=get_budget(budget).name, seed=0)
-    load_or_train_dynamics(kind, data, budget, seed, directory, device, overrides, progress=False,
+    b = get_budget(budget)
+    data = load_dataset(dataset, b, seed=0)
+    load_or_train_dynamics(kind, data, b, seed, directory, device, overrides, progress=False,
                            replace_stale=replace_stale)
     return directory
 
 
 
-def cached_model(kind: str, dataset: str, data: Transitions, budget: "str | Budget", seed: int,
+def cached_model(kind: str, dataset: str, data: Transitions, budget: Budget, seed: int,
                  results: str = "results", device: str = "cpu", overrides: dict | None = None,
                  variant: str | None = None, replace_stale: bool = False):
     """The ``kind`` model of registry dataset ``dataset`` (its data ``data``) from its ``dynamics_dir``
     (``variant``: as in ``fit_job``), fit there first when it is not cached yet (or, with
     ``replace_stale``, when the cached one has another config or data: ``load_or_train_dynamics``)."""
-    return load_or_train_dynamics(kind, data, budget, seed, dynamics_dir(results, budget, dataset, variant or kind, seed),
+    return load_or_train_dynamics(kind, data, budget, seed, dynamics_dir(results, budget.name, dataset, variant or kind, seed),
                                   device, overrides, progress=False, replace_stale=replace_stale)

@@ -7,13 +7,14 @@ import os
 import pytest
 
 from docirl import ledger
-from docirl.dynamics.store import dynamics_dir
-from docirl.experiments import campaign
+from docirl.paper.store import dynamics_dir
+from docirl import campaign
 from docirl.utils import directory_lock
+from docirl.config import get_budget
 
 
 def test_the_plan_is_seed_major_and_lists_each_cell_once():
-    cells = campaign.plan("cpu")
+    cells = campaign.plan(get_budget("cpu"))
     keys = [(c.kind, c.dataset, c.name, c.seed, c.variant) for c in cells]
     assert len(keys) == len(set(keys))
     first_seed1 = next(i for i, c in enumerate(cells) if c.seed in (1, 101))
@@ -33,19 +34,31 @@ def test_estimates_come_from_the_ledgers_records_else_a_stated_guess():
     other = campaign.Cell("Table II", "irl", "ant-medium-v2", "mlirl", 0)
     assert campaign.estimate_seconds(other, measured) == (200.0, "measured, other datasets")
     assert campaign.estimate_seconds(campaign.Cell("Table II", "irl", "x", "ours", 0), measured)[1] == "measured, other cells"
+    # a cell of other iterations is scaled from the others' seconds per iteration
+    measured[("irl/iteration", "hopper-medium-v2", "mlirl")] = [2.0, 3.0, 2.0]
+    assert campaign.estimate_seconds(other, measured, iterations=200) == (400.0, "measured, other datasets, per iteration x 200")
+    assert campaign.estimate_seconds(cell, measured, iterations=200) == (200.0, "measured")  # its own records as they are
+
+
+def test_a_cells_iterations_follow_its_dataset_and_tuning_overrides():
+    cpu = get_budget("cpu")
+    hopper = campaign.Cell("Table II", "irl", "hopper-medium-v2", "mlirl", 0)
+    walker = campaign.Cell("Table II", "irl", "walker2d-medium-v2", "mlirl", 0)
+    assert campaign.cell_iterations(walker, cpu) == 2 * campaign.cell_iterations(hopper, cpu) == 200
+    assert campaign.cell_iterations(campaign.Cell("Table I", "dynamics", "hopper-medium-v2", "ddm", 0), cpu) is None
 
 
 def test_a_campaign_records_the_missing_cells_once_and_its_dry_run_says_so(tmp_path):
     root, results = str(tmp_path / "ledger"), str(tmp_path / "results")
-    text = campaign.dry_run("smoke", results, root, ["Table I"])
+    text = campaign.dry_run(get_budget("smoke"), results, root, ["Table I"])
     assert "| Table I | 6 | 0 | 6 |" in text and "guess" in text
-    outcome = campaign.run_campaign("smoke", results, workers=2, ledger_path=root, tables=["Table I"], progress=False)
+    outcome = campaign.run_campaign(get_budget("smoke"), results, workers=2, ledger_path=root, tables=["Table I"], progress=False)
     assert len(outcome["recorded"]) == 6 and not outcome["running elsewhere"] and not outcome["not started"]
     assert len(list(ledger.iter_records(root, "smoke", "dynamics"))) == 6
-    assert campaign.missing_cells("smoke", str(tmp_path / "elsewhere"), root, ["Table I"]) == []  # a new machine
-    again = campaign.run_campaign("smoke", results, workers=2, ledger_path=root, tables=["Table I"], progress=False)
+    assert campaign.missing_cells(get_budget("smoke"), str(tmp_path / "elsewhere"), root, ["Table I"]) == []  # a new machine
+    again = campaign.run_campaign(get_budget("smoke"), results, workers=2, ledger_path=root, tables=["Table I"], progress=False)
     assert again == {"recorded": [], "running elsewhere": [], "not started": [], "waiting for tuning": []}
-    text = campaign.dry_run("smoke", results, root, ["Table I"])
+    text = campaign.dry_run(get_budget("smoke"), results, root, ["Table I"])
     assert "| Table I | 6 | 6 | 0 |" in text
 
 
@@ -62,7 +75,7 @@ def test_a_cell_locked_by_another_campaign_is_skipped(tmp_path):
 def test_until_starts_nothing_that_would_end_later(tmp_path):
     root = str(tmp_path / "ledger")
     soon = dt.datetime.now() + dt.timedelta(seconds=30)  # less than any estimate
-    outcome = campaign.run_campaign("smoke", str(tmp_path / "r"), workers=1, until=soon, ledger_path=root,
+    outcome = campaign.run_campaign(get_budget("smoke"), str(tmp_path / "r"), workers=1, until=soon, ledger_path=root,
                                     tables=["Table I"], progress=False)
     assert len(outcome["not started"]) == 6 and not outcome["recorded"]
     assert list(ledger.iter_records(root)) == []
@@ -89,15 +102,15 @@ def test_bad_arguments_are_refused_before_any_work(tmp_path, argv, message):
 
 def test_a_campaign_refuses_to_run_without_a_ledger(tmp_path):
     with pytest.raises(ValueError, match="the ledger is off"):
-        campaign.run_campaign("smoke", str(tmp_path), ledger_path="", progress=False)
+        campaign.run_campaign(get_budget("smoke"), str(tmp_path), ledger_path="", progress=False)
 
 
 def test_reported_irl_tables_wait_for_the_tuning(tmp_path, monkeypatch):
     """Tables II and III start nothing while the tuning protocol has not frozen today's settings."""
-    from docirl.experiments import tuning_plan
+    from docirl.tuning import plan as tuning_plan
 
     monkeypatch.setattr(tuning_plan, "frozen", lambda *a, **k: (False, "tuning factors without a choice yet"))
-    out = campaign.run_campaign("smoke", str(tmp_path / "r"), workers=1, ledger_path=str(tmp_path / "l"),
+    out = campaign.run_campaign(get_budget("smoke"), str(tmp_path / "r"), workers=1, ledger_path=str(tmp_path / "l"),
                                 tables=["Table II"], until=dt.datetime.now() + dt.timedelta(seconds=1), progress=False)
     from docirl.irl.methods import TABLE2_METHODS
 
@@ -108,7 +121,7 @@ def test_the_estimate_of_a_begun_run_counts_only_what_is_left(tmp_path):
     import json
     import os
 
-    from docirl.experiments import campaign
+    from docirl import campaign
     from docirl.experiments.run_records import run_dir, write_metrics
 
     cell = campaign.Cell("Tuning", "irl", "hopper-medium-v2", "mlirl", 100, "reward_steps=5")
@@ -128,10 +141,11 @@ def test_the_estimate_of_a_begun_run_counts_only_what_is_left(tmp_path):
 
 
 def test_the_learnability_check_runs_on_a_tuning_seed_before_the_tables_and_its_rule_decides():
-    from docirl.experiments import campaign, learnability
-    from docirl.experiments.tuning import TUNING_SEEDS
+    from docirl import campaign
+    from docirl.tuning import learnability
+    from docirl.tuning.choices import TUNING_SEEDS
 
-    cells = campaign.plan("cpu")
+    cells = campaign.plan(get_budget("cpu"))
     checks = [c for c in cells if c.table == "Learnability"]
     assert {(c.dataset, c.name, c.seed) for c in checks} == set(learnability.CELLS)
     assert all(c.seed in TUNING_SEEDS for c in checks)  # never a reported seed
@@ -143,12 +157,12 @@ def test_the_learnability_check_runs_on_a_tuning_seed_before_the_tables_and_its_
 
 
 def test_the_learnability_table_reads_each_check_s_record_and_applies_the_rule(monkeypatch):
-    from docirl.experiments import learnability
+    from docirl.tuning import learnability
 
     finals = {"walker2d-medium-v2": 1600.0, "ant-medium-v2": None}
     monkeypatch.setattr("docirl.experiments.runs.find_run_record", lambda method, dataset, *a, **k: (
         None if finals[dataset] is None else {"result": {"summary": {"final_return_mean": finals[dataset]}}}))
     refs = {ds: {"behaviour data": 1540.0} for ds in finals}
-    table = learnability.learnability_table("cpu", references=refs).set_index("dataset")
+    table = learnability.learnability_table(get_budget("cpu"), references=refs).set_index("dataset")
     assert table.loc["walker2d-medium-v2", "verdict"] == "learns"
     assert table.loc["ant-medium-v2", "verdict"] == "not run"

@@ -6,10 +6,11 @@ import torch
 
 from docirl.data.transitions import Transitions
 from docirl.dynamics.base import prediction_metrics
-from docirl.dynamics.table1 import (PAPER_TABLE1, TABLE1_MODELS, mean_pm_sample_std, mean_prediction,
+from docirl.measure.table1 import (PAPER_TABLE1, TABLE1_MODELS, mean_pm_sample_std, mean_prediction,
                                     ordering_cell, paper_table1_frame, per_seed_frame, table1_frame,
                                     table1_metrics)
-from docirl.dynamics.store import dynamics_factory
+from docirl.paper.store import dynamics_factory
+from docirl.config import get_budget
 
 
 def _data(n=300, seed=0):
@@ -25,7 +26,7 @@ def _data(n=300, seed=0):
 def _fit(kind, overrides):
     cls, config_for = dynamics_factory(kind)
     data = _data()
-    model = cls(data.obs_dim, data.act_dim, config_for("smoke", **overrides))
+    model = cls(data.obs_dim, data.act_dim, config_for(get_budget("smoke"), **overrides))
     model.fit(data, progress=False)
     return model, _data(100, seed=1)
 
@@ -33,7 +34,7 @@ def _fit(kind, overrides):
 def test_every_table1_model_kind_is_a_cached_dynamics_kind():
     for spec in TABLE1_MODELS.values():
         cls, config_for = dynamics_factory(spec.kind)
-        assert all(getattr(config_for("smoke", **spec.overrides), k) == v for k, v in spec.overrides.items())
+        assert all(getattr(config_for(get_budget("smoke"), **spec.overrides), k) == v for k, v in spec.overrides.items())
     assert {"ensemble", "ddm", "ddm-plain", "score-ve", "score-vp", "score-subvp"} <= set(TABLE1_MODELS)
 
 

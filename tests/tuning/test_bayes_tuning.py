@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from docirl.experiments import bayes_tuning as bt
+from docirl.config import get_budget
+from docirl.tuning import bayes_tuning as bt
 
 
 def _entry(name, bayesian, rmsd_by_rule, ratios=(2.0, 3.0)):
@@ -55,10 +56,10 @@ def test_load_result_names_the_file(tmp_path):
 
 
 def test_run_tuning_measures_resumes_and_refuses(tmp_path, monkeypatch, hopper_data):
-    monkeypatch.setattr("docirl.data.load_dataset", lambda *a, **k: hopper_data)
+    monkeypatch.setattr("docirl.paper.data.load_dataset", lambda *a, **k: hopper_data)
     cases = (bt.TuningCase("plain", False), bt.TuningCase("bayes 0.01", True, 0.01))
     prefix = str(tmp_path / "tune")
-    kw = dict(dataset="hopper-medium-v2", budget="smoke", seed=100, steps=20, rows=100, eval_draws=2,
+    kw = dict(dataset="hopper-medium-v2", budget=get_budget("smoke"), seed=100, steps=20, rows=100, eval_draws=2,
               probe_rows=16, K=2, M=2)
     result = bt.run_tuning(prefix, cases=cases, **kw)
     plain, bayes = result["cases"]["plain"], result["cases"]["bayes 0.01"]
@@ -88,10 +89,10 @@ def test_ddm_defaults_are_the_committed_measurements_choice():
     """``ddm_config_for`` uses what the committed tuning measurement chose (reports/bench)."""
     import os
 
-    from docirl.dynamics.ddm import ddm_config_for
+    from docirl.paper.model_configs import ddm_config_for
     from docirl.experiments.reporting import REPO_ROOT
 
     chosen = bt.chosen_defaults(bt.load_result(os.path.join(REPO_ROOT, "reports", "bench", "bayes_tuning.json")))
     for budget in ("smoke", "cpu", "paper"):
-        cfg = ddm_config_for(budget)
+        cfg = ddm_config_for(get_budget(budget))
         assert cfg.bayesian and {k: getattr(cfg, k) for k in chosen} == chosen

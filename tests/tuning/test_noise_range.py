@@ -1,4 +1,4 @@
-"""The DDM noise-range measurement (docirl.experiments.noise_range)."""
+"""The DDM noise-range measurement (docirl.tuning.noise_range)."""
 
 import json
 import math
@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from docirl.experiments import noise_range as nr
+from docirl.tuning import noise_range as nr
+from docirl.config import get_budget
 
 
 def test_training_coverage_is_the_lognormal_tail():
@@ -68,9 +69,10 @@ def test_load_result_names_the_file(tmp_path):
 
 
 def test_sweep_restores_the_models_sampler(hopper_data):
-    from docirl.dynamics.ddm import DDM, ddm_config_for
+    from docirl.dynamics.ddm import DDM
+    from docirl.paper.model_configs import ddm_config_for
 
-    ddm = DDM(hopper_data.obs_dim, hopper_data.act_dim, ddm_config_for("smoke", bayesian=False, train_steps=5))
+    ddm = DDM(hopper_data.obs_dim, hopper_data.act_dim, ddm_config_for(get_budget("smoke"), bayesian=False, train_steps=5))
     ddm.fit(hopper_data, progress=False)
     before = ddm.sampler_cfg
     out = nr.sweep_sigma_max(ddm, hopper_data, (2.0, 20.0), rows=100, eval_draws=2)
@@ -80,10 +82,10 @@ def test_sweep_restores_the_models_sampler(hopper_data):
 
 
 def test_run_measurement_resumes_and_refuses(tmp_path, monkeypatch, hopper_data):
-    monkeypatch.setattr("docirl.data.load_dataset", lambda *a, **k: hopper_data)
+    monkeypatch.setattr("docirl.paper.data.load_dataset", lambda *a, **k: hopper_data)
     cases = nr.DEFAULT_CASES[:2]
     prefix = str(tmp_path / "noise")
-    kw = dict(dataset="hopper-medium-v2", budget="smoke", seed=100, steps=5, rows=100, eval_draws=2,
+    kw = dict(dataset="hopper-medium-v2", budget=get_budget("smoke"), seed=100, steps=5, rows=100, eval_draws=2,
               sigma_maxes=(5.0, 20.0))
     result = nr.run_measurement(prefix, cases=cases, **kw)
     assert list(result["cases"]) == [c.name for c in cases]
@@ -103,7 +105,7 @@ def test_ddm_defaults_are_the_committed_measurements_choice():
     """``DDMConfig``'s P_mean and sigma_max are what the committed measurements' rule chose."""
     import os
 
-    from docirl.dynamics.ddm import ddm_config_for
+    from docirl.paper.model_configs import ddm_config_for
     from docirl.experiments.reporting import REPO_ROOT
 
     results = nr.committed_results(os.path.join(REPO_ROOT, "reports", "bench"))
@@ -111,5 +113,5 @@ def test_ddm_defaults_are_the_committed_measurements_choice():
     assert all(r["settings"]["seed"] >= 100 for r in results.values())  # on tuning seeds only
     p_mean, sigma_max, _ = nr.common_best(results)
     for budget in ("smoke", "cpu", "paper"):
-        cfg = ddm_config_for(budget)
+        cfg = ddm_config_for(get_budget(budget))
         assert (cfg.P_mean, cfg.sigma_max) == (p_mean, sigma_max)

@@ -1,7 +1,7 @@
 """The campaign: compute the ledger records a budget's plan still lacks, one job per core, resumably.
 
-    python -m docirl.experiments.campaign --budget cpu --dry-run      # what is missing, and its cost
-    python -m docirl.experiments.campaign --budget cpu --until 18:30  # compute; start nothing that ends later
+    python -m docirl.campaign --budget cpu --dry-run      # what is missing, and its cost
+    python -m docirl.campaign --budget cpu --until 18:30  # compute; start nothing that ends later
 
 The plan (``plan``) is every cell the budget's notebooks render: Table I (notebook 02: each dataset
 x Table I model x seed of the budget's dynamics grid), Table II (notebook 05: each dataset x Table II
@@ -56,29 +56,29 @@ class Cell:
     """The Table I model (``TABLE1_MODELS``) or the method (canonical docirl name)."""
     seed: int
     variant: str = ""
-    """A tuning run's ``<factor>=<candidate>`` (``docirl.experiments.tuning_plan``); empty otherwise."""
+    """A tuning run's ``<factor>=<candidate>`` (``docirl.tuning.plan``); empty otherwise."""
 
     def label(self) -> str:
         return f"{self.table}: {self.name}{f' [{self.variant}]' if self.variant else ''} {self.dataset} seed {self.seed}"
 
 
-def plan(budget: "str | Budget") -> list[Cell]:
-    """Every cell of ``budget``'s tuning protocol (``docirl.experiments.tuning_plan.cells``: budgets
-    whose reported seeds are not tuning seeds), its learnability check (``docirl.experiments.learnability``)
+def plan(budget: Budget) -> list[Cell]:
+    """Every cell of ``budget``'s tuning protocol (``docirl.tuning.plan.cells``: budgets
+    whose reported seeds are not tuning seeds), its learnability check (``docirl.tuning.learnability``)
     and Tables I-III, seed-major (the k-th seed of every
     grid before any grid's (k+1)-th), a cell shared by two tables once (the first table that needs it)."""
-    from docirl.dynamics.table1 import TABLE1_MODELS
-    from docirl.experiments import tuning_plan
-    from docirl.experiments.tuning import TUNING_SEEDS, check_tuning_seeds
+    from docirl.measure.table1 import TABLE1_MODELS
+    from docirl.tuning import plan as tuning_plan
+    from docirl.tuning.choices import TUNING_SEEDS, check_tuning_seeds
     from docirl.irl.methods import TABLE2_METHODS, TABLE3_ROWS, canonical_method
 
-    b = get_budget(budget)
+    b = budget
     tuning: list = []
     try:
         check_tuning_seeds(TUNING_SEEDS, b)
         tuning = [(TUNING_SEEDS.index(seed), 0, Cell("Tuning", "irl", ds, method, seed, v))
                   for v, method, ds, seed in tuning_plan.cells(budget=b)]
-        from docirl.experiments.learnability import CELLS as LEARNABILITY
+        from docirl.tuning.learnability import CELLS as LEARNABILITY
 
         tuning += [(TUNING_SEEDS.index(seed), 1, Cell("Learnability", "irl", ds, canonical_method(method), seed))
                    for ds, method, seed in LEARNABILITY]
@@ -100,20 +100,20 @@ def plan(budget: "str | Budget") -> list[Cell]:
     return [c for _, _, c in sorted(tuning + cells, key=lambda t: (t[0], t[1]))]
 
 
-def is_recorded(cell: Cell, budget: "str | Budget", results: str = "results", ledger_path: Optional[str] = None) -> bool:
+def is_recorded(cell: Cell, budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> bool:
     """Whether the ledger holds ``cell``'s record with today's configuration (loads the cell's data:
     the key holds its fingerprint)."""
-    from docirl.data.registry import load_dataset
+    from docirl.paper.data import load_dataset
     from docirl.experiments.model_records import model_key
 
-    b, root = get_budget(budget), ledger.ledger_root(ledger_path)
+    b, root = budget, ledger.ledger_root(ledger_path)
     if root is None:
         return False
     if cell.kind == "dynamics":
-        key = model_key(cell.name, cell.dataset, b, cell.seed, load_dataset(cell.dataset, budget=b.name, seed=0).fingerprint())
+        key = model_key(cell.name, cell.dataset, b, cell.seed, load_dataset(cell.dataset, b, seed=0).fingerprint())
         return ledger.find(root, "dynamics", b.name, cell.dataset, cell.name, cell.seed, key) is not None
     if cell.variant:
-        from docirl.experiments.tuning_plan import run_record
+        from docirl.tuning.plan import run_record
 
         return run_record(cell.variant, cell.name, cell.dataset, cell.seed, b, results, root) is not None
     from docirl.experiments.runs import run_state
@@ -123,7 +123,8 @@ def is_recorded(cell: Cell, budget: "str | Budget", results: str = "results", le
 
 def measured_seconds(root: Optional[str], budget: str) -> dict[tuple[str, str, str], list[float]]:
     """``{(kind, dataset, name): [wall-clock seconds of each record]}`` from the ledger (a dynamics
-    record's fit plus its scoring; an IRL record's run)."""
+    record's fit plus its scoring; an IRL record's run), and for each IRL record its seconds per
+    iteration under ``("irl/iteration", dataset, name)``."""
     out: dict = {}
     for _, record in ledger.iter_records(root, budget):
         key, prov = record["key"], record["provenance"]
@@ -132,19 +133,45 @@ def measured_seconds(root: Optional[str], budget: str) -> dict[tuple[str, str, s
             out.setdefault(("dynamics", key["dataset"], key["model"]), []).append(fit + (prov.get("wall_seconds") or 0.0))
         elif record["kind"] == "irl" and prov.get("wall_seconds"):
             out.setdefault(("irl", key["dataset"], key["method"]), []).append(prov["wall_seconds"])
+            iterations = (record["result"].get("summary") or {}).get("iterations")
+            if iterations:
+                out.setdefault(("irl/iteration", key["dataset"], key["method"]), []).append(
+                    prov["wall_seconds"] / iterations)
     return out
 
 
-def estimate_seconds(cell: Cell, measured: dict) -> tuple[float, str]:
+def estimate_seconds(cell: Cell, measured: dict, iterations: Optional[int] = None) -> tuple[float, str]:
     """``(seconds, basis)``: the median of the ledger's records of the same (kind, dataset, name),
-    else of the same (kind, name), else of the same kind, else ``GUESS_SECONDS``."""
+    else of the same (kind, name), else of the same kind, else ``GUESS_SECONDS``. An IRL cell matched
+    only on other cells, with its ``iterations`` given (``cell_iterations``), is the median seconds
+    per iteration of those records times its own iterations (walker2d runs twice hopper's)."""
     for match, basis in ((lambda k: k == (cell.kind, cell.dataset, cell.name), "measured"),
                          (lambda k: k[0] == cell.kind and k[2] == cell.name, "measured, other datasets"),
                          (lambda k: k[0] == cell.kind, "measured, other cells")):
+        if iterations and cell.kind == "irl" and basis != "measured":
+            per = [v for k, vs in measured.items() if k[0] == "irl/iteration" and match(("irl",) + tuple(k[1:]))
+                   for v in vs]
+            if per:
+                return float(statistics.median(per)) * iterations, f"{basis}, per iteration x {iterations}"
         values = [v for k, vs in measured.items() if match(k) for v in vs]
         if values:
             return float(statistics.median(values)), basis
     return GUESS_SECONDS[cell.kind], "guess"
+
+
+def cell_iterations(cell: Cell, budget: Budget) -> Optional[int]:
+    """The IRL iterations of ``cell``'s run at ``budget`` (its tuning overrides applied); None for a
+    dynamics cell."""
+    if cell.kind != "irl":
+        return None
+    from docirl.paper.methods import method_config
+
+    iterations = method_config(cell.name, cell.dataset, budget).learner.iterations
+    if cell.variant:
+        from docirl.tuning.plan import run_overrides
+
+        iterations = (run_overrides(cell.variant, cell.dataset, budget) or {}).get("iterations", iterations)
+    return int(iterations)
 
 
 def done_fraction(cell: Cell, budget: str, results: str = "results") -> float:
@@ -157,7 +184,7 @@ def done_fraction(cell: Cell, budget: str, results: str = "results") -> float:
 
     if cell.kind != "irl":
         return 0.0
-    from docirl.experiments.tuning_plan import tuning_dir
+    from docirl.tuning.plan import tuning_dir
 
     root = tuning_dir(results, budget, cell.variant) if cell.variant else results
     directory = run_dir(root, budget, cell.dataset, cell.name, cell.seed)
@@ -171,14 +198,16 @@ def done_fraction(cell: Cell, budget: str, results: str = "results") -> float:
     return min(1.0, max(0.0, done / total)) if total > 0 else 0.0
 
 
-def remaining_seconds(cell: Cell, measured: dict, budget: str, results: str = "results") -> tuple[float, str]:
-    """``estimate_seconds`` scaled by the share of the cell still to compute (``done_fraction``)."""
-    seconds, basis = estimate_seconds(cell, measured)
+def remaining_seconds(cell: Cell, measured: dict, budget: str, results: str = "results",
+                      iterations: Optional[int] = None) -> tuple[float, str]:
+    """``estimate_seconds`` (with the cell's ``iterations``) scaled by the share of the cell still to
+    compute (``done_fraction``)."""
+    seconds, basis = estimate_seconds(cell, measured, iterations)
     done = done_fraction(cell, budget, results)
     return (seconds * (1.0 - done), f"{basis}; {done:.0%} done") if done > 0 else (seconds, basis)
 
 
-def missing_cells(budget: "str | Budget", results: str = "results", ledger_path: Optional[str] = None,
+def missing_cells(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
                   tables: Iterable[str] = TABLES, names: Optional[Iterable[str]] = None) -> list[Cell]:
     """The cells of ``plan(budget)`` (of ``tables``; of the methods or models ``names``, all when None)
     whose record the ledger lacks, in plan order."""
@@ -187,10 +216,10 @@ def missing_cells(budget: "str | Budget", results: str = "results", ledger_path:
             and not is_recorded(c, budget, results, ledger_path)]
 
 
-def dry_run(budget: "str | Budget", results: str = "results", ledger_path: Optional[str] = None,
+def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
             tables: Iterable[str] = TABLES, workers: int = 1, names: Optional[Iterable[str]] = None) -> str:
     """The missing cells of the plan with their estimates, per table, and the totals (Markdown)."""
-    b = get_budget(budget)
+    b = budget
     root = ledger.ledger_root(ledger_path)
     measured = measured_seconds(root, b.name)
     cells = plan(b)
@@ -203,13 +232,13 @@ def dry_run(budget: "str | Budget", results: str = "results", ledger_path: Optio
     for table in tables:
         in_table = [c for c in cells if c.table == table]
         todo = [c for c in missing if c.table == table]
-        hours = sum(remaining_seconds(c, measured, b.name, results)[0] for c in todo) / 3600
+        hours = sum(remaining_seconds(c, measured, b.name, results, cell_iterations(c, b))[0] for c in todo) / 3600
         total += hours
         lines.append(f"| {table} | {len(in_table)} | {len(in_table) - len(todo)} | {len(todo)} | {hours:.1f} |")
     lines += ["", f"Missing: {len(missing)} cells, about {total:.1f} core-hours "
                   f"({total / max(1, workers):.1f} h on {workers} worker(s))."]
     if any(c.table == "Tuning" for c in cells) and any(c.table in REPORTED_IRL for c in missing):
-        from docirl.experiments.tuning_plan import frozen
+        from docirl.tuning.plan import frozen
 
         ok, why = frozen(b, results, root)
         lines.append("Tables II and III: the tuning has frozen today's settings." if ok else
@@ -217,50 +246,52 @@ def dry_run(budget: "str | Budget", results: str = "results", ledger_path: Optio
     lines += ["",
               "| # | cell | estimate (min) | basis |", "|---|---|---|---|"]
     for i, c in enumerate(missing, 1):
-        sec, basis = remaining_seconds(c, measured, b.name, results)
+        sec, basis = remaining_seconds(c, measured, b.name, results, cell_iterations(c, b))
         lines.append(f"| {i} | {c.label()} | {sec / 60:.0f} | {basis} |")
     return "\n".join(lines)
 
 
-def compute_cell(table: str, kind: str, dataset: str, name: str, seed: int, budget: str, results: str,
+def compute_cell(table: str, kind: str, dataset: str, name: str, seed: int, budget: "str | Budget", results: str,
                  device: str = "cpu", ledger_path: Optional[str] = None, variant: str = "") -> str:
-    """Compute one cell's record (the job a worker runs): ``"recorded"``, or ``"running elsewhere"``
-    when another process holds the cell's lock."""
+    """Compute one cell's record (the job a worker runs, an entry point: ``budget`` the ``Budget`` the job
+    carries, or a name, resolved here): ``"recorded"``, or ``"running elsewhere"`` when another process
+    holds the cell's lock."""
     from docirl.utils import AlreadyRunningError, directory_lock
 
+    b = get_budget(budget)
     root = ledger.ledger_root(ledger_path)
     if root is None:
         raise ValueError("campaign: the ledger is off (DOCIRL_LEDGER is empty): a campaign only fills a ledger")
     try:
         if kind == "dynamics":
-            from docirl.dynamics.store import dynamics_dir
+            from docirl.paper.store import dynamics_dir
             from docirl.experiments.model_records import table1_book
 
-            with directory_lock(dynamics_dir(results, budget, dataset, name, seed), "dynamics record"):
-                table1_book(results, budget, [dataset], [seed], [name], device, root, workers=1)
+            with directory_lock(dynamics_dir(results, b.name, dataset, name, seed), "dynamics record"):
+                table1_book(results, b, [dataset], [seed], [name], device, root, workers=1)
         elif variant:
-            from docirl.experiments import tuning_plan
+            from docirl.tuning import plan as tuning_plan
             from docirl.experiments.runs import run_experiment
 
-            run_experiment(name, dataset, budget, seed, tuning_plan.tuning_root(results, budget, variant), device=device,
+            run_experiment(name, dataset, b, seed, tuning_plan.tuning_root(results, b.name, variant), device=device,
                            progress=False, replace_stale=True, ledger=root,
-                           overrides=tuning_plan.run_overrides(variant, dataset, budget))
+                           overrides=tuning_plan.run_overrides(variant, dataset, b))
         else:
             from docirl.experiments.runs import run_experiment
 
-            run_experiment(name, dataset, budget, seed, results, device=device, progress=False, replace_stale=True,
+            run_experiment(name, dataset, b, seed, results, device=device, progress=False, replace_stale=True,
                            ledger=root)
     except AlreadyRunningError:
         return "running elsewhere"
     return "recorded"
 
 
-def _job(cell: Cell, budget: str, results: str, device: str, root: str) -> dict:
+def _job(cell: Cell, budget: Budget, results: str, device: str, root: str) -> dict:
     return dict(table=cell.table, kind=cell.kind, dataset=cell.dataset, name=cell.name, seed=cell.seed, budget=budget,
                 results=results, device=device, ledger_path=root, variant=cell.variant)
 
 
-def run_campaign(budget: "str | Budget", results: str = "results", device: str = "cpu", workers: Optional[int] = None,
+def run_campaign(budget: Budget, results: str = "results", device: str = "cpu", workers: Optional[int] = None,
                  until: Optional[_dt.datetime] = None, ledger_path: Optional[str] = None,
                  tables: Iterable[str] = TABLES, backend: Optional[str] = None, progress: bool = True,
                  force: bool = False, names: Optional[Iterable[str]] = None) -> dict[str, list[str]]:
@@ -271,7 +302,7 @@ def run_campaign(budget: "str | Budget", results: str = "results", device: str =
     lack of time, ``waiting for tuning``)."""
     from docirl.experiments.parallel import _call, default_workers, resolve_backend, worker_pool
 
-    b = get_budget(budget)
+    b = budget
     root = ledger.ledger_root(ledger_path)
     if root is None:
         raise ValueError("campaign: the ledger is off (DOCIRL_LEDGER is empty): a campaign only fills a ledger")
@@ -280,7 +311,7 @@ def run_campaign(budget: "str | Budget", results: str = "results", device: str =
     outcome: dict[str, list[str]] = {"recorded": [], "running elsewhere": [], "not started": [],
                                      "waiting for tuning": []}
     if not force and any(c.table in REPORTED_IRL for c in todo):
-        from docirl.experiments.tuning_plan import frozen
+        from docirl.tuning.plan import frozen
 
         ok, why = (True, "") if not any(c.table == "Tuning" for c in plan(b)) else frozen(b, results, root)
         if not ok:
@@ -290,7 +321,7 @@ def run_campaign(budget: "str | Budget", results: str = "results", device: str =
     workers = default_workers(device, len(todo) or 1) if workers is None else int(workers)
 
     def fits(cell: Cell) -> bool:
-        end = time.time() + remaining_seconds(cell, measured, b.name, results)[0]
+        end = time.time() + remaining_seconds(cell, measured, b.name, results, cell_iterations(cell, b))[0]
         return until is None or end <= until.timestamp()
 
     bar = tqdm(total=len(todo), desc=f"campaign {b.name}", disable=not progress)
@@ -303,7 +334,7 @@ def run_campaign(budget: "str | Budget", results: str = "results", device: str =
             if not wave:
                 break
             queue = queue[workers:]
-            for c, out in zip(wave, run_jobs_ray(compute_cell, [_job(c, b.name, results, device, root) for c in wave],
+            for c, out in zip(wave, run_jobs_ray(compute_cell, [_job(c, b, results, device, root) for c in wave],
                                                  threads=1, desc="campaign", progress=False, label=str,
                                                  results_dir=results)):
                 outcome[out].append(c.label())
@@ -321,7 +352,7 @@ def run_campaign(budget: "str | Budget", results: str = "results", device: str =
                     outcome["not started"].append(cell.label())
                     bar.update(1)
                     continue
-                running[pool.submit(_call, compute_cell, _job(cell, b.name, results, device, root), 1)] = cell
+                running[pool.submit(_call, compute_cell, _job(cell, b, results, device, root), 1)] = cell
             if not running:
                 break
             done, _ = wait(running, return_when=FIRST_COMPLETED)
@@ -381,7 +412,7 @@ def main(argv: Optional[list[str]] = None) -> None:
         if unknown:
             raise ValueError(f"campaign --names: {unknown} name no cell of the plan; expected some of {known}")
     except (KeyError, ValueError) as exc:
-        raise SystemExit(f"docirl.experiments.campaign: {exc}") from None
+        raise SystemExit(f"docirl.campaign: {exc}") from None
     if a.dry_run:
         from docirl.experiments.parallel import default_workers
 
