@@ -1,6 +1,6 @@
 """The paper's 12 datasets by name, from the best source available.
 
-``load_dataset(name)`` resolves, in order: (1) the real D4RL hdf5 file (``$D4RL_DATASET_DIR`` or
+``load_dataset(name, sizes)`` resolves, in order: (1) the real D4RL hdf5 file (``$D4RL_DATASET_DIR`` or
 ``~/.d4rl/datasets``); (2) the Minari dataset(s) in the local store (``$MINARI_DATASETS_PATH`` or
 ``~/.minari/datasets``; fetched only with ``download=True``); (3) docirl's built-in stand-in, rolled
 out in Gymnasium v5 and sized by a ``DataSizes``. ``source=`` forces one of them. ``meta["source"]`` and

@@ -5,7 +5,7 @@ The store owns where a model lives, ``dynamics_dir``: ``<results>/<budget>/dynam
 ``fit_job`` (the arguments of ``fit_cached_dynamics``, run side by side by the job grid).
 ``load_or_train_dynamics(kind, data, budget, seed, directory, ...)`` loads the model saved in
 ``directory`` when its ``model.json`` exists with the same config, else fits one on a by-trajectory
-train / held-out split of ``data`` (``docirl.data.registry.train_heldout_split``) and saves it
+train / held-out split of ``data`` (``docirl.paper.data.train_heldout_split``) and saves it
 with the model class's ``save`` (``model.json`` is written last, so its presence marks a finished
 model) plus ``fit_history.json`` and ``fit_time.json`` (the fit's wall-clock, ``fit_time``). A cached model with a different config is refused.
 """

@@ -19,7 +19,7 @@
 # %% [markdown]
 # Every experiment in docirl starts from an offline dataset in **D4RL's schema**
 # (`observations, actions, next_observations, rewards, terminals, timeouts`).
-# `docirl.data.load_dataset(name)` resolves a paper name such as `hopper-medium-v2` to, in order:
+# `docirl.data.load_dataset(name, sizes)` resolves a paper name such as `hopper-medium-v2` to, in order:
 #
 # 1. a real **D4RL** hdf5 file in `$D4RL_DATASET_DIR` or `~/.d4rl/datasets`;
 # 2. a **Minari** dataset (`mujoco/<env>/<level>-v0`) already in the local Minari store;
