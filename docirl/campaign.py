@@ -226,13 +226,14 @@ def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str]
     tables = list(tables)
     missing = missing_cells(b, results, ledger_path, tables, names)
     cells = [c for c in cells if names is None or c.name in set(names)]
+    estimates = {c: remaining_seconds(c, measured, b.name, results, cell_iterations(c, b)) for c in missing}
     lines = [f"# Campaign plan, budget `{b.name}` (ledger: {ledger.display(root) if root else 'off'})", "",
              "| table | cells | recorded | missing | estimated core-hours |", "|---|---|---|---|---|"]
     total = 0.0
     for table in tables:
         in_table = [c for c in cells if c.table == table]
         todo = [c for c in missing if c.table == table]
-        hours = sum(remaining_seconds(c, measured, b.name, results, cell_iterations(c, b))[0] for c in todo) / 3600
+        hours = sum(estimates[c][0] for c in todo) / 3600
         total += hours
         lines.append(f"| {table} | {len(in_table)} | {len(in_table) - len(todo)} | {len(todo)} | {hours:.1f} |")
     lines += ["", f"Missing: {len(missing)} cells, about {total:.1f} core-hours "
@@ -246,7 +247,7 @@ def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str]
     lines += ["",
               "| # | cell | estimate (min) | basis |", "|---|---|---|---|"]
     for i, c in enumerate(missing, 1):
-        sec, basis = remaining_seconds(c, measured, b.name, results, cell_iterations(c, b))
+        sec, basis = estimates[c]
         lines.append(f"| {i} | {c.label()} | {sec / 60:.0f} | {basis} |")
     return "\n".join(lines)
 

@@ -179,6 +179,15 @@ BUDGETS: dict[str, Budget] = {
 }
 
 
+def expect_budget(budget: object, where: str) -> Budget:
+    """``budget`` itself when it is a ``Budget``; anything else (a name included) is refused naming
+    ``where``: below the entry points a budget is handed down resolved, never looked up again."""
+    if not isinstance(budget, Budget):
+        raise TypeError(f"{where}: budget must be a docirl.config.Budget (resolve a name once, at the entry "
+                        f"point, with docirl.config.get_budget); got {budget!r}")
+    return budget
+
+
 def get_budget(budget: "str | Budget") -> Budget:
     """The ``Budget`` named ``budget`` (or ``budget`` itself); a clear error lists valid names."""
     if isinstance(budget, Budget):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from docirl.config import Budget
+from docirl.config import Budget, expect_budget
 from docirl.data import registry
 from docirl.data.registry import DataSizes
 from docirl.data.transitions import Transitions
@@ -11,9 +11,7 @@ from docirl.data.transitions import Transitions
 def data_sizes(budget: Budget) -> DataSizes:
     """``budget``'s ``dataset_transitions``, ``expert_trajectories``, ``expert_trajectory_length`` and
     ``heldout_fraction`` as the registry's ``DataSizes`` (labelled with the budget's name)."""
-    if not isinstance(budget, Budget):
-        raise TypeError(f"data_sizes: budget must be a docirl.config.Budget (resolve a name once, at the "
-                        f"entry point, with docirl.config.get_budget); got {budget!r}")
+    budget = expect_budget(budget, "data_sizes")
     return DataSizes(standin_transitions=budget.dataset_transitions, expert_trajectories=budget.expert_trajectories,
                      expert_steps=budget.expert_trajectory_length, heldout_fraction=budget.heldout_fraction,
                      label=budget.name)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from docirl.config import Budget
+from docirl.config import Budget, expect_budget
 from docirl.irl.bc import BCConfig
 from docirl.irl.clare import CLAREConfig
 from docirl.irl.dataset_settings import clare_u0, mlirl_setting
@@ -21,13 +21,6 @@ from docirl.irl.mlirl import MLIRLConfig
 from docirl.irl.penalty import PenaltyConfig
 from docirl.irl.reward import RewardConfig
 from docirl.rl.sac import SACConfig
-
-
-def _budget(budget: Any) -> Budget:
-    if not isinstance(budget, Budget):
-        raise TypeError(f"method_config: budget must be a docirl.config.Budget (resolve a name once, at the entry "
-                        f"point, with docirl.config.get_budget); got {budget!r}")
-    return budget
 
 
 def _scale(b: Budget, horizon: int) -> dict[str, Any]:
@@ -45,7 +38,7 @@ def _scale(b: Budget, horizon: int) -> dict[str, Any]:
 
 def method_config(name: str, dataset: str, budget: Budget) -> MethodConfig:
     """The configs of method ``name`` (``docirl.irl.methods.METHODS``) on ``dataset`` at ``budget``."""
-    spec, b = method_spec(name), _budget(budget)
+    spec, b = method_spec(name), expect_budget(budget, "method_config")
     if spec.learner == "bc":  # as many actor steps as ML-IRL's SAC, the same actor
         s = _scale(b, 5)
         return MethodConfig(spec, BCConfig(iterations=b.irl_iterations, updates_per_iteration=s["sac_updates"],

@@ -9,18 +9,11 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from docirl.config import Budget
+from docirl.config import Budget, expect_budget
 from docirl.dynamics.ddm import DDMConfig
 from docirl.dynamics.ddm_seeds import DDMSeedsConfig
 from docirl.dynamics.ensemble import EnsembleConfig
 from docirl.dynamics.score_sde_model import ScoreSDEConfig
-
-
-def _budget(budget: Any, where: str) -> Budget:
-    if not isinstance(budget, Budget):
-        raise TypeError(f"{where}: budget must be a docirl.config.Budget (resolve a name once, at the entry "
-                        f"point, with docirl.config.get_budget); got {budget!r}")
-    return budget
 
 
 def _ema_decay(steps: int) -> float:
@@ -37,7 +30,7 @@ def ddm_config_for(budget: Budget, **overrides: Any) -> DDMConfig:
     accurate Bayesian variant whose epistemic term rises off-data (docs/measurement-log.md#ddm-posterior;
     notebook 02 shows the measurement).
     """
-    b = _budget(budget, "ddm_config_for")
+    b = expect_budget(budget, "ddm_config_for")
     steps = b.dynamics_train_steps
     base = DDMConfig(hidden=b.ddm_hidden, emb_dim=b.ddm_emb_dim,
                      train_steps=steps, eval_every=max(1, steps // 20), ema_decay=_ema_decay(steps),
@@ -49,13 +42,13 @@ def ddm_config_for(budget: Budget, **overrides: Any) -> DDMConfig:
 
 def ensemble_config_for(budget: Budget, **overrides: Any) -> EnsembleConfig:
     """The ensemble config of a budget: ``max_steps = budget.dynamics_train_steps``."""
-    return replace(EnsembleConfig(max_steps=_budget(budget, "ensemble_config_for").dynamics_train_steps), **overrides)
+    return replace(EnsembleConfig(max_steps=expect_budget(budget, "ensemble_config_for").dynamics_train_steps), **overrides)
 
 
 def score_sde_config_for(budget: Budget, **overrides: Any) -> ScoreSDEConfig:
     """The score-SDE config of a budget: ``train_steps = budget.dynamics_train_steps``; the budget's
     network widths, sampler steps and evaluation rows, and a faster EMA below 5000 steps."""
-    b = _budget(budget, "score_sde_config_for")
+    b = expect_budget(budget, "score_sde_config_for")
     steps = b.dynamics_train_steps
     base: dict[str, Any] = {"train_steps": steps, "eval_every": max(1, steps // 20), "ema_decay": _ema_decay(steps),
                             "hidden": b.score_sde_hidden, "emb_dim": b.score_sde_emb_dim,
