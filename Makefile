@@ -3,6 +3,7 @@
 #   make test    # set up .venv, then unit tests + nbval regression of the notebooks
 # Options: make paper BUDGET=smoke|cpu|paper DATASETS="hopper-medium-v2 ..." DEVICE=cpu|cuda
 #          BACKEND=local|ray (RAY_ADDRESS=<cluster> implies ray; docs/cluster.md)
+#          COMPUTE=all|none (none: render from the committed ledger alone; what it lacks is shown as not run)
 
 SHELL := /bin/bash
 PYTHON ?= python3
@@ -16,6 +17,11 @@ DEVICE ?= cpu
 # results do not depend on it, so it is not part of the rules' file name
 BACKEND ?= $(or $(DOCIRL_BACKEND),$(if $(RAY_ADDRESS),ray,local))
 export DOCIRL_BACKEND := $(BACKEND)
+# all: compute (and record) what the ledger lacks; none: compute nothing (docirl.ledger.compute_mode):
+# IRL runs without a record are left out, a missing measurement stops the notebook naming it. An output
+# rendered with none is left out of date, so the next `make paper` renders it again.
+COMPUTE ?= $(or $(DOCIRL_COMPUTE),all)
+export DOCIRL_COMPUTE := $(COMPUTE)
 PKG_SOURCES := $(shell find docirl -name '*.py' -not -path '*/__pycache__/*' 2>/dev/null) pyproject.toml
 # the behaviour policies' JSONs: new policies mean new stand-in data, so every report is redone
 POLICY_ASSETS := $(wildcard docirl/policies/assets/*/*.json)
@@ -56,22 +62,23 @@ $(RULES): $(VENV_STAMP) $(PKG_SOURCES) $(wildcard notebooks/*.ipynb)
 # (make remakes the included $(RULES) before anything else; when that failed it does not exist)
 paper: $(VENV_STAMP)
 	$(if $(wildcard $(RULES)),,$(error make paper: $(or $(shell $(PY) -m docirl.pipeline check $(PIPELINE_ARGS) 2>&1),could not write $(RULES): see the error above)))
-	$(MAKE) --no-print-directory paper-outputs BUDGET=$(BUDGET) DATASETS="$(DATASETS)" DEVICE=$(DEVICE) BACKEND=$(BACKEND)
+	$(MAKE) --no-print-directory paper-outputs BUDGET=$(BUDGET) DATASETS="$(DATASETS)" DEVICE=$(DEVICE) BACKEND=$(BACKEND) COMPUTE=$(COMPUTE)
 	$(PY) -m docirl.pipeline index --budget $(BUDGET)
 
 paper-outputs: $(PAPER_OUTPUTS)
 
 # the notebooks' regression runs compute everything at smoke with the ledger off (DOCIRL_LEDGER empty):
 # they neither read nor write ledger/ (its read path has unit tests)
+# (and compute it all: COMPUTE never reaches the tests)
 test: $(VENV_STAMP)
-	$(PY) -m pytest $(UNIT_FLAGS) tests
-	DOCIRL_LEDGER= $(PY) -m pytest $(NBVAL_FLAGS) notebooks
+	DOCIRL_COMPUTE=all $(PY) -m pytest $(UNIT_FLAGS) tests
+	DOCIRL_COMPUTE=all DOCIRL_LEDGER= $(PY) -m pytest $(NBVAL_FLAGS) notebooks
 
 unit: $(VENV_STAMP)
-	$(PY) -m pytest $(UNIT_FLAGS) tests
+	DOCIRL_COMPUTE=all $(PY) -m pytest $(UNIT_FLAGS) tests
 
 nbval: $(VENV_STAMP)
-	DOCIRL_LEDGER= $(PY) -m pytest $(NBVAL_FLAGS) notebooks
+	DOCIRL_COMPUTE=all DOCIRL_LEDGER= $(PY) -m pytest $(NBVAL_FLAGS) notebooks
 
 # Jupyter refuses to start as root without --allow-root (containers often run as root)
 # LAB_ARGS: more options for jupyter lab (e.g. --no-browser --port=8890); as root it adds --allow-root
@@ -79,11 +86,14 @@ LAB_ARGS ?=
 lab: $(VENV_STAMP)
 	$(VENV)/bin/jupyter lab --notebook-dir=notebooks $(LAB_ARGS) $(if $(filter 0,$(shell id -u)),--allow-root)
 
-# Trains (or resumes from behaviour_runs/<task>/checkpoint.pt) SAC for 1M steps per task, then
-# selects the expert and medium policies into docirl/policies/assets/. Hours of CPU per task.
-BEHAVIOUR_RUNS ?= behaviour_runs
+# Trains (or resumes from the committed behaviour_runs/<task>/ state, copied on first use) SAC for 1M
+# steps per task, then selects the expert and medium policies into docirl/policies/assets/. Hours of
+# CPU per task. The training state it writes goes to $(BEHAVIOUR_RUNS), outside git (runs/ is ignored):
+# a re-selection commits the assets only (behaviour_runs/README.md).
+BEHAVIOUR_RUNS ?= runs/behaviour
 behaviour-policies: $(VENV_STAMP)
 	for task in hopper halfcheetah walker2d ant; do \
+	  test -d $(BEHAVIOUR_RUNS)/$$task || { mkdir -p $(BEHAVIOUR_RUNS) && cp -r behaviour_runs/$$task $(BEHAVIOUR_RUNS)/$$task; } && \
 	  $(PY) -m docirl.policies.train --task $$task --out $(BEHAVIOUR_RUNS)/$$task --steps 1000000 && \
 	  $(PY) -m docirl.policies.select --task $$task --run $(BEHAVIOUR_RUNS)/$$task --prune || exit 1; \
 	done

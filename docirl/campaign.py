@@ -419,6 +419,15 @@ def main(argv: Optional[list[str]] = None) -> None:
 
         print(dry_run(b, a.results, a.ledger, a.tables, a.workers or default_workers(a.device), a.names))
         return
+    from docirl.ledger import COMPUTE_ENV, may_compute
+
+    try:
+        allowed = may_compute()
+    except ValueError as exc:
+        raise SystemExit(f"docirl.campaign: {exc}") from None
+    if not allowed:
+        raise SystemExit(f"docirl.campaign: ${COMPUTE_ENV}=none forbids computing, and computing the ledger's "
+                         "missing records is all the campaign does; unset it (or use --dry-run)")
     outcome = run_campaign(b, a.results, a.device, a.workers, until, a.ledger, a.tables, force=a.force, names=a.names)
     for what, cells in outcome.items():
         print(f"{what}: {len(cells)}" + "".join(f"\n  {c}" for c in cells))

@@ -20,6 +20,12 @@ A record holds
 Readers look in the ledger first (``find``): a record whose key matches is used as it is and nothing
 is recomputed. ``DOCIRL_LEDGER`` points elsewhere; set to an empty string it switches the ledger off
 (every result is computed from scratch and nothing is recorded).
+
+``DOCIRL_COMPUTE`` says whether a result the ledger lacks may be computed (``compute_mode``): ``all``
+(the default) computes and records it; ``none`` renders from the ledger alone: ``recorded`` raises
+``NotRecorded`` naming the missing record instead of computing it, and the IRL job grid
+(``docirl.experiments.runs.run_experiments``) leaves out the runs it holds no record of, which the
+tables then show as not run.
 """
 
 from __future__ import annotations
@@ -37,6 +43,10 @@ SCHEMA = 1
 """Version of the record layout; a record of another schema is refused with the file named."""
 LEDGER_ENV = "DOCIRL_LEDGER"
 """Environment variable: the ledger's root (empty: no ledger)."""
+COMPUTE_ENV = "DOCIRL_COMPUTE"
+"""Environment variable: ``all`` (default) or ``none`` (``compute_mode``)."""
+COMPUTE_MODES = ("all", "none")
+"""The values of ``COMPUTE_ENV``: compute what the ledger lacks, or only read the ledger."""
 KINDS = ("irl", "dynamics", "measurement")
 """What a record can describe: an IRL run, a dynamics model's fit and scores, any other measurement
 a notebook takes long to make (``recorded``)."""
@@ -50,6 +60,38 @@ REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 class LedgerError(FileFormatError):
     """A ledger record is truncated, corrupt, edited or of another schema (the message names the file
     and the field)."""
+
+
+class NotRecorded(LookupError):
+    """A result the ledger does not hold, asked for with ``DOCIRL_COMPUTE=none`` (nothing may be
+    computed); the message names the records and the commands that compute them."""
+
+
+def compute_mode() -> str:
+    """``$DOCIRL_COMPUTE`` (``COMPUTE_MODES``; unset or empty: ``all``); another value raises
+    ``ValueError`` naming the variable and the values expected."""
+    mode = os.environ.get(COMPUTE_ENV, "") or "all"
+    if mode not in COMPUTE_MODES:
+        raise ValueError(f"${COMPUTE_ENV}={mode!r}: expected one of {COMPUTE_MODES} "
+                         "(all: compute what the ledger lacks; none: render from the ledger alone)")
+    return mode
+
+
+def may_compute() -> bool:
+    """Whether a result the ledger lacks may be computed (``compute_mode() == "all"``)."""
+    return compute_mode() == "all"
+
+
+def require_compute(missing: Iterable[str], budget: str) -> None:
+    """Raise ``NotRecorded`` listing ``missing`` (descriptions of results the ledger lacks) when
+    nothing may be computed (``may_compute``); no-op when ``missing`` is empty or computing is allowed."""
+    missing = list(missing)
+    if not missing or may_compute():
+        return
+    shown = "; ".join(missing[:5]) + (f"; and {len(missing) - 5} more" if len(missing) > 5 else "")
+    raise NotRecorded(f"{COMPUTE_ENV}=none: the ledger holds no record of {len(missing)} result(s) this needs "
+                      f"({shown}); compute them with `make paper BUDGET={budget}` (COMPUTE=all) or "
+                      f"`python -m docirl.campaign --budget {budget}`, or render with the ledger that holds them")
 
 
 def ledger_root(path: Optional[str] = None) -> Optional[str]:
@@ -179,12 +221,13 @@ def recorded(root: Optional[str], kind: str, budget: str, dataset: str, name: st
              compute: Callable[[], Any], command: str = "") -> tuple[Any, Optional[dict]]:
     """``(result, record)``: the ledger's result for ``key`` when it holds one (``compute`` is not
     called), else ``compute()``, recorded (with its wall-clock) unless the ledger is off (record
-    None). ``compute`` returns JSON-able numbers; what it returns is what a later call reads back."""
+    None); with ``DOCIRL_COMPUTE=none`` a missing record raises ``NotRecorded`` instead. ``compute`` returns JSON-able numbers; what it returns is what a later call reads back."""
     import time
 
     found = find(root, kind, budget, dataset, name, seed, key)
     if found is not None:
         return found["result"], found
+    require_compute([f"{kind} {name} of {dataset} seed {seed}"], budget)
     start = time.perf_counter()
     result = compute()
     if root is None:

@@ -132,9 +132,14 @@ def argument_error(budget: str | None = None, datasets: list[str] | None = None,
     """The first problem with the pipeline's arguments, naming the argument (and its ``make``
     variable) and the valid values; None when they are all valid. Arguments left None (``methods``:
     or empty) are not checked; ``methods`` must name Table II methods of a notebook in
-    ``METHOD_SELECTION_NOTEBOOKS``."""
+    ``METHOD_SELECTION_NOTEBOOKS``. ``$DOCIRL_COMPUTE`` (make's ``COMPUTE``) is always checked."""
     from docirl.config import ALL_DATASETS, BUDGETS
+    from docirl.ledger import compute_mode
 
+    try:
+        compute_mode()
+    except ValueError as exc:
+        return f"{exc} (make's COMPUTE)"
     if budget is not None and budget not in BUDGETS:
         return f"unknown budget {budget!r} (--budget, make's BUDGET); expected one of {sorted(BUDGETS)}"
     bad = [d for d in datasets or [] if d not in ALL_DATASETS]
@@ -169,10 +174,14 @@ def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device
     """Execute one notebook with papermill; the output appears only when execution succeeded.
     The arguments are validated before a kernel starts (``argument_error``: ``ValueError``).
     ``methods`` (notebook 05 only): render only these of Table II's methods (docirl names); the
-    recorded command is then this module's command line, which ``make paper`` has no variable for."""
+    recorded command is then this module's command line, which ``make paper`` has no variable for.
+    With ``DOCIRL_COMPUTE=none`` (``make paper COMPUTE=none``: render from the ledger alone) the
+    recorded command says so and the output is left out of date for make (``mark_out_of_date``), so
+    the next ``make paper`` renders it again, computing what the ledger lacked."""
     problem = argument_error(budget, datasets, dataset, stem, device, methods)
     if problem:
         raise ValueError(f"pipeline run: {problem}")
+    from docirl.ledger import may_compute
     from docirl.provenance import make_command, pipeline_command, run_environment
 
     spec = _spec(stem)
@@ -187,17 +196,30 @@ def run(stem: str, budget: str, dataset: str | None, datasets: list[str], device
         command = pipeline_command(stem, budget, selection, device, methods)
     else:
         command = make_command(budget, selection) + (f" DEVICE={device}" if device != "cpu" else "")
+    ledger_only = not may_compute()  # validates $DOCIRL_COMPUTE before a kernel starts
+    if ledger_only:
+        command += " COMPUTE=none"
     env = run_environment(os.path.relpath(out, REPO_ROOT), command)
     saved = {key: os.environ.get(key) for key in env}
     os.environ.update(env)  # the kernel inherits these: every meta.json records them
     try:
-        return execute(stem, out, params)
+        done = execute(stem, out, params)
+        if ledger_only:
+            mark_out_of_date(done)
+        return done
     finally:
         for key, value in saved.items():
             if value is None:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
+
+
+def mark_out_of_date(path: str) -> None:
+    """Set ``path``'s modification time to the epoch: make then finds it older than every
+    prerequisite and remakes it (an output rendered with ``COMPUTE=none`` may lack cells that a
+    computing render fills)."""
+    os.utime(path, (0, 0))
 
 
 def execute(stem: str, out: str, parameters: dict) -> str:

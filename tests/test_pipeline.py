@@ -300,3 +300,16 @@ def test_committed_smoke_notebooks_carry_no_absolute_paths_or_warnings(path):
     text = open(path).read()
     for marker in (ROOT, "/work/", "/home/", "/tmp/", "Warning:"):
         assert marker not in text, f"{path}: contains {marker!r}"
+
+
+def test_behaviour_training_state_is_written_outside_git():
+    """``make behaviour-policies`` trains in ``BEHAVIOUR_RUNS``: git must ignore it (a re-selection
+    commits the selected policies only), while the committed resume state stays tracked."""
+    with open(os.path.join(ROOT, "Makefile")) as f:
+        default = re.search(r"^BEHAVIOUR_RUNS \?= (\S+)$", f.read(), re.M).group(1)
+    probe = f"{default}/hopper/checkpoint.pt"
+    ignored = subprocess.run(["git", "check-ignore", "-q", probe], cwd=ROOT)
+    tracked = subprocess.run(["git", "ls-files", "--error-unmatch", "behaviour_runs/hopper/checkpoint.pt"],
+                             cwd=ROOT, capture_output=True)
+    assert ignored.returncode == 0, f"{probe} (make's BEHAVIOUR_RUNS default) is not ignored by git"
+    assert tracked.returncode == 0

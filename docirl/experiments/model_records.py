@@ -95,7 +95,8 @@ def table1_book(results: str, budget: Budget, datasets: Iterable[str], seeds: It
                 workers: Optional[int] = None) -> Table1Book:
     """Every (dataset, model, seed) record: read from the ledger ``ledger_path``
     (``docirl.ledger.ledger_root``) where it holds one, else the models fit side by side
-    (``docirl.experiments.models.fit_models``), scored and recorded."""
+    (``docirl.experiments.models.fit_models``), scored and recorded (with ``DOCIRL_COMPUTE=none``, a
+    missing record raises ``docirl.ledger.NotRecorded`` before any fit)."""
     from docirl.paper.data import load_dataset
     from docirl.experiments.models import fit_models
 
@@ -113,6 +114,7 @@ def table1_book(results: str, budget: Budget, datasets: Iterable[str], seeds: It
                 else:
                     book.results[ds, name, seed] = found["result"]
                     book.sources[ds, name, seed] = found["provenance"]
+    ledger.require_compute([f"dynamics {n} of {ds} seed {s}" for ds, n, s, _ in missing], b.name)
     fit_models([fit_job(TABLE1_MODELS[n].kind, ds, b, s, results, device, overrides=TABLE1_MODELS[n].overrides,
                         replace_stale=True, variant=n) for ds, n, s, _ in missing], device, workers)
     for ds, name, seed, key in missing:

@@ -49,7 +49,7 @@ from docirl.paper.methods import method_config
 from docirl.experiments.parallel import default_workers, resolve_backend, run_jobs
 from docirl.experiments import run_records
 from docirl.experiments.run_records import read_metrics as _read_rows, run_dir, write_metrics as _write_rows
-from docirl.ledger import ledger_root
+from docirl.ledger import COMPUTE_ENV, ledger_root, may_compute
 from docirl.utils import (atomic_torch_save, atomic_write_json, directory_lock, json_normalised,
                           load_torch_state, read_json)
 
@@ -564,18 +564,30 @@ def run_experiments(runs: Iterable[tuple[str, str, int]], budget: "str | Budget"
     float rounding, those of its ``run_experiment``); ``False``, or a cell with one seed: one
     ``run_experiment`` job per seed. A run listed twice (also under an alias, e.g. ``ours`` and
     its canonical name ``ours-stability``: one run directory) runs once. Returns ``{(canonical
-    method, dataset, seed): summary}``.
+    method, dataset, seed): summary}``. With ``DOCIRL_COMPUTE=none`` (``docirl.ledger.compute_mode``)
+    the runs that are neither recorded nor finished in ``out_dir`` are left out (printed, absent from
+    the result) and nothing is fitted or trained.
     """
     b = get_budget(budget)
     runs = list(dict.fromkeys((canonical_method(m), d, int(s)) for m, d, s in runs))  # aliases: once
     workers = default_workers(device) if workers is None else workers
     common = dict(budget=b, out_dir=out_dir, device=device, replace_stale=replace_stale)
     fits: dict[str, dict] = {}
-    data = {}
+    data, states = {}, {}
     for m, d, s in runs:
         if d not in data:
             data[d] = _load_data(d, b, None, None)
-        if run_state(m, d, b, s, out_dir, data=data[d][0], expert=data[d][1], ledger=ledger) != "missing":
+        states[m, d, s] = run_state(m, d, b, s, out_dir, data=data[d][0], expert=data[d][1], ledger=ledger)
+    if not may_compute():  # DOCIRL_COMPUTE=none: only what the ledger (or a finished run) holds
+        left_out = [r for r in runs if states[r] == "missing"]
+        if left_out:
+            print(f"run_experiments: {COMPUTE_ENV}=none: {len(left_out)} of {len(runs)} runs are not "
+                  f"recorded and are left out (not run): " + ", ".join(f"{m} {d} seed{s}" for m, d, s in left_out))
+        runs = [r for r in runs if states[r] != "missing"]
+        if not runs:
+            return {}
+    for m, d, s in runs:
+        if states[m, d, s] != "missing":
             continue
         job = dynamics_job(m, d, seed=s, **common)
         if job is not None:
