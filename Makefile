@@ -52,7 +52,7 @@ PIPELINE_ARGS = --budget $(BUDGET) --datasets "$(DATASETS)" --device $(DEVICE)
 
 # Written to a temporary name and renamed only on success; on failure (e.g. BUDGET=nope) neither
 # the temporary nor a stale rules file is left, and `paper` below ends with the reason.
-$(RULES): $(VENV_STAMP) $(PKG_SOURCES) $(wildcard notebooks/*.ipynb)
+$(RULES): $(VENV_STAMP) $(PKG_SOURCES) $(wildcard notebooks/*.ipynb) $(wildcard reports/*/notebooks/*.inputs.json)
 	@mkdir -p .build
 	$(PY) -m docirl.pipeline makefile $(PIPELINE_ARGS) > $@.tmp || { rm -f $@.tmp $@; exit 1; }
 	mv $@.tmp $@

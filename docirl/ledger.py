@@ -47,6 +47,10 @@ COMPUTE_ENV = "DOCIRL_COMPUTE"
 """Environment variable: ``all`` (default) or ``none`` (``compute_mode``)."""
 COMPUTE_MODES = ("all", "none")
 """The values of ``COMPUTE_ENV``: compute what the ledger lacks, or only read the ledger."""
+INPUTS_ENV = "DOCIRL_INPUTS_LOG"
+"""Environment variable: a file to which every lookup and write of a record appends one line
+(``log_input``); set by ``docirl.pipeline`` while a notebook renders, so an output knows the records
+it read and the ones it looked for in vain (``docirl.provenance.up_to_date``)."""
 KINDS = ("irl", "dynamics", "measurement")
 """What a record can describe: an IRL run, a dynamics model's fit and scores, any other measurement
 a notebook takes long to make (``recorded``)."""
@@ -166,6 +170,50 @@ def provenance(wall_seconds: Optional[float], **extra: Any) -> dict:
             "wall_seconds": None if wall_seconds is None else float(wall_seconds), **extra}
 
 
+def _repo_relative(path: str) -> str:
+    path = os.path.abspath(path)
+    inside = os.path.commonpath([path, REPO_ROOT]) == REPO_ROOT
+    return os.path.relpath(path, REPO_ROOT) if inside else path
+
+
+def log_input(path: str, record: Optional[dict]) -> None:
+    """Append ``{"path", "sha256"}`` (``sha256`` None: looked for, not there) to ``$DOCIRL_INPUTS_LOG``
+    when it is set (one ``write`` of one line in append mode, so worker processes may share the
+    file); ``path`` is repository-relative when inside the repository."""
+    log = os.environ.get(INPUTS_ENV)
+    if not log:
+        return
+    line = json.dumps({"path": _repo_relative(path), "sha256": None if record is None else record["sha256"]}) + "\n"
+    fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, line.encode())
+    finally:
+        os.close(fd)
+
+
+def read_input_log(log: str) -> dict[str, Optional[str]]:
+    """``{path: sha256 or None}`` of an inputs log (``log_input``), the last line of each path
+    winning (looked for, then computed and written: the written record); a torn last line (a killed
+    writer) is ignored."""
+    out: dict[str, Optional[str]] = {}
+    with open(log) as f:
+        for line in f:
+            try:
+                entry = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            out[entry["path"]] = entry["sha256"]
+    return out
+
+
+def lookup(path: str, kind: Optional[str] = None, key: Any = None) -> Optional[dict]:
+    """The verified record at ``path`` (``read_record``), or None when there is none; either way the
+    lookup is logged (``log_input``)."""
+    record = read_record(path, kind, key) if os.path.exists(path) else None
+    log_input(path, record)
+    return record
+
+
 def write_record(path: str, kind: str, key: Any, result: Any, prov: dict) -> dict:
     """Write one record atomically to ``path`` (a unique temporary name, then a rename: a reader, or
     a kill at any moment, never leaves a half-written record); returns it."""
@@ -175,6 +223,7 @@ def write_record(path: str, kind: str, key: Any, result: Any, prov: dict) -> dic
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(_canonical(record) + "\n")
+    log_input(path, record)
     return record
 
 
@@ -209,12 +258,11 @@ def read_record(path: str, kind: Optional[str] = None, key: Any = None) -> dict:
 
 def find(root: Optional[str], kind: str, budget: str, dataset: str, name: str, seed: int, key: Any) -> Optional[dict]:
     """The verified record of ``key`` (None when the ledger is off or holds none): ``record_path``
-    then ``read_record``, whose errors propagate (a damaged record is never silently recomputed
+    then ``lookup``, whose errors propagate (a damaged record is never silently recomputed
     over)."""
     if root is None:
         return None
-    path = record_path(root, kind, budget, dataset, name, seed, key)
-    return read_record(path, kind, key) if os.path.exists(path) else None
+    return lookup(record_path(root, kind, budget, dataset, name, seed, key), kind, key)
 
 
 def recorded(root: Optional[str], kind: str, budget: str, dataset: str, name: str, seed: int, key: Any,

@@ -225,16 +225,54 @@ def mark_out_of_date(path: str) -> None:
 def execute(stem: str, out: str, parameters: dict) -> str:
     """Execute ``notebooks/<stem>.ipynb`` with papermill ``parameters`` into ``out`` (stripped).
     ``out`` appears only when execution succeeded; a failed run leaves ``<out>.partial.ipynb``
-    with the traceback and raises papermill's ``PapermillExecutionError``."""
+    with the traceback and raises papermill's ``PapermillExecutionError``. Beside ``out`` it writes
+    ``inputs_path(out)``: the ledger records the render read and those it looked for in vain."""
     import papermill
+
+    from docirl.ledger import INPUTS_ENV
 
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     tmp = out[: -len(".ipynb")] + ".partial.ipynb"
-    papermill.execute_notebook(source_path(stem), tmp, parameters=parameters, kernel_name="python3",
-                               cwd=os.path.join(REPO_ROOT, "notebooks"), progress_bar=False)
+    log = out[: -len(".ipynb")] + ".inputs.partial.jsonl"
+    if os.path.exists(log):
+        os.remove(log)  # a failed render's lookups
+    saved = os.environ.get(INPUTS_ENV)
+    os.environ[INPUTS_ENV] = log  # the kernel (and its workers) log every record looked up or written
+    try:
+        papermill.execute_notebook(source_path(stem), tmp, parameters=parameters, kernel_name="python3",
+                                   cwd=os.path.join(REPO_ROOT, "notebooks"), progress_bar=False)
+    finally:
+        if saved is None:
+            os.environ.pop(INPUTS_ENV, None)
+        else:
+            os.environ[INPUTS_ENV] = saved
     strip(tmp)
+    write_inputs(log, inputs_path(out))
     os.replace(tmp, out)
     return out
+
+
+def inputs_path(notebook: str) -> str:
+    """``<executed notebook without .ipynb>.inputs.json``: the ledger records its render read."""
+    return notebook[: -len(".ipynb")] + ".inputs.json"
+
+
+def write_inputs(log: str, path: str) -> None:
+    """``path`` (atomically): ``{"read": {record: sha256}, "missing": [record]}`` from the inputs log
+    ``log`` of one render (``docirl.ledger.log_input``; no log: the render looked up no record), which
+    is then removed. ``docirl.provenance.up_to_date`` compares it with the ledger."""
+    import json
+
+    from docirl.ledger import read_input_log
+
+    entries = read_input_log(log) if os.path.exists(log) else {}
+    body = {"read": {p: sha for p, sha in sorted(entries.items()) if sha is not None},
+            "missing": sorted(p for p, sha in entries.items() if sha is None)}
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
+        json.dump(body, f, indent=1, sort_keys=True)
+        f.write("\n")
+    if os.path.exists(log):
+        os.remove(log)
 
 
 def strip(path: str) -> None:
@@ -300,9 +338,26 @@ def execute_committed(stem: str) -> str:
     return execute(stem, source_path(stem), {})
 
 
+def _record_prerequisites(out: str) -> str:
+    """`` $(wildcard ...)`` of the ledger records the last render of ``out`` read or looked for in
+    vain (``inputs_path``; empty when it has none): a record that changes, or appears, is then newer
+    than the output and make renders it again."""
+    import json
+
+    path = inputs_path(out)
+    if not os.path.exists(path):
+        return ""
+    with open(path) as f:
+        body = json.load(f)
+    paths = sorted(set(body.get("read", {})) | set(body.get("missing", [])))
+    paths = [p for p in paths if not os.path.isabs(p) and " " not in p]
+    return f" $(wildcard {' '.join(paths)})" if paths else ""
+
+
 def makefile(budget: str, datasets: list[str], device: str) -> str:
     """Make rules: each executed notebook depends on its source, the package code, the behaviour
-    policies (new policies, new stand-in data) and the venv stamp. The stamp is what makes a fresh
+    policies (new policies, new stand-in data), the venv stamp and the ledger records its last render
+    read or looked for in vain (``_record_prerequisites``). The stamp is what makes a fresh
     clone recompute: its committed reports are as old as its checkout, the venv it builds is newer."""
     outs, rules = [], []
     for spec in notebook_specs():
@@ -314,8 +369,9 @@ def makefile(budget: str, datasets: list[str], device: str) -> str:
             out = os.path.relpath(output_path(spec, budget, ds, datasets), REPO_ROOT)
             outs.append(out)
             ds_arg = f" --dataset {ds}" if ds else ""
+            records = _record_prerequisites(os.path.join(REPO_ROOT, out))
             rules.append(
-                f"{out}: notebooks/{spec.stem}.ipynb $(PKG_SOURCES) $(POLICY_ASSETS) $(VENV_STAMP)\n"
+                f"{out}: notebooks/{spec.stem}.ipynb $(PKG_SOURCES) $(POLICY_ASSETS) $(VENV_STAMP){records}\n"
                 f"\t$(PY) -m docirl.pipeline run {spec.stem} --budget {budget}{ds_arg} "
                 f"--datasets \"{' '.join(datasets)}\" --device {device}\n"
             )
@@ -325,12 +381,12 @@ def makefile(budget: str, datasets: list[str], device: str) -> str:
 
 def write_index(budget: str) -> str:
     """``reports/index-<budget>.md``: every notebook, figure and table of the budget with its
-    provenance (commit, notebook, wall-clock time, command) and whether it is up to date with the
-    code (``docirl.provenance.stale_reason``). First writes the budget's side-by-side Tables II/III
+    provenance (commit, notebook, wall-clock time, command) and whether it is up to date with its
+    inputs: the ledger records its render read and its notebook (``docirl.provenance.up_to_date``). First writes the budget's side-by-side Tables II/III
     (``docirl.side_by_side``), its claims page (``docirl.claims``), ``RESULTS.md`` and the campaign's
     dry run (``docirl.front_page``) from the result files there; last, the README's generated blocks."""
     from docirl.claims import write_claims
-    from docirl.provenance import NOT_RECORDED, PAPER_SOURCE, PUBLISHED, stale_reason
+    from docirl.provenance import NOT_RECORDED, PAPER_SOURCE, PUBLISHED, up_to_date
     from docirl.side_by_side import write_side_by_side
 
     problem = argument_error(budget)
@@ -350,8 +406,10 @@ def write_index(budget: str) -> str:
     lines = [f"# docirl reports ({budget} budget)", "",
              f"Generated {_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M UTC} on "
              f"{hardware_description()}. Each entry lists the budget, data source and seeds that "
-             "produced it, the commit, notebook and command that regenerate it, and whether the code "
-             "changed since (then `make paper` would recompute it).", ""]
+             "produced it, the commit, notebook and command that regenerate it, and whether it is up to "
+             "date: stale when a ledger record its render read changed, a record it looked for in vain "
+             "exists now, or its notebook changed; code changed since is named but leaves the numbers "
+             "current (outputs rendered before their inputs were recorded use the code rule).", ""]
     from docirl.front_page import fmt_duration, render_times
 
     times = render_times(root) if os.path.isdir(root) else {}
@@ -380,9 +438,9 @@ def write_index(budget: str) -> str:
                       if notebook.startswith("reports/") else None)
             wall = m.get("wall_clock_s", NOT_RECORDED)
             wall = f"{wall:.0f} s" if isinstance(wall, (int, float)) else wall
-            key = (m.get("commit"), source)  # one git diff per commit and notebook, not per output
+            key = (m.get("commit"), source, notebook)  # one verdict per render, not per output
             if key not in staleness:
-                staleness[key] = stale_reason(m, source) or "yes"
+                staleness[key] = up_to_date(m, source)
             stale = staleness[key]
             if m.get("data_source") == PAPER_SOURCE:  # the paper's numbers: neither our seeds nor our machine
                 m = {**m, "seeds": PUBLISHED, "hardware": PUBLISHED}

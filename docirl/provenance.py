@@ -203,3 +203,65 @@ def _changed_since(sha: str, notebook_source: Optional[str], root: str) -> Optio
     """The code files (and ``notebook_source``) that differ between ``sha`` and the working tree."""
     paths = list(CODE_PATHS) + ([notebook_source] if notebook_source else [])
     return _git("diff", "--name-only", sha, "--", *paths, root=root)
+
+
+def recorded_inputs(notebook: str, root: str = REPO_ROOT) -> Optional[dict]:
+    """The ledger records the render of executed ``notebook`` (repo-relative) read and looked for in
+    vain: its ``<notebook>.inputs.json`` (``docirl.pipeline.write_inputs``), None when the render
+    predates them (or the file is absent)."""
+    import json
+
+    path = os.path.join(root, notebook[: -len(".ipynb")] + ".inputs.json")
+    if not notebook.endswith(".ipynb") or not os.path.exists(path):
+        return None
+    with open(path) as f:
+        body = json.load(f)
+    if not isinstance(body, dict) or set(body) != {"read", "missing"}:
+        raise ValueError(f"{path}: expected the keys 'read' and 'missing' (docirl.pipeline.write_inputs)")
+    return body
+
+
+def input_changes(inputs: dict, root: str = REPO_ROOT) -> dict[str, list[str]]:
+    """``{"changed": [...], "new": [...]}``: the records ``inputs`` read that are gone or hold other
+    contents now (their ``sha256`` differs), and the records it looked for in vain that exist now."""
+    import json
+
+    def sha(path: str) -> Optional[str]:
+        full = path if os.path.isabs(path) else os.path.join(root, path)
+        if not os.path.exists(full):
+            return None
+        try:
+            with open(full) as f:
+                return json.load(f).get("sha256")
+        except (OSError, ValueError):
+            return "unreadable"
+
+    return {"changed": [p for p, digest in inputs["read"].items() if sha(p) != digest],
+            "new": [p for p in inputs["missing"] if sha(p) is not None]}
+
+
+def up_to_date(meta: dict, notebook_source: Optional[str], root: str = REPO_ROOT) -> str:
+    """The index's verdict on an output. Stale by its inputs: a ledger record its render read changed,
+    a record it looked for in vain exists now (``recorded_inputs``, ``input_changes``), or its notebook
+    changed since the recorded commit. Code that changed since then does not make the numbers stale
+    (they are the records'); the verdict says so and names the files, since a re-render from the
+    ledger refreshes the text. An output rendered before inputs were recorded falls back to the code
+    rule (``stale_reason``)."""
+    notebook = str(meta.get("notebook") or "")
+    inputs = recorded_inputs(notebook, root) if notebook.startswith("reports/") else None
+    if inputs is None:
+        return stale_reason(meta, notebook_source, root) or "yes"
+    changes = input_changes(inputs, root)
+    if changes["changed"] or changes["new"]:
+        first = (changes["changed"] + changes["new"])[0]
+        return (f"stale: {len(changes['changed'])} record(s) it read changed, {len(changes['new'])} new record(s) "
+                f"for its cells (e.g. {first})")
+    sha = str(meta.get("commit") or NOT_RECORDED).removesuffix("-dirty")
+    if notebook_source and sha != NOT_RECORDED and _known_commit(sha, root):
+        if _git("diff", "--name-only", sha, "--", notebook_source, root=root):
+            return f"stale: notebook {notebook_source} changed since {sha}"
+    code = stale_reason(meta, None, root)
+    if code is None:
+        return "yes"
+    reason = code.removeprefix("stale: ")
+    return f"yes: its {len(inputs['read'])} ledger input(s) are unchanged; {reason} (a re-render refreshes the text)"

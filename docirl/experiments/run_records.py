@@ -107,8 +107,7 @@ def find_record(root: Optional[str], config: dict) -> Optional[dict]:
     """The verified ledger record of the run with ``config`` (None: none, or no ledger)."""
     if root is None:
         return None
-    path = record_path(root, config)
-    return ledger.read_record(path, "irl", config) if os.path.exists(path) else None
+    return ledger.lookup(record_path(root, config), "irl", config)
 
 
 def write_record(root: str, config: dict, summary: dict, rows: list[dict], final_episodes: Optional[dict],
