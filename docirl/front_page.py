@@ -368,6 +368,18 @@ def write_campaign_page(root: str, budget: "Budget") -> str:
     return path
 
 
+def write_tuning_page(root: str, budget: "Budget") -> str:
+    """Write ``<root>/tuning.md``: the tuning protocol's choices and every tuning run, from the ledger
+    (``docirl.tuning.plan.tuning_page``)."""
+    from docirl.tuning.plan import tuning_page
+
+    path = os.path.join(root, "tuning.md")
+    text = tuning_page(budget)
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
+        f.write(text)
+    return path
+
+
 def write_results_page(root: str, budget: str) -> str:
     """Write ``<root>/RESULTS.md`` atomically; returns its path."""
     path = os.path.join(root, "RESULTS.md")

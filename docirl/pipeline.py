@@ -399,10 +399,11 @@ def write_index(budget: str) -> str:
     claims = write_claims(root, budget) if os.path.isdir(root) else None
     if os.path.isdir(root):
         from docirl.config import get_budget
-        from docirl.front_page import write_campaign_page, write_results_page
+        from docirl.front_page import write_campaign_page, write_results_page, write_tuning_page
 
         write_results_page(root, budget)
         write_campaign_page(root, get_budget(budget))
+        write_tuning_page(root, get_budget(budget))
     lines = [f"# docirl reports ({budget} budget)", "",
              f"Generated {_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M UTC} on "
              f"{hardware_description()}. Each entry lists the budget, data source and seeds that "
@@ -419,6 +420,8 @@ def write_index(budget: str) -> str:
                   f"`campaign.md` for the compute behind them).", ""]
     if claims:
         lines += [f"**[Claims of the paper, checked]({os.path.relpath(claims, reports)})**", ""]
+    if os.path.exists(os.path.join(root, "tuning.md")):
+        lines += [f"**[Tuning protocol: every choice and run]({os.path.relpath(os.path.join(root, 'tuning.md'), reports)})**", ""]
     lines += ["## Executed notebooks", ""]
     for nb in sorted(glob.glob(os.path.join(root, "notebooks", "*.ipynb"))):
         if nb.endswith(".partial.ipynb"):

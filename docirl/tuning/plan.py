@@ -265,10 +265,12 @@ def tuning_table(budget: Budget, results: str = "results", ledger_path: Optional
     return pd.DataFrame(rows)
 
 
-def frozen(budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> tuple[bool, str]:
+def frozen(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
+           table: Any = None) -> tuple[bool, str]:
     """``(True, "")`` when every factor has a choice and it is today's default (Tables II and III may
-    then be run with today's settings), else ``(False, why)``."""
-    table = tuning_table(budget, results, ledger_path)
+    then be run with today's settings), else ``(False, why)``; ``table``: ``tuning_table``'s, when
+    already made."""
+    table = tuning_table(budget, results, ledger_path) if table is None else table
     tuned = table[(table["factor"] != "(not tuned)") & (table["chosen"] != "measured only")]
     waiting = [f for f, g in tuned.groupby("factor", sort=False) if not (g["chosen"] == "chosen").any()]
     if waiting:
@@ -278,3 +280,53 @@ def frozen(budget: Budget, results: str = "results", ledger_path: Optional[str] 
         return False, ("the rule chose other values than today's defaults (adopt them in docirl.irl.methods first): "
                        + ", ".join(f"{r.factor}={r.candidate}" for r in moved.itertuples()))
     return True, ""
+
+
+def tuning_runs(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
+                references: Optional[dict] = None):
+    """One row per tuning run of ``cells`` (factor=candidate, method, dataset, seed): its final return
+    (mean and std over the final evaluation's episodes) and normalised return when the ledger holds
+    it, else ``recorded = no``; the per-seed values behind ``tuning_table``'s means."""
+    import pandas as pd
+
+    from docirl.experiments.report_inputs import reference_returns
+    from docirl.experiments.runs import _load_data
+
+    b = budget
+    rows, data = [], {}
+    references = dict(references or {})
+    for name, method, ds, seed in cells(budget=b):
+        if ds not in data:
+            data[ds] = _load_data(ds, b, None, None)
+            references.setdefault(ds, reference_returns(ds, b))
+        record = run_record(name, method, ds, seed, b, results, ledger_path, data[ds])
+        s = record["result"]["summary"] if record is not None else {}
+        ret = s.get("final_return_mean")
+        rows.append({"variant": name, "method": method, "dataset": ds, "seed": seed,
+                     "recorded": "yes" if record is not None else "no",
+                     "final return": ret, "episode std": s.get("final_return_std"),
+                     "normalised": None if ret is None else normalised_return(ret, references[ds]),
+                     "machine": (record or {}).get("provenance", {}).get("machine", {}).get("cpu", "")})
+    return pd.DataFrame(rows)
+
+
+def tuning_page(budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> str:
+    """Markdown: the protocol's rule, ``tuning_table`` (every choice, its candidates, seeds, datasets and
+    the rule's verdict) and ``tuning_runs`` (every run's per-seed value), read from the ledger."""
+    from docirl.experiments.reporting import markdown_table
+
+    references = {}
+    runs = tuning_runs(budget, results, ledger_path, references)
+    table = tuning_table(budget, results, ledger_path, references=references or None)
+    done = int((runs["recorded"] == "yes").sum())
+    ok, why = frozen(budget, results, ledger_path, table)
+    return "\n".join([
+        f"# Tuning protocol, budget `{budget.name}` (from the ledger)", "",
+        f"Every setting chosen by measurement, re-chosen one factor at a time from today's defaults on tuning "
+        f"seeds {list(TUNING_SEEDS)} (never a reported seed) on {', '.join(TUNING_DATASETS)} "
+        "(`docirl.tuning.plan`). Data: docirl's stand-in (Gymnasium MuJoCo v5), not D4RL.", "",
+        f"**Selection rule** (fixed before any run): {SELECTION_RULE}.", "",
+        f"Runs recorded: {done} of {len(runs)}. Frozen: " + ("yes" if ok else f"not yet ({why})") + ".", "",
+        "## Choices", "", markdown_table(table.set_index("factor").astype(object).fillna("—")), "",
+        "## Every run (final return: mean over the final evaluation's episodes; std over those episodes)", "",
+        markdown_table(runs.set_index("variant").astype(object).fillna("—")), ""])

@@ -100,3 +100,26 @@ def test_the_table_and_frozen_read_the_runs(monkeypatch):
     returns["reward_steps=5"] = None
     ok, why = tuning_plan.frozen(get_budget("cpu"))
     assert not ok and "reward_steps" in why
+
+
+def test_the_tuning_page_lists_every_run_and_only_tuning_seeds(monkeypatch):
+    """The page reads each cell's record: a recorded run shows its return and normalised score, a
+    missing one says so; every seed on it is a tuning seed."""
+    import pandas as pd
+
+    from docirl.config import get_budget
+    from docirl.tuning import plan
+
+    b = get_budget("cpu")
+    first = plan.cells(budget=b)[0]
+    summary = {"final_return_mean": 150.0, "final_return_std": 5.0}
+    monkeypatch.setattr(plan, "run_record", lambda name, method, ds, seed, *a, **k: (
+        {"result": {"summary": summary}, "provenance": {"machine": {"cpu": "X"}}}
+        if (name, method, ds, seed) == first else None))
+    monkeypatch.setattr("docirl.experiments.runs._load_data", lambda *a, **k: (None, None))
+    refs = {ds: {"random policy": 0.0, "expert": 300.0} for ds in plan.TUNING_DATASETS}
+    runs = plan.tuning_runs(b, references=refs)
+    assert len(runs) == len(plan.cells(budget=b)) and set(runs["seed"]) <= set(plan.TUNING_SEEDS)
+    row = runs.iloc[0]
+    assert (row["recorded"], row["final return"], row["normalised"]) == ("yes", 150.0, 50.0)
+    assert (runs["recorded"] == "no").sum() == len(runs) - 1 and pd.isna(runs.iloc[1]["final return"])
