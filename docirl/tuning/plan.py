@@ -310,6 +310,11 @@ def tuning_runs(budget: Budget, results: str = "results", ledger_path: Optional[
     return pd.DataFrame(rows)
 
 
+def _dashed(frame):
+    """``frame`` with its missing values shown as an em dash."""
+    return frame.astype(object).where(frame.notna(), "—")
+
+
 def tuning_page(budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> str:
     """Markdown: the protocol's rule, ``tuning_table`` (every choice, its candidates, seeds, datasets and
     the rule's verdict) and ``tuning_runs`` (every run's per-seed value), read from the ledger."""
@@ -327,6 +332,6 @@ def tuning_page(budget: Budget, results: str = "results", ledger_path: Optional[
         "(`docirl.tuning.plan`). Data: docirl's stand-in (Gymnasium MuJoCo v5), not D4RL.", "",
         f"**Selection rule** (fixed before any run): {SELECTION_RULE}.", "",
         f"Runs recorded: {done} of {len(runs)}. Frozen: " + ("yes" if ok else f"not yet ({why})") + ".", "",
-        "## Choices", "", markdown_table(table.set_index("factor").astype(object).fillna("—")), "",
+        "## Choices", "", markdown_table(_dashed(table.set_index("factor"))), "",
         "## Every run (final return: mean over the final evaluation's episodes; std over those episodes)", "",
-        markdown_table(runs.set_index("variant").astype(object).fillna("—")), ""])
+        markdown_table(_dashed(runs.set_index("variant"))), ""])
