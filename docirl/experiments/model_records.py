@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Optional
+from typing import Any, Callable, Iterable, Optional
 
 import numpy as np
 
@@ -219,12 +219,27 @@ def _load(name: str, dataset: str, data, budget: Budget, seed: int, results: str
                         overrides=spec.overrides if overrides is None else overrides, variant=name)
 
 
+def _recorded_measurement(root: Optional[str], budget: Budget, dataset: str, name: str, seed: int, key: dict,
+                          compute: Callable[[], Any]) -> tuple[Any, Optional[dict]]:
+    """``(result, source)``: ``docirl.ledger.recorded``'s result, and the record's provenance when it
+    was read from the ledger (None when computed here: ``docirl.ledger.sources_phrase`` counts it so)."""
+    computed = []
+
+    def work():
+        computed.append(True)
+        return compute()
+
+    result, record = ledger.recorded(root, "measurement", budget.name, dataset, name, seed, key, work,
+                                     command=f"make paper BUDGET={budget.name}")
+    return result, None if computed or record is None else record.get("provenance")
+
+
 def nfe_sweep(results: str, budget: Budget, dataset: str, seed: int, device: str = "cpu",
               ledger_path: Optional[str] = None) -> tuple[dict, Optional[dict]]:
-    """``({"samplers": [accuracy_vs_nfe rows], "ensemble": heldout_metrics}, record)``: the Bayesian
+    """``({"samplers": [accuracy_vs_nfe rows], "ensemble": heldout_metrics}, source)``: the Bayesian
     DDM's one-sample held-out accuracy (and samples/s) for each sampler of ``NFE_SAMPLERS`` against
     the ensemble's, on ``SWEEP_ROWS`` held-out rows of ``seed``'s split; from the ledger when it holds
-    the measurement (record: its record, None when computed here with the ledger off)."""
+    the measurement (source: the record's provenance; None when computed here)."""
     from docirl.paper.data import load_dataset, train_heldout_split
     from docirl.measure.analysis import accuracy_vs_nfe, heldout_metrics
     from docirl.dynamics.sampler import SamplerConfig
@@ -242,15 +257,15 @@ def nfe_sweep(results: str, budget: Budget, dataset: str, seed: int, device: str
                 "ensemble": heldout_metrics(_load("ensemble", dataset, data, b, seed, results, device), heldout,
                                             rows=SWEEP_ROWS, seed=0)}
 
-    return ledger.recorded(ledger.ledger_root(ledger_path), "measurement", b.name, dataset, "nfe-sweep", seed, key,
-                           compute, command=f"make paper BUDGET={b.name}")
+    return _recorded_measurement(ledger.ledger_root(ledger_path), b, dataset, "nfe-sweep", seed, key, compute)
 
 
 def target_comparison(results: str, budget: Budget, dataset: str, seeds: Iterable[int], device: str = "cpu",
                       ledger_path: Optional[str] = None) -> tuple[list, list]:
-    """``(rows, records)``: per seed, the held-out metrics (``TABLE1_ROWS`` rows) of the Bayesian DDM
+    """``(rows, sources)``: per seed, the held-out metrics (``TABLE1_ROWS`` rows) of the Bayesian DDM
     predicting Δs (the default) and of the same DDM predicting s' (``target="next"``, cached as
-    ``ddm-next``); each seed one ledger measurement."""
+    ``ddm-next``); each seed one ledger measurement (its source: the record's provenance when read
+    from the ledger, None when computed here)."""
     from docirl.paper.data import load_dataset, train_heldout_split
     from docirl.measure.analysis import heldout_metrics
 
@@ -270,8 +285,7 @@ def target_comparison(results: str, budget: Budget, dataset: str, seeds: Iterabl
             return [{"target": name, "seed": seed, **heldout_metrics(m, heldout, rows=TABLE1_ROWS, seed=seed)}
                     for name, m in models]
 
-        result, record = ledger.recorded(root, "measurement", b.name, dataset, "ddm-target", seed, key, compute,
-                                         command=f"make paper BUDGET={b.name}")
+        result, source = _recorded_measurement(root, b, dataset, "ddm-target", seed, key, compute)
         rows += result
-        records.append(record)
+        records.append(source)
     return rows, records

@@ -86,7 +86,7 @@ import numpy as np
 import pandas as pd
 import matplotlib.pyplot as plt
 
-from docirl import plots
+from docirl import ledger, plots
 from docirl.tuning import noise_range
 from docirl.experiments import model_records
 from docirl.experiments.model_records import fit_history_curves, fit_time_frame, parameter_frame, table1_book
@@ -238,9 +238,10 @@ reporting.save_figure(fig, "fig3-convergence", out_dir, meta,
 
 # %%
 ds0 = datasets[0]
-sweep, _ = model_records.nfe_sweep(results, cfg, ds0, seeds[0], device)  # a ledger measurement
+sweep, sweep_source = model_records.nfe_sweep(results, cfg, ds0, seeds[0], device)  # a ledger measurement
 nfe, ens = pd.DataFrame(sweep["samplers"]), sweep["ensemble"]
-reporting.save_table(nfe.set_index("sampler").round(4), f"ddm-nfe-{ds0}", out_dir, meta,
+nfe_meta = {**meta, "ledger": ledger.sources_phrase([sweep_source])}  # this measurement's own source
+reporting.save_table(nfe.set_index("sampler").round(4), f"ddm-nfe-{ds0}", out_dir, nfe_meta,
                      caption=f"DDM accuracy against sampler steps on {ds0} (seed {seeds[0]})")
 fig, ax = plt.subplots()
 for (kind, grp), (marker, ls) in zip(nfe.groupby("sampler"), (("o", "-"), ("s", "--"))):
@@ -248,7 +249,7 @@ for (kind, grp), (marker, ls) in zip(nfe.groupby("sampler"), (("o", "-"), ("s", 
 ax.axhline(ens["rmsd"], color=plots.method_style("ensemble")["color"], ls=":", lw=1.5, label="ensemble (1 forward pass)")
 ax.set(xscale="log", xlabel="network evaluations per sample (NFE)", ylabel="held-out RMSD (raw state units)", title=ds0)
 ax.legend(fontsize=8)
-reporting.save_figure(fig, f"ddm-nfe-{ds0}", out_dir, meta,
+reporting.save_figure(fig, f"ddm-nfe-{ds0}", out_dir, nfe_meta,
                       caption="Held-out RMSD (raw state units) of the DDM's one-sample prediction against its network "
                               f"evaluations per sample (NFE, log x axis), for the {' and '.join(nfe['sampler'].unique())} "
                               f"samplers, on {ds0} (seed {seeds[0]}); dotted line: the ensemble, one forward pass. Look "
@@ -264,10 +265,11 @@ nfe
 # why: Pearson on s' hides the difference (s' ≈ s), RMSD and Pearson on Δs show it.
 
 # %%
-target_rows, _ = model_records.target_comparison(results, cfg, ds0, seeds, device)  # ledger measurements
+target_rows, target_sources = model_records.target_comparison(results, cfg, ds0, seeds, device)  # ledger measurements
 targets = pd.DataFrame(target_rows).groupby("target")[["rmsd", "pearson", "pearson_delta"]].agg(
     lambda v: mean_pm_std(v))
-reporting.save_table(targets, f"ddm-target-{ds0}", out_dir, meta, caption=f"DDM target: s' vs Δs on {ds0}")
+reporting.save_table(targets, f"ddm-target-{ds0}", out_dir, {**meta, "ledger": ledger.sources_phrase(target_sources)},
+                     caption=f"DDM target: s' vs Δs on {ds0}")
 targets
 
 # %% [markdown]

@@ -74,3 +74,18 @@ def test_a_measurement_is_computed_once(tmp_path):
     assert calls == [1] and first["x"][0] == second["x"][0] == 1.5 and again["sha256"] == record["sha256"]
     off, none = ledger.recorded(None, *args[1:], compute)
     assert none is None and calls == [1, 1]
+
+
+def test_a_measurement_says_whether_it_was_read_or_computed(tmp_path):
+    """``(result, source)``: source None when computed here, the record's provenance when read back
+    (what a table's "Ledger:" note counts)."""
+    b = get_budget("smoke")
+    key = model_records.measurement_key("nfe-sweep", [{"model": "x"}], rows=3)
+    calls = []
+    first = model_records._recorded_measurement(str(tmp_path), b, DS, "nfe-sweep", 0, key,
+                                                lambda: calls.append(1) or {"rmsd": 0.5})
+    again = model_records._recorded_measurement(str(tmp_path), b, DS, "nfe-sweep", 0, key,
+                                                lambda: pytest.fail("a recorded measurement is read, not computed"))
+    assert first == ({"rmsd": 0.5}, None) and calls == [1]
+    assert again[0] == {"rmsd": 0.5} and again[1]["command"] == "make paper BUDGET=smoke"
+    assert ledger.sources_phrase([first[1], again[1]]).startswith("1 of 2 cells from the ledger")
