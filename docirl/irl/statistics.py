@@ -141,18 +141,27 @@ def statistics_frame(per_seed, seed: int = 0):
 def aggregate_comparison(scores: Mapping[str, np.ndarray], target: str, seed: int = 0):
     """Across tasks: IQM with its 95% interval per method, and P(``target`` > method) with its
     interval for every other method. ``scores``: method -> ``[runs, tasks]`` normalised scores (the
-    same tasks, in the same order, for every method; runs may differ in number)."""
+    same tasks, in the same order, for every method; runs may differ in number). A method with no
+    complete run (``[0, tasks]``: none recorded yet) keeps its row with ``runs`` 0 and NaN statistics,
+    as does every P(``target`` > method) while the target has none."""
     import pandas as pd
 
     if target not in scores:
         raise KeyError(f"aggregate_comparison: target {target!r} not among {sorted(scores)}")
+    nan = float("nan")
+    has_runs = {m: np.asarray(s).shape[0] > 0 for m, s in scores.items()}
     rows = []
     for m, s in scores.items():
-        runs, tasks = _matrix(s).shape
-        iqm, lo, hi = iqm_interval(s, seed=seed)
+        if has_runs[m]:
+            runs, tasks = _matrix(s).shape
+            iqm, lo, hi = iqm_interval(s, seed=seed)
+        else:
+            a = np.asarray(s)
+            runs, tasks, iqm, lo, hi = 0, (a.shape[1] if a.ndim == 2 else 1), nan, nan, nan
         row = {"method": m, "runs": runs, "tasks": tasks, "iqm": iqm, "iqm_low": lo, "iqm_high": hi}
         if m != target:
-            p, plo, phi = probability_of_improvement(scores[target], s, seed=seed)
+            p, plo, phi = (probability_of_improvement(scores[target], s, seed=seed)
+                           if has_runs[m] and has_runs[target] else (nan, nan, nan))
             row.update({f"P({target} > method)": p, "P_low": plo, "P_high": phi})
         rows.append(row)
     return pd.DataFrame(rows).set_index("method")

@@ -59,3 +59,14 @@ def test_frames_keep_every_seed_and_compare_methods():
     assert math.isnan(agg.loc["mlirl", "P_low"]) and math.isnan(agg.loc["ours", "iqm_low"])  # 2 and 3 seeds
     with pytest.raises(KeyError, match="target"):
         aggregate_comparison({"a": np.ones((2, 1))}, target="b")
+
+
+def test_a_method_without_runs_keeps_its_row_with_no_statistics():
+    """A cell nothing has recorded yet (COMPUTE=none, or a campaign under way) is a row of NaNs,
+    not an error; the others keep their numbers."""
+    agg = aggregate_comparison({"ours": np.array([[20.0], [22.0], [24.0]]), "bc": np.zeros((0, 1))}, target="ours")
+    assert agg.loc["bc", "runs"] == 0 and np.isnan(agg.loc["bc", "iqm"]) and np.isnan(agg.loc["bc", "P(ours > method)"])
+    assert agg.loc["ours", "runs"] == 3 and agg.loc["ours", "iqm"] == pytest.approx(22.0)
+    none = aggregate_comparison({"ours": np.zeros((0, 2)), "bc": np.array([[1.0, 2.0]])}, target="ours")
+    assert none.loc["ours", "tasks"] == 2 and np.isnan(none.loc["bc", "P(ours > method)"])
+    assert none.loc["bc", "iqm"] == pytest.approx(1.5)
