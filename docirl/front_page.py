@@ -224,7 +224,8 @@ def notebooks_block(reports: str, budgets: Iterable[str] = ("smoke", "cpu")) -> 
 
 def commands_block(reports: str, budget: str = HEADLINE_BUDGET) -> str:
     """Markdown: the two commands with their last measured wall time (``bench/make_test.py``'s
-    ``reports/bench/make_test.json``; ``make paper``: the render time of ``budget``'s committed outputs)."""
+    ``reports/bench/make_test.json``; ``make paper``: the render time of ``budget``'s committed outputs,
+    and ``bench/fresh_clone.py``'s fresh-clone ``COMPUTE=none`` render when measured)."""
     path = os.path.join(reports, "bench", "make_test.json")
     test = read_json(path, "bench/make_test.py's report") if os.path.exists(path) else None
     if test and test.get("returncode") == 0:
@@ -236,6 +237,16 @@ def commands_block(reports: str, budget: str = HEADLINE_BUDGET) -> str:
     paper_time = (f"the committed `{budget}` outputs took {fmt_duration(sum(t['seconds'] for t in times.values()))} "
                   "to render, reading what was cached or in the ledger and computing the rest (the budgets "
                   "table gives the compute the plan still lacks)") if times else "not rendered"
+    fresh_path = os.path.join(reports, "bench", f"fresh_clone-{budget}-compute-none.json")
+    fresh = read_json(fresh_path, "bench/fresh_clone.py's report") if os.path.exists(fresh_path) else None
+    if fresh and fresh.get("returncode") == 0:
+        t, c = fresh["tables"], fresh["computed"]
+        n = len(t["identical"]) + len(t["different"]) + len(t["not_rendered"])
+        paper_time += (f"; on a fresh clone `make paper COMPUTE=none` took {fmt_duration(fresh['wall_s'])} with venv and data "
+                       f"({fresh['hardware']}, commit {fresh['commit']}), {c['dynamics_fits']} fits and "
+                       f"{c['irl_runs_trained']} IRL runs computed, {len(t['identical'])} of {n} tables identical to "
+                       "the committed ones ([bench](reports/bench/"
+                       f"{os.path.basename(fresh_path)[:-5]}.md))")
     return ("```bash\n"
             f"make paper   # sets up .venv, then renders every figure and table (BUDGET={budget})\n"
             "make test    # sets up .venv, then the unit tests and the nbval regression of the notebooks\n"
