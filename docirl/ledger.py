@@ -170,12 +170,6 @@ def provenance(wall_seconds: Optional[float], **extra: Any) -> dict:
             "wall_seconds": None if wall_seconds is None else float(wall_seconds), **extra}
 
 
-def _repo_relative(path: str) -> str:
-    path = os.path.abspath(path)
-    inside = os.path.commonpath([path, REPO_ROOT]) == REPO_ROOT
-    return os.path.relpath(path, REPO_ROOT) if inside else path
-
-
 def log_input(path: str, record: Optional[dict]) -> None:
     """Append ``{"path", "sha256"}`` (``sha256`` None: looked for, not there) to ``$DOCIRL_INPUTS_LOG``
     when it is set (one ``write`` of one line in append mode, so worker processes may share the
@@ -183,7 +177,9 @@ def log_input(path: str, record: Optional[dict]) -> None:
     log = os.environ.get(INPUTS_ENV)
     if not log:
         return
-    line = json.dumps({"path": _repo_relative(path), "sha256": None if record is None else record["sha256"]}) + "\n"
+    from docirl.provenance import display_path
+
+    line = json.dumps({"path": display_path(os.path.abspath(path)), "sha256": None if record is None else record["sha256"]}) + "\n"
     fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     try:
         os.write(fd, line.encode())

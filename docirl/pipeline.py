@@ -226,10 +226,11 @@ def execute(stem: str, out: str, parameters: dict) -> str:
     """Execute ``notebooks/<stem>.ipynb`` with papermill ``parameters`` into ``out`` (stripped).
     ``out`` appears only when execution succeeded; a failed run leaves ``<out>.partial.ipynb``
     with the traceback and raises papermill's ``PapermillExecutionError``. Beside ``out`` it writes
-    ``inputs_path(out)``: the ledger records the render read and those it looked for in vain."""
+    ``docirl.provenance.inputs_path(out)``: the ledger records the render read and those it looked for in vain."""
     import papermill
 
     from docirl.ledger import INPUTS_ENV
+    from docirl.provenance import inputs_path
 
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     tmp = out[: -len(".ipynb")] + ".partial.ipynb"
@@ -250,11 +251,6 @@ def execute(stem: str, out: str, parameters: dict) -> str:
     write_inputs(log, inputs_path(out))
     os.replace(tmp, out)
     return out
-
-
-def inputs_path(notebook: str) -> str:
-    """``<executed notebook without .ipynb>.inputs.json``: the ledger records its render read."""
-    return notebook[: -len(".ipynb")] + ".inputs.json"
 
 
 def write_inputs(log: str, path: str) -> None:
@@ -340,16 +336,14 @@ def execute_committed(stem: str) -> str:
 
 def _record_prerequisites(out: str) -> str:
     """`` $(wildcard ...)`` of the ledger records the last render of ``out`` read or looked for in
-    vain (``inputs_path``; empty when it has none): a record that changes, or appears, is then newer
+    vain (``docirl.provenance.inputs_path``; empty when it has none): a record that changes, or appears, is then newer
     than the output and make renders it again."""
-    import json
+    from docirl.provenance import recorded_inputs
 
-    path = inputs_path(out)
-    if not os.path.exists(path):
+    body = recorded_inputs(out)  # an absolute ``out``: os.path.join keeps it
+    if body is None:
         return ""
-    with open(path) as f:
-        body = json.load(f)
-    paths = sorted(set(body.get("read", {})) | set(body.get("missing", [])))
+    paths = sorted(set(body["read"]) | set(body["missing"]))
     paths = [p for p in paths if not os.path.isabs(p) and " " not in p]
     return f" $(wildcard {' '.join(paths)})" if paths else ""
 

@@ -205,13 +205,18 @@ def _changed_since(sha: str, notebook_source: Optional[str], root: str) -> Optio
     return _git("diff", "--name-only", sha, "--", *paths, root=root)
 
 
+def inputs_path(notebook: str) -> str:
+    """``<executed notebook without .ipynb>.inputs.json``: the ledger records its render read."""
+    return notebook[: -len(".ipynb")] + ".inputs.json"
+
+
 def recorded_inputs(notebook: str, root: str = REPO_ROOT) -> Optional[dict]:
     """The ledger records the render of executed ``notebook`` (repo-relative) read and looked for in
     vain: its ``<notebook>.inputs.json`` (``docirl.pipeline.write_inputs``), None when the render
     predates them (or the file is absent)."""
     import json
 
-    path = os.path.join(root, notebook[: -len(".ipynb")] + ".inputs.json")
+    path = os.path.join(root, inputs_path(notebook))
     if not notebook.endswith(".ipynb") or not os.path.exists(path):
         return None
     with open(path) as f:
