@@ -809,6 +809,22 @@ def ledger_lines(root: str) -> list[str]:
             + [f"- {older} tables carry no ledger note (rendered before the ledger, or computed without one)", ""])
 
 
+def baseline_lines(root: str) -> list[str]:
+    """A Markdown block from ``<root>/clare-diagnosis.json`` (``docirl.tuning.clare_diagnosis``): whether
+    CLARE as docirl runs it meets the baseline's floor on the tuning seeds (a check of docirl's baseline,
+    not a claim of the paper, so not counted above); empty when the page does not exist."""
+    from docirl.utils import read_json
+
+    path = os.path.join(root, "clare-diagnosis.json")
+    if not os.path.exists(path):
+        return []
+    found = read_json(path, "the CLARE diagnosis", keys=("floor", "summary"))
+    return ["**The CLARE baseline's own floor** (docirl's check, not a claim of the paper; tuning seeds): "
+            f"its learned reward correlates positively with the true reward and it is not below behaviour "
+            f"cloning on hopper: {found['summary']}. The measurements and why: "
+            "[clare-diagnosis.md](clare-diagnosis.md).", ""]
+
+
 def _rows(claims: list) -> list[str]:
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     for c in claims:
@@ -821,9 +837,10 @@ def _rows(claims: list) -> list[str]:
     return lines
 
 
-def render(claims: Iterable[Claim], budget: str, sources: Iterable[str] = ()) -> str:
+def render(claims: Iterable[Claim], budget: str, sources: Iterable[str] = (), baselines: Iterable[str] = ()) -> str:
     """The Markdown page: the verdict counts, the rule, where the numbers come from (``sources``:
-    ``ledger_lines``), the experimental claims, then the claims about the paper's mathematics."""
+    ``ledger_lines``), the baselines' own checks (``baselines``: ``baseline_lines``), the experimental
+    claims, then the claims about the paper's mathematics."""
     from docirl.provenance import NOT_RECORDED
 
     claims = list(claims)
@@ -850,6 +867,7 @@ def render(claims: Iterable[Claim], budget: str, sources: Iterable[str] = ()) ->
                   "in each output (`commit: not recorded`); their date and seeds are in each output's "
                   "`.meta.json`.", ""]
     lines += list(sources)
+    lines += list(baselines)
     lines += ["## Experiments", ""] + _rows(experiments)
     lines += ["", "## The paper's mathematics", ""] + _rows(mathematics)
     return "\n".join(lines) + "\n"
@@ -860,7 +878,7 @@ def write_claims(root: str, budget: str) -> str:
     from docirl.utils import atomic_path
 
     path = os.path.join(root, "claims.md")
-    text = render(all_claims(root, budget), budget, ledger_lines(root))
+    text = render(all_claims(root, budget), budget, ledger_lines(root), baseline_lines(root))
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(text)
     return path

@@ -390,6 +390,12 @@ def write_index(budget: str) -> str:
     reports = os.path.join(REPO_ROOT, "reports")
     if os.path.isdir(os.path.join(root, "tables")):
         write_side_by_side(root, budget)
+    if os.path.isdir(root):
+        from docirl.config import get_budget
+        from docirl.tuning import clare_diagnosis
+
+        if clare_diagnosis.has_tuning_grid(get_budget(budget)):
+            clare_diagnosis.write_diagnosis(root, get_budget(budget))  # before the claims page, which reads it
     claims = write_claims(root, budget) if os.path.isdir(root) else None
     if os.path.isdir(root):
         from docirl.config import get_budget
@@ -416,6 +422,9 @@ def write_index(budget: str) -> str:
         lines += [f"**[Claims of the paper, checked]({os.path.relpath(claims, reports)})**", ""]
     if os.path.exists(os.path.join(root, "tuning.md")):
         lines += [f"**[Tuning protocol: every choice and run]({os.path.relpath(os.path.join(root, 'tuning.md'), reports)})**", ""]
+    if os.path.exists(os.path.join(root, "clare-diagnosis.md")):
+        lines += ["**[Why CLARE's reward barely moves: the measurements on the tuning seeds]"
+                  f"({os.path.relpath(os.path.join(root, 'clare-diagnosis.md'), reports)})**", ""]
     lines += ["## Executed notebooks", ""]
     for nb in sorted(glob.glob(os.path.join(root, "notebooks", "*.ipynb"))):
         if nb.endswith(".partial.ipynb"):

@@ -117,11 +117,21 @@ PENDING: tuple[tuple[str, str], ...] = (
 """Choices made by measurement that the protocol does not cover yet, and why (the tuning table lists them)."""
 
 
+REFERENCES: tuple[Factor, ...] = (
+    Factor("reference", "none: a yardstick run at its method's defaults on the tuning seeds, no setting chosen "
+           "(behaviour cloning, docirl.irl.bc: the return CLARE's is held against, docirl.tuning.clare_diagnosis)",
+           "bc", "bc", ("bc",), lambda c: None, selectable=False),
+)
+"""Runs of the ``Tuning`` table that tune nothing: a method at its defaults on the tuning seeds, measured
+beside the factors' runs (folder ``reference=<method>``; shown as "measured only", never chosen)."""
+
+
 def factor(name: str) -> Factor:
-    for f in FACTORS:
+    """The factor (or ``REFERENCES`` entry) called ``name``."""
+    for f in FACTORS + REFERENCES:
         if f.name == name:
             return f
-    raise KeyError(f"unknown tuning factor {name!r}; expected one of {[f.name for f in FACTORS]}")
+    raise KeyError(f"unknown tuning factor {name!r}; expected one of {[f.name for f in FACTORS + REFERENCES]}")
 
 
 def variant(factor_name: str, candidate: str) -> str:
@@ -149,14 +159,15 @@ def run_overrides(text: str, dataset: str, budget: Budget) -> Optional[dict]:
 
 def cells(seeds: tuple[int, ...] = TUNING_SEEDS, datasets: tuple[str, ...] = TUNING_DATASETS,
           budget: Budget = BUDGETS["cpu"]) -> list[tuple[str, str, str, int]]:
-    """``(variant, method, dataset, seed)`` of every tuning run at ``budget``, seed-major; candidates
+    """``(variant, method, dataset, seed)`` of every tuning run at ``budget`` (the factors' candidates, then
+    ``REFERENCES``), seed-major; candidates
     that give one dataset the same configuration (a default shared by two factors of one method, or
     ``reward_output=clamp`` where the task rule is clamp) are one run, listed under the first."""
     from docirl.paper.methods import method_config
 
     out, seen = [], set()
     for seed in seeds:
-        for f in FACTORS:
+        for f in FACTORS + REFERENCES:
             for c in f.candidates:
                 for ds in datasets:
                     learner = method_config(f.method, ds, budget).learner
@@ -237,7 +248,7 @@ def tuning_table(budget: Budget, results: str = "results", ledger_path: Optional
     data = {ds: _load_data(ds, b, None, None) for ds in datasets}
     references = references or {ds: reference_returns(ds, b) for ds in datasets}
     rows = []
-    for f in FACTORS:
+    for f in FACTORS + REFERENCES:
         scores: dict[str, list] = {}
         per_candidate = {}
         for c in f.candidates:

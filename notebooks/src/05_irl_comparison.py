@@ -319,6 +319,40 @@ reporting.save_figure(fig, "irl-reward-scatter", out_dir, {**meta, "seeds": seed
                               "for a positive correlation, not for equality.")
 
 # %% [markdown]
+# ## Why CLARE's reward barely moves (tuning seeds)
+# CLARE trains its reward with 50 Adam steps at 5e-5 in the whole run, as its public code does (one "reward
+# step" is one gradient step on one minibatch of 5000 model, 5000 weighted data and 5000 expert tuples), and its
+# SAC carries a behaviour-cloning term. Four suspects could leave such a CLARE measuring "SAC + BC", each with a
+# test fixed before it was read (`docirl.tuning.clare_diagnosis`; its docstring gives the reasoning):
+#
+# * **(a1) Q at its fixed point.** With a near-constant reward r̄ the corrected critic should settle near
+#   (r̄ + αH)/(1 − γ); far above it, Q runs away on actions the data never showed (CLARE has no Bellman penalty).
+# * **(a2) Cloning steers the actor** when the BC term's gradient exceeds the Q term's.
+# * **(b) Survival is never taught** when 5-step rollouts from expert states almost never reach a terminal
+#   state: a non-negative reward then never says that falling is bad.
+# * **(c) The reward does not move**: the expert-minus-model contrast stays small; `l2_pull` (2λz r̄) above 1
+#   says the L2 term outweighs each contrastive term, as with a sigmoid output that starts at 5.
+# * **(d) The published critic** (bootstrap × done: a one-step critic) runs as a labelled variant beside the
+#   corrected one; it is measured, never chosen.
+#
+# The floor docirl holds its CLARE to: a learned reward that correlates positively with the true reward on
+# the expert data and on the policy's own states, and on hopper a return at least behaviour cloning's. These
+# read the tuning seeds' ledger records only (no reported seed); a check waits until every tuning seed is in.
+
+# %%
+from IPython.display import display
+
+from docirl.tuning import clare_diagnosis
+
+if clare_diagnosis.has_tuning_grid(cfg):
+    clare_found = clare_diagnosis.diagnosis(cfg, results)
+    display(pd.DataFrame(clare_found["floor"]).set_index("variant"))
+    display(pd.DataFrame(clare_found["suspects"]).set_index("suspect"))
+    display(Markdown("**Floor:** " + clare_diagnosis.floor_summary(clare_found["floor"]) + "."))
+else:
+    display(Markdown(f"The {budget} budget reports the tuning seeds, so it has no tuning runs to read."))
+
+# %% [markdown]
 # ## What we see
 # Built from the per-seed final returns above (so it stays true when the numbers change): per
 # dataset, which method comes out ahead, Ours against each baseline with the paper's difference on

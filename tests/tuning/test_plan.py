@@ -93,7 +93,8 @@ def test_the_table_and_frozen_read_the_runs(monkeypatch):
     chosen = table[table["chosen"] == "chosen"]
     assert set(chosen["factor"]) == {f.name for f in tuning_plan.FACTORS if f.selectable}
     measured = table[table["chosen"] == "measured only"]
-    assert set(measured["factor"]) == {f.name for f in tuning_plan.FACTORS if not f.selectable} == {"clare_critic"}
+    assert set(measured["factor"]) == {f.name for f in tuning_plan.FACTORS + tuning_plan.REFERENCES
+                                       if not f.selectable} == {"clare_critic", "reference"}
     returns["penalty_share=0"] = 100.0
     returns["clare_critic=published"] = 5000.0  # a labelled variant ahead is shown, never chosen
     assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
