@@ -162,39 +162,44 @@ def _mean(frame, column: str) -> Optional[float]:
     return float(np.mean(vals)) if vals else None
 
 
+def _short(variant: str) -> str:
+    return variant.split("=", 1)[1] if "=" in variant else variant
+
+
+def _ratio(num: Optional[float], den: Optional[float]) -> Optional[float]:
+    return None if None in (num, den) else num / max(abs(den), 1e-12)
+
+
+SUSPECT_TESTS = {
+    "a1": (lambda r: None if None in (r["Q (last)"], r["Q* (fixed point)"]) else
+           abs(r["Q (last)"] - r["Q* (fixed point)"]) <= FIXED_POINT_TOLERANCE * max(abs(r["Q* (fixed point)"]), 1.0),
+           lambda r: f"Q {r['Q (last)']:.3g} vs Q* {r['Q* (fixed point)']:.3g}"),
+    "a2": (lambda r: None if None in (r["grad Q (actor)"], r["grad BC (actor)"]) else r["grad BC (actor)"] > r["grad Q (actor)"],
+           lambda r: f"BC/Q gradient {_ratio(r['grad BC (actor)'], r['grad Q (actor)']):.2g}"),
+    "b": (lambda r: None if r["max terminal share"] is None else r["max terminal share"] <= TERMINAL_SHARE,
+          lambda r: f"terminal share at most {r['max terminal share']:.2%}"),
+    "c": (lambda r: None if r["reward contrast"] is None else abs(r["reward contrast"]) < STILL_CONTRAST,
+          lambda r: f"contrast {r['reward contrast']:.3g}, l2_pull "
+                    + ("—" if r["l2_pull"] is None else f"{r['l2_pull']:.2g}")),
+}
+"""Suspect -> (run -> whether it meets ``VERDICT_RULES``' test, None when not logged; run -> what was measured)."""
+
+
 def suspect_verdicts(runs) -> list[dict]:
-    """Each suspect's rule (``VERDICT_RULES``) applied to the CLARE runs of ``diagnosis_runs``: per
-    suspect, how many runs meet it, of how many, and what was measured."""
+    """Each suspect's rule (``VERDICT_RULES``) applied to the CLARE runs of ``diagnosis_runs``, one row
+    per (suspect, variant): how many of its runs meet it, and what each run measured; suspect d
+    compares the published critic's returns with the corrected one's, per dataset."""
     clare = runs[runs["variant"] != BC_VARIANT] if len(runs) else runs
-    out = []
     if not len(clare):
-        return [{"suspect": k, "rule": v, "runs meeting it": "no CLARE tuning run recorded yet"}
-                for k, v in VERDICT_RULES.items()]
-    rows = clare.to_dict("records")
-    label = lambda r: f"{r['variant'].split('=', 1)[1]} {r['dataset'].split('-')[0]} s{r['seed']}"  # noqa: E731
-    with_fixed = [r for r in rows if r["Q* (fixed point)"] is not None and r["Q (last)"] is not None]
-    meets = [r for r in with_fixed if abs(r["Q (last)"] - r["Q* (fixed point)"])
-             <= FIXED_POINT_TOLERANCE * max(abs(r["Q* (fixed point)"]), 1.0)]
-    out.append({"suspect": "a1", "rule": VERDICT_RULES["a1"], "runs meeting it": f"{len(meets)} of {len(with_fixed)}",
-                "measured": "; ".join(f"{label(r)}: Q {r['Q (last)']:.3g} vs Q* {r['Q* (fixed point)']:.3g}"
-                                      for r in with_fixed)})
-    with_grad = [r for r in rows if r["grad Q (actor)"] is not None and r["grad BC (actor)"] is not None]
-    meets = [r for r in with_grad if r["grad BC (actor)"] > r["grad Q (actor)"]]
-    out.append({"suspect": "a2", "rule": VERDICT_RULES["a2"], "runs meeting it": f"{len(meets)} of {len(with_grad)}",
-                "measured": "; ".join(f"{label(r)}: BC/Q {r['grad BC (actor)'] / max(r['grad Q (actor)'], 1e-12):.2g}"
-                                      for r in with_grad)})
-    with_term = [r for r in rows if r["max terminal share"] is not None]
-    meets_b = [r for r in with_term if r["max terminal share"] <= TERMINAL_SHARE]
-    out.append({"suspect": "b", "rule": VERDICT_RULES["b"], "runs meeting it": f"{len(meets_b)} of {len(with_term)}",
-                "measured": "largest terminal share " + (f"{max(r['max terminal share'] for r in with_term):.2%}"
-                                                        if with_term else "not logged")})
-    with_c = [r for r in rows if r["reward contrast"] is not None]
-    meets_c = [r for r in with_c if abs(r["reward contrast"]) < STILL_CONTRAST]
-    pulls = [r["l2_pull"] for r in with_c if r["l2_pull"] is not None]
-    out.append({"suspect": "c", "rule": VERDICT_RULES["c"], "runs meeting it": f"{len(meets_c)} of {len(with_c)}",
-                "measured": (f"contrast {min(r['reward contrast'] for r in with_c):.3g} to "
-                             f"{max(r['reward contrast'] for r in with_c):.3g}; l2_pull "
-                             + (f"{min(pulls):.2g} to {max(pulls):.2g}" if pulls else "not logged")) if with_c else ""})
+        return [{"suspect": k, "variant": "", "rule": v, "runs meeting it": "no CLARE tuning run recorded yet",
+                 "measured": ""} for k, v in VERDICT_RULES.items()]
+    out = []
+    for suspect, (test, shown) in SUSPECT_TESTS.items():
+        for variant, g in clare.groupby("variant", sort=False):
+            rows = [r for r in g.to_dict("records") if test(r) is not None]
+            out.append({"suspect": suspect, "variant": _short(variant), "rule": VERDICT_RULES[suspect],
+                        "runs meeting it": f"{sum(bool(test(r)) for r in rows)} of {len(rows)}",
+                        "measured": "; ".join(f"{r['dataset'].split('-')[0]} s{r['seed']}: {shown(r)}" for r in rows)})
     pub = plan.variant("clare_critic", "published")
     d = []
     for ds, g in clare.groupby("dataset", sort=False):
@@ -202,7 +207,8 @@ def suspect_verdicts(runs) -> list[dict]:
         if len(published) and len(corrected):
             d.append(f"{ds.split('-')[0]}: published {_mean(published, 'final return'):.0f} "
                      f"({len(published)} seeds) vs corrected {_mean(corrected, 'final return'):.0f} ({len(corrected)})")
-    out.append({"suspect": "d", "rule": VERDICT_RULES["d"], "runs meeting it": "—", "measured": "; ".join(d)})
+    out.append({"suspect": "d", "variant": "published", "rule": VERDICT_RULES["d"], "runs meeting it": "—",
+                "measured": "; ".join(d)})
     return out
 
 
@@ -260,8 +266,9 @@ def diagnosis_page(budget: Budget, found: dict) -> str:
              "`python -m docirl.pipeline index` rewrites this page. Each rule was fixed before it was read.", "",
              "## The baseline's floor", "",
              markdown_table(pd.DataFrame(found["floor"]).set_index("variant")) if found["floor"] else "(no check)", "",
-             "## The suspects", "",
-             markdown_table(pd.DataFrame(found["suspects"]).set_index("suspect")), "",
+             "## The suspects", "", "Each suspect's test:", "",
+             *[f"- **{k}**: {v}" for k, v in VERDICT_RULES.items()], "",
+             markdown_table(pd.DataFrame(found["suspects"]).drop(columns="rule").set_index("suspect")), "",
              "## Every run (final evaluation; Q, gradients and reward means at the last round)", ""]
     if len(runs):
         show = runs.copy()

@@ -104,9 +104,15 @@ FACTORS: tuple[Factor, ...] = (
            lambda c: _reward_output(c)),
     Factor("clare_critic", "SACConfig.bootstrap of CLARE (its public code multiplies the bootstrap by done)",
            "clare", "corrected", ("corrected", "published"), lambda c: _critic(c), selectable=False),
+    Factor("clare_reward_steps", "CLAREConfig.reward_updates_per_iteration (CLARE: 5 per outer iteration, 50 a run; "
+           "measured with 10x as many: does CLARE's reward objective learn when given the steps?)", "clare", "5",
+           ("5", "50"), lambda c: _reward_steps(int(c)), selectable=False),
 )
 """Every factor of the protocol. ``clare_critic=published`` is the labelled variant "CLARE, published
-critic" (a defect of the public code, measured beside the corrected critic, never chosen)."""
+critic" (a defect of the public code, measured beside the corrected critic, never chosen);
+``clare_reward_steps=50`` tells "the reward cannot move in 50 steps" apart from "CLARE's objective does not
+give a useful reward" (``docirl.tuning.clare_diagnosis``, suspect c; measured, never chosen: CLARE keeps
+its published schedule)."""
 
 PENDING: tuple[tuple[str, str], ...] = (
     ("CLARE's K = M = 8 weight samples (with the DDM) and u0", "waits for the CLARE investigation"),

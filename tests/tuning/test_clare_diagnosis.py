@@ -59,12 +59,13 @@ def test_the_suspects_rules_count_the_runs_that_meet_them():
                                                                          r_expert=0.9, terminal=(0.0, 0.02))),
         (cd.BC_VARIANT, "hopper-medium-v2", 100, "", record()),  # BC is not a CLARE run: left out of the suspects
     ])
-    found = {v["suspect"]: v for v in cd.suspect_verdicts(runs)}
-    assert set(found) == set(cd.VERDICT_RULES)
-    assert found["a1"]["runs meeting it"] == "1 of 2"  # 2000 is far above (4 - 1) / 0.01; 0.1 is near 0
-    assert found["a2"]["runs meeting it"] == "1 of 2"  # BC 9 < Q 60 in the first, 5 > 1 in the second
-    assert found["b"]["runs meeting it"] == "1 of 2"  # 2% terminal in the second
-    assert found["c"]["runs meeting it"] == "1 of 2"  # contrast 0.9 >= 0.5 in the second
+    found = {(v["suspect"], v["variant"]): v["runs meeting it"] for v in cd.suspect_verdicts(runs)}
+    assert {k for k, _ in found} == set(cd.VERDICT_RULES)
+    assert found[("a1", "task-rule")] == "0 of 1" and found[("a1", "clamp")] == "1 of 1"  # 2000 >> (4 - 1) / 0.01
+    assert found[("a2", "task-rule")] == "0 of 1" and found[("a2", "clamp")] == "1 of 1"  # BC 9 < Q 60; 5 > 1
+    assert found[("b", "task-rule")] == "1 of 1" and found[("b", "clamp")] == "0 of 1"  # 2% terminal
+    assert found[("c", "task-rule")] == "1 of 1" and found[("c", "clamp")] == "0 of 1"  # contrast 0.9 >= 0.5
+    assert not any(v == "bc" for _, v in found)  # BC is not a CLARE run
     empty = cd.suspect_verdicts(pd.DataFrame())
     assert all("no CLARE" in v["runs meeting it"] for v in empty)
 

@@ -94,7 +94,7 @@ def test_the_table_and_frozen_read_the_runs(monkeypatch):
     assert set(chosen["factor"]) == {f.name for f in tuning_plan.FACTORS if f.selectable}
     measured = table[table["chosen"] == "measured only"]
     assert set(measured["factor"]) == {f.name for f in tuning_plan.FACTORS + tuning_plan.REFERENCES
-                                       if not f.selectable} == {"clare_critic", "reference"}
+                                       if not f.selectable} == {"clare_critic", "clare_reward_steps", "reference"}
     returns["penalty_share=0"] = 100.0
     returns["clare_critic=published"] = 5000.0  # a labelled variant ahead is shown, never chosen
     assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
