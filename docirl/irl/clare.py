@@ -14,6 +14,10 @@ so Σ_D w = n_low w+ + n_highE w- = 0 and z = 1 + mean_D(w) = 1 (when n_low > 0)
 
     z · mean_model[r] - mean_D[w · r] - mean_E[r] + λ z (Σ_model r² + Σ_D r²) / (n_model + n_D).
 
+Its model tuples come from a replay (``RewardReplay``): at the end of each outer iteration 25k tuples
+of the SAC model buffer join it, as in CLARE's public code (``use_data_replay``), so the reward
+contrasts the expert with the rollouts of every policy so far, not only the latest.
+
 Policy: SAC in the model (rollouts of horizon 5 from expert states), with the behaviour-cloning
 term 0.25 · (-log π(a_E | s_E)) in the actor loss and the correct critic target
 r + γ(1 - done)V(s') (CLARE's public code multiplies by ``done``; not reproduced).
@@ -84,6 +88,13 @@ class CLAREConfig(ModelIRLConfig):
     """Reward steps per outer iteration (CLARE: 5)."""
     reward_batch_size: int = 5000
     """Tuples per reward batch, for each of model, D and D_E (CLARE: 5000)."""
+    reward_replay_samples: int = 25000
+    """Model tuples put into the reward's replay (``RewardReplay``) at the end of each outer iteration,
+    drawn uniformly with replacement from the SAC model buffer (CLARE: ``sample_data`` = 2.5e4); the
+    reward's model batch is drawn from that replay, so its negatives are the rollouts of every past
+    policy. 0: no replay, the model batch comes from the SAC model buffer (the recent rounds only)."""
+    reward_replay_capacity: int = 1_200_000
+    """Rows the replay keeps, oldest dropped first (CLARE: ``reward_buffer_size`` = 1.2e6)."""
     sac: SACConfig = field(default_factory=lambda: SACConfig(hidden=(256, 256), target_entropy_scale=1.0,
                                                              bc_weight=0.25))
     """2 x 256, target entropy -|A|, BC weight 0.25 (CLARE uses Swish; docirl's SAC uses ReLU)."""
@@ -103,6 +114,9 @@ class CLAREConfig(ModelIRLConfig):
                              f"{self.first_outer_epochs}, {self.later_outer_epochs}")
         if self.diverse_tuples is not None and self.diverse_tuples < 1:
             raise ValueError(f"CLAREConfig.diverse_tuples must be >= 1 or None, got {self.diverse_tuples}")
+        if self.reward_replay_samples < 0 or self.reward_replay_capacity < 1:
+            raise ValueError("CLAREConfig: reward_replay_samples must be >= 0 and reward_replay_capacity >= 1, got "
+                             f"{self.reward_replay_samples}, {self.reward_replay_capacity}")
 
 
 def outer_iteration_ends(rounds: int, outer: int, first_epochs: int, later_epochs: int) -> list[int]:
@@ -118,6 +132,47 @@ def outer_iteration_ends(rounds: int, outer: int, first_epochs: int, later_epoch
         end = max(math.ceil(rounds * cum / total - 1e-9), (ends[-1] if ends else 0) + 1)
         ends.append(min(end, rounds - (outer - 1 - i)))  # leave a round for every later outer iteration
     return ends
+
+
+class RewardReplay:
+    """CLARE's replay of model (s, a) tuples for its reward's model batch: rows appended once per outer
+    iteration, the oldest dropped beyond ``capacity``; uniform sampling with replacement."""
+
+    def __init__(self, capacity: int):
+        if capacity < 1:
+            raise ValueError(f"RewardReplay: capacity must be >= 1, got {capacity}")
+        self.capacity = int(capacity)
+        self.observations: Optional[torch.Tensor] = None  # [N, obs_dim]
+        self.actions: Optional[torch.Tensor] = None  # [N, act_dim]
+
+    def __len__(self) -> int:
+        return 0 if self.observations is None else self.observations.shape[0]
+
+    def add(self, observations: torch.Tensor, actions: torch.Tensor) -> None:
+        """Append ``observations [n, obs_dim]``, ``actions [n, act_dim]``; keep the newest ``capacity`` rows."""
+        if observations.shape[0] != actions.shape[0]:
+            raise ValueError(f"RewardReplay.add: {observations.shape[0]} observations but {actions.shape[0]} actions")
+        obs = observations if self.observations is None else torch.cat([self.observations, observations])
+        act = actions if self.actions is None else torch.cat([self.actions, actions])
+        self.observations, self.actions = obs[-self.capacity:], act[-self.capacity:]
+
+    def sample(self, n: int, generator: Optional[torch.Generator] = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """``n`` rows drawn uniformly with replacement: ``(obs [n, obs_dim], act [n, act_dim])``."""
+        if not len(self):
+            raise RuntimeError("RewardReplay: the replay is empty (nothing added yet)")
+        device = generator.device if generator is not None else self.observations.device
+        idx = torch.randint(len(self), (n,), generator=generator, device=device).to(self.observations.device)
+        return self.observations[idx], self.actions[idx]
+
+    def state_dict(self) -> dict:
+        return {"capacity": self.capacity, "observations": None if self.observations is None else self.observations.cpu(),
+                "actions": None if self.actions is None else self.actions.cpu()}
+
+    def load_state_dict(self, state: Mapping, device: torch.device | str = "cpu") -> None:
+        if int(state["capacity"]) != self.capacity:
+            raise ValueError(f"RewardReplay checkpoint keeps {state['capacity']} rows, this replay keeps {self.capacity}")
+        self.observations = None if state["observations"] is None else state["observations"].to(device)
+        self.actions = None if state["actions"] is None else state["actions"].to(device)
 
 
 def clare_weights(u: torch.Tensor, is_expert: torch.Tensor, u0: float) -> tuple[torch.Tensor, dict[str, float]]:
@@ -181,6 +236,7 @@ class CLARE(ModelBasedIRL):
                                                self.config.first_outer_epochs, self.config.later_outer_epochs)
         self.weights: torch.Tensor | None = None
         self.weight_info: dict[str, float] = {}
+        self.reward_replay = RewardReplay(self.config.reward_replay_capacity)
 
     def weight_u(self) -> torch.Tensor:
         """One estimate of u ``[N_D]`` for the weights (``weight_uncertainty``, with
@@ -206,11 +262,19 @@ class CLARE(ModelBasedIRL):
             return {}
         z = self.weight_info["z"]
         metrics: dict[str, float] = {"outer_iteration": float(self.outer_ends.index(self.iteration + 1) + 1)}
+        if cfg.reward_replay_samples > 0:  # this outer iteration's rollouts join the replay of every earlier one
+            put = self.buffer.sample(cfg.reward_replay_samples, self.gen)
+            self.reward_replay.add(put.observations, put.actions)
+            metrics["reward_replay_size"] = float(len(self.reward_replay))
         for _ in range(cfg.reward_updates_per_iteration):
-            mb = self.buffer.sample(n, self.gen)
+            if cfg.reward_replay_samples > 0:
+                m_obs, m_act = self.reward_replay.sample(n, self.gen)  # [n, obs], [n, act]
+            else:
+                mb = self.buffer.sample(n, self.gen)
+                m_obs, m_act = mb.observations, mb.actions
             jd = self._randint(self.d_obs.shape[0], n)
             je = self._randint(self.expert["observations"].shape[0], n)
-            loss, m = clare_reward_loss(self.reward, mb.observations, mb.actions, self.d_obs[jd], self.d_act[jd],
+            loss, m = clare_reward_loss(self.reward, m_obs, m_act, self.d_obs[jd], self.d_act[jd],
                                         self.weights[jd], self.expert["observations"][je],
                                         self.expert["actions"][je], z, cfg.reward.l2_coef)
             self.reward_opt.zero_grad(set_to_none=True)
@@ -221,9 +285,11 @@ class CLARE(ModelBasedIRL):
 
     def extra_state(self) -> dict:
         return {"clare_weights": None if self.weights is None else self.weights.cpu(),
-                "clare_weight_info": dict(self.weight_info)}
+                "clare_weight_info": dict(self.weight_info), "clare_reward_replay": self.reward_replay.state_dict()}
 
     def load_extra_state(self, state: Mapping) -> None:
         w = state.get("clare_weights")
         self.weights = None if w is None else w.to(self.device)
         self.weight_info = dict(state.get("clare_weight_info", {}))
+        if state.get("clare_reward_replay") is not None:
+            self.reward_replay.load_state_dict(state["clare_reward_replay"], self.device)

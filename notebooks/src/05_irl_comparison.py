@@ -321,7 +321,8 @@ reporting.save_figure(fig, "irl-reward-scatter", out_dir, {**meta, "seeds": seed
 # %% [markdown]
 # ## Why CLARE's reward barely moves (tuning seeds)
 # CLARE trains its reward with 50 Adam steps at 5e-5 in the whole run, as its public code does (one "reward
-# step" is one gradient step on one minibatch of 5000 model, 5000 weighted data and 5000 expert tuples), and its
+# step" is one gradient step on one minibatch of 5000 model tuples from a replay of every outer iteration's
+# rollouts, 5000 weighted data and 5000 expert tuples), and its
 # SAC carries a behaviour-cloning term. Four suspects could leave such a CLARE measuring "SAC + BC", each with a
 # test fixed before it was read (`docirl.tuning.clare_diagnosis`; its docstring gives the reasoning):
 #

@@ -3,7 +3,8 @@ import math
 import pytest
 import torch
 
-from docirl.irl.clare import CLARE, CLAREConfig, clare_reward_loss, clare_weights, outer_iteration_ends
+from docirl.irl.clare import (CLARE, CLAREConfig, RewardReplay, clare_reward_loss, clare_weights,
+                              outer_iteration_ends)
 from docirl.irl.penalty import PenaltyConfig
 from docirl.irl.reward import RewardConfig, RewardNet
 from docirl.rl.sac import SACConfig
@@ -148,3 +149,40 @@ def test_weights_use_their_own_uncertainty_samples(hopper_data, hopper_expert):
     CLARE(hopper_data, hopper_expert, Recording(), "hopper", cfg, seed=0).compute_weights()
     assert seen and set(seen) == {(8, 8)}
 
+
+
+def test_reward_replay_keeps_the_newest_rows_and_round_trips():
+    replay = RewardReplay(capacity=5)
+    with pytest.raises(RuntimeError, match="empty"):
+        replay.sample(2)
+    replay.add(torch.arange(6.0).reshape(3, 2), torch.zeros(3, 1))
+    replay.add(torch.arange(6.0, 12.0).reshape(3, 2), torch.ones(3, 1))
+    assert len(replay) == 5 and replay.observations[0].tolist() == [2.0, 3.0]  # the oldest row dropped
+    obs, act = replay.sample(50, torch.Generator().manual_seed(0))
+    assert obs.shape == (50, 2) and act.shape == (50, 1)
+    assert {tuple(r) for r in obs.tolist()} <= {tuple(r) for r in replay.observations.tolist()}
+    copy = RewardReplay(capacity=5)
+    copy.load_state_dict(replay.state_dict())
+    torch.testing.assert_close(copy.observations, replay.observations)
+    with pytest.raises(ValueError, match="keeps"):
+        RewardReplay(capacity=4).load_state_dict(replay.state_dict())
+    with pytest.raises(ValueError, match="observations but"):
+        replay.add(torch.zeros(2, 2), torch.zeros(3, 1))
+
+
+def test_the_reward_contrasts_the_rollouts_of_every_outer_iteration(hopper_data, hopper_expert, drift_model):
+    """CLARE's public code: each outer iteration adds sample_data model tuples to the reward's replay,
+    and the reward's model batch is drawn from it; the replay survives a resume."""
+    cfg = _cfg(iterations=3, outer_iterations=3, reward_replay_samples=7)
+    learner = CLARE(hopper_data, hopper_expert, drift_model, "hopper", cfg, seed=0)
+    sizes = [learner.step().get("reward_replay_size") for _ in range(2)]
+    assert sizes == [7.0, 14.0] and len(learner.reward_replay) == 14
+    first = learner.reward_replay.observations[:7].clone()
+    fresh = CLARE(hopper_data, hopper_expert, drift_model, "hopper", cfg, seed=0)
+    fresh.load_state_dict(learner.state_dict())
+    torch.testing.assert_close(fresh.reward_replay.observations[:7], first)
+    assert fresh.step()["reward_replay_size"] == 21.0
+    off = CLARE(hopper_data, hopper_expert, drift_model, "hopper", _cfg(reward_replay_samples=0), seed=0)
+    assert "reward_replay_size" not in off.step() and len(off.reward_replay) == 0
+    with pytest.raises(ValueError, match="reward_replay"):
+        _cfg(reward_replay_samples=-1)
