@@ -67,18 +67,43 @@ def _history_rows(history: dict) -> list[dict]:
     return [{k: v[i] for k, v in history.items() if isinstance(v, list) and len(v) == n} for i in range(n)]
 
 
+STALE_MODEL = "today's code or data gives this model another key"
+STALE_RUN = "today's code or data gives this run another configuration"
+
+
+def is_current(record: dict) -> bool:
+    """Whether today's code and data give ``record`` (an IRL or dynamics record) its key: only such a
+    record can be recomputed and compared (the check ``verify_irl`` / ``verify_dynamics`` make first)."""
+    key = record["key"]
+    b = get_budget(key["budget"])
+    if record["kind"] == "dynamics":
+        from docirl.experiments.model_records import model_key
+        from docirl.paper.data import load_dataset
+
+        data = load_dataset(key["dataset"], b, seed=0)
+        return ledger.key_digest(model_key(key["model"], key["dataset"], b, key["seed"], data.fingerprint())) \
+            == record["key_sha256"]
+    if record["kind"] == "irl":
+        from docirl.experiments.runs import _describe_run, _load_data
+
+        data, expert = _load_data(key["dataset"], b, None, None)
+        today = _describe_run(key["method"], key["dataset"], b, key["seed"], "results", None, data, expert, None,
+                              None, None, "")
+        return ledger.key_digest(today.config) == record["key_sha256"]
+    raise ValueError(f"is_current: a {record['kind']!r} record is not recomputed by verify (irl or dynamics only)")
+
+
 def verify_dynamics(record: dict, steps: int, device: str = "cpu") -> dict:
     """Refit the model of a dynamics record for ``steps`` gradient steps and compare fit histories."""
     from docirl.paper.data import load_dataset, train_heldout_split
     from docirl.paper.store import dynamics_factory
     from docirl.measure.table1 import TABLE1_MODELS
-    from docirl.experiments.model_records import model_key
 
     key = record["key"]
     b = get_budget(key["budget"])
+    if not is_current(record):
+        return {"verdict": "stale", "why": STALE_MODEL}
     data = load_dataset(key["dataset"], b, seed=0)
-    if ledger.key_digest(model_key(key["model"], key["dataset"], b, key["seed"], data.fingerprint())) != record["key_sha256"]:
-        return {"verdict": "stale", "why": "today's code or data gives this model another key"}
     spec = TABLE1_MODELS[key["model"]]
     cls, config_for = dynamics_factory(spec.kind)
     model = cls(data.obs_dim, data.act_dim, config_for(b, **{"seed": int(key["seed"]), **spec.overrides}), device)
@@ -94,14 +119,13 @@ def verify_dynamics(record: dict, steps: int, device: str = "cpu") -> dict:
 def verify_irl(record: dict, iterations: int, results: str = "results", device: str = "cpu") -> dict:
     """Rerun the first ``iterations`` iterations of an IRL record's run and compare metrics rows."""
     from docirl.experiments.run_records import read_metrics
-    from docirl.experiments.runs import METRICS, _describe_run, _load_data, run_dir, run_experiment
+    from docirl.experiments.runs import METRICS, _load_data, run_dir, run_experiment
 
     key = record["key"]
     b = get_budget(key["budget"])
+    if not is_current(record):
+        return {"verdict": "stale", "why": STALE_RUN}
     data, expert = _load_data(key["dataset"], b, None, None)
-    today = _describe_run(key["method"], key["dataset"], b, key["seed"], results, None, data, expert, None, None, None, "")
-    if ledger.key_digest(today.config) != record["key_sha256"]:
-        return {"verdict": "stale", "why": "today's code or data gives this run another configuration"}
     scratch = tempfile.mkdtemp(prefix="docirl-verify-")
     try:
         models = os.path.join(os.path.abspath(results), b.name, "dynamics")

@@ -47,3 +47,16 @@ def test_largest_difference_aligns_rows_and_treats_nan():
     d = verify.largest_difference(a, b, "step")
     assert d["compared"] == 2 and d["abs"] == 0.5 and d["rel"] == pytest.approx(0.5 / 1.5) and d["column"] == "x"
     assert math.isinf(verify.largest_difference([{"step": 1, "x": 1.0}], [{"step": 1, "x": float("nan")}], "step")["rel"])
+
+
+def test_is_current_tells_a_recomputable_record_from_a_stale_one(smoke_ledger):
+    root, _ = smoke_ledger
+    for _, record in ledger.iter_records(root, "smoke"):
+        assert verify.is_current(record)
+        stale = json.loads(json.dumps(record))
+        stale["key_sha256"] = "0" * 64  # the key today's code computes is another one
+        assert not verify.is_current(stale)
+        check = verify.verify_irl if record["kind"] == "irl" else verify.verify_dynamics
+        assert check(stale, 1)["verdict"] == "stale"  # refused before anything is recomputed
+    with pytest.raises(ValueError, match="not recomputed"):
+        verify.is_current({"kind": "measurement", "key": {"budget": "smoke"}})
