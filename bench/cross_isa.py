@@ -97,10 +97,12 @@ def markdown(report: dict) -> str:
     rows = []
     for name, res in report["settings"].items():
         for r in res["rows"]:
+            first, sac = r.get("first iteration") or {}, r.get("first iteration, SAC") or {}
             rows.append({"setting": name, "ATen capability": res["capability"], "record": r["record"],
                          "made on": r["made on"], "values compared": r.get("compared"),
                          "largest rel diff": r.get("rel"), "where": r.get("column") or "—",
-                         "verdict": r.get("verdict") or ""})
+                         "iteration 1": first.get("rel"), "iteration 1 where": first.get("column") or "—",
+                         "iteration 1, SAC only": sac.get("rel"), "verdict": r.get("verdict") or ""})
     worst = {name: max((r.get("rel") or 0.0) for r in res["rows"]) for name, res in report["settings"].items()}
     return "\n".join([
         f"# Recomputing ledger records with other kernels (budget {report['budget']})", "",
@@ -125,6 +127,8 @@ def main(argv=None) -> dict:
     p.add_argument("--dynamics-steps", type=int, default=500)
     p.add_argument("--results", default="results")
     p.add_argument("--out", default=None, help="report folder (default reports/bench)")
+    p.add_argument("--records", nargs="+", default=None, help="these record files instead of a seeded draw")
+    p.add_argument("--stem", default=None, help="report file name (default cross_isa)")
     p.add_argument("--quick", action="store_true", help="smoke records, the native setting, a few steps")
     p.add_argument("--child", default=None, help=argparse.SUPPRESS)
     p.add_argument("paths", nargs="*", help=argparse.SUPPRESS)
@@ -143,7 +147,7 @@ def main(argv=None) -> dict:
     from docirl.experiments.reporting import REPO_ROOT, hardware_description
     from docirl.utils import atomic_path, atomic_write_json
 
-    paths = pick_records(a.budget, a.irl, a.dynamics, a.seed)
+    paths = a.records or pick_records(a.budget, a.irl, a.dynamics, a.seed)
     if not paths:
         sys.exit(f"cross_isa: the ledger holds no current IRL or dynamics record of budget {a.budget!r}")
     report = {"budget": a.budget, "hardware": hardware_description(), "torch": torch.__version__,
@@ -152,7 +156,7 @@ def main(argv=None) -> dict:
               "irl_iterations": a.irl_iterations, "dynamics_steps": a.dynamics_steps, "records": paths,
               "settings": {name: run_setting(name, paths, a) for name in a.settings.split(",")}}
     out = a.out or os.path.join(REPO_ROOT, "reports", "bench")
-    stem = "cross_isa_quick" if a.quick else "cross_isa"
+    stem = a.stem or ("cross_isa_quick" if a.quick else "cross_isa")
     os.makedirs(out, exist_ok=True)
     atomic_write_json(report, os.path.join(out, stem + ".json"))
     with atomic_path(os.path.join(out, stem + ".md")) as tmp, open(tmp, "w") as f:

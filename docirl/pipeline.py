@@ -504,8 +504,12 @@ def _verify(args) -> int:
         print(f"| {r['record']} | {r['kind']} | {r.get('compared', '—')} | {r.get('abs', float('nan')):.3g} | "
               f"{r.get('rel', float('nan')):.3g} | {r.get('column') or r.get('why', '—')} | {r['made on']}"
               f"{'' if r['same cpu'] else ' (another CPU)'} | {r['verdict']} |")
-    print(f"\ntolerance: relative difference <= {tol:g}")
-    return 0 if all(r["verdict"] in ("ok", "stale") for r in rows) else 1
+    from docirl.experiments.verify import CROSS_CPU_TOLERANCE
+
+    print(f"\ntolerance: relative difference <= {tol:g} for a record made on this CPU; made on another: "
+          + ", ".join(f"{k} {'not comparable by recomputation' if v is None else f'<= {v:g}'}"
+                      for k, v in CROSS_CPU_TOLERANCE.items()) + " (docs/ledger.md)")
+    return 1 if any(r["verdict"].startswith("differs") for r in rows) else 0
 
 
 def main(argv=None) -> None:

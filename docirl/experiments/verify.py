@@ -14,7 +14,9 @@ without recomputing the whole plan.
 
 A record whose key is not what today's code would compute (another config or data) is reported as
 ``stale``, not compared. The verdict per record is ``ok`` when the largest relative difference is at
-most ``tolerance``.
+most ``tolerance`` (a record made on this CPU: recomputation is bitwise equal), or, for a record made
+on another CPU, at most ``CROSS_CPU_TOLERANCE`` of its kind; an IRL record from another CPU is
+``not comparable`` (reported with its differences, not a failure) when beyond ``tolerance``.
 """
 
 from __future__ import annotations
@@ -30,7 +32,16 @@ from docirl import ledger
 from docirl.config import get_budget
 
 DEFAULT_TOLERANCE = 1e-4
-"""Largest relative difference accepted between a record and its recomputation (verify's default)."""
+"""Largest relative difference accepted between a record and its recomputation on the CPU that made it
+(verify's default; measured there: 0, bitwise equal)."""
+CROSS_CPU_TOLERANCE: dict[str, Optional[float]] = {"dynamics": 0.05, "irl": None}
+"""Largest relative difference accepted for a record made on another CPU, by kind (None: not comparable
+by recomputation). Measured by recomputing records with another MKL code path on one CPU
+(``bench/cross_isa.py``, reports/bench/cross_isa.md), the difference between CPU families that MKL
+picks its kernels for: a dynamics fit's first 500 steps moved by up to about 1% (5% accepted), while
+an IRL run's first iteration already differs (SAC losses by about 1e-5 relative after 400 updates, then
+the rollouts' termination decisions, so the reward gap by about 20%): RL runs from two CPU families
+agree in distribution, not digit by digit."""
 
 
 def largest_difference(recorded: Iterable[dict], recomputed: Iterable[dict], align: str,
@@ -117,7 +128,9 @@ def verify_dynamics(record: dict, steps: int, device: str = "cpu") -> dict:
 
 
 def verify_irl(record: dict, iterations: int, results: str = "results", device: str = "cpu") -> dict:
-    """Rerun the first ``iterations`` iterations of an IRL record's run and compare metrics rows."""
+    """Rerun the first ``iterations`` iterations of an IRL record's run and compare metrics rows
+    (``largest_difference``), also over the first iteration alone and over its SAC columns alone (where
+    the runs of two CPUs part: ``CROSS_CPU_TOLERANCE``)."""
     from docirl.experiments.run_records import read_metrics
     from docirl.experiments.runs import METRICS, _load_data, run_dir, run_experiment
 
@@ -138,7 +151,12 @@ def verify_irl(record: dict, iterations: int, results: str = "results", device: 
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     recorded = [r for r in ledger.rows(record["result"]["metrics"]) if r["iteration"] <= iterations]
-    return largest_difference(recorded, rows, "iteration")
+    out = largest_difference(recorded, rows, "iteration")
+    first = [r for r in recorded if r["iteration"] == 1]
+    out["first iteration"] = largest_difference(first, rows, "iteration")
+    out["first iteration, SAC"] = largest_difference(
+        [{k: v for k, v in r.items() if k == "iteration" or k.startswith("sac_")} for r in first], rows, "iteration")
+    return out
 
 
 def verify_sample(budget: str, sample: int, results: str = "results", ledger_path: Optional[str] = None,
@@ -164,10 +182,25 @@ def verify_sample(budget: str, sample: int, results: str = "results", ledger_pat
                 res = verify_irl(record, irl_iterations, results, device)
             else:
                 res = verify_dynamics(record, dynamics_steps, device)
-        if "verdict" not in res:
-            res["verdict"] = "ok" if res["compared"] and res["rel"] <= tolerance else (
-                "nothing compared" if not res["compared"] else f"differs (> {tolerance:g})")
         made_on = record["provenance"].get("machine", {}).get("cpu", "?")
+        same = made_on == cpu_model()
+        if "verdict" not in res:
+            res["verdict"] = verdict(res, record["kind"], same, tolerance)
         out.append({"record": ledger.display(path), "kind": record["kind"], **res, "made on": made_on,
-                    "same cpu": made_on == cpu_model()})
+                    "same cpu": same})
     return out
+
+
+def verdict(res: dict, kind: str, same_cpu: bool, tolerance: float = DEFAULT_TOLERANCE) -> str:
+    """``ok``, ``differs (> t)`` (a failure), ``not comparable (another CPU)`` or ``nothing compared`` for
+    a comparison ``res`` (``largest_difference``'s) of a ``kind`` record made on this CPU or another."""
+    if not res.get("compared"):
+        return "nothing compared"
+    if res["rel"] <= tolerance:
+        return "ok"
+    if same_cpu:
+        return f"differs (> {tolerance:g})"
+    limit = CROSS_CPU_TOLERANCE.get(kind)
+    if limit is None:
+        return "not comparable (another CPU)"
+    return "ok (another CPU)" if res["rel"] <= limit else f"differs (> {limit:g}, another CPU)"

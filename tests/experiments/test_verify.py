@@ -26,6 +26,8 @@ def test_records_recomputed_on_this_machine_agree(smoke_ledger):
     assert sorted(r["kind"] for r in rows) == ["dynamics", "irl"]
     for r in rows:
         assert r["verdict"] == "ok" and r["compared"] > 10 and r["rel"] == 0.0 and r["same cpu"]
+    (irl,) = [r for r in rows if r["kind"] == "irl"]
+    assert irl["first iteration"]["rel"] == 0.0 and 0 < irl["first iteration, SAC"]["compared"] < irl["compared"]
 
 
 def test_a_changed_and_re_signed_number_is_caught(smoke_ledger, tmp_path):
@@ -60,3 +62,13 @@ def test_is_current_tells_a_recomputable_record_from_a_stale_one(smoke_ledger):
         assert check(stale, 1)["verdict"] == "stale"  # refused before anything is recomputed
     with pytest.raises(ValueError, match="not recomputed"):
         verify.is_current({"kind": "measurement", "key": {"budget": "smoke"}})
+
+
+def test_a_record_from_another_cpu_is_held_to_its_kinds_cross_cpu_tolerance():
+    small, large = {"compared": 5, "rel": 0.01}, {"compared": 5, "rel": 0.3}
+    assert verify.verdict({"compared": 5, "rel": 0.0}, "irl", True) == "ok"
+    assert verify.verdict(small, "dynamics", True).startswith("differs")  # this CPU: bitwise is expected
+    assert verify.verdict(small, "dynamics", False) == "ok (another CPU)"
+    assert verify.verdict(large, "dynamics", False).startswith("differs")
+    assert verify.verdict(large, "irl", False) == "not comparable (another CPU)"  # RL diverges within an iteration
+    assert verify.verdict({"compared": 0, "rel": 0.0}, "irl", False) == "nothing compared"
