@@ -43,14 +43,16 @@ def pick_records(budget: str, n_irl: int, n_dynamics: int, seed: int, ledger_pat
     """Up to ``n_irl`` IRL and ``n_dynamics`` dynamics records of ``budget`` that today's code can
     recompute (``verify.is_current``), drawn in a seeded order; their paths."""
     from docirl import ledger
+    from docirl.config import get_budget
     from docirl.experiments.verify import is_current
 
+    b = get_budget(budget)
     root = ledger.ledger_root(ledger_path)
     records = [(p, r) for p, r in ledger.iter_records(root, budget) if r["kind"] in ("irl", "dynamics")]
     random.Random(seed).shuffle(records)
     want, out = {"irl": n_irl, "dynamics": n_dynamics}, []
     for path, record in records:
-        if want[record["kind"]] > 0 and is_current(record):
+        if want[record["kind"]] > 0 and is_current(record, b):
             want[record["kind"]] -= 1
             out.append(path)
     return out

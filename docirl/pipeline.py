@@ -386,24 +386,25 @@ def write_index(budget: str) -> str:
     problem = argument_error(budget)
     if problem:
         raise ValueError(f"pipeline index: {problem}")
+    from docirl.config import get_budget
+
+    b = get_budget(budget)
     root = report_dir(budget)
     reports = os.path.join(REPO_ROOT, "reports")
     if os.path.isdir(os.path.join(root, "tables")):
         write_side_by_side(root, budget)
     if os.path.isdir(root):
-        from docirl.config import get_budget
         from docirl.tuning import clare_diagnosis
 
-        if clare_diagnosis.has_tuning_grid(get_budget(budget)):
-            clare_diagnosis.write_diagnosis(root, get_budget(budget))  # before the claims page, which reads it
+        if clare_diagnosis.has_tuning_grid(b):
+            clare_diagnosis.write_diagnosis(root, b)  # before the claims page, which reads it
     claims = write_claims(root, budget) if os.path.isdir(root) else None
     if os.path.isdir(root):
-        from docirl.config import get_budget
         from docirl.front_page import write_campaign_page, write_results_page, write_tuning_page
 
         write_results_page(root, budget)
-        write_campaign_page(root, get_budget(budget))
-        write_tuning_page(root, get_budget(budget))
+        write_campaign_page(root, b)
+        write_tuning_page(root, b)
     lines = [f"# docirl reports ({budget} budget)", "",
              f"Generated {_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M UTC} on "
              f"{hardware_description()}. Each entry lists the budget, data source and seeds that "

@@ -253,7 +253,8 @@ def test_committed_claims_pages_are_what_the_code_generates_from_the_committed_r
     root = os.path.join(ROOT, "reports", budget)
     committed = os.path.join(root, "claims.md")
     assert os.path.exists(committed), f"{committed} missing: run python -m docirl.pipeline index --budget {budget}"
-    assert open(committed).read() == claims.render(claims.all_claims(root, budget), budget, claims.ledger_lines(root)), (
+    assert open(committed).read() == claims.render(claims.all_claims(root, budget), budget, claims.ledger_lines(root),
+                                                   claims.baseline_lines(root)), (
         f"{committed} is stale: run python -m docirl.pipeline index --budget {budget}")
 
 

@@ -29,7 +29,7 @@ import tempfile
 from typing import Iterable, Optional
 
 from docirl import ledger
-from docirl.config import get_budget
+from docirl.config import Budget, get_budget
 
 DEFAULT_TOLERANCE = 1e-4
 """Largest relative difference accepted between a record and its recomputation on the CPU that made it
@@ -82,11 +82,11 @@ STALE_MODEL = "today's code or data gives this model another key"
 STALE_RUN = "today's code or data gives this run another configuration"
 
 
-def is_current(record: dict) -> bool:
-    """Whether today's code and data give ``record`` (an IRL or dynamics record) its key: only such a
-    record can be recomputed and compared (the check ``verify_irl`` / ``verify_dynamics`` make first)."""
-    key = record["key"]
-    b = get_budget(key["budget"])
+def is_current(record: dict, budget: "Budget") -> bool:
+    """Whether today's code and data give ``record`` (an IRL or dynamics record of ``budget``, the
+    resolved ``key["budget"]``) its key: only such a record can be recomputed and compared (the check
+    ``verify_irl`` / ``verify_dynamics`` make first)."""
+    key, b = record["key"], budget
     if record["kind"] == "dynamics":
         from docirl.experiments.model_records import model_key
         from docirl.paper.data import load_dataset
@@ -112,7 +112,7 @@ def verify_dynamics(record: dict, steps: int, device: str = "cpu") -> dict:
 
     key = record["key"]
     b = get_budget(key["budget"])
-    if not is_current(record):
+    if not is_current(record, b):
         return {"verdict": "stale", "why": STALE_MODEL}
     data = load_dataset(key["dataset"], b, seed=0)
     spec = TABLE1_MODELS[key["model"]]
@@ -136,7 +136,7 @@ def verify_irl(record: dict, iterations: int, results: str = "results", device: 
 
     key = record["key"]
     b = get_budget(key["budget"])
-    if not is_current(record):
+    if not is_current(record, b):
         return {"verdict": "stale", "why": STALE_RUN}
     data, expert = _load_data(key["dataset"], b, None, None)
     scratch = tempfile.mkdtemp(prefix="docirl-verify-")

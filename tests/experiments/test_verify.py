@@ -8,6 +8,7 @@ import pytest
 
 from docirl import ledger
 from docirl import campaign
+from docirl.config import get_budget
 from docirl.experiments import verify
 
 
@@ -54,14 +55,14 @@ def test_largest_difference_aligns_rows_and_treats_nan():
 def test_is_current_tells_a_recomputable_record_from_a_stale_one(smoke_ledger):
     root, _ = smoke_ledger
     for _, record in ledger.iter_records(root, "smoke"):
-        assert verify.is_current(record)
+        assert verify.is_current(record, get_budget("smoke"))
         stale = json.loads(json.dumps(record))
         stale["key_sha256"] = "0" * 64  # the key today's code computes is another one
-        assert not verify.is_current(stale)
+        assert not verify.is_current(stale, get_budget("smoke"))
         check = verify.verify_irl if record["kind"] == "irl" else verify.verify_dynamics
         assert check(stale, 1)["verdict"] == "stale"  # refused before anything is recomputed
     with pytest.raises(ValueError, match="not recomputed"):
-        verify.is_current({"kind": "measurement", "key": {"budget": "smoke"}})
+        verify.is_current({"kind": "measurement", "key": {"budget": "smoke"}}, get_budget("smoke"))
 
 
 def test_a_record_from_another_cpu_is_held_to_its_kinds_cross_cpu_tolerance():
