@@ -58,6 +58,23 @@ def pick_records(budget: str, n_irl: int, n_dynamics: int, seed: int, ledger_pat
     return out
 
 
+def data_identity(budget: str, datasets: list[str]) -> list[dict]:
+    """What every record's key rests on, per dataset: the stand-in's data and expert fingerprints and
+    the reference returns (a random policy's, the expert's: MuJoCo rollouts of policy networks). Equal
+    on two machines means equal keys there, so the ledger serves both."""
+    from docirl.config import get_budget
+    from docirl.experiments.report_inputs import reference_returns
+    from docirl.experiments.runs import _load_data
+
+    b, rows = get_budget(budget), []
+    for ds in datasets:
+        data, expert = _load_data(ds, b, None, None)
+        refs = reference_returns(ds, b)
+        rows.append({"dataset": ds, "data fingerprint": data.fingerprint(), "expert fingerprint": expert.fingerprint(),
+                     **{f"{k} return": None if v is None else round(float(v), 3) for k, v in refs.items()}})
+    return rows
+
+
 def child(paths: list[str], irl_iterations: int, dynamics_steps: int, results: str, out: str) -> None:
     """Recompute ``paths`` under this process's kernel settings; write one JSON row per record to ``out``."""
     import torch
@@ -118,6 +135,22 @@ def markdown(report: dict) -> str:
         markdown_table(pd.DataFrame(rows).set_index("setting")), ""])
 
 
+def data_markdown(report: dict) -> str:
+    """``--data``'s report as Markdown (returns with 3 decimals, as compared between machines)."""
+    from docirl.experiments.reporting import markdown_table
+    import pandas as pd
+
+    frame = pd.DataFrame(report["rows"]).set_index("dataset")
+    for col in frame.columns:
+        if col.endswith(" return"):
+            frame[col] = frame[col].map(lambda v: "—" if v is None or pd.isna(v) else f"{v:.3f}")
+    return "\n".join([f"# What the ledger's keys rest on (budget {report['budget']})", "",
+                      f"- {report['date']}; {report['hardware']}; torch {report['torch']}",
+                      f"- command: `{report['command']}`", "",
+                      "Equal fingerprints on two machines mean equal record keys there (`bench/cross_isa.py`).", "",
+                      markdown_table(frame), ""])
+
+
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--budget", default="cpu")
@@ -132,6 +165,8 @@ def main(argv=None) -> dict:
     p.add_argument("--records", nargs="+", default=None, help="these record files instead of a seeded draw")
     p.add_argument("--stem", default=None, help="report file name (default cross_isa)")
     p.add_argument("--quick", action="store_true", help="smoke records, the native setting, a few steps")
+    p.add_argument("--data", nargs="+", default=None, metavar="DATASET",
+                   help="only the data identity of these datasets (fingerprints, reference returns): cross_isa_data.{md,json}")
     p.add_argument("--child", default=None, help=argparse.SUPPRESS)
     p.add_argument("paths", nargs="*", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
@@ -149,6 +184,20 @@ def main(argv=None) -> dict:
     from docirl.experiments.reporting import REPO_ROOT, hardware_description
     from docirl.utils import atomic_path, atomic_write_json
 
+    if a.data:
+        rows = data_identity(a.budget, a.data)
+        report = {"budget": a.budget, "hardware": hardware_description(), "torch": torch.__version__,
+                  "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+                  "command": "python bench/cross_isa.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+                  "rows": rows}
+        out = a.out or os.path.join(REPO_ROOT, "reports", "bench")
+        os.makedirs(out, exist_ok=True)
+        atomic_write_json(report, os.path.join(out, "cross_isa_data.json"))
+        text = data_markdown(report)
+        with atomic_path(os.path.join(out, "cross_isa_data.md")) as tmp, open(tmp, "w") as f:
+            f.write(text)
+        print(text)
+        return report
     paths = a.records or pick_records(a.budget, a.irl, a.dynamics, a.seed)
     if not paths:
         sys.exit(f"cross_isa: the ledger holds no current IRL or dynamics record of budget {a.budget!r}")
