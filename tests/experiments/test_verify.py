@@ -8,6 +8,7 @@ import pytest
 
 from docirl import ledger
 from docirl import campaign
+from docirl.config import get_budget
 from docirl.experiments import verify
 
 
@@ -26,6 +27,8 @@ def test_records_recomputed_on_this_machine_agree(smoke_ledger):
     assert sorted(r["kind"] for r in rows) == ["dynamics", "irl"]
     for r in rows:
         assert r["verdict"] == "ok" and r["compared"] > 10 and r["rel"] == 0.0 and r["same cpu"]
+    (irl,) = [r for r in rows if r["kind"] == "irl"]
+    assert irl["first iteration"]["rel"] == 0.0 and 0 < irl["first iteration, SAC"]["compared"] < irl["compared"]
 
 
 def test_a_changed_and_re_signed_number_is_caught(smoke_ledger, tmp_path):
@@ -47,3 +50,26 @@ def test_largest_difference_aligns_rows_and_treats_nan():
     d = verify.largest_difference(a, b, "step")
     assert d["compared"] == 2 and d["abs"] == 0.5 and d["rel"] == pytest.approx(0.5 / 1.5) and d["column"] == "x"
     assert math.isinf(verify.largest_difference([{"step": 1, "x": 1.0}], [{"step": 1, "x": float("nan")}], "step")["rel"])
+
+
+def test_is_current_tells_a_recomputable_record_from_a_stale_one(smoke_ledger):
+    root, _ = smoke_ledger
+    for _, record in ledger.iter_records(root, "smoke"):
+        assert verify.is_current(record, get_budget("smoke"))
+        stale = json.loads(json.dumps(record))
+        stale["key_sha256"] = "0" * 64  # the key today's code computes is another one
+        assert not verify.is_current(stale, get_budget("smoke"))
+        check = verify.verify_irl if record["kind"] == "irl" else verify.verify_dynamics
+        assert check(stale, 1)["verdict"] == "stale"  # refused before anything is recomputed
+    with pytest.raises(ValueError, match="not recomputed"):
+        verify.is_current({"kind": "measurement", "key": {"budget": "smoke"}}, get_budget("smoke"))
+
+
+def test_a_record_from_another_cpu_is_held_to_its_kinds_cross_cpu_tolerance():
+    small, large = {"compared": 5, "rel": 0.01}, {"compared": 5, "rel": 0.3}
+    assert verify.verdict({"compared": 5, "rel": 0.0}, "irl", True) == "ok"
+    assert verify.verdict(small, "dynamics", True).startswith("differs")  # this CPU: bitwise is expected
+    assert verify.verdict(small, "dynamics", False) == "ok (another CPU)"
+    assert verify.verdict(large, "dynamics", False).startswith("differs")
+    assert verify.verdict(large, "irl", False) == "not comparable (another CPU)"  # RL diverges within an iteration
+    assert verify.verdict({"compared": 0, "rel": 0.0}, "irl", False) == "nothing compared"
