@@ -58,19 +58,24 @@ VERDICT_RULES = {
 """Each suspect's test, fixed before it is read (the module docstring gives the reasoning)."""
 
 
+def _finite(column: list) -> list[float]:
+    """The finite values of a metrics column (rounds that did not log it hold None)."""
+    return [float(v) for v in column if v is not None and np.isfinite(v)]
+
+
 def _last(column: list) -> Optional[float]:
-    vals = [v for v in column if v is not None and np.isfinite(v)]
-    return float(vals[-1]) if vals else None
+    vals = _finite(column)
+    return vals[-1] if vals else None
 
 
 def _first(column: list) -> Optional[float]:
-    vals = [v for v in column if v is not None and np.isfinite(v)]
-    return float(vals[0]) if vals else None
+    vals = _finite(column)
+    return vals[0] if vals else None
 
 
 def _max(column: list) -> Optional[float]:
-    vals = [v for v in column if v is not None and np.isfinite(v)]
-    return float(max(vals)) if vals else None
+    vals = _finite(column)
+    return max(vals) if vals else None
 
 
 def soft_fixed_point(reward: float, alpha: float, entropy: float, gamma: float) -> float:
@@ -158,7 +163,7 @@ def _named(runs, name: str):
 
 
 def _mean(frame, column: str) -> Optional[float]:
-    vals = [v for v in frame[column] if v is not None and np.isfinite(v)] if column in frame else []
+    vals = _finite(list(frame[column])) if column in frame else []
     return float(np.mean(vals)) if vals else None
 
 
