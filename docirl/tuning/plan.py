@@ -55,6 +55,13 @@ def _reward_steps(steps: int) -> Callable[[Any], dict]:
     return lambda learner: {"reward_updates_per_iteration": int(steps)}
 
 
+def _reward_floor(kind: str) -> Callable[[Any], dict]:
+    """``none``: Eq. 8 as printed, the penalised reward unclipped (``PenaltyConfig.reward_floor = None``)."""
+    if kind != "none":
+        raise KeyError(f"reward_floor: only 'none' needs overrides, got {kind!r}")
+    return lambda learner: {"penalty": replace(learner.penalty, reward_floor=None)}
+
+
 def _critic(kind: str) -> Callable[[Any], dict]:
     """``published``: the critic target of CLARE's public code, y = r + γ·done·V(s') (``SACConfig.bootstrap``)."""
     mask = {"corrected": "1 - done", "published": "done"}[kind]
@@ -95,6 +102,9 @@ FACTORS: tuple[Factor, ...] = (
            ("0", "0.25"), lambda c: _bc_weight(float(c))),
     Factor("penalty_share", "ρ of the penalty rule (methods.PENALTY_SHARE: δ = η = ρ·c)", "ours-stability", "0.1",
            ("0", "0.1", "0.3"), lambda c: _penalty_share(float(c))),
+    Factor("reward_floor", "PenaltyConfig.reward_floor of every penalised method (methods.reward_floor: 0 on "
+           "terminating tasks, the survival-bias guard; none: Eq. 8 as printed)", "ours-stability", "task-rule",
+           ("task-rule", "none"), lambda c: _reward_floor(c)),
     Factor("reward_output", "RewardConfig.output (methods.reward_output: sigmoid on terminating tasks)", "mlirl",
            "task-rule", ("task-rule", "clamp", "sigmoid"), lambda c: _reward_output(c)),
     Factor("reward_steps", "ModelIRLConfig.reward_updates_per_iteration (ML-IRL: 1)", "mlirl", "1", ("1", "5"),
@@ -115,12 +125,15 @@ give a useful reward" (``docirl.tuning.clare_diagnosis``, suspect c; measured, n
 its published schedule)."""
 
 PENDING: tuple[tuple[str, str], ...] = (
-    ("CLARE's K = M = 8 weight samples (with the DDM) and u0", "waits for the CLARE investigation"),
-    ("PenaltyConfig.reward_floor = 0 on terminating tasks", "not yet a factor"),
-    ("η = δ (methods.ddm_penalty_coefficients)", "not yet a factor"),
+    ("CLARE's K = M = 8 weight samples (with the DDM) and u0",
+     "u0: CLARE's public config, not measured here; K = M = 8: the sample count of the once-per-run weight "
+     "estimate, waits for the CLARE investigation"),
+    ("η = δ (methods.ddm_penalty_coefficients)",
+     "not chosen by any return: U and Z are each divided by their mean on the offline data and weighted "
+     "alike (the paper gives no δ, η); their common scale ρ is the factor penalty_share"),
     ("the 80% collapse threshold (docirl.conclusions)", "a reporting threshold, not a learner setting"),
 )
-"""Choices made by measurement that the protocol does not cover yet, and why (the tuning table lists them)."""
+"""Settings the protocol does not tune, and why (the tuning table lists them)."""
 
 
 REFERENCES: tuple[Factor, ...] = (
