@@ -78,10 +78,10 @@ def plan(budget: Budget) -> list[Cell]:
         check_tuning_seeds(TUNING_SEEDS, b)
         tuning = [(TUNING_SEEDS.index(seed), 0, Cell("Tuning", "irl", ds, method, seed, v))
                   for v, method, ds, seed in tuning_plan.cells(budget=b)]
-        from docirl.tuning.learnability import CELLS as LEARNABILITY
+        from docirl.tuning.learnability import CELLS as LEARNABILITY, ROUND_TWO
 
-        tuning += [(TUNING_SEEDS.index(seed), 1, Cell("Learnability", "irl", ds, canonical_method(method), seed))
-                   for ds, method, seed in LEARNABILITY]
+        tuning += [(TUNING_SEEDS.index(seed), 1, Cell("Learnability", "irl", ds, canonical_method(method), seed, v))
+                   for ds, method, seed in LEARNABILITY for v in ("", ROUND_TWO)]
     except ValueError:  # a budget that reports the tuning seeds has no tuning grid (nor a learnability check)
         pass
     grids = [("Table I", "dynamics", b.default_datasets("dynamics"), list(TABLE1_MODELS), b.default_seeds("dynamics")),
@@ -210,10 +210,20 @@ def remaining_seconds(cell: Cell, measured: dict, budget: str, results: str = "r
 def missing_cells(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
                   tables: Iterable[str] = TABLES, names: Optional[Iterable[str]] = None) -> list[Cell]:
     """The cells of ``plan(budget)`` (of ``tables``; of the methods or models ``names``, all when None)
-    whose record the ledger lacks, in plan order."""
+    whose record the ledger lacks and that are needed now (``is_needed``), in plan order."""
     tables, names = list(tables), None if names is None else set(names)
     return [c for c in plan(budget) if c.table in tables and (names is None or c.name in names)
-            and not is_recorded(c, budget, results, ledger_path)]
+            and not is_recorded(c, budget, results, ledger_path) and is_needed(c, budget, results, ledger_path)]
+
+
+def is_needed(cell: Cell, budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> bool:
+    """False only for a learnability check's second round while its first round has not shown that the
+    task is not learnt (``docirl.tuning.learnability.needed``); every other cell is always needed."""
+    if cell.table != "Learnability" or not cell.variant:
+        return True
+    from docirl.tuning.learnability import needed
+
+    return needed(cell.dataset, cell.name, cell.seed, budget, results, ledger.ledger_root(ledger_path))
 
 
 def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
@@ -227,6 +237,9 @@ def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str]
     missing = missing_cells(b, results, ledger_path, tables, names)
     cells = [c for c in cells if names is None or c.name in set(names)]
     estimates = {c: remaining_seconds(c, measured, b.name, results, cell_iterations(c, b)) for c in missing}
+    conditional = [c for c in cells if c.table in tables and c.table == "Learnability" and c.variant
+                   and c not in missing and not is_recorded(c, b, results, ledger_path)]
+    cells = [c for c in cells if c not in conditional]
     lines = [f"# Campaign plan, budget `{b.name}` (ledger: {ledger.display(root) if root else 'off'})", "",
              "| table | cells | recorded | missing | estimated core-hours |", "|---|---|---|---|---|"]
     total = 0.0
@@ -238,6 +251,9 @@ def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str]
         lines.append(f"| {table} | {len(in_table)} | {len(in_table) - len(todo)} | {len(todo)} | {hours:.1f} |")
     lines += ["", f"Missing: {len(missing)} cells, about {total:.1f} core-hours "
                   f"({total / max(1, workers):.1f} h on {workers} worker(s))."]
+    if conditional:
+        lines.append(f"Not counted: {len(conditional)} second round(s) of the learnability check (iterations "
+                     "doubled), run only for a task whose first round does not learn (`docirl.tuning.learnability`).")
     if any(c.table == "Tuning" for c in cells) and any(c.table in REPORTED_IRL for c in missing):
         from docirl.tuning.plan import frozen
 

@@ -166,3 +166,46 @@ def test_the_learnability_table_reads_each_check_s_record_and_applies_the_rule(m
     table = learnability.learnability_table(get_budget("cpu"), references=refs).set_index("dataset")
     assert table.loc["walker2d-medium-v2", "verdict"] == "learns"
     assert table.loc["ant-medium-v2", "verdict"] == "not run"
+
+
+def test_the_learnability_check_s_second_round_runs_only_after_a_first_round_that_does_not_learn(monkeypatch):
+    """Round two (iterations doubled) is in the plan, but missing_cells offers it only once round one is
+    recorded below the medium data's return; its run has twice the iterations."""
+    from docirl import campaign
+    from docirl.tuning import learnability
+
+    b = get_budget("cpu")
+    second = [c for c in campaign.plan(b) if c.table == "Learnability" and c.variant]
+    assert {(c.dataset, c.name, c.seed, c.variant) for c in second} == {
+        (ds, m, s, learnability.ROUND_TWO) for ds, m, s in learnability.CELLS}
+    first = next(c for c in campaign.plan(b) if c.table == "Learnability" and not c.variant)
+    assert campaign.cell_iterations(second[0], b) == 2 * campaign.cell_iterations(first, b)
+    finals = {}
+    monkeypatch.setattr(learnability, "_final_return", lambda ds, m, s, b, r, l, second: None if second else finals.get(ds))
+    monkeypatch.setattr("docirl.experiments.report_inputs.reference_returns", lambda ds, b: {"behaviour data": 1540.0})
+    monkeypatch.setattr(campaign, "is_recorded", lambda c, *a, **k: False)
+    offered = lambda: {c.dataset for c in campaign.missing_cells(b, tables=["Learnability"]) if c.variant}
+    assert offered() == set()  # round one not run yet
+    finals.update({"walker2d-medium-v2": 303.0, "ant-medium-v2": 1600.0})
+    assert offered() == {"walker2d-medium-v2"}  # walker2d did not learn, ant did
+
+
+def test_the_learnability_table_says_what_each_outcome_means_for_table_ii(monkeypatch):
+    from docirl.tuning import learnability
+
+    b = get_budget("cpu")
+    act = learnability.table2_action
+    assert act("walker2d-medium-v2", "learns", "not needed", b).startswith("learns: add it")
+    assert act("hopper-medium-v2", "learns", "not needed", b) == "in Table II"
+    assert act("walker2d-medium-v2", "not run", "not needed", b) == "waiting for the check"
+    assert act("walker2d-medium-v2", "does not learn", "not run", b).startswith("round two")
+    assert act("walker2d-medium-v2", "does not learn", "learns", b).startswith("learns with its iterations doubled")
+    assert act("walker2d-medium-v2", "does not learn", "does not learn", b).startswith("the budget cannot learn it")
+    finals = {("walker2d-medium-v2", False): 303.0, ("walker2d-medium-v2", True): 1700.0, ("ant-medium-v2", False): 2000.0}
+    monkeypatch.setattr(learnability, "_final_return", lambda ds, m, s, b, r, l, second: finals.get((ds, second)))
+    refs = {ds: {"behaviour data": 1540.0} for ds, _, _ in learnability.CELLS}
+    table = learnability.learnability_table(b, references=refs).set_index("dataset")
+    assert table.loc["walker2d-medium-v2", "verdict, iterations x2"] == "learns"
+    assert table.loc["ant-medium-v2", "verdict, iterations x2"] == "not needed"
+    assert table.loc["ant-medium-v2", "Table II"].startswith("learns: add it")
+    assert "Rule" in learnability.learnability_section(b, references=refs)

@@ -5,18 +5,21 @@ tuning seed at the budget (``CELLS``), and the rule below, stated before those r
 
 ``RULE``: the budget learns a task when that run's final return reaches the mean trajectory return of
 the task's medium data (the behaviour data, ``reference_returns``' ``behaviour data``). If it does
-not, the task's IRL iterations at that budget are doubled once and the check is made again; if it
-still does not, Table II says the budget cannot learn the task instead of reporting seeds of it.
+not, the task's IRL iterations at that budget are doubled once and the check is made again (the
+variant ``ROUND_TWO``, run only then: ``needed``); if it still does not, Table II says the budget
+cannot learn the task instead of reporting seeds of it.
 
 The campaign computes the cells (table ``Learnability``, after the tuning grid); ``learnability_table``
-reads the verdict off the ledger.
+reads the verdicts off the ledger and says what each means for Table II (``table2_action``). A task
+that learns joins Table II by a committed change (the budget's ``datasets``; with doubled iterations,
+those too), as a tuned value joins the defaults: the ledger never widens a plan by itself.
 """
 
 from __future__ import annotations
 
-from docirl.config import Budget
-
 from typing import Optional
+
+from docirl.config import Budget
 
 CELLS: tuple[tuple[str, str, int], ...] = (
     ("walker2d-medium-v2", "ours-seeds-epistemic", 100),
@@ -30,6 +33,10 @@ RULE = ("the budget learns a task when the strongest row's final return on a tun
         "check repeated; if it still does not, Table II states that the budget cannot learn the task")
 
 
+ROUND_TWO = "irl_iterations=x2"
+"""The second round's variant (``docirl.tuning.plan.CHECKS``): the same cell with twice the iterations."""
+
+
 def verdict(final_return: Optional[float], behaviour_return: float) -> str:
     """``RULE`` on one run: ``learns``, ``does not learn`` or ``not run``."""
     if final_return is None:
@@ -37,22 +44,79 @@ def verdict(final_return: Optional[float], behaviour_return: float) -> str:
     return "learns" if final_return >= behaviour_return else "does not learn"
 
 
+def table2_action(dataset: str, first: str, second: str, budget: Budget) -> str:
+    """What ``RULE`` makes of a task's two rounds' verdicts for Table II at ``budget``."""
+    b = budget
+    if first == "learns":
+        return ("in Table II" if dataset in b.default_datasets("irl")
+                else "learns: add it to the budget's datasets (a committed change) and Table II runs it")
+    if first == "not run":
+        return "waiting for the check"
+    if second == "learns":
+        return "learns with its iterations doubled: adopt them for this task, then add it to the budget's datasets"
+    if second == "not run":
+        return "round two (iterations doubled) waits to run"
+    return "the budget cannot learn it: Table II states so and reports no seeds of it"
+
+
+def _final_return(dataset: str, method: str, seed: int, budget: Budget, results: str, ledger_path: Optional[str],
+                  second: bool) -> Optional[float]:
+    """The final return of one round's run from its ledger record (None: not recorded)."""
+    if second:
+        from docirl.tuning.plan import run_record
+
+        record = run_record(ROUND_TWO, method, dataset, seed, budget, results, ledger_path)
+    else:
+        from docirl.experiments.runs import find_run_record
+
+        record = find_run_record(method, dataset, budget, seed, results, ledger_path)
+    return None if record is None else record["result"]["summary"]["final_return_mean"]
+
+
+def needed(dataset: str, method: str, seed: int, budget: Budget, results: str = "results",
+           ledger_path: Optional[str] = None, references: Optional[dict] = None) -> bool:
+    """Whether ``RULE`` asks for the second round of this check: its first round is recorded and did not
+    learn."""
+    from docirl.experiments.report_inputs import reference_returns
+
+    refs = (references or {}).get(dataset) or reference_returns(dataset, budget)
+    first = _final_return(dataset, method, seed, budget, results, ledger_path, second=False)
+    return verdict(first, refs["behaviour data"]) == "does not learn"
+
+
 def learnability_table(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
                        references: Optional[dict] = None):
-    """One row per ``CELLS`` entry: the run's final return (from its ledger record), the medium data's
-    mean return, and the verdict by ``RULE``."""
+    """One row per ``CELLS`` entry: each round's final return (from its ledger record) and verdict, the
+    medium data's mean return, and what ``RULE`` makes of them for Table II (``table2_action``)."""
     import pandas as pd
 
     from docirl.experiments.report_inputs import reference_returns
-    from docirl.experiments.runs import find_run_record
 
     b = budget
     rows = []
     for dataset, method, seed in CELLS:
         refs = (references or {}).get(dataset) or reference_returns(dataset, b)
-        record = find_run_record(method, dataset, b, seed, results, ledger_path)
-        final = None if record is None else record["result"]["summary"]["final_return_mean"]
-        rows.append({"dataset": dataset, "method": method, "seed": seed, "final return": final,
-                     "medium data's mean return": refs["behaviour data"],
-                     "verdict": verdict(final, refs["behaviour data"])})
+        target = refs["behaviour data"]
+        first = _final_return(dataset, method, seed, b, results, ledger_path, second=False)
+        v1 = verdict(first, target)
+        second = (_final_return(dataset, method, seed, b, results, ledger_path, second=True)
+                  if v1 == "does not learn" else None)
+        v2 = verdict(second, target) if v1 == "does not learn" else "not needed"
+        rows.append({"dataset": dataset, "method": method, "seed": seed,
+                     "medium data's mean return": target,
+                     "final return": first, "verdict": v1,
+                     "final return, iterations x2": second, "verdict, iterations x2": v2,
+                     "Table II": table2_action(dataset, v1, v2, b)})
     return pd.DataFrame(rows)
+
+
+def learnability_section(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
+                         references: Optional[dict] = None) -> str:
+    """Markdown: ``RULE`` and ``learnability_table`` (the tuning page's last section)."""
+    from docirl.experiments.reporting import markdown_table
+
+    table = learnability_table(budget, results, ledger_path, references)
+    shown = table.astype(object).where(table.notna(), "—").set_index("dataset")
+    return "\n".join(["## Learnability: can the budget learn the tasks Table II has not run yet?", "",
+                      f"**Rule** (fixed before the runs): {RULE}. Each check is one run on tuning seed "
+                      f"{sorted({s for *_, s in CELLS})} (never reported).", "", markdown_table(shown), ""])

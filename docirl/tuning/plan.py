@@ -62,6 +62,11 @@ def _reward_floor(kind: str) -> Callable[[Any], dict]:
     return lambda learner: {"penalty": replace(learner.penalty, reward_floor=None)}
 
 
+def _iterations(factor: int) -> Callable[[Any], dict]:
+    """``x<k>``: ``k`` times the method's IRL iterations (``ModelIRLConfig.iterations``)."""
+    return lambda learner: {"iterations": int(factor) * int(learner.iterations)}
+
+
 def _critic(kind: str) -> Callable[[Any], dict]:
     """``published``: the critic target of CLARE's public code, y = r + γ·done·V(s') (``SACConfig.bootstrap``)."""
     mask = {"corrected": "1 - done", "published": "done"}[kind]
@@ -145,12 +150,23 @@ REFERENCES: tuple[Factor, ...] = (
 beside the factors' runs (folder ``reference=<method>``; shown as "measured only", never chosen)."""
 
 
+CHECKS: tuple[Factor, ...] = (
+    Factor("irl_iterations", "ModelIRLConfig.iterations: the second round of the learnability check "
+           "(docirl.tuning.learnability), the task's IRL iterations doubled", "ours-seeds-epistemic", "x1",
+           ("x1", "x2"), lambda c: _iterations(int(c[1:])), selectable=False),
+)
+"""Variants run outside the ``Tuning`` table (no tuning run, no choice): the learnability check's second
+round, which the campaign runs only for a task its first round did not learn (folder
+``irl_iterations=x2``)."""
+
+
 def factor(name: str) -> Factor:
-    """The factor (or ``REFERENCES`` entry) called ``name``."""
-    for f in FACTORS + REFERENCES:
+    """The factor (or ``REFERENCES`` / ``CHECKS`` entry) called ``name``."""
+    for f in FACTORS + REFERENCES + CHECKS:
         if f.name == name:
             return f
-    raise KeyError(f"unknown tuning factor {name!r}; expected one of {[f.name for f in FACTORS + REFERENCES]}")
+    raise KeyError(f"unknown tuning factor {name!r}; expected one of "
+                   f"{[f.name for f in FACTORS + REFERENCES + CHECKS]}")
 
 
 def variant(factor_name: str, candidate: str) -> str:
@@ -347,8 +363,10 @@ def _dashed(frame):
 
 def tuning_page(budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> str:
     """Markdown: the protocol's rule, ``tuning_table`` (every choice, its candidates, seeds, datasets and
-    the rule's verdict) and ``tuning_runs`` (every run's per-seed value), read from the ledger."""
+    the rule's verdict), ``tuning_runs`` (every run's per-seed value) and the learnability check
+    (``docirl.tuning.learnability``), read from the ledger."""
     from docirl.experiments.reporting import markdown_table
+    from docirl.tuning.learnability import learnability_section
 
     references = {}
     runs = tuning_runs(budget, results, ledger_path, references)
@@ -364,4 +382,5 @@ def tuning_page(budget: Budget, results: str = "results", ledger_path: Optional[
         f"Runs recorded: {done} of {len(runs)}. Frozen: " + ("yes" if ok else f"not yet ({why})") + ".", "",
         "## Choices", "", markdown_table(_dashed(table.set_index("factor"))), "",
         "## Every run (final return: mean over the final evaluation's episodes; std over those episodes)", "",
-        markdown_table(_dashed(runs.set_index("variant"))), ""])
+        markdown_table(_dashed(runs.set_index("variant"))), "",
+        learnability_section(budget, results, ledger_path)])
