@@ -85,6 +85,56 @@ on a tuning seed (``reports/cpu/tables/tuning-penalty-ours-*``): docs/measuremen
 DDM_BC_WEIGHT = CLAREConfig().sac.bc_weight
 """CLARE's BC weight (0.25), given to ML-IRL's SAC when the model is the DDM (see the module docstring)."""
 
+RULE_OUTPUTS = ("task-rule", "clamp", "sigmoid")
+"""Values of ``Choices.reward_output``: ``task-rule`` is ``reward_output(dataset)``, the others one output
+on every task."""
+
+
+@dataclass(frozen=True)
+class Choices:
+    """The settings docirl chose by measurement, in one place. ``method_config`` builds every method
+    from ``CHOICES``; the tuning protocol (``docirl.tuning.plan``) measures each one from ``Choices()``,
+    the values it started from, so that adopting a choice (``CHOICES = Choices(<field>=<value>)``)
+    changes the reported runs' configs and leaves every tuning run's key as it was. The defaults below
+    are that starting point and never change."""
+
+    ddm_bc_weight: float = DDM_BC_WEIGHT
+    """Weight of the BC term in the SAC of every ML-IRL with the DDM and of ``mlirl+bc``."""
+    penalty_share: float = PENALTY_SHARE
+    """ρ of the penalty rule (``ddm_penalty_coefficients``: δ = η = ρ·c)."""
+    reward_output: str = "task-rule"
+    """The ML-IRL methods' reward output (``RULE_OUTPUTS``; ``task-rule``: ``reward_output(dataset)``)."""
+    clare_reward_output: str = "task-rule"
+    """CLARE's reward output (as ``reward_output``)."""
+    reward_floor: str = "task-rule"
+    """``task-rule`` (``reward_floor(dataset)``: 0 on terminating tasks) or ``none`` (Eq. 8 unclipped)."""
+    mlirl_reward_steps: int = 1
+    """Reward steps per iteration of the ML-IRL methods (``ModelIRLConfig.reward_updates_per_iteration``)."""
+
+    def __post_init__(self) -> None:
+        for name in ("reward_output", "clare_reward_output"):
+            if getattr(self, name) not in RULE_OUTPUTS:
+                raise ValueError(f"Choices.{name} must be one of {RULE_OUTPUTS}, got {getattr(self, name)!r}")
+        if self.reward_floor not in ("task-rule", "none"):
+            raise ValueError(f"Choices.reward_floor must be 'task-rule' or 'none', got {self.reward_floor!r}")
+        if self.ddm_bc_weight < 0 or self.penalty_share < 0 or self.mlirl_reward_steps < 1:
+            raise ValueError(f"Choices: ddm_bc_weight and penalty_share must be >= 0 and mlirl_reward_steps >= 1, "
+                             f"got {self.ddm_bc_weight}, {self.penalty_share}, {self.mlirl_reward_steps}")
+
+    def output(self, dataset: str, clare: bool = False) -> str:
+        """The reward output on ``dataset`` (CLARE's when ``clare``)."""
+        value = self.clare_reward_output if clare else self.reward_output
+        return reward_output(dataset) if value == "task-rule" else value
+
+    def floor(self, dataset: str) -> Optional[float]:
+        """The penalty's reward floor on ``dataset``."""
+        return reward_floor(dataset) if self.reward_floor == "task-rule" else None
+
+
+CHOICES = Choices()
+"""The adopted choices, which every reported run uses: the tuning protocol's starting point until a
+choice of its rule is adopted here (``docirl.tuning.plan.frozen`` says which)."""
+
 
 @dataclass(frozen=True)
 class MethodSpec:

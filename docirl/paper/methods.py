@@ -9,14 +9,14 @@ and the rules (reward output, reward floor, δ and η) applied here.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any
+from typing import Any, Optional
 
 from docirl.config import Budget, expect_budget
 from docirl.irl.bc import BCConfig
 from docirl.irl.clare import CLAREConfig
 from docirl.irl.dataset_settings import clare_u0, mlirl_setting
-from docirl.irl.methods import (DDM_BC_WEIGHT, MethodConfig, ddm_penalty_coefficients, method_spec, reward_floor,
-                                reward_output)
+from docirl.irl import methods as _methods
+from docirl.irl.methods import Choices, MethodConfig, ddm_penalty_coefficients, method_spec
 from docirl.irl.mlirl import MLIRLConfig
 from docirl.irl.penalty import PenaltyConfig
 from docirl.irl.reward import RewardConfig
@@ -36,9 +36,12 @@ def _scale(b: Budget, horizon: int) -> dict[str, Any]:
 
 
 
-def method_config(name: str, dataset: str, budget: Budget) -> MethodConfig:
-    """The configs of method ``name`` (``docirl.irl.methods.METHODS``) on ``dataset`` at ``budget``."""
+def method_config(name: str, dataset: str, budget: Budget, choices: Optional[Choices] = None) -> MethodConfig:
+    """The configs of method ``name`` (``docirl.irl.methods.METHODS``) on ``dataset`` at ``budget``, with
+    the settings chosen by measurement from ``choices`` (default ``docirl.irl.methods.CHOICES``, the
+    adopted ones; the tuning protocol passes its starting point)."""
     spec, b = method_spec(name), expect_budget(budget, "method_config")
+    ch = _methods.CHOICES if choices is None else choices
     if spec.learner == "bc":  # as many actor steps as ML-IRL's SAC, the same actor
         s = _scale(b, 5)
         return MethodConfig(spec, BCConfig(iterations=b.irl_iterations, updates_per_iteration=s["sac_updates"],
@@ -53,33 +56,33 @@ def method_config(name: str, dataset: str, budget: Budget) -> MethodConfig:
     sac_common = dict(hidden=s["sac_hidden"], batch_size=s["sac_batch"])
     common = dict(iterations=iterations, horizon=s["horizon"], rollout_batch=s["rollout_batch"],
                   sac_updates_per_iteration=s["sac_updates"], uncertainty_kwargs=unc_kwargs)
-    floor = reward_floor(dataset)
+    floor = ch.floor(dataset)
     if spec.learner == "mlirl":
-        reward = RewardConfig(hidden=s["reward_hidden"], output=reward_output(dataset))
+        reward = RewardConfig(hidden=s["reward_hidden"], output=ch.output(dataset))
         if spec.name == "mlirl+ddm-nopenalty":  # the control of the penalty: the DDM's rollouts, no U, no Z
             penalty = PenaltyConfig(kind="none", coef=0.0, reward_floor=floor)
         elif ddm:
-            delta, eta = ddm_penalty_coefficients(reward)
+            delta, eta = ddm_penalty_coefficients(reward, ch.penalty_share)
             penalty = PenaltyConfig(kind="ddm", coef=delta, tsr_coef=eta if spec.tsr else 0.0,
                                     tsr=spec.tsr or "stability", u_keys=spec.u_keys, u_scale="data_mean",
                                     z_scale="data_mean" if spec.tsr else "none", reward_floor=floor)
         else:
             penalty = PenaltyConfig(kind=kind, coef=lam, reward_floor=floor)
-        learner = MLIRLConfig(**common, penalty=penalty, reward=reward,
+        learner = MLIRLConfig(**common, penalty=penalty, reward=reward, reward_updates_per_iteration=ch.mlirl_reward_steps,
                               sac=SACConfig(**sac_common, target_entropy_scale=0.5,
-                                            bc_weight=DDM_BC_WEIGHT if ddm or spec.name == "mlirl+bc" else 0.0),
+                                            bc_weight=ch.ddm_bc_weight if ddm or spec.name == "mlirl+bc" else 0.0),
                               agent_trajectory_length=b.expert_trajectory_length)
     else:
         base = CLAREConfig()
         penalty = PenaltyConfig(kind="none")
         if spec.tsr:
-            _, eta = ddm_penalty_coefficients(base.reward)
+            _, eta = ddm_penalty_coefficients(base.reward, ch.penalty_share)
             penalty = PenaltyConfig(kind="ddm", coef=0.0, tsr_coef=eta, tsr=spec.tsr, z_scale="data_mean",
                                     reward_floor=floor)
         learner = CLAREConfig(
             **common, penalty=penalty,
             reward=replace(base.reward, hidden=b.irl.clare_reward_hidden or base.reward.hidden,
-                           output=reward_output(dataset)),
+                           output=ch.output(dataset, clare=True)),
             reward_batch_size=s["reward_batch"],
             sac=replace(base.sac, **sac_common),
             weight_uncertainty=PenaltyConfig(kind="ddm" if ddm else "mopo_max_sigma"),

@@ -23,7 +23,12 @@ from dataclasses import dataclass, replace
 from typing import Any, Callable, Optional
 
 from docirl.experiments.report import normalised_return  # noqa: F401 (the rule's score, shared with Table II)
+from docirl.irl.methods import Choices
 from docirl.tuning.choices import TUNING_SEEDS
+
+BASELINE = Choices()
+"""The protocol's starting point: every factor is measured from these values (``Choices``' defaults,
+which never change), also after a choice is adopted into ``docirl.irl.methods.CHOICES``."""
 
 TUNING_DATASETS: tuple[str, ...] = ("hopper-medium-v2", "halfcheetah-medium-v2")
 """Datasets every factor is tuned on (Table II's cpu datasets)."""
@@ -84,7 +89,7 @@ class Factor:
     method: str
     """The docirl method it is tuned on."""
     default: str
-    """Today's default, one of ``candidates``."""
+    """The protocol's starting value (``BASELINE``), one of ``candidates``."""
     candidates: tuple[str, ...]
     """The values tried (as written in folder names)."""
     to_overrides: Callable[[str], Optional[Callable[[Any], dict]]]
@@ -92,6 +97,16 @@ class Factor:
     selectable: bool = True
     """False for a factor that is measured, never chosen: a labelled variant shown beside the default
     (the rule's choice is not computed for it and it does not hold Tables II and III back)."""
+    choice: str = ""
+    """The ``docirl.irl.methods.Choices`` field a selectable factor's choice is adopted into."""
+    value: Callable[[str], Any] = str
+    """candidate -> that field's value."""
+
+    def adopted(self) -> Any:
+        """The value of ``choice`` in the adopted ``docirl.irl.methods.CHOICES``."""
+        from docirl.irl import methods
+
+        return getattr(methods.CHOICES, self.choice)
 
     def overrides(self, candidate: str, learner: Any) -> Optional[dict]:
         """The learner overrides of ``candidate`` given the method's default learner config."""
@@ -104,19 +119,19 @@ class Factor:
 
 FACTORS: tuple[Factor, ...] = (
     Factor("bc_weight", "SACConfig.bc_weight of the DDM methods (methods.DDM_BC_WEIGHT)", "ours-stability", "0.25",
-           ("0", "0.25"), lambda c: _bc_weight(float(c))),
+           ("0", "0.25"), lambda c: _bc_weight(float(c)), choice="ddm_bc_weight", value=float),
     Factor("penalty_share", "ρ of the penalty rule (methods.PENALTY_SHARE: δ = η = ρ·c)", "ours-stability", "0.1",
-           ("0", "0.1", "0.3"), lambda c: _penalty_share(float(c))),
+           ("0", "0.1", "0.3"), lambda c: _penalty_share(float(c)), choice="penalty_share", value=float),
     Factor("reward_floor", "PenaltyConfig.reward_floor of every penalised method (methods.reward_floor: 0 on "
            "terminating tasks, the survival-bias guard; none: Eq. 8 as printed)", "ours-stability", "task-rule",
-           ("task-rule", "none"), lambda c: _reward_floor(c)),
+           ("task-rule", "none"), lambda c: _reward_floor(c), choice="reward_floor"),
     Factor("reward_output", "RewardConfig.output (methods.reward_output: sigmoid on terminating tasks)", "mlirl",
-           "task-rule", ("task-rule", "clamp", "sigmoid"), lambda c: _reward_output(c)),
+           "task-rule", ("task-rule", "clamp", "sigmoid"), lambda c: _reward_output(c), choice="reward_output"),
     Factor("reward_steps", "ModelIRLConfig.reward_updates_per_iteration (ML-IRL: 1)", "mlirl", "1", ("1", "5"),
-           lambda c: _reward_steps(int(c))),
+           lambda c: _reward_steps(int(c)), choice="mlirl_reward_steps", value=int),
     Factor("clare_reward_output", "RewardConfig.output of CLARE (methods.reward_output; CLARE's public code: "
            "a linear output, which clamp is inside its bounds)", "clare", "task-rule", ("task-rule", "clamp"),
-           lambda c: _reward_output(c)),
+           lambda c: _reward_output(c), choice="clare_reward_output"),
     Factor("clare_critic", "SACConfig.bootstrap of CLARE (its public code multiplies the bootstrap by done)",
            "clare", "corrected", ("corrected", "published"), lambda c: _critic(c), selectable=False),
     Factor("clare_reward_steps", "CLAREConfig.reward_updates_per_iteration (CLARE: 5 per outer iteration, 50 a run; "
@@ -184,12 +199,29 @@ def parse_variant(text: str) -> tuple[Factor, str]:
     return f, candidate
 
 
+def baseline_learner(method: str, dataset: str, budget: Budget) -> Any:
+    """``method``'s learner config at the protocol's starting point (``BASELINE``), whatever has been
+    adopted since."""
+    from docirl.paper.methods import method_config
+
+    return method_config(method, dataset, budget, choices=BASELINE).learner
+
+
 def run_overrides(text: str, dataset: str, budget: Budget) -> Optional[dict]:
-    """The ``run_experiment`` overrides of tuning variant ``text`` on ``dataset`` at ``budget``."""
+    """The ``run_experiment`` overrides of tuning variant ``text`` on ``dataset`` at ``budget``: the
+    candidate applied to ``baseline_learner``, as the top-level learner fields in which that differs
+    from today's config (None: none). Before any adoption these are the candidate's own overrides;
+    after one, they also undo it, so a tuning run keeps its key."""
+    from dataclasses import fields
+
     from docirl.paper.methods import method_config
 
     f, candidate = parse_variant(text)
-    return f.overrides(candidate, method_config(f.method, dataset, budget).learner)
+    base = baseline_learner(f.method, dataset, budget)
+    target = replace(base, **(f.overrides(candidate, base) or {}))
+    current = method_config(f.method, dataset, budget).learner
+    diff = {x.name: getattr(target, x.name) for x in fields(target) if getattr(target, x.name) != getattr(current, x.name)}
+    return diff or None
 
 
 def cells(seeds: tuple[int, ...] = TUNING_SEEDS, datasets: tuple[str, ...] = TUNING_DATASETS,
@@ -313,18 +345,20 @@ def tuning_table(budget: Budget, results: str = "results", ledger_path: Optional
 
 def frozen(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
            table: Any = None) -> tuple[bool, str]:
-    """``(True, "")`` when every factor has a choice and it is today's default (Tables II and III may
-    then be run with today's settings), else ``(False, why)``; ``table``: ``tuning_table``'s, when
-    already made."""
+    """``(True, "")`` when every selectable factor has a choice and ``docirl.irl.methods.CHOICES`` holds it
+    (Tables II and III may then be run with today's settings), else ``(False, why)``; ``table``:
+    ``tuning_table``'s, when already made."""
     table = tuning_table(budget, results, ledger_path) if table is None else table
     tuned = table[(table["factor"] != "(not tuned)") & (table["chosen"] != "measured only")]
     waiting = [f for f, g in tuned.groupby("factor", sort=False) if not (g["chosen"] == "chosen").any()]
     if waiting:
         return False, f"tuning factors without a choice yet: {waiting}"
-    moved = tuned[(tuned["chosen"] == "chosen") & (tuned["default"] != "yes")]
-    if len(moved):
-        return False, ("the rule chose other values than today's defaults (adopt them in docirl.irl.methods first): "
-                       + ", ".join(f"{r.factor}={r.candidate}" for r in moved.itertuples()))
+    chosen = tuned[tuned["chosen"] == "chosen"]
+    pending = [(factor(r.factor), r.candidate) for r in chosen.itertuples()
+               if factor(r.factor).adopted() != factor(r.factor).value(r.candidate)]
+    if pending:
+        return False, ("the rule's choices differ from the adopted ones (set them in docirl.irl.methods.CHOICES "
+                       "first): " + ", ".join(f"{f.choice}={f.value(c)!r} ({f.name}={c})" for f, c in pending))
     return True, ""
 
 

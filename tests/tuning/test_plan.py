@@ -95,7 +95,16 @@ def test_the_table_and_frozen_read_the_runs(monkeypatch):
     measured = table[table["chosen"] == "measured only"]
     assert set(measured["factor"]) == {f.name for f in tuning_plan.FACTORS + tuning_plan.REFERENCES
                                        if not f.selectable} == {"clare_critic", "clare_reward_steps", "reference"}
+    from docirl.irl import methods
+
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices(penalty_share=0.0))  # the choice adopted
+    assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices())
     returns["penalty_share=0"] = 100.0
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices(ddm_bc_weight=0.0))  # adopted, not chosen
+    ok, why = tuning_plan.frozen(get_budget("cpu"))
+    assert not ok and "ddm_bc_weight=0.25" in why
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices())
     returns["clare_critic=published"] = 5000.0  # a labelled variant ahead is shown, never chosen
     assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
     returns["reward_steps=5"] = None
@@ -124,3 +133,38 @@ def test_the_tuning_page_lists_every_run_and_only_tuning_seeds(monkeypatch):
     row = runs.iloc[0]
     assert (row["recorded"], row["final return"], row["normalised"]) == ("yes", 150.0, 50.0)
     assert (runs["recorded"] == "no").sum() == len(runs) - 1 and pd.isna(runs.iloc[1]["final return"])
+
+
+@pytest.mark.parametrize("f", [f for f in tuning_plan.FACTORS if f.selectable], ids=lambda f: f.name)
+def test_a_candidate_s_run_is_the_config_its_adoption_gives(f):
+    """Each selectable factor's candidate, applied to the protocol's starting point, is the learner that
+    ``method_config`` builds once the candidate is adopted into ``Choices``: what Tables II and III
+    then run is what was tuned."""
+    b = get_budget("cpu")
+    assert f.choice and f.value(f.default) == getattr(tuning_plan.BASELINE, f.choice)
+    for ds in tuning_plan.TUNING_DATASETS:
+        base = tuning_plan.baseline_learner(f.method, ds, b)
+        for c in f.candidates:
+            adopted = replace(tuning_plan.BASELINE, **{f.choice: f.value(c)})
+            assert replace(base, **(f.overrides(c, base) or {})) == method_config(f.method, ds, b, adopted).learner, c
+
+
+def test_adopting_a_choice_changes_the_reported_configs_and_keeps_every_tuning_run_s(monkeypatch):
+    from docirl.irl import methods
+
+    b = get_budget("cpu")
+
+    def tuning_configs():
+        return {cell: replace(method_config(m, ds, b).learner, **(tuning_plan.run_overrides(v, ds, b) or {}))
+                for cell in tuning_plan.cells(budget=b) for v, m, ds, _ in [cell]}
+
+    before = tuning_configs()
+    assert method_config("ours-stability", "hopper-medium-v2", b).learner.sac.bc_weight == 0.25
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices(ddm_bc_weight=0.0, reward_floor="none"))
+    reported = method_config("ours-stability", "hopper-medium-v2", b).learner
+    assert reported.sac.bc_weight == 0.0 and reported.penalty.reward_floor is None
+    assert method_config("mlirl", "hopper-medium-v2", b).learner.sac.bc_weight == 0.0  # the ensemble has no BC term
+    assert tuning_configs() == before
+    # bc_weight=0 is today's SAC now; its run only undoes the adopted floor
+    assert tuning_plan.run_overrides("bc_weight=0", "hopper-medium-v2", b) == {
+        "penalty": tuning_plan.baseline_learner("ours-stability", "hopper-medium-v2", b).penalty}
