@@ -13,6 +13,11 @@ with the highest mean normalised final return over ``TUNING_DATASETS`` x ``TUNIN
 (``normalised_return``: 100 (R - R_random) / (R_expert - R_random) with the stand-in's own random
 and expert returns); a candidate missing any of those runs cannot be chosen, and a factor with a
 candidate not yet run has no choice yet; an exact tie keeps the default.
+
+**Adoption.** "Today's defaults" are ``BASELINE`` (``docirl.irl.methods.Choices()``), fixed. A choice is
+adopted by committing it to ``docirl.irl.methods.CHOICES``, which every reported run builds from; the
+tuning runs keep being built from ``BASELINE`` (``run_overrides``), so adoption changes no tuning key.
+``frozen`` holds Tables II and III back until ``CHOICES`` holds every choice of the rule.
 """
 
 from __future__ import annotations
