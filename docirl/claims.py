@@ -203,6 +203,28 @@ class Claim:
     """Anything a reader needs to weigh the verdict (interval, orientation, substitutions)."""
     kind: str = "experiment"
     """``experiment`` (``VERDICTS``) or ``mathematics`` (``MATH_VERDICTS``: the paper's own derivations)."""
+    source: str = ""
+    """Where our number comes from (``number_source``): ledger records, computed at render, a render
+    made before the ledger, or closed forms."""
+
+
+PRE_LEDGER = "a render made before the ledger"
+"""``number_source`` of an output whose metadata has no ledger note: its runs' configurations were not
+checked against today's (for Tables II and III: made before the tuning protocol froze any setting)."""
+
+
+def number_source(meta: dict, kind: str = "experiment") -> str:
+    """Where an output's numbers come from, by its metadata's ledger note (``docirl.ledger.sources_phrase``):
+    ``ledger records`` (at least one cell from the ledger), ``computed at render`` (none), ``PRE_LEDGER``
+    (no note), ``closed forms`` (analytic); empty when the output does not exist."""
+    if kind == "analytic":
+        return "closed forms"
+    if not meta:
+        return ""
+    phrase = str(meta.get("ledger") or "")
+    if not phrase:
+        return PRE_LEDGER
+    return "computed at render" if phrase.startswith("0 of ") else "ledger records"
 
 
 @dataclass
@@ -285,7 +307,8 @@ def _seeds(meta: dict) -> str:
 def _context(out: Output, budget: str, kind: str, extra: str = "") -> dict:
     return dict(output=f"tables/{out.name}.md" if out.exists else "", data=data_label(out.meta, extra),
                 budget=budget_fraction(budget, kind),
-                seeds="none (analytic)" if kind == "analytic" else _seeds(out.meta), commit=_commit(out.meta))
+                seeds="none (analytic)" if kind == "analytic" else _seeds(out.meta), commit=_commit(out.meta),
+                source=number_source(out.meta if out.exists else {}, kind))
 
 
 def _fmt(x: Optional[float], digits: int = 3) -> str:
@@ -785,7 +808,7 @@ def _md(text: str) -> str:
 
 
 COLUMNS = ("section", "claim", "paper", "ours", "difference", "data", "budget", "seeds", "verdict", "output",
-           "commit", "note")
+           "commit", "source", "note")
 
 
 def ledger_lines(root: str) -> list[str]:
@@ -837,6 +860,22 @@ def _rows(claims: list) -> list[str]:
     return lines
 
 
+def pre_ledger_lines(claims: Iterable[Claim]) -> list[str]:
+    """A Markdown paragraph counting, per section, the run claims whose number comes from ``PRE_LEDGER``;
+    empty when there are none."""
+    sections: dict[str, int] = {}
+    for c in claims:
+        if c.source == PRE_LEDGER and c.verdict != NOT_RUN:
+            sections[c.section] = sections.get(c.section, 0) + 1
+    if not sections:
+        return []
+    return [f"**Superseded numbers:** {sum(sections.values())} claims with a verdict (" + ", ".join(
+        f"{k}: {v}" for k, v in sections.items()) + f") read outputs of {PRE_LEDGER} (column *source*): "
+        "nothing checked their runs' configurations against today's code, and for Tables II and III those "
+        "runs predate the tuning protocol (`tuning.md`). They stand until the campaign's ledger records "
+        "replace them (`campaign.md`).", ""]
+
+
 def render(claims: Iterable[Claim], budget: str, sources: Iterable[str] = (), baselines: Iterable[str] = ()) -> str:
     """The Markdown page: the verdict counts, the rule, where the numbers come from (``sources``:
     ``ledger_lines``), the baselines' own checks (``baselines``: ``baseline_lines``), the experimental
@@ -866,6 +905,7 @@ def render(claims: Iterable[Claim], budget: str, sources: Iterable[str] = (), ba
         lines += [f"**Provenance:** {unrecorded} rows come from outputs rendered before docirl recorded the commit "
                   "in each output (`commit: not recorded`); their date and seeds are in each output's "
                   "`.meta.json`.", ""]
+    lines += pre_ledger_lines(claims)
     lines += list(sources)
     lines += list(baselines)
     lines += ["## Experiments", ""] + _rows(experiments)

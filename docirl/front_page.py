@@ -163,15 +163,16 @@ def headline_claims(claims: Iterable, selection: Optional[Iterable[tuple[str, st
 
 def headline_block(claims: Iterable, budget: str) -> str:
     """Markdown: the headline claims and the verdict counts per section."""
-    from docirl.claims import MATH_VERDICTS, VERDICTS, _md
+    from docirl.claims import MATH_VERDICTS, PRE_LEDGER, VERDICTS, _md
 
     claims = list(claims)
     lines = [f"At the `{budget}` budget, from [`reports/{budget}/claims.md`](reports/{budget}/claims.md) "
              "(all claims, with data, budget fraction, commit and notes):", "",
-             "| section | claim | paper | ours | seeds | verdict |", "|---|---|---|---|---|---|"]
+             "| section | claim | paper | ours | seeds | verdict | numbers from |", "|---|---|---|---|---|---|---|"]
     for c in headline_claims(claims):
+        source = f"{c.source} ({c.commit})" if c.source == PRE_LEDGER else c.source or "—"
         lines.append(f"| {c.section} | {_md(c.claim)} | {_md(c.paper)} | {_md(c.ours)} | {_md(c.seeds or '—')} "
-                     f"| **{c.verdict}** |")
+                     f"| **{c.verdict}** | {_md(source)} |")
     sections: dict[str, dict[str, int]] = {}
     for c in claims:
         if c.kind == "mathematics":

@@ -270,3 +270,24 @@ def test_the_claims_page_says_which_tables_came_from_the_ledger(tmp_path):
     text = "\n".join(ledger_lines(str(tmp_path)))
     assert "`table2-irl`: 3 of 4 cells from the ledger" in text and "1 tables carry no ledger note" in text
     assert ledger_lines(str(tmp_path / "nothing")) == []
+
+
+def test_each_claim_says_where_its_number_comes_from_and_the_page_counts_the_superseded(tmp_path):
+    """A table without a ledger note is a render made before the ledger: its claims say so (column
+    *source*), and the page counts them per section; one with ledger cells says ``ledger records``."""
+    df = pd.DataFrame({"Off. ML-IRL": ["1500.0±10.0 (2 seeds)"], "CLARE": ["100.0±5.0 (2 seeds)"],
+                       "Ours (+BC)": ["2000.0±10.0 (2 seeds)"]}, index=pd.Index(["hopper-medium-v2"], name="dataset"))
+    _table(str(tmp_path), "table2-irl", df)
+    rows = claims.table2_claims(str(tmp_path), "smoke")
+    run = _by_claim(rows, "hopper-medium-v2: Ours above Off. ML-IRL")
+    assert run.source == claims.PRE_LEDGER
+    text = claims.render(rows, "smoke")
+    assert "**Superseded numbers:** 3 claims with a verdict (Table II: 2, Eq. 8: 1)" in text
+    assert claims.PRE_LEDGER in text.split("## Experiments")[1]
+    _table(str(tmp_path), "table2-irl", df, {"ledger": "4 of 4 cells from the ledger (commit abc; X; 2026-12-21), "
+                                                       "0 computed here"})
+    rows = claims.table2_claims(str(tmp_path), "smoke")
+    assert _by_claim(rows, "hopper-medium-v2: Ours above Off. ML-IRL").source == "ledger records"
+    assert "Superseded numbers" not in claims.render(rows, "smoke")
+    assert claims.number_source({"ledger": "0 of 3 cells from the ledger, 3 computed here"}) == "computed at render"
+    assert claims.number_source({}, "analytic") == "closed forms" and claims.number_source({}) == ""

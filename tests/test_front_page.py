@@ -73,7 +73,11 @@ def test_headline_block_counts_verdicts_per_section(monkeypatch):
               Claim("Theorem 2", "c", "", "", "", "does not hold", kind="mathematics")]
     monkeypatch.setattr(fp, "HEADLINE", (("Table I", "a"),))
     text = fp.headline_block(claims, "cpu")
-    assert "| Table I | a | 1 vs 2 | 3 vs 4 | 0, 1 | **reproduced** |" in text
+    assert "| Table I | a | 1 vs 2 | 3 vs 4 | 0, 1 | **reproduced** | — |" in text
+    from docirl.claims import PRE_LEDGER
+
+    claims[0].source, claims[0].commit = PRE_LEDGER, "abc1234"
+    assert f"| **reproduced** | {PRE_LEDGER} (abc1234) |" in fp.headline_block(claims, "cpu")
     assert "| Table I | 1 | 0 | 0 | 1 | 0 |" in text and "| Uncertainty, TSR, Eq. 8 | 0 | 0 | 1 | 0 | 0 |" in text
     assert "mathematics (1 claims, checked by computation): 0 holds, 1 does not hold, 0 not run." in text
 
