@@ -66,7 +66,10 @@ def plan(budget: Budget) -> list[Cell]:
     """Every cell of ``budget``'s tuning protocol (``docirl.tuning.plan.cells``: budgets
     whose reported seeds are not tuning seeds), its learnability check (``docirl.tuning.learnability``)
     and Tables I-III, seed-major (the k-th seed of every
-    grid before any grid's (k+1)-th), a cell shared by two tables once (the first table that needs it)."""
+    grid before any grid's (k+1)-th), a cell shared by two tables once (the first table that needs it).
+    One exception settles the choices first: the further seeds of a measured-only tuning variant (a
+    factor that is never chosen, e.g. ``clare_critic=published``) come after every other cell of the last
+    tuning seed, since no choice waits for them."""
     from docirl.measure.table1 import TABLE1_MODELS
     from docirl.tuning import plan as tuning_plan
     from docirl.tuning.choices import TUNING_SEEDS, check_tuning_seeds
@@ -76,11 +79,14 @@ def plan(budget: Budget) -> list[Cell]:
     tuning: list = []
     try:
         check_tuning_seeds(TUNING_SEEDS, b)
-        tuning = [(TUNING_SEEDS.index(seed), 0, Cell("Tuning", "irl", ds, method, seed, v))
-                  for v, method, ds, seed in tuning_plan.cells(budget=b)]
+        last = len(TUNING_SEEDS) - 1
+        for v, method, ds, seed in tuning_plan.cells(budget=b):
+            k, cell = TUNING_SEEDS.index(seed), Cell("Tuning", "irl", ds, method, seed, v)
+            later = k > 0 and not tuning_plan.parse_variant(v)[0].selectable and not v.startswith("reference=")
+            tuning.append(((last, 0, 1, k) if later else (k, 0, 0, 0), cell))
         from docirl.tuning.learnability import CELLS as LEARNABILITY, ROUND_TWO
 
-        tuning += [(TUNING_SEEDS.index(seed), 1, Cell("Learnability", "irl", ds, canonical_method(method), seed, v))
+        tuning += [((TUNING_SEEDS.index(seed), 1, 0, 0), Cell("Learnability", "irl", ds, canonical_method(method), seed, v))
                    for ds, method, seed in LEARNABILITY for v in ("", ROUND_TWO)]
     except ValueError:  # a budget that reports the tuning seeds has no tuning grid (nor a learnability check)
         pass
@@ -96,8 +102,8 @@ def plan(budget: Budget) -> list[Cell]:
                 for name in names:
                     if (kind, ds, name, seed) not in seen:
                         seen.add((kind, ds, name, seed))
-                        cells.append((rank, TABLES.index(table), Cell(table, kind, ds, name, int(seed))))
-    return [c for _, _, c in sorted(tuning + cells, key=lambda t: (t[0], t[1]))]
+                        cells.append(((rank, TABLES.index(table), 0, 0), Cell(table, kind, ds, name, int(seed))))
+    return [c for _, c in sorted(tuning + cells, key=lambda t: t[0])]
 
 
 def is_recorded(cell: Cell, budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> bool:

@@ -24,6 +24,14 @@ def test_the_plan_is_seed_major_and_lists_each_cell_once():
     table3 = [c for c in cells if c.table == "Table III"]
     assert table3 and all(c.name not in ("mlirl", "mlirl+bc", "clare", "ours-stability") for c in table3)
     assert sum(c.table == "Table I" for c in cells) == 4 * 6 * 3
+    # the further seeds of a measured-only variant wait until every choosable cell of the last tuning seed
+    from docirl.tuning import plan as tuning_plan
+
+    tuning = [c for c in cells if c.table == "Tuning"]
+    measured_only = [i for i, c in enumerate(tuning) if c.seed > 100 and not c.variant.startswith("reference=")
+                     and not tuning_plan.parse_variant(c.variant)[0].selectable]
+    choosable = [i for i, c in enumerate(tuning) if i not in measured_only]
+    assert measured_only and min(measured_only) > max(choosable)
 
 
 def test_estimates_come_from_the_ledgers_records_else_a_stated_guess():
