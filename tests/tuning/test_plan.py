@@ -168,3 +168,16 @@ def test_adopting_a_choice_changes_the_reported_configs_and_keeps_every_tuning_r
     # bc_weight=0 is today's SAC now; its run only undoes the adopted floor
     assert tuning_plan.run_overrides("bc_weight=0", "hopper-medium-v2", b) == {
         "penalty": tuning_plan.baseline_learner("ours-stability", "hopper-medium-v2", b).penalty}
+
+
+def test_every_setting_chosen_by_measurement_is_a_choosable_factor():
+    """``Choices`` holds every learner setting docirl chose by measurement, and each of its fields is
+    re-chosen by exactly one selectable factor."""
+    from dataclasses import fields
+
+    from docirl.irl.methods import Choices
+
+    chosen_by = [f.choice for f in tuning_plan.FACTORS if f.selectable]
+    assert sorted(chosen_by) == sorted(x.name for x in fields(Choices))
+    assert all(not f.choice for f in tuning_plan.FACTORS + tuning_plan.REFERENCES + tuning_plan.CHECKS
+               if not f.selectable)
