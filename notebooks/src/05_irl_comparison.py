@@ -99,8 +99,9 @@
 # Z are each divided by their mean over the offline data (computed once per run, `u_scale`, `z_scale`),
 # and $\delta = \eta = \rho\,c$ with $c$ the reward's output bound (10) and $\rho = 0.1$, so on data-like
 # transitions each term costs a tenth of the reward bound on average; only where U or Z exceed their
-# on-data level does the penalty grow. $\rho$ has not been tuned yet: tuning runs use seeds 100+ only
-# (`docirl.tuning.choices`, which refuses a reported seed).
+# on-data level does the penalty grow. $\rho$ is re-chosen by the tuning protocol (`docirl.tuning.plan`:
+# tuning seeds 100-102 only, a rule stated before the runs; `reports/<budget>/tuning.md`), and so is the
+# floor below, against Eq. 8 as printed (no floor).
 #
 # **No survival bias from the penalty.** On the tasks that terminate (Hopper, Walker2d, Ant) a
 # penalised reward below 0 makes ending the episode worth more than going on. Every penalised
