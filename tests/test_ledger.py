@@ -166,5 +166,7 @@ def test_a_changed_method_config_makes_its_record_stale_and_a_changed_docstring_
     assert ledger.find(str(tmp_path), "irl", "cpu", "hopper-medium-v2", "mlirl", 3, key()) is not None
     monkeypatch.setattr(methods.method_config, "__doc__", "another docstring")
     assert ledger.find(str(tmp_path), "irl", "cpu", "hopper-medium-v2", "mlirl", 3, key()) is not None
-    monkeypatch.setattr(methods, "DDM_BC_WEIGHT", methods.DDM_BC_WEIGHT + 0.5)
+    from docirl.irl import methods as irl_methods
+
+    monkeypatch.setattr(irl_methods, "CHOICES", irl_methods.Choices(ddm_bc_weight=irl_methods.DDM_BC_WEIGHT + 0.5))
     assert ledger.find(str(tmp_path), "irl", "cpu", "hopper-medium-v2", "mlirl", 3, key()) is None
