@@ -6,7 +6,7 @@ without recomputing the whole plan.
 ``verify_sample`` draws records from the ledger (seeded) and, for each,
 
 * an IRL record: reruns the first ``irl_iterations`` iterations of the run with the record's
-  configuration (in a scratch directory; the dynamics model from the results cache, fit there first
+  configuration (a method's defaults, or a tuning run's variant: ``irl_overrides``; in a scratch directory; the dynamics model from the results cache, fit there first
   when missing) and compares every metrics column but the timings with the record's first rows;
 * a dynamics record: refits the model for its first ``dynamics_steps`` gradient steps of the full
   fit (same config, split, seed and learning-rate schedule) and compares the fit history's entries
@@ -95,13 +95,39 @@ def is_current(record: dict, budget: "Budget") -> bool:
         return ledger.key_digest(model_key(key["model"], key["dataset"], b, key["seed"], data.fingerprint())) \
             == record["key_sha256"]
     if record["kind"] == "irl":
-        from docirl.experiments.runs import _describe_run, _load_data
-
-        data, expert = _load_data(key["dataset"], b, None, None)
-        today = _describe_run(key["method"], key["dataset"], b, key["seed"], "results", None, data, expert, None,
-                              None, None, "")
-        return ledger.key_digest(today.config) == record["key_sha256"]
+        return irl_overrides(record, b)[0]
     raise ValueError(f"is_current: a {record['kind']!r} record is not recomputed by verify (irl or dynamics only)")
+
+
+def irl_overrides(record: dict, budget: "Budget") -> tuple[bool, Optional[dict]]:
+    """``(current, overrides)`` of an IRL record: whether today's code gives it its key, and the
+    ``run_experiment`` overrides that do: None for the method's defaults, else those of the tuning or
+    check variant (``docirl.tuning.plan``: ``FACTORS``, ``REFERENCES``, ``CHECKS``) whose run it is."""
+    from docirl.experiments.runs import _describe_run, _load_data
+
+    key, b = record["key"], budget
+    data, expert = _load_data(key["dataset"], b, None, None)
+    for overrides in [None] + _variant_overrides(key["method"], key["dataset"], b):
+        today = _describe_run(key["method"], key["dataset"], b, key["seed"], "results", None, data, expert,
+                              overrides, None, None, "")
+        if ledger.key_digest(today.config) == record["key_sha256"]:
+            return True, overrides
+    return False, None
+
+
+def _variant_overrides(method: str, dataset: str, budget: "Budget") -> list[dict]:
+    """The overrides of every tuning or check variant of ``method`` on ``dataset`` (each once)."""
+    from docirl.tuning import plan as tuning_plan
+
+    out: list[dict] = []
+    for f in tuning_plan.FACTORS + tuning_plan.REFERENCES + tuning_plan.CHECKS:
+        if f.method != method:
+            continue
+        for c in f.candidates:
+            ov = tuning_plan.run_overrides(tuning_plan.variant(f.name, c), dataset, budget)
+            if ov and ov not in out:
+                out.append(ov)
+    return out
 
 
 def verify_dynamics(record: dict, steps: int, device: str = "cpu") -> dict:
@@ -136,7 +162,8 @@ def verify_irl(record: dict, iterations: int, results: str = "results", device: 
 
     key = record["key"]
     b = get_budget(key["budget"])
-    if not is_current(record, b):
+    current, overrides = irl_overrides(record, b)
+    if not current:
         return {"verdict": "stale", "why": STALE_RUN}
     data, expert = _load_data(key["dataset"], b, None, None)
     scratch = tempfile.mkdtemp(prefix="docirl-verify-")
@@ -146,7 +173,8 @@ def verify_irl(record: dict, iterations: int, results: str = "results", device: 
         os.makedirs(os.path.join(scratch, b.name))
         os.symlink(models, os.path.join(scratch, b.name, "dynamics"))
         run_experiment(key["method"], key["dataset"], b, key["seed"], scratch, device=device, progress=False,
-                       data=data, expert=expert, stop_after_iterations=int(iterations), ledger="")
+                       data=data, expert=expert, stop_after_iterations=int(iterations), ledger="",
+                       overrides=overrides)
         rows = read_metrics(os.path.join(run_dir(scratch, b.name, key["dataset"], key["method"], key["seed"]), METRICS))
     finally:
         shutil.rmtree(scratch, ignore_errors=True)

@@ -73,3 +73,16 @@ def test_a_record_from_another_cpu_is_held_to_its_kinds_cross_cpu_tolerance():
     assert verify.verdict(large, "dynamics", False).startswith("differs")
     assert verify.verdict(large, "irl", False) == "not comparable (another CPU)"  # RL diverges within an iteration
     assert verify.verdict({"compared": 0, "rel": 0.0}, "irl", False) == "nothing compared"
+
+
+def test_a_tuning_run_s_record_is_recomputed_with_its_variant(tmp_path):
+    """A tuning run's key is its method's with the variant's overrides: verify finds those overrides
+    (``irl_overrides``) and reproduces the run; without them the record would count as stale."""
+    root, results = str(tmp_path / "ledger"), str(tmp_path / "results")
+    assert campaign.compute_cell("Tuning", "irl", "hopper-medium-v2", "mlirl", 100, "smoke", results,
+                                 ledger_path=root, variant="reward_steps=5") == "recorded"
+    (_, record), = ledger.iter_records(root, "smoke", "irl")
+    current, overrides = verify.irl_overrides(record, get_budget("smoke"))
+    assert current and overrides == {"reward_updates_per_iteration": 5}
+    (row,) = verify.verify_sample("smoke", 1, results, root, irl_iterations=1)
+    assert row["verdict"] == "ok" and row["compared"] > 10 and row["rel"] == 0.0
