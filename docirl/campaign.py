@@ -84,10 +84,10 @@ def plan(budget: Budget) -> list[Cell]:
             k, cell = TUNING_SEEDS.index(seed), Cell("Tuning", "irl", ds, method, seed, v)
             later = k > 0 and not tuning_plan.parse_variant(v)[0].selectable and not v.startswith("reference=")
             tuning.append(((last, 0, 1, k) if later else (k, 0, 0, 0), cell))
-        from docirl.tuning.learnability import CELLS as LEARNABILITY, ROUND_TWO
+        from docirl.tuning.learnability import CELLS as LEARNABILITY, ROUND_ONE, ROUND_TWO
 
         tuning += [((TUNING_SEEDS.index(seed), 1, 0, 0), Cell("Learnability", "irl", ds, canonical_method(method), seed, v))
-                   for ds, method, seed in LEARNABILITY for v in ("", ROUND_TWO)]
+                   for ds, method, seed in LEARNABILITY for v in (ROUND_ONE, ROUND_TWO)]
     except ValueError:  # a budget that reports the tuning seeds has no tuning grid (nor a learnability check)
         pass
     grids = [("Table I", "dynamics", b.default_datasets("dynamics"), list(TABLE1_MODELS), b.default_seeds("dynamics")),
@@ -225,9 +225,10 @@ def missing_cells(budget: Budget, results: str = "results", ledger_path: Optiona
 def is_needed(cell: Cell, budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> bool:
     """False only for a learnability check's second round while its first round has not shown that the
     task is not learnt (``docirl.tuning.learnability.needed``); every other cell is always needed."""
-    if cell.table != "Learnability" or not cell.variant:
+    from docirl.tuning.learnability import ROUND_TWO, needed
+
+    if cell.table != "Learnability" or cell.variant != ROUND_TWO:
         return True
-    from docirl.tuning.learnability import needed
 
     return needed(cell.dataset, cell.name, cell.seed, budget, results, ledger.ledger_root(ledger_path))
 
@@ -243,8 +244,8 @@ def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str]
     missing = missing_cells(b, results, ledger_path, tables, names)
     cells = [c for c in cells if names is None or c.name in set(names)]
     estimates = {c: remaining_seconds(c, measured, b.name, results, cell_iterations(c, b)) for c in missing}
-    conditional = [c for c in cells if c.table in tables and c.table == "Learnability" and c.variant
-                   and c not in missing and not is_recorded(c, b, results, ledger_path)]
+    conditional = [c for c in cells if c.table in tables and not is_needed(c, b, results, ledger_path)
+                   and not is_recorded(c, b, results, ledger_path)]
     cells = [c for c in cells if c not in conditional]
     lines = [f"# Campaign plan, budget `{b.name}` (ledger: {ledger.display(root) if root else 'off'})", "",
              "| table | cells | recorded | missing | estimated core-hours |", "|---|---|---|---|---|"]

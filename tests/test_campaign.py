@@ -183,16 +183,17 @@ def test_the_learnability_check_s_second_round_runs_only_after_a_first_round_tha
     from docirl.tuning import learnability
 
     b = get_budget("cpu")
-    second = [c for c in campaign.plan(b) if c.table == "Learnability" and c.variant]
+    second = [c for c in campaign.plan(b) if c.table == "Learnability" and c.variant == learnability.ROUND_TWO]
     assert {(c.dataset, c.name, c.seed, c.variant) for c in second} == {
         (ds, m, s, learnability.ROUND_TWO) for ds, m, s in learnability.CELLS}
-    first = next(c for c in campaign.plan(b) if c.table == "Learnability" and not c.variant)
+    first = next(c for c in campaign.plan(b) if c.table == "Learnability" and c.variant == learnability.ROUND_ONE)
     assert campaign.cell_iterations(second[0], b) == 2 * campaign.cell_iterations(first, b)
     finals = {}
     monkeypatch.setattr(learnability, "_final_return", lambda ds, m, s, b, r, l, second: None if second else finals.get(ds))
     monkeypatch.setattr("docirl.experiments.report_inputs.reference_returns", lambda ds, b: {"behaviour data": 1540.0})
     monkeypatch.setattr(campaign, "is_recorded", lambda c, *a, **k: False)
-    offered = lambda: {c.dataset for c in campaign.missing_cells(b, tables=["Learnability"]) if c.variant}
+    offered = lambda: {c.dataset for c in campaign.missing_cells(b, tables=["Learnability"])
+                       if c.variant == learnability.ROUND_TWO}
     assert offered() == set()  # round one not run yet
     finals.update({"walker2d-medium-v2": 303.0, "ant-medium-v2": 1600.0})
     assert offered() == {"walker2d-medium-v2"}  # walker2d did not learn, ant did

@@ -6,7 +6,8 @@ tuning seed at the budget (``CELLS``), and the rule below, stated before those r
 ``RULE``: the budget learns a task when that run's final return reaches the mean trajectory return of
 the task's medium data (the behaviour data, ``reference_returns``' ``behaviour data``). If it does
 not, the task's IRL iterations at that budget are doubled once and the check is made again (the
-variant ``ROUND_TWO``, run only then: ``needed``); if it still does not, Table II says the budget
+variant ``ROUND_TWO``, run only then: ``needed``). Both rounds run the method at the tuning protocol's
+starting point (``ROUND_ONE``), so an adopted tuning choice does not make the check run again; if it still does not, Table II says the budget
 cannot learn the task instead of reporting seeds of it.
 
 The campaign computes the cells (table ``Learnability``, after the tuning grid); ``learnability_table``
@@ -33,8 +34,11 @@ RULE = ("the budget learns a task when the strongest row's final return on a tun
         "check repeated; if it still does not, Table II states that the budget cannot learn the task")
 
 
+ROUND_ONE = "irl_iterations=x1"
+"""The first round's variant (``docirl.tuning.plan.CHECKS``): the method at the tuning protocol's starting
+point (``docirl.tuning.plan.BASELINE``), so that adopting a tuning choice leaves the check's key as it was."""
 ROUND_TWO = "irl_iterations=x2"
-"""The second round's variant (``docirl.tuning.plan.CHECKS``): the same cell with twice the iterations."""
+"""The second round's variant: the same cell with twice the iterations."""
 
 
 def verdict(final_return: Optional[float], behaviour_return: float) -> str:
@@ -62,14 +66,9 @@ def table2_action(dataset: str, first: str, second: str, budget: Budget) -> str:
 def _final_return(dataset: str, method: str, seed: int, budget: Budget, results: str, ledger_path: Optional[str],
                   second: bool) -> Optional[float]:
     """The final return of one round's run from its ledger record (None: not recorded)."""
-    if second:
-        from docirl.tuning.plan import run_record
+    from docirl.tuning.plan import run_record
 
-        record = run_record(ROUND_TWO, method, dataset, seed, budget, results, ledger_path)
-    else:
-        from docirl.experiments.runs import find_run_record
-
-        record = find_run_record(method, dataset, budget, seed, results, ledger_path)
+    record = run_record(ROUND_TWO if second else ROUND_ONE, method, dataset, seed, budget, results, ledger_path)
     return None if record is None else record["result"]["summary"]["final_return_mean"]
 
 

@@ -175,9 +175,9 @@ CHECKS: tuple[Factor, ...] = (
            "(docirl.tuning.learnability), the task's IRL iterations doubled", "ours-seeds-epistemic", "x1",
            ("x1", "x2"), lambda c: _iterations(int(c[1:])), selectable=False),
 )
-"""Variants run outside the ``Tuning`` table (no tuning run, no choice): the learnability check's second
-round, which the campaign runs only for a task its first round did not learn (folder
-``irl_iterations=x2``)."""
+"""Variants run outside the ``Tuning`` table (no tuning run, no choice): the learnability check's rounds
+(``docirl.tuning.learnability``): ``x1`` the method at ``BASELINE``, ``x2`` with its iterations doubled, run
+only for a task the first round did not learn."""
 
 
 def factor(name: str) -> Factor:

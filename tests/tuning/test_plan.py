@@ -154,9 +154,13 @@ def test_adopting_a_choice_changes_the_reported_configs_and_keeps_every_tuning_r
 
     b = get_budget("cpu")
 
-    def tuning_configs():
+    from docirl.tuning import learnability
+
+    checks = [(v, m, ds, s) for ds, m, s in learnability.CELLS for v in (learnability.ROUND_ONE, learnability.ROUND_TWO)]
+
+    def tuning_configs():  # every tuning run and both rounds of the learnability check
         return {cell: replace(method_config(m, ds, b).learner, **(tuning_plan.run_overrides(v, ds, b) or {}))
-                for cell in tuning_plan.cells(budget=b) for v, m, ds, _ in [cell]}
+                for cell in tuning_plan.cells(budget=b) + checks for v, m, ds, _ in [cell]}
 
     before = tuning_configs()
     assert method_config("ours-stability", "hopper-medium-v2", b).learner.sac.bc_weight == 0.25
