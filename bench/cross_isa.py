@@ -1,5 +1,5 @@
 """How far a ledger record moves when it is recomputed with another CPU's kernels: the largest relative
-difference between a record and its recomputation (``docirl.experiments.verify``) under several kernel
+difference between a record and its recomputation (``docirl.verify``) under several kernel
 settings of this machine.
 
     python bench/cross_isa.py --budget cpu --irl 4 --dynamics 4   # minutes; writes reports/bench/cross_isa.{json,md}
@@ -44,7 +44,7 @@ def pick_records(budget: str, n_irl: int, n_dynamics: int, seed: int, ledger_pat
     recompute (``verify.is_current``), drawn in a seeded order; their paths."""
     from docirl import ledger
     from docirl.config import get_budget
-    from docirl.experiments.verify import is_current
+    from docirl.verify import is_current
 
     b = get_budget(budget)
     root = ledger.ledger_root(ledger_path)
@@ -80,7 +80,7 @@ def child(paths: list[str], irl_iterations: int, dynamics_steps: int, results: s
     import torch
 
     from docirl.experiments.job_grid import torch_threads
-    from docirl.experiments.verify import verify_dynamics, verify_irl
+    from docirl.verify import verify_dynamics, verify_irl
     from docirl.utils import atomic_write_json
 
     rows = []
@@ -128,7 +128,7 @@ def markdown(report: dict) -> str:
         f"- {report['date']}; {report['hardware']}; torch {report['torch']}, one thread",
         f"- command: `{report['command']}`",
         f"- IRL records: first {report['irl_iterations']} iterations; dynamics records: first "
-        f"{report['dynamics_steps']} gradient steps (`docirl.experiments.verify`)",
+        f"{report['dynamics_steps']} gradient steps (`docirl.verify`)",
         "- settings: " + "; ".join(f"`{k}` = {v or 'this machine as it runs every job'}"
                                    for k, v in SETTINGS.items() if k in report["settings"]), "",
         "Largest relative difference per setting: " + ", ".join(f"{k} {v:.3g}" for k, v in worst.items()), "",

@@ -381,12 +381,14 @@ def write_campaign_page(root: str, budget: "Budget") -> str:
 
 
 def write_tuning_page(root: str, budget: "Budget") -> str:
-    """Write ``<root>/tuning.md``: the tuning protocol's choices and every tuning run, from the ledger
-    (``docirl.tuning.plan.tuning_page``)."""
+    """Write ``<root>/tuning.md``: the tuning protocol's choices and every tuning run
+    (``docirl.tuning.plan.tuning_page``), then the learnability check
+    (``docirl.tuning.learnability.learnability_section``), from the ledger."""
+    from docirl.tuning.learnability import learnability_section
     from docirl.tuning.plan import tuning_page
 
     path = os.path.join(root, "tuning.md")
-    text = tuning_page(budget)
+    text = tuning_page(budget) + "\n" + learnability_section(budget)
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(text)
     return path

@@ -204,7 +204,7 @@ class DDM(DynamicsModel):
             stop_after: Optional[int] = None) -> dict[str, list[float]]:
         """``steps`` (default ``config.train_steps``) gradient steps of the (negative) ELBO;
         ``stop_after``: return after that many of them (the learning-rate schedule still spans
-        ``steps``), the beginning of the full fit exactly (what ``docirl.experiments.verify`` reruns)."""
+        ``steps``), the beginning of the full fit exactly (what ``docirl.verify`` reruns)."""
         check_transitions(train, "train", self.obs_dim, self.act_dim)
         if heldout is not None:
             check_transitions(heldout, "heldout", self.obs_dim, self.act_dim)

@@ -181,7 +181,7 @@ class ScoreSDEDynamics(DynamicsModel):
             stop_after: Optional[int] = None) -> dict[str, list[float]]:
         """``steps`` (default ``config.train_steps``) steps of DSM (Eq. 3; + KL / N if Bayesian);
         ``stop_after``: return after that many of them (the cosine schedule still spans ``steps``),
-        the beginning of the full fit exactly (what ``docirl.experiments.verify`` reruns).
+        the beginning of the full fit exactly (what ``docirl.verify`` reruns).
 
         History: ``step``, ``train_loss``, ``kl`` and, with ``heldout``, ``heldout_loss``,
         ``heldout_rmsd``, ``heldout_pearson``, ``heldout_pearson_delta`` (one sample per input).

@@ -402,10 +402,8 @@ def _dashed(frame):
 
 def tuning_page(budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> str:
     """Markdown: the protocol's rule, ``tuning_table`` (every choice, its candidates, seeds, datasets and
-    the rule's verdict), ``tuning_runs`` (every run's per-seed value) and the learnability check
-    (``docirl.tuning.learnability``), read from the ledger."""
+    the rule's verdict) and ``tuning_runs`` (every run's per-seed value), read from the ledger."""
     from docirl.experiments.reporting import markdown_table
-    from docirl.tuning.learnability import learnability_section
 
     references = {}
     runs = tuning_runs(budget, results, ledger_path, references)
@@ -421,5 +419,4 @@ def tuning_page(budget: Budget, results: str = "results", ledger_path: Optional[
         f"Runs recorded: {done} of {len(runs)}. Frozen: " + ("yes" if ok else f"not yet ({why})") + ".", "",
         "## Choices", "", markdown_table(_dashed(table.set_index("factor"))), "",
         "## Every run (final return: mean over the final evaluation's episodes; std over those episodes)", "",
-        markdown_table(_dashed(runs.set_index("variant"))), "",
-        learnability_section(budget, results, ledger_path)])
+        markdown_table(_dashed(runs.set_index("variant"))), ""])

@@ -11,7 +11,7 @@ CORE = ("data", "dynamics", "irl", "rl", "policies", "envs.py", "evaluate.py", "
         "nets.py", "utils.py", "dataset_names.py")
 """The core: data, models, learners, environments (concrete configs only)."""
 ABOVE_THE_CORE = ("docirl.config", "docirl.paper", "docirl.experiments", "docirl.tuning", "docirl.measure",
-                  "docirl.ledger", "docirl.provenance", "docirl.pipeline", "docirl.claims")
+                  "docirl.ledger", "docirl.provenance", "docirl.pipeline", "docirl.claims", "docirl.verify")
 ENTRY_POINTS = {
     # where a budget name enters the program: command lines, a notebook's setup, the job API (whose
     # jobs may also carry a name), the pages rendered for a budget name, and records that name theirs
@@ -19,7 +19,7 @@ ENTRY_POINTS = {
     "experiments/runs.py": {"_resolved_and_locked", "run_seed_batch", "run_experiments"},
     "campaign.py": {"compute_cell", "main"},
     "experiments/score_cached.py": {"main"},
-    "experiments/verify.py": {"verify_dynamics", "verify_irl"},
+    "verify.py": {"verify_dynamics", "verify_irl"},
     "paper/store.py": {"fit_cached_dynamics"},
     "tuning/choices.py": {"main"},
     "tuning/bayes_tuning.py": {"main"},

@@ -9,7 +9,7 @@ import pytest
 from docirl import ledger
 from docirl import campaign
 from docirl.config import get_budget
-from docirl.experiments import verify
+from docirl import verify
 
 
 @pytest.fixture(scope="module")
