@@ -91,7 +91,7 @@ def plan(budget: Budget) -> list[Cell]:
     except ValueError:  # a budget that reports the tuning seeds has no tuning grid (nor a learnability check)
         pass
     grids = [("Table I", "dynamics", b.default_datasets("dynamics"), list(TABLE1_MODELS), b.default_seeds("dynamics")),
-             ("Table II", "irl", b.default_datasets("irl"), [canonical_method(m) for m in TABLE2_METHODS.values()],
+             ("Table II", "irl", b.default_datasets("comparison"), [canonical_method(m) for m in TABLE2_METHODS.values()],
               b.default_seeds("irl")),
              ("Table III", "irl", b.default_datasets("ablation"), [canonical_method(m) for m in TABLE3_ROWS.values()],
               b.default_seeds("ablation"))]

@@ -16,7 +16,7 @@ from typing import Optional
 
 from docirl.dataset_names import ALL_DATASETS
 
-EXPERIMENTS = ("irl", "dynamics", "ablation")
+EXPERIMENTS = ("irl", "dynamics", "ablation", "comparison")
 """What a notebook runs, for its default datasets and seeds (``Budget.default_datasets``)."""
 
 
@@ -99,6 +99,10 @@ class Budget:
     std, which needs at least 3 seeds to mean much."""
     ablation_datasets: tuple[str, ...] = ()
     """Datasets of the ablation (Table III; the paper: Ant / HalfCheetah / Walker2d medium-expert)."""
+    comparison_datasets: tuple[str, ...] = ()
+    """Datasets of Table II (notebook 05 and the campaign's Table II); empty: ``datasets``. At a budget that
+    runs fewer than the paper's tasks, a task joins here once the learnability check says the budget learns
+    it (``docirl.tuning.learnability``), by a committed change."""
     ablation_seeds: tuple[int, ...] = (0,)
     """Seeds of the ablation runs."""
     irl: Optional[IRLSizes] = None
@@ -121,13 +125,15 @@ class Budget:
     def default_datasets(self, experiment: str = "irl") -> tuple[str, ...]:
         """The datasets ``experiment`` (one of ``EXPERIMENTS``) runs on by default; the one place
         this is decided (the notebooks' ``docirl.experiments.setup`` and ``make paper`` read it):
-        ``irl`` (notebooks 00, 03-05) ``datasets``; ``dynamics`` (notebook 02: Table I, Fig. 2,
-        Fig. 3) ``dynamics_datasets``, else ``datasets``; ``ablation`` (notebook 06)
-        ``ablation_datasets``."""
+        ``irl`` (notebooks 00, 03, 04) ``datasets``; ``dynamics`` (notebook 02: Table I, Fig. 2,
+        Fig. 3) ``dynamics_datasets``, else ``datasets``; ``comparison`` (notebook 05: Table II)
+        ``comparison_datasets``, else ``datasets``; ``ablation`` (notebook 06) ``ablation_datasets``."""
         if experiment not in EXPERIMENTS:
             raise KeyError(f"unknown experiment {experiment!r}; expected one of {EXPERIMENTS}")
         if experiment == "dynamics":
             return self.dynamics_datasets or self.datasets
+        if experiment == "comparison":
+            return self.comparison_datasets or self.datasets
         if experiment == "ablation":
             return self.ablation_datasets
         return self.datasets

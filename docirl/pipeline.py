@@ -41,7 +41,7 @@ class NotebookSpec:
     own_datasets: bool = False
     """A global notebook with datasets of its own in the budget (the ablation's): it gets the
     ``datasets`` parameter only when the user selected datasets, else it uses the budget's own
-    (``Budget.dynamics_datasets``, ``Budget.ablation_datasets``)."""
+    (``Budget.dynamics_datasets``, ``Budget.comparison_datasets``, ``Budget.ablation_datasets``)."""
     every_used_dataset: bool = False
     """A dataset notebook that runs on every dataset the selection uses, including the budget's own
     datasets of the ``own_datasets`` notebooks (notebook 00 documents each dataset that any table uses)."""
@@ -55,7 +55,8 @@ NOTEBOOKS: tuple[NotebookSpec, ...] = (
                  own_datasets=True),
     NotebookSpec("03_uncertainty", "dataset", "Aleatoric / epistemic terms vs ensemble heuristics, calibration"),
     NotebookSpec("04_transition_stability", "dataset", "TSR (Eq. 9): Var[s'] and both orientations of Z"),
-    NotebookSpec("05_irl_comparison", "global", "Table II: ML-IRL vs CLARE vs Ours, learning curves, rewards"),
+    NotebookSpec("05_irl_comparison", "global", "Table II: ML-IRL vs CLARE vs Ours, learning curves, rewards",
+                 own_datasets=True),
     NotebookSpec("06_ablation", "global", "Table III: ablation of DDM and TSR (both orientations)",
                  own_datasets=True),
 )
@@ -111,13 +112,13 @@ def notebook_datasets(spec: NotebookSpec, budget: str, datasets: list[str]) -> l
 
 def used_datasets(budget: str, datasets: list[str]) -> list[str]:
     """Every dataset a selection touches: ``datasets`` plus, under the budget's default selection,
-    the budget's Table I and ablation datasets (in that order, without repeats)."""
+    the budget's Table I, Table II and ablation datasets (in that order, without repeats)."""
     from docirl.config import get_budget
 
     out = list(datasets)
     if is_default_selection(budget, datasets):
         b = get_budget(budget)
-        own = b.default_datasets("dynamics") + b.default_datasets("ablation")
+        own = b.default_datasets("dynamics") + b.default_datasets("comparison") + b.default_datasets("ablation")
         out += [d for d in dict.fromkeys(own) if d not in out]
     return out
 

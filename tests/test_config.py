@@ -53,8 +53,11 @@ def test_default_datasets_and_seeds_per_experiment():
     assert cpu.default_datasets("dynamics") == cpu.dynamics_datasets
     assert cpu.default_datasets("ablation") == cpu.ablation_datasets
     assert get_budget("smoke").default_datasets("dynamics") == get_budget("smoke").datasets  # none of its own
+    assert cpu.default_datasets("comparison") == (cpu.comparison_datasets or cpu.datasets)
+    wider = dataclasses.replace(cpu, comparison_datasets=cpu.datasets + ("walker2d-medium-v2",))
+    assert wider.default_datasets("comparison")[-1] == "walker2d-medium-v2" and wider.default_datasets("irl") == cpu.datasets
     assert cpu.default_seeds("ablation") == cpu.ablation_seeds and cpu.default_seeds("irl") == cpu.seeds
-    assert set(EXPERIMENTS) == {"irl", "dynamics", "ablation"}
+    assert set(EXPERIMENTS) == {"irl", "dynamics", "ablation", "comparison"}
     with pytest.raises(KeyError, match="unknown experiment 'table9'"):
         cpu.default_datasets("table9")
     with pytest.raises(KeyError, match="unknown experiment"):

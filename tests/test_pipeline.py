@@ -104,6 +104,8 @@ def test_ablation_keeps_its_own_datasets_unless_the_user_selects_some():
     # make paper's default selection is the budget's datasets: the ablation uses its own
     assert pipeline.notebook_datasets(ablation, "cpu", list(cpu.datasets)) is None
     assert pipeline.notebook_datasets(ablation, "cpu", ["hopper-medium-v2"]) == ["hopper-medium-v2"]
+    # so does Table II (notebook 05: Budget.comparison_datasets, which a task joins by the learnability check)
+    assert pipeline.notebook_datasets(pipeline._spec("05_irl_comparison"), "cpu", list(cpu.datasets)) is None
     # so does Table I (notebook 02), which covers all four environments at cpu
     dynamics = pipeline._spec("02_dynamics_models")
     assert pipeline.notebook_datasets(dynamics, "cpu", list(cpu.datasets)) is None
@@ -125,8 +127,8 @@ def test_ablation_keeps_its_own_datasets_unless_the_user_selects_some():
     assert "03_uncertainty-walker2d-medium-v2" not in rules
     assert pipeline.used_datasets("cpu", ["hopper-medium-v2"]) == ["hopper-medium-v2"]
     # every other global notebook gets the selection as it is
-    comparison = pipeline._spec("05_irl_comparison")
-    assert pipeline.notebook_datasets(comparison, "cpu", list(cpu.datasets)) == list(cpu.datasets)
+    bounds = pipeline._spec("01_aleatoric_bounds")
+    assert pipeline.notebook_datasets(bounds, "cpu", list(cpu.datasets)) == list(cpu.datasets)
 
 
 def test_index_lists_outputs_with_provenance(tmp_path, monkeypatch):

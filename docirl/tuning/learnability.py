@@ -12,8 +12,8 @@ cannot learn the task instead of reporting seeds of it.
 
 The campaign computes the cells (table ``Learnability``, after the tuning grid); ``learnability_table``
 reads the verdicts off the ledger and says what each means for Table II (``table2_action``). A task
-that learns joins Table II by a committed change (the budget's ``datasets``; with doubled iterations,
-those too), as a tuned value joins the defaults: the ledger never widens a plan by itself.
+that learns joins Table II by a committed change (the budget's ``comparison_datasets``; with doubled
+iterations, those too), as a tuned value joins the defaults: the ledger never widens a plan by itself.
 """
 
 from __future__ import annotations
@@ -52,12 +52,13 @@ def table2_action(dataset: str, first: str, second: str, budget: Budget) -> str:
     """What ``RULE`` makes of a task's two rounds' verdicts for Table II at ``budget``."""
     b = budget
     if first == "learns":
-        return ("in Table II" if dataset in b.default_datasets("irl")
-                else "learns: add it to the budget's datasets (a committed change) and Table II runs it")
+        return ("in Table II" if dataset in b.default_datasets("comparison")
+                else "learns: add it to the budget's comparison_datasets (a committed change) and Table II runs it")
     if first == "not run":
         return "waiting for the check"
     if second == "learns":
-        return "learns with its iterations doubled: adopt them for this task, then add it to the budget's datasets"
+        return ("learns with its iterations doubled: adopt them for this task, then add it to the budget's "
+                "comparison_datasets")
     if second == "not run":
         return "round two (iterations doubled) waits to run"
     return "the budget cannot learn it: Table II states so and reports no seeds of it"

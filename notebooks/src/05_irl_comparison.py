@@ -133,7 +133,7 @@ from docirl.experiments import (provenance, select_methods, TABLE2_METHODS, curv
 
 from docirl.experiments.report import cells_table, normalised_per_seed
 
-cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir, experiment="irl")
+cfg, seeds, datasets, out_dir, results = setup(budget, seeds, datasets, out_dir, results_dir, experiment="comparison")
 METHODS = select_methods(TABLE2_METHODS, methods)  # label -> method; "+BC": docirl's BC term, "ML-IRL+BC" its control
 sources = {ds: source_label(load_dataset(ds, cfg)) for ds in datasets}
 meta = reporting.provenance(budget, ", ".join(sorted(set(sources.values()))), seeds, device, datasets=datasets)
