@@ -166,6 +166,9 @@ BUDGETS: dict[str, Budget] = {
         expert_trajectory_length=200, eval_episodes=10, dynamics_train_steps=10_000,
         irl_iterations=100, ddm_sampler_steps=3, ablation_datasets=("halfcheetah-medium-v2",), ablation_seeds=(0, 1, 2),
         dynamics_datasets=("hopper-medium-v2", "halfcheetah-medium-v2", "walker2d-medium-v2", "ant-medium-v2"),
+        # Table II: the tasks Table II ran first, then each task the learnability check says the budget
+        # learns (docirl.tuning.learnability; reports/cpu/tuning.md)
+        comparison_datasets=("hopper-medium-v2", "halfcheetah-medium-v2", "walker2d-medium-v2", "ant-medium-v2"),
         irl=IRLSizes(sac_updates=400, sac_hidden=(256, 256), sac_batch=256, reward_hidden=(256, 256),
                      reward_batch=5000, uncertainty_samples=(2, 2), weight_uncertainty_samples=(8, 8),
                      rollout_transitions=5_000),

@@ -200,12 +200,15 @@ def test_the_learnability_check_s_second_round_runs_only_after_a_first_round_tha
 
 
 def test_the_learnability_table_says_what_each_outcome_means_for_table_ii(monkeypatch):
+    from dataclasses import replace
+
     from docirl.tuning import learnability
 
-    b = get_budget("cpu")
+    b = replace(get_budget("cpu"), comparison_datasets=())  # Table II on the budget's datasets only
     act = learnability.table2_action
     assert act("walker2d-medium-v2", "learns", "not needed", b).startswith("learns: add it")
     assert act("hopper-medium-v2", "learns", "not needed", b) == "in Table II"
+    assert act("walker2d-medium-v2", "learns", "not needed", get_budget("cpu")) == "in Table II"  # adopted
     assert act("walker2d-medium-v2", "not run", "not needed", b) == "waiting for the check"
     assert act("walker2d-medium-v2", "does not learn", "not run", b).startswith("round two")
     assert act("walker2d-medium-v2", "does not learn", "learns", b).startswith("learns with its iterations doubled")
