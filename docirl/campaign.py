@@ -222,13 +222,19 @@ def missing_cells(budget: Budget, results: str = "results", ledger_path: Optiona
             and not is_recorded(c, budget, results, ledger_path) and is_needed(c, budget, results, ledger_path)]
 
 
-def is_needed(cell: Cell, budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> bool:
-    """False only for a learnability check's second round while its first round has not shown that the
-    task is not learnt (``docirl.tuning.learnability.needed``); every other cell is always needed."""
-    from docirl.tuning.learnability import ROUND_TWO, needed
+def is_conditional(cell: Cell) -> bool:
+    """Whether ``cell`` runs only when the ledger asks for it: a learnability check's second round."""
+    from docirl.tuning.learnability import ROUND_TWO
 
-    if cell.table != "Learnability" or cell.variant != ROUND_TWO:
+    return cell.table == "Learnability" and cell.variant == ROUND_TWO
+
+
+def is_needed(cell: Cell, budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> bool:
+    """False only for a conditional cell (``is_conditional``) while the first round of its check has not
+    shown that the task is not learnt (``docirl.tuning.learnability.needed``); every other cell is needed."""
+    if not is_conditional(cell):
         return True
+    from docirl.tuning.learnability import needed
 
     return needed(cell.dataset, cell.name, cell.seed, budget, results, ledger.ledger_root(ledger_path))
 
@@ -244,7 +250,7 @@ def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str]
     missing = missing_cells(b, results, ledger_path, tables, names)
     cells = [c for c in cells if names is None or c.name in set(names)]
     estimates = {c: remaining_seconds(c, measured, b.name, results, cell_iterations(c, b)) for c in missing}
-    conditional = [c for c in cells if c.table in tables and not is_needed(c, b, results, ledger_path)
+    conditional = [c for c in cells if c.table in tables and is_conditional(c) and c not in missing
                    and not is_recorded(c, b, results, ledger_path)]
     cells = [c for c in cells if c not in conditional]
     lines = [f"# Campaign plan, budget `{b.name}` (ledger: {ledger.display(root) if root else 'off'})", "",

@@ -6,8 +6,9 @@ without recomputing the whole plan.
 ``verify_sample`` draws records from the ledger (seeded) and, for each,
 
 * an IRL record: reruns the first ``irl_iterations`` iterations of the run with the record's
-  configuration (a method's defaults, or a tuning run's variant: ``irl_overrides``; in a scratch directory; the dynamics model from the results cache, fit there first
-  when missing) and compares every metrics column but the timings with the record's first rows;
+  configuration (a method's defaults, or a tuning run's variant: ``irl_overrides``; in a scratch
+  directory; the dynamics model from the results cache, fit there first when missing) and compares
+  every metrics column but the timings with the record's first rows;
 * a dynamics record: refits the model for its first ``dynamics_steps`` gradient steps of the full
   fit (same config, split, seed and learning-rate schedule) and compares the fit history's entries
   up to there with the record's.
@@ -102,7 +103,7 @@ def is_current(record: dict, budget: "Budget") -> bool:
 def irl_overrides(record: dict, budget: "Budget") -> tuple[bool, Optional[dict]]:
     """``(current, overrides)`` of an IRL record: whether today's code gives it its key, and the
     ``run_experiment`` overrides that do: None for the method's defaults, else those of the tuning or
-    check variant (``docirl.tuning.plan``: ``FACTORS``, ``REFERENCES``, ``CHECKS``) whose run it is."""
+    check variant (``docirl.tuning.plan.variants_of``) whose run it is."""
     from docirl.experiments.runs import _describe_run, _load_data
 
     key, b = record["key"], budget
@@ -117,16 +118,13 @@ def irl_overrides(record: dict, budget: "Budget") -> tuple[bool, Optional[dict]]
 
 def _variant_overrides(method: str, dataset: str, budget: "Budget") -> list[dict]:
     """The overrides of every tuning or check variant of ``method`` on ``dataset`` (each once)."""
-    from docirl.tuning import plan as tuning_plan
+    from docirl.tuning.plan import run_overrides, variants_of
 
     out: list[dict] = []
-    for f in tuning_plan.FACTORS + tuning_plan.REFERENCES + tuning_plan.CHECKS:
-        if f.method != method:
-            continue
-        for c in f.candidates:
-            ov = tuning_plan.run_overrides(tuning_plan.variant(f.name, c), dataset, budget)
-            if ov and ov not in out:
-                out.append(ov)
+    for v in variants_of(method):
+        ov = run_overrides(v, dataset, budget)
+        if ov and ov not in out:
+            out.append(ov)
     return out
 
 

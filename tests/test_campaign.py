@@ -190,7 +190,7 @@ def test_the_learnability_check_s_second_round_runs_only_after_a_first_round_tha
     assert campaign.cell_iterations(second[0], b) == 2 * campaign.cell_iterations(first, b)
     finals = {}
     monkeypatch.setattr(learnability, "_final_return", lambda ds, m, s, b, r, l, second: None if second else finals.get(ds))
-    monkeypatch.setattr("docirl.experiments.report_inputs.reference_returns", lambda ds, b: {"behaviour data": 1540.0})
+    monkeypatch.setattr("docirl.experiments.report_inputs.behaviour_return", lambda ds, b: 1540.0)
     monkeypatch.setattr(campaign, "is_recorded", lambda c, *a, **k: False)
     offered = lambda: {c.dataset for c in campaign.missing_cells(b, tables=["Learnability"])
                        if c.variant == learnability.ROUND_TWO}

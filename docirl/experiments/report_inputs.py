@@ -115,6 +115,14 @@ def curves_with_final(results: str, budget: str, dataset: str, method: str, seed
             list(per_seed))
 
 
+def behaviour_return(dataset: str, budget: "Budget") -> float:
+    """The mean trajectory return of the offline ``dataset`` at ``budget`` (truncated trajectories count
+    as they are): ``reference_returns``' ``behaviour data``, without its environment episodes."""
+    from docirl.paper.data import load_dataset
+
+    return float(np.mean(load_dataset(dataset, budget).episode_returns()))
+
+
 def reference_returns(dataset: str, budget: "Budget", random_episodes: int = 10) -> dict[str, Optional[float]]:
     """The returns a learned policy on ``dataset`` is read against: ``random policy`` (uniform
     random actions in the environment, ``random_episodes`` episodes), ``behaviour data`` (the mean
@@ -127,11 +135,10 @@ def reference_returns(dataset: str, budget: "Budget", random_episodes: int = 10)
     from docirl.evaluate import random_policy_return
 
     task, _ = parse_dataset_name(dataset)
-    data = load_dataset(dataset, budget)
     expert_data = load_dataset(f"{task}-expert-v2", budget)
     expert = (expert_data.meta.get("policy_info") or {}).get("return_mean", envs.get_task(task).ref_max_score)
     return {"random policy": float(random_policy_return(task, episodes=random_episodes).return_mean),
-            "behaviour data": float(np.mean(data.episode_returns())),
+            "behaviour data": behaviour_return(dataset, budget),
             "expert": float(expert)}
 
 

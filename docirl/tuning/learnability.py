@@ -4,11 +4,11 @@ Before Table II spends its seeds on walker2d- and ant-medium, the strongest row 
 tuning seed at the budget (``CELLS``), and the rule below, stated before those runs, decides:
 
 ``RULE``: the budget learns a task when that run's final return reaches the mean trajectory return of
-the task's medium data (the behaviour data, ``reference_returns``' ``behaviour data``). If it does
-not, the task's IRL iterations at that budget are doubled once and the check is made again (the
-variant ``ROUND_TWO``, run only then: ``needed``). Both rounds run the method at the tuning protocol's
-starting point (``ROUND_ONE``), so an adopted tuning choice does not make the check run again; if it still does not, Table II says the budget
-cannot learn the task instead of reporting seeds of it.
+the task's medium data (``docirl.experiments.report_inputs.behaviour_return``). If it does not, the
+task's IRL iterations at that budget are doubled once and the check is made again (the variant
+``ROUND_TWO``, run only then: ``needed``); if it still does not, Table II says the budget cannot learn
+the task instead of reporting seeds of it. Both rounds run the method at the tuning protocol's starting
+point (``ROUND_ONE``), so an adopted tuning choice does not make the check run again.
 
 The campaign computes the cells (table ``Learnability``, after the tuning grid); ``learnability_table``
 reads the verdicts off the ledger and says what each means for Table II (``table2_action``). A task
@@ -77,11 +77,19 @@ def needed(dataset: str, method: str, seed: int, budget: Budget, results: str = 
            ledger_path: Optional[str] = None, references: Optional[dict] = None) -> bool:
     """Whether ``RULE`` asks for the second round of this check: its first round is recorded and did not
     learn."""
-    from docirl.experiments.report_inputs import reference_returns
-
-    refs = (references or {}).get(dataset) or reference_returns(dataset, budget)
     first = _final_return(dataset, method, seed, budget, results, ledger_path, second=False)
-    return verdict(first, refs["behaviour data"]) == "does not learn"
+    return verdict(first, _target(dataset, budget, references)) == "does not learn"
+
+
+def _target(dataset: str, budget: Budget, references: Optional[dict] = None) -> float:
+    """``RULE``'s bar on ``dataset``: the medium data's mean return (``references[dataset]["behaviour
+    data"]`` when given, else ``docirl.experiments.report_inputs.behaviour_return``)."""
+    given = (references or {}).get(dataset)
+    if given:
+        return given["behaviour data"]
+    from docirl.experiments.report_inputs import behaviour_return
+
+    return behaviour_return(dataset, budget)
 
 
 def learnability_table(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
@@ -90,13 +98,10 @@ def learnability_table(budget: Budget, results: str = "results", ledger_path: Op
     medium data's mean return, and what ``RULE`` makes of them for Table II (``table2_action``)."""
     import pandas as pd
 
-    from docirl.experiments.report_inputs import reference_returns
-
     b = budget
     rows = []
     for dataset, method, seed in CELLS:
-        refs = (references or {}).get(dataset) or reference_returns(dataset, b)
-        target = refs["behaviour data"]
+        target = _target(dataset, b, references)
         first = _final_return(dataset, method, seed, b, results, ledger_path, second=False)
         v1 = verdict(first, target)
         second = (_final_return(dataset, method, seed, b, results, ledger_path, second=True)
@@ -114,9 +119,9 @@ def learnability_section(budget: Budget, results: str = "results", ledger_path: 
                          references: Optional[dict] = None) -> str:
     """Markdown: ``RULE`` and ``learnability_table`` (the tuning page's last section)."""
     from docirl.experiments.reporting import markdown_table
+    from docirl.tuning.plan import dashed
 
-    table = learnability_table(budget, results, ledger_path, references)
-    shown = table.astype(object).where(table.notna(), "—").set_index("dataset")
+    shown = dashed(learnability_table(budget, results, ledger_path, references).set_index("dataset"))
     return "\n".join(["## Learnability: can the budget learn the tasks Table II has not run yet?", "",
                       f"**Rule** (fixed before the runs): {RULE}. Each check is one run on tuning seed "
                       f"{sorted({s for *_, s in CELLS})} (never reported).", "", markdown_table(shown), ""])

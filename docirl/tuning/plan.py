@@ -180,13 +180,21 @@ CHECKS: tuple[Factor, ...] = (
 only for a task the first round did not learn."""
 
 
+EVERY_FACTOR: tuple[Factor, ...] = FACTORS + REFERENCES + CHECKS
+"""Every named variant family: what ``factor`` looks names up in."""
+
+
 def factor(name: str) -> Factor:
     """The factor (or ``REFERENCES`` / ``CHECKS`` entry) called ``name``."""
-    for f in FACTORS + REFERENCES + CHECKS:
+    for f in EVERY_FACTOR:
         if f.name == name:
             return f
-    raise KeyError(f"unknown tuning factor {name!r}; expected one of "
-                   f"{[f.name for f in FACTORS + REFERENCES + CHECKS]}")
+    raise KeyError(f"unknown tuning factor {name!r}; expected one of {[f.name for f in EVERY_FACTOR]}")
+
+
+def variants_of(method: str) -> list[str]:
+    """Every variant (``<factor>=<candidate>``) of ``EVERY_FACTOR`` run on ``method``."""
+    return [variant(f.name, c) for f in EVERY_FACTOR if f.method == method for c in f.candidates]
 
 
 def variant(factor_name: str, candidate: str) -> str:
@@ -358,9 +366,8 @@ def frozen(budget: Budget, results: str = "results", ledger_path: Optional[str] 
     waiting = [f for f, g in tuned.groupby("factor", sort=False) if not (g["chosen"] == "chosen").any()]
     if waiting:
         return False, f"tuning factors without a choice yet: {waiting}"
-    chosen = tuned[tuned["chosen"] == "chosen"]
-    pending = [(factor(r.factor), r.candidate) for r in chosen.itertuples()
-               if factor(r.factor).adopted() != factor(r.factor).value(r.candidate)]
+    chosen = [(factor(r.factor), r.candidate) for r in tuned[tuned["chosen"] == "chosen"].itertuples()]
+    pending = [(f, c) for f, c in chosen if f.adopted() != f.value(c)]
     if pending:
         return False, ("the rule's choices differ from the adopted ones (set them in docirl.irl.methods.CHOICES "
                        "first): " + ", ".join(f"{f.choice}={f.value(c)!r} ({f.name}={c})" for f, c in pending))
@@ -395,7 +402,7 @@ def tuning_runs(budget: Budget, results: str = "results", ledger_path: Optional[
     return pd.DataFrame(rows)
 
 
-def _dashed(frame):
+def dashed(frame):
     """``frame`` with its missing values shown as an em dash."""
     return frame.astype(object).where(frame.notna(), "—")
 
@@ -417,6 +424,6 @@ def tuning_page(budget: Budget, results: str = "results", ledger_path: Optional[
         "(`docirl.tuning.plan`). Data: docirl's stand-in (Gymnasium MuJoCo v5), not D4RL.", "",
         f"**Selection rule** (fixed before any run): {SELECTION_RULE}.", "",
         f"Runs recorded: {done} of {len(runs)}. Frozen: " + ("yes" if ok else f"not yet ({why})") + ".", "",
-        "## Choices", "", markdown_table(_dashed(table.set_index("factor"))), "",
+        "## Choices", "", markdown_table(dashed(table.set_index("factor"))), "",
         "## Every run (final return: mean over the final evaluation's episodes; std over those episodes)", "",
-        markdown_table(_dashed(runs.set_index("variant"))), ""])
+        markdown_table(dashed(runs.set_index("variant"))), ""])
