@@ -26,7 +26,9 @@ def test_a_bad_argument_is_named_and_nothing_is_written(tmp_path, argv, message)
     with pytest.raises(SystemExit, match=message.replace("'", ".")):
         runs.main(args)
     assert not os.path.exists(tmp_path / "results")
-    assert not os.path.exists(os.path.join(str(tmp_path), "..", "..", "..", "..", "x"))
+    # where the run of a dataset named ``../../../../x`` would land: <results>/smoke/irl/../../../../x/...
+    escaped = os.path.normpath(runs.run_dir(str(tmp_path / "results"), "smoke", base["--dataset"], "mlirl", 0))
+    assert not os.path.exists(escaped)
 
 
 def test_cuda_without_a_gpu_is_refused_by_name(monkeypatch):

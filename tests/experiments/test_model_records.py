@@ -54,7 +54,9 @@ def test_another_model_config_or_data_is_another_record(recorded):
     _, _, book = recorded
     b = get_budget("smoke")
     key = model_records.model_key("ensemble", DS, b, 0, "fingerprint-a")
-    assert model_records.model_key("ensemble", DS, b, 0, "fingerprint-a") == key  # a docstring changes nothing
+    # the same inputs, the same key: equal budgets built apart (not the same object) give one record
+    assert ledger.key_digest(model_records.model_key("ensemble", DS, dataclasses.replace(b), 0, "fingerprint-a")) \
+        == ledger.key_digest(key)
     longer = dataclasses.replace(b, dynamics_train_steps=b.dynamics_train_steps + 1)
     assert ledger.key_digest(model_records.model_key("ensemble", DS, longer, 0, "fingerprint-a")) != ledger.key_digest(key)
     assert ledger.key_digest(model_records.model_key("ensemble", DS, b, 0, "fingerprint-b")) != ledger.key_digest(key)

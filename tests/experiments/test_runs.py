@@ -187,7 +187,9 @@ def test_dynamics_are_trained_once_and_cached(tmp_path, data):
     d = str(tmp_path / "dyn")
     m1 = load_or_train_dynamics("ensemble", blind(data), get_budget("smoke"), 0, d, overrides=tiny, progress=False)
     assert os.path.exists(os.path.join(d, "model.json")) and os.path.exists(os.path.join(d, "fit_history.json"))
+    stamp = os.stat(os.path.join(d, "model.json")).st_mtime_ns
     m2 = load_or_train_dynamics("ensemble", blind(data), get_budget("smoke"), 0, d, overrides=tiny, progress=False)
+    assert os.stat(os.path.join(d, "model.json")).st_mtime_ns == stamp  # loaded, not refit
     o, a = data.observations[:7], data.actions[:7]
     for k in ("ensemble_std", "mopo_max_std"):
         torch.testing.assert_close(m1.uncertainty(o, a)[k], m2.uncertainty(o, a)[k])

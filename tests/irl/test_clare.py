@@ -9,6 +9,8 @@ from docirl.irl.penalty import PenaltyConfig
 from docirl.irl.reward import RewardConfig, RewardNet
 from docirl.rl.sac import SACConfig
 
+from tests.irl.irl_helpers import DriftModel
+
 
 def test_weights_follow_references_section_2_and_sum_to_zero():
     g = torch.Generator().manual_seed(0)
@@ -83,13 +85,29 @@ def test_clare_rollouts_start_from_expert_states(hopper_data, hopper_expert, dri
     assert torch.all((starts[:, None, :] == expert[None]).all(-1).any(-1))
 
 
-def test_clare_ddm_weights_use_U(hopper_data, hopper_expert, drift_model):
+class _SplitUncertainty(DriftModel):
+    """DriftModel whose DDM terms are not MOPO's heuristic (act² + 0.1, small on the expert's small
+    actions): the aleatoric term is its inverse, high on the expert's tuples, the epistemic term
+    grows with the second state coordinate (an angle)."""
+
+    def uncertainty(self, obs, act, generator=None, **kwargs):
+        out = super().uncertainty(obs, act, generator, **kwargs)
+        out["aleatoric"] = 1.0 / out["mopo_max_sigma"]  # [B]
+        out["epistemic"] = 0.1 * torch.as_tensor(obs)[:, 1].abs()
+        return out
+
+
+def test_clare_ddm_weights_use_U(hopper_data, hopper_expert):
+    model = _SplitUncertainty()
     cfg = _cfg(weight_uncertainty=PenaltyConfig(kind="ddm"))
-    learner = CLARE(hopper_data, hopper_expert, drift_model, "hopper", cfg, seed=0)
+    learner = CLARE(hopper_data, hopper_expert, model, "hopper", cfg, seed=0)
     w, info = learner.compute_weights()
-    unc = drift_model.uncertainty(learner.d_obs, learner.d_act)
-    w2, _ = clare_weights(unc["aleatoric"] + unc["epistemic"], learner.d_is_expert, cfg.u0)
-    torch.testing.assert_close(w, w2)
+    unc = model.uncertainty(learner.d_obs, learner.d_act)
+    w_u, _ = clare_weights(unc["aleatoric"] + unc["epistemic"], learner.d_is_expert, cfg.u0)
+    torch.testing.assert_close(w, w_u)
+    assert info["n_high_expert"] > 0 and (w > 0).any() and (w < 0).any()  # the weights are not all zero
+    default, _ = CLARE(hopper_data, hopper_expert, model, "hopper", _cfg(), seed=0).compute_weights()
+    assert not torch.equal(w, default)  # U, not MOPO's max sigma, set them
 
 
 def test_outer_iterations_share_the_rounds_as_published():

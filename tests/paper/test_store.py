@@ -32,8 +32,10 @@ def test_model_cached_before_the_precision_option_still_loads_for_fp32(tmp_path)
     del meta["config"]["precision"]  # as a model.json written before the option existed
     with open(meta_path, "w") as f:
         json.dump(meta, f)
+    stamp = os.stat(meta_path).st_mtime_ns
     m2 = load_or_train_dynamics("ensemble", data, get_budget("smoke"), 0, d, overrides=TINY, progress=False)
-    assert m2.steps_done == m1.steps_done and m2.config.precision == "fp32"  # loaded, not refit
+    assert os.stat(meta_path).st_mtime_ns == stamp  # loaded, not refit (a fit rewrites model.json)
+    assert m2.steps_done == m1.steps_done and m2.config.precision == "fp32"
     with pytest.raises(ValueError, match="different config"):
         load_or_train_dynamics("ensemble", data, get_budget("smoke"), 0, d, overrides={**TINY, "precision": "bf16"},
                                progress=False)
