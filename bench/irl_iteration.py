@@ -12,6 +12,12 @@ through how early Hopper branches terminate. The first iteration also does once-
 (penalty scale) and is reported separately. Data: the registry's dataset when it can be loaded,
 else random-action episodes of the task (the report says which).
 
+``--variance-samplers kind:steps:sigma_max,...`` times every method whose penalty is the DDM's
+(Eq. 8) once per listed variance sampler of ``DDM.uncertainty`` (``heun:18:20`` is the default;
+``dpm2m:12:10`` DPM-Solver++(2M), see ``bench/variance_sampler_fidelity.py``); ``--ratio-to`` names
+the method every row's total is divided by (the cost-first target: Ours within 1.3x of ML-IRL + DDM
+without a penalty).
+
 Variants: ``--seeds`` S (1: one learner, as today; S > 1: ``docirl.irl.batched.SeedBatchedIRL``, S
 learners whose SAC phases run as one batched update; the seeds share the fitted model here, which
 changes nothing about the timing) x ``--precisions`` of SAC (fp32, bf16). Times are per seed: an
@@ -26,6 +32,7 @@ import os
 import platform
 import sys
 import time
+from typing import Optional
 
 import numpy as np
 import torch
@@ -88,13 +95,28 @@ def per_seed_rows(batched_rows: list[list[dict]]) -> list[dict]:
     return [{k: float(np.mean([r.get(k, np.nan) for r in rows])) for k in keys} for rows in batched_rows]
 
 
+def parse_variance_samplers(text: str) -> list[dict]:
+    """``"heun:18:20,dpm2m:12:10"`` -> DDM config overrides, one dict per listed variance sampler."""
+    out = []
+    for item in filter(None, text.split(",")):
+        parts = item.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"--variance-samplers: expected kind:steps:sigma_max, got {item!r}")
+        out.append({"variance_sampler": parts[0], "variance_sampler_steps": int(parts[1]),
+                    "variance_sigma_max": float(parts[2])})
+    return out
+
+
 def bench_method(method: str, dataset: str, budget: "Budget", data, expert, iterations: int, fit_steps: int,
-                 overrides: dict, variants: list[tuple[int, str]] = ((1, "fp32"),)) -> list[dict]:
+                 overrides: dict, variants: list[tuple[int, str]] = ((1, "fp32"),),
+                 model_overrides: Optional[dict] = None) -> list[dict]:
     from dataclasses import replace
 
     mc0 = method_config(method, dataset, budget)
     if overrides:
         mc0 = replace(mc0, learner=replace(mc0.learner, **overrides))
+    if model_overrides:
+        mc0 = replace(mc0, dynamics_overrides={**mc0.dynamics_overrides, **model_overrides})
     cls, config_for = dynamics_factory(mc0.spec.model_kind)
     model = cls(data.obs_dim, data.act_dim, config_for(budget, seed=0, **mc0.dynamics_overrides))
     t0 = time.perf_counter()
@@ -111,8 +133,17 @@ def bench_method(method: str, dataset: str, budget: "Budget", data, expert, iter
             batched = SeedBatchedIRL.build(lambda s: build_learner(mc, bdata, bexpert, model, task, seed=s),
                                            list(range(seeds)))
             rows = per_seed_rows([batched.step() for _ in range(iterations)])
-        results.append(summarise(method, mc, rows, fit_steps, fit_time, seeds, precision))
+        label = method if not model_overrides else (
+            f"{method} [variance sampler {model_overrides['variance_sampler']} "
+            f"{model_overrides['variance_sampler_steps']}, sigma_max {model_overrides['variance_sigma_max']:g}]")
+        results.append(summarise(label, mc, rows, fit_steps, fit_time, seeds, precision))
     return results
+
+
+def uses_ddm_penalty(method: str, dataset: str, budget: "Budget") -> bool:
+    """Whether ``method``'s penalty calls ``DDM.uncertainty`` (kind ``ddm``, active)."""
+    penalty = method_config(method, dataset, budget).learner.penalty
+    return penalty.kind == "ddm" and penalty.active
 
 
 def summarise(method: str, mc, rows: list[dict], fit_steps: int, fit_time: float, seeds: int,
@@ -144,14 +175,18 @@ def write_report(report: dict, out_dir: str, stem: str) -> None:
              *([f"- command: `{report['command']}`"] if "command" in report else []),
              "- times per seed: an S-seed (batched) iteration's times divided by S",
              "", "| method | model | seeds S | SAC precision | rollouts (s) | SAC updates (s) | reward update (s) "
-             "| total (s) | model transitions | first-iteration prepare (s) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| total (s) | model transitions | first-iteration prepare (s) |"
+             + (f" total / {report['ratio_to']} |" if report.get("ratio_to") else ""),
+             "|---|---|---|---|---|---|---|---|---|---|" + ("---|" if report.get("ratio_to") else "")]
+    reference = next((r["per_iteration"]["total"] for r in report["results"]
+                      if r["method"] == report.get("ratio_to")), None)
     for r in report["results"]:
         p = r["per_iteration"]
+        ratio = f" {p['total'] / reference:.2f} |" if reference else (" — |" if report.get("ratio_to") else "")
         lines.append(f"| {r['method']} | {r['model']} | {r.get('seeds', 1)} | {r.get('precision', 'fp32')} | "
                      f"{p['time_rollout']:.2f} | {p['time_sac']:.2f} | "
                      f"{p['time_reward']:.2f} | {p['total']:.2f} | {r['rollout_transitions']:.0f} | "
-                     f"{r['first_iteration']['time_prepare']:.2f} |")
+                     f"{r['first_iteration']['time_prepare']:.2f} |" + ratio)
     lines += ["", "Settings per method:", ""]
     lines += [f"- {r['method']}: {r['settings']}" for r in report["results"]]
     tmp = os.path.join(out_dir, f"{stem}.md.tmp")
@@ -173,6 +208,9 @@ def main(argv=None) -> dict:
     p.add_argument("--quick", action="store_true", help="tiny settings: checks the script in seconds")
     p.add_argument("--out", default=os.path.join(REPO_ROOT, "reports", "bench"))
     p.add_argument("--stem", default=None, help="report file name (default irl_iteration[_quick])")
+    p.add_argument("--variance-samplers", default="",
+                   help="kind:steps:sigma_max,... : time each DDM-penalised method once per variance sampler")
+    p.add_argument("--ratio-to", default=None, help="the method each row's total is divided by")
     a = p.parse_args(argv)
     torch.set_num_threads(a.threads)
     busy = busy_cores()
@@ -184,13 +222,15 @@ def main(argv=None) -> dict:
     data, expert, desc = load_data(a.dataset, b, 2000 if a.quick else b.dataset_transitions,
                                    b.expert_trajectories, b.expert_trajectory_length)
     variants = [(int(s), pr) for s in a.seeds.split(",") for pr in a.precisions.split(",")]
+    samplers = parse_variance_samplers(a.variance_samplers)
     results = [r for m in a.methods.split(",")
+               for extra in (samplers if samplers and uses_ddm_penalty(m, a.dataset, b) else [None])
                for r in bench_method(m, a.dataset, b, data, expert, a.iterations, a.fit_steps, overrides,
-                                     variants)]
+                                     variants, extra)]
     report = {"dataset": a.dataset, "budget": budget, "quick": a.quick, "iterations": a.iterations, "data": desc,
               "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
               "hardware": hardware_description("cpu"), "busy_cores_other": busy, "torch": torch.__version__, "threads": a.threads,
-              "python": platform.python_version(), "results": results}
+              "python": platform.python_version(), "results": results, "ratio_to": a.ratio_to}
     report["command"] = "python bench/irl_iteration.py " + " ".join(sys.argv[1:] if argv is None else argv)
     write_report(report, a.out, a.stem or ("irl_iteration_quick" if a.quick else "irl_iteration"))
     for r in results:

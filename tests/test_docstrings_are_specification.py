@@ -134,6 +134,8 @@ def test_docstrings_and_comments_hold_no_dates_or_machines(path):
 
 def test_every_pointer_into_the_measurement_log_names_a_section():
     anchors = log_anchors()
-    missing = [f"{where}: #{anchor}" for path in package_files() for where, anchor in pointers(*_read(path))
-               if anchor not in anchors]
+    found = [(where, anchor) for name, source in map(_read, package_files())
+             for where, anchor in pointers(source, name)]
+    assert found, "no pointer into docs/measurement-log.md found: the scan reads nothing"
+    missing = [f"{where}: #{anchor}" for where, anchor in found if anchor not in anchors]
     assert not missing, "pointers to no section of docs/measurement-log.md:\n" + "\n".join(missing)

@@ -117,7 +117,10 @@ class DDMConfig:
     """Sampler of ``uncertainty`` (aleatoric term, TSR's Var[s'], Eq. 9), kept apart from the fast
     rollout sampler: few-step Euler lands near the conditional mean and shrinks the spread, Heun with
     ``variance_sampler_steps`` recovers it (checked with an exact Gaussian denoiser in
-    ``tests/dynamics/test_sampler.py``; docs/measurement-log.md#ddm-variance-sampler)."""
+    ``tests/dynamics/test_sampler.py``; docs/measurement-log.md#ddm-variance-sampler). ``dpm2m``
+    (DPM-Solver++(2M)) keeps the spread with a third of the network evaluations (12 levels from
+    ``variance_sigma_max`` 10); it is an option, not the default, so that no record's key changes
+    (docs/measurement-log.md#ddm-variance-sampler-dpm)."""
     variance_sampler_steps: int = 18
     """Noise levels N of the variance sampler (EDM's default 18: 35 network evaluations)."""
     variance_sigma_max: float = 20.0

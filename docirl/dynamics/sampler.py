@@ -13,6 +13,18 @@ S_churn = 0 gives the deterministic ODE sampler (EDM Algorithm 1): the only rand
 diverges while Euler with N = 3-5 is close to 18-step Heun (notebook 02's accuracy-vs-NFE sweep,
 ``ddm-nfe-<dataset>``, measures it).
 
+``dpm2m`` is DPM-Solver++(2M) (Lu et al. 2022, Algorithm 2, multistep second order in the data
+prediction D), written for EDM's x = y + sigma n parametrisation, where the exponential integrator of
+dx/dsigma = (x - D) / sigma is exact for a constant D: with h_i = log(t_i / t_{i+1}) and
+r_i = h_{i-1} / h_i,
+
+    D'_i = (1 + 1 / (2 r_i)) D(x_i; t_i) - 1 / (2 r_i) D(x_{i-1}; t_{i-1})   (D'_0 = D(x_0; t_0)),
+    x_{i+1} = (t_{i+1} / t_i) x_i + (1 - t_{i+1} / t_i) D'_i,
+
+and the last step (t_N = 0) returns D(x_{N-1}; t_{N-1}): one network evaluation per level, N in
+all. It is an ODE solver (S_churn must be 0). On a Gaussian with its exact denoiser it keeps the
+spread within 10% from 12 evaluations where Heun needs 35 (``bench/variance_sampler_steps.py``).
+
 All randomness is pre-drawn as :class:`SamplerNoise` from an explicit generator, so the same noise
 can be reused across several weight draws of a Bayesian denoiser (common random numbers, Eq. 7).
 """
@@ -28,7 +40,7 @@ import torch
 from docirl.dynamics.networks import randn_like_on
 
 DenoiseFn = Callable[[torch.Tensor, float], torch.Tensor]  # (x [B, d], sigma) -> D(x; sigma) [B, d]
-SAMPLER_KINDS = ("heun", "euler")
+SAMPLER_KINDS = ("heun", "euler", "dpm2m")
 
 
 @dataclass(frozen=True)
@@ -36,7 +48,8 @@ class SamplerConfig:
     """Settings of the EDM sampler (EDM Algorithm 2)."""
 
     kind: str = "euler"
-    """``heun`` (2nd order, EDM default) or ``euler`` (1st order; better at few steps)."""
+    """``heun`` (2nd order, EDM default), ``euler`` (1st order; better at few steps) or ``dpm2m``
+    (DPM-Solver++(2M): 2nd order, one network evaluation per level; deterministic only)."""
     steps: int = 4
     """N, the number of noise levels t_0 > ... > t_{N-1} (t_N = 0 is appended)."""
     sigma_min: float = 0.002
@@ -64,6 +77,9 @@ class SamplerConfig:
                              f"{self.sigma_min}, {self.sigma_max}")
         if self.S_churn < 0 or self.S_noise < 0:
             raise ValueError("SamplerConfig: S_churn and S_noise must be >= 0")
+        if self.kind == "dpm2m" and self.S_churn > 0:
+            raise ValueError(f"SamplerConfig: kind 'dpm2m' is a deterministic ODE solver and needs "
+                             f"S_churn = 0, got {self.S_churn}")
 
 
 def edm_schedule(steps: int, sigma_min: float, sigma_max: float, rho: float) -> torch.Tensor:
@@ -114,7 +130,7 @@ def draw_sampler_noise(shape: tuple[int, int], steps: int, generator: Optional[t
 def edm_sample(denoise: DenoiseFn, shape: tuple[int, int], cfg: SamplerConfig,
                generator: Optional[torch.Generator] = None, noise: Optional[SamplerNoise] = None,
                device: torch.device | str = "cpu", return_trajectory: bool = False):
-    """Run EDM Algorithm 2 (``cfg.kind`` heun) or its Euler variant; returns x_N [B, d].
+    """Run EDM Algorithm 2 (``cfg.kind`` heun), its Euler variant or DPM-Solver++(2M); returns x_N [B, d].
 
     ``denoise(x, sigma)`` is D(x; sigma) for a python float sigma > 0. ``noise`` (else drawn with
     ``generator``) fixes every random number. With ``return_trajectory`` also returns
@@ -130,6 +146,9 @@ def edm_sample(denoise: DenoiseFn, shape: tuple[int, int], cfg: SamplerConfig,
     t_list, th_list = t.tolist(), t_hat.tolist()
     x = noise.initial.to(device) * t_list[0]  # x_0 = t_0 eps: [B, d]
     traj = [x] if return_trajectory else None
+    if cfg.kind == "dpm2m":
+        x = _dpm_solver_2m(denoise, x, t_list, traj)
+        return (x, torch.stack(traj)) if return_trajectory else x
     for i in range(cfg.steps):
         t_cur, t_up, t_next = t_list[i], th_list[i], t_list[i + 1]
         x_hat = x
@@ -147,6 +166,28 @@ def edm_sample(denoise: DenoiseFn, shape: tuple[int, int], cfg: SamplerConfig,
     return x
 
 
+def _dpm_solver_2m(denoise: DenoiseFn, x: torch.Tensor, t: list[float],
+                   traj: Optional[list]) -> torch.Tensor:
+    """DPM-Solver++(2M) from x_0 [B, d] over the levels ``t`` (t_N = 0; module docstring)."""
+    d_prev, h_prev = None, None
+    for i in range(len(t) - 1):
+        t_cur, t_next = t[i], t[i + 1]
+        d = denoise(x, t_cur)  # D(x_i; t_i)
+        if t_next == 0:  # last level: the data prediction itself
+            x = d
+        else:
+            h = math.log(t_cur / t_next)
+            d_used = d
+            if d_prev is not None:  # second-order multistep correction
+                half_over_r = 0.5 * h / h_prev
+                d_used = (1 + half_over_r) * d - half_over_r * d_prev
+            x = (t_next / t_cur) * x + (1 - t_next / t_cur) * d_used
+            d_prev, h_prev = d, h
+        if traj is not None:
+            traj.append(x)
+    return x
+
+
 def network_evaluations(cfg: SamplerConfig) -> int:
-    """Denoiser calls per sample: N for Euler, 2N - 1 for Heun."""
-    return cfg.steps if cfg.kind == "euler" else 2 * cfg.steps - 1
+    """Denoiser calls per sample: N for Euler and DPM-Solver++(2M), 2N - 1 for Heun."""
+    return 2 * cfg.steps - 1 if cfg.kind == "heun" else cfg.steps

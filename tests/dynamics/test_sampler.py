@@ -61,7 +61,7 @@ def test_trajectory_and_network_evaluations():
         calls.append(sigma)
         return exact_denoiser(x, sigma)
 
-    for kind, steps in (("heun", 5), ("euler", 5)):
+    for kind, steps in (("heun", 5), ("euler", 5), ("dpm2m", 5)):
         calls.clear()
         cfg = SamplerConfig(kind=kind, steps=steps)
         x, traj = edm_sample(counting, (10, 2), cfg, torch.Generator().manual_seed(0),
@@ -101,6 +101,73 @@ def test_config_validation():
         SamplerConfig(steps=0)
     with pytest.raises(ValueError, match="sigma_min < sigma_max"):
         SamplerConfig(sigma_min=1.0, sigma_max=0.5)
+    with pytest.raises(ValueError, match="S_churn = 0"):
+        SamplerConfig(kind="dpm2m", S_churn=1.0)
+
+
+def test_dpm_solver_is_exact_for_a_point_mass():
+    """With D = MU constant (a point mass) the ODE's solution is x(t) = MU + (t / t_0)(x_0 - MU); the
+    exponential integrator step of DPM-Solver++(2M) is exact there, at any number of levels, while
+    Heun's and Euler's steps are exact too only because the ODE is linear in t; the multistep
+    correction must vanish (D does not change), so every intermediate level lies on the solution."""
+    den = lambda x, sigma: torch.full_like(x, MU)  # noqa: E731
+    cfg = SamplerConfig(kind="dpm2m", steps=7, sigma_max=20.0)
+    x, traj = edm_sample(den, (50, 2), cfg, torch.Generator().manual_seed(2), return_trajectory=True)
+    t = edm_schedule(7, cfg.sigma_min, cfg.sigma_max, cfg.rho)
+    for i in range(1, 7):
+        expected = MU + (float(t[i]) / float(t[0])) * (traj[0] - MU)
+        assert torch.allclose(traj[i], expected, atol=1e-5)
+    assert torch.allclose(x, torch.full_like(x, MU))
+
+
+def test_dpm_solver_steps_are_algorithm_2_of_dpm_solver_pp():
+    """With a denoiser that depends on sigma only, D = f(sigma), each level's update is checked
+    against DPM-Solver++(2M) written out (Lu et al. 2022, Algorithm 2; r_i = h_{i-1} / h_i)."""
+    f = lambda sigma: 0.3 + math.sin(sigma)  # noqa: E731
+    den = lambda x, sigma: torch.full_like(x, f(sigma))  # noqa: E731
+    cfg = SamplerConfig(kind="dpm2m", steps=6, sigma_max=8.0, rho=3.0)
+    x, traj = edm_sample(den, (4, 1), cfg, torch.Generator().manual_seed(0), return_trajectory=True)
+    t = edm_schedule(6, cfg.sigma_min, cfg.sigma_max, cfg.rho).tolist()
+    expected = traj[0].double()
+    for i in range(5):
+        h = math.log(t[i] / t[i + 1])
+        d = f(t[i])
+        if i > 0:
+            r = math.log(t[i - 1] / t[i]) / h
+            d = (1 + 1 / (2 * r)) * f(t[i]) - 1 / (2 * r) * f(t[i - 1])
+        expected = (t[i + 1] / t[i]) * expected + (1 - t[i + 1] / t[i]) * d
+        assert torch.allclose(traj[i + 1].double(), expected, rtol=1e-5, atol=1e-6), i
+    assert torch.allclose(x, torch.full_like(x, f(t[5])))
+
+
+def test_dpm_solver_keeps_the_gaussian_spread_with_a_third_of_heuns_evaluations():
+    """On y ~ N(0.7, std^2) with its exact denoiser, DPM-Solver++(2M) with 12 levels from sigma_max 10
+    (12 network evaluations) returns the std within 10% at every std of the variance sampler's
+    range and the mean within a tenth of a std (measured: 0.08, against Heun-18's 0.04, mostly this
+    noise draw's own mean); Heun with about as many evaluations (7 levels: 13) misses the std."""
+    mu = 0.7
+    dpm = SamplerConfig(kind="dpm2m", steps=12, sigma_max=10.0)
+    heun = SamplerConfig(kind="heun", steps=7, sigma_max=10.0)
+    assert network_evaluations(dpm) == 12 and network_evaluations(heun) == 13
+    worst_heun = 0.0
+    for std in (0.02, 0.1, 1.0, 2.0):
+        den = lambda x, sigma: mu + std ** 2 / (std ** 2 + sigma ** 2) * (x - mu)  # noqa: E731
+        y = edm_sample(den, (20000, 1), dpm, torch.Generator().manual_seed(1))
+        assert abs(float(y.std()) / std - 1) < 0.10
+        assert abs(float(y.mean()) - mu) < 0.1 * std
+        h = edm_sample(den, (20000, 1), heun, torch.Generator().manual_seed(1))
+        worst_heun = max(worst_heun, abs(float(h.std()) / std - 1))
+    assert worst_heun > 0.10
+
+
+def test_dpm_solver_and_heun_share_the_initial_noise_and_agree_when_converged():
+    """Both are solvers of the same ODE from the same x_0: with many levels their endpoints agree."""
+    cfg = SamplerConfig(kind="heun", steps=60, sigma_max=20.0)
+    noise = draw_sampler_noise((500, 1), 60, torch.Generator().manual_seed(4))
+    den = lambda x, sigma: 0.7 + 0.09 / (0.09 + sigma ** 2) * (x - 0.7)  # noqa: E731
+    a = edm_sample(den, (500, 1), cfg, noise=noise)
+    b = edm_sample(den, (500, 1), SamplerConfig(kind="dpm2m", steps=60, sigma_max=20.0), noise=noise)
+    assert torch.allclose(a, b, atol=5e-3)
 
 
 @pytest.mark.parametrize("std", [0.05, 0.1, 0.3, 1.0])
