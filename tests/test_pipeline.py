@@ -113,7 +113,6 @@ def test_ablation_keeps_its_own_datasets_unless_the_user_selects_some():
     # a budget without its own Table I datasets (paper, smoke) runs Table I on its datasets
     for name in ("paper", "smoke"):
         assert get_budget(name).default_datasets("dynamics") == get_budget(name).datasets
-        assert get_budget(name).default_datasets("dynamics") == get_budget(name).datasets
     # Table I's mean ± sample std needs >= 3 seeds at cpu; the IRL tables 5, the fewest a bootstrap
     # interval is computed from (docirl.irl.statistics.MIN_SEEDS_FOR_INTERVAL); others use their seeds
     from docirl.irl.statistics import MIN_SEEDS_FOR_INTERVAL
@@ -168,7 +167,10 @@ def test_readme_commands_exist_in_makefile():
     makefile = open(os.path.join(ROOT, "Makefile")).read()
     readme = open(os.path.join(ROOT, "README.md")).read()
     targets = set(re.findall(r"^([a-z][\w-]*):", makefile, re.M))
-    for cmd in set(re.findall(r"^make ([a-z][\w-]*)", readme, re.M)):
+    # every `make X` the README names, at a line's start or inline in backquotes
+    mentioned = set(re.findall(r"^make ([a-z][\w-]*)", readme, re.M)) | set(re.findall(r"`make ([a-z][\w-]*)", readme))
+    assert {"paper", "test"} <= mentioned  # the scan reads the README's commands
+    for cmd in mentioned:
         assert cmd in targets, f"README mentions 'make {cmd}' but the Makefile has no such target"
     ci = open(os.path.join(ROOT, ".ci", "run")).read()
     assert "make test" in ci
