@@ -321,21 +321,43 @@ def _job(cell: Cell, budget: Budget, results: str, device: str, root: str) -> di
                 results=results, device=device, ledger_path=root, variant=cell.variant)
 
 
+def _commit_records(root: str) -> None:
+    """Commit the ledger's new records; a failed commit is reported, not raised: the record is written
+    and the cells still running must not be lost for it."""
+    from docirl.ledger_commit import LedgerCommitError, commit_new_records
+
+    try:
+        commit, bad = commit_new_records(root)
+    except LedgerCommitError as exc:
+        print(f"campaign --git-commit: {exc}; the record stays on disk, uncommitted")
+        return
+    for line in bad:
+        print(f"campaign --git-commit: left out a record that does not read back: {line}")
+    if commit:
+        print(f"campaign --git-commit: ledger records committed as {commit}")
+
+
 def run_campaign(budget: Budget, results: str = "results", device: str = "cpu", workers: Optional[int] = None,
                  until: Optional[_dt.datetime] = None, ledger_path: Optional[str] = None,
                  tables: Iterable[str] = TABLES, backend: Optional[str] = None, progress: bool = True,
-                 force: bool = False, names: Optional[Iterable[str]] = None) -> dict[str, list[str]]:
+                 force: bool = False, names: Optional[Iterable[str]] = None,
+                 git_commit: bool = False) -> dict[str, list[str]]:
     """Compute the missing cells (``missing_cells``) in plan order, ``workers`` at a time (default: one
     per core), starting none whose estimate would end after ``until``. Tables II and III wait until
     the tuning protocol has frozen today's settings (``tuning_plan.frozen``; ``force`` runs them
-    anyway). Returns the cells by outcome (``recorded``, ``running elsewhere``, ``not started`` for
-    lack of time, ``waiting for tuning``)."""
+    anyway). ``git_commit``: commit the ledger's new records to git after each recorded cell
+    (``docirl.ledger_commit``). Returns the cells by outcome (``recorded``, ``running elsewhere``,
+    ``not started`` for lack of time, ``waiting for tuning``)."""
     from docirl.experiments.parallel import _call, default_workers, resolve_backend, worker_pool
 
     b = budget
     root = ledger.ledger_root(ledger_path)
     if root is None:
         raise ValueError("campaign: the ledger is off (DOCIRL_LEDGER is empty): a campaign only fills a ledger")
+    if git_commit:
+        from docirl.ledger_commit import repository
+
+        repository(root)  # refuse at once, not after the first cell, when the ledger is not in git
     measured = measured_seconds(root, b.name)
     todo = missing_cells(b, results, root, tables, names)
     outcome: dict[str, list[str]] = {"recorded": [], "running elsewhere": [], "not started": [],
@@ -368,6 +390,8 @@ def run_campaign(budget: Budget, results: str = "results", device: str = "cpu", 
                                                  threads=1, desc="campaign", progress=False, label=str,
                                                  results_dir=results)):
                 outcome[out].append(c.label())
+                if git_commit and out == "recorded":
+                    _commit_records(root)
                 bar.update(1)
         outcome["not started"] += [c.label() for c in todo if c.label() not in outcome["recorded"]
                                     and c.label() not in outcome["running elsewhere"]]
@@ -389,7 +413,10 @@ def run_campaign(budget: Budget, results: str = "results", device: str = "cpu", 
             for fut in done:
                 cell = running.pop(fut)
                 try:
-                    outcome[fut.result()].append(cell.label())
+                    out = fut.result()
+                    outcome[out].append(cell.label())
+                    if git_commit and out == "recorded":
+                        _commit_records(root)
                 except Exception as exc:
                     for other in running:
                         other.cancel()
@@ -427,6 +454,8 @@ def main(argv: Optional[list[str]] = None) -> None:
     p.add_argument("--until", default=None, help="HH:MM: start no job that would end later")
     p.add_argument("--dry-run", action="store_true", help="list the missing cells and their estimated cost")
     p.add_argument("--force", action="store_true", help="run Tables II and III before the tuning has frozen the settings")
+    p.add_argument("--git-commit", action="store_true",
+                   help="commit each new ledger record to git as it lands (docirl.ledger_commit)")
     a = p.parse_args(argv)
     try:
         b = get_budget(a.budget)
@@ -449,6 +478,7 @@ def main(argv: Optional[list[str]] = None) -> None:
         print(dry_run(b, a.results, a.ledger, a.tables, a.workers or default_workers(a.device), a.names))
         return
     from docirl.ledger import COMPUTE_ENV, may_compute
+    from docirl.ledger_commit import LedgerCommitError
 
     try:
         allowed = may_compute()
@@ -457,7 +487,11 @@ def main(argv: Optional[list[str]] = None) -> None:
     if not allowed:
         raise SystemExit(f"docirl.campaign: ${COMPUTE_ENV}=none forbids computing, and computing the ledger's "
                          "missing records is all the campaign does; unset it (or use --dry-run)")
-    outcome = run_campaign(b, a.results, a.device, a.workers, until, a.ledger, a.tables, force=a.force, names=a.names)
+    try:
+        outcome = run_campaign(b, a.results, a.device, a.workers, until, a.ledger, a.tables, force=a.force,
+                               names=a.names, git_commit=a.git_commit)
+    except LedgerCommitError as exc:
+        raise SystemExit(f"docirl.campaign --git-commit: {exc}") from None
     for what, cells in outcome.items():
         print(f"{what}: {len(cells)}" + "".join(f"\n  {c}" for c in cells))
 

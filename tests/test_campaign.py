@@ -221,3 +221,30 @@ def test_the_learnability_table_says_what_each_outcome_means_for_table_ii(monkey
     assert table.loc["ant-medium-v2", "verdict, iterations x2"] == "not needed"
     assert table.loc["ant-medium-v2", "Table II"].startswith("learns: add it")
     assert "Rule" in learnability.learnability_section(b, references=refs)
+
+
+def test_git_commit_commits_each_recorded_cell_and_refuses_a_ledger_outside_git(tmp_path, monkeypatch):
+    import subprocess
+
+    from docirl.ledger_commit import LedgerCommitError, new_records
+
+    with pytest.raises(LedgerCommitError, match="not inside a git repository"):
+        campaign.run_campaign(get_budget("smoke"), str(tmp_path / "r"), workers=1, ledger_path=str(tmp_path / "l"),
+                              tables=["Table I"], progress=False, git_commit=True)
+    assert list(ledger.iter_records(str(tmp_path / "l"))) == []  # refused before any cell ran
+    for k in ("GIT_AUTHOR_NAME", "GIT_COMMITTER_NAME"):
+        monkeypatch.setenv(k, "t")
+    for k in ("GIT_AUTHOR_EMAIL", "GIT_COMMITTER_EMAIL"):
+        monkeypatch.setenv(k, "t@example.org")
+    repo = tmp_path / "repo"
+    git = lambda *a: subprocess.run(["git", "-C", str(repo), *a], capture_output=True, text=True, check=True).stdout  # noqa: E731
+    repo.mkdir()
+    git("init", "-q")
+    git("commit", "-q", "--allow-empty", "-m", "start")
+    root = str(repo / "ledger")
+    outcome = campaign.run_campaign(get_budget("smoke"), str(tmp_path / "results"), workers=1, ledger_path=root,
+                                    tables=["Table I"], names=["ensemble"], progress=False, git_commit=True)
+    assert outcome["recorded"] and new_records(root) == []
+    subjects = git("log", "--format=%s").splitlines()
+    assert subjects[-1] == "start" and len(subjects) == 1 + len(outcome["recorded"])
+    assert all(s == "ledger: 1 record(s)" for s in subjects[:-1])
