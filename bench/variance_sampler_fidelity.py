@@ -12,12 +12,15 @@ actions (off the data, where the penalty has to rise).
 Per candidate and term it reports the ratio of its mean to the default's, the Spearman correlation
 of the per-input values with the default's, and what the penalty sees with ``u_scale="data_mean"``:
 the off-data mean over the data mean. The row "another noise draw" is the default with other sampler
-noise, the ceiling a candidate's correlation can reach at this M. The last columns time one penalty
+noise (and hence other posterior weights): the Monte Carlo noise floor of the comparison at this K and
+M. A candidate with the default's initial noise can agree more closely than that on the aleatoric and
+TSR terms (the solvers map the same x_0 to nearly the same endpoint). The last columns time one penalty
 call at the IRL's settings (K = M = 2 on a rollout batch). Writes
 ``reports/bench/variance_sampler_fidelity[-<dataset>].{json,md}``. The samplers share the initial noise
 (``draw_sampler_noise``), so their aleatoric and TSR terms agree input by input when the solvers agree;
 a sampler with another number of levels draws a different amount of noise and hence different
-posterior weights afterwards, so its epistemic term agrees only as well as "another noise draw".
+posterior weights afterwards, so its epistemic term is compared at the noise floor ("another noise
+draw"), not input by input.
 """
 
 from __future__ import annotations
@@ -60,10 +63,15 @@ def _terms(ddm, obs, act, sampler, K: int, M: int, seed: int) -> dict[str, np.nd
 def penalty_call_seconds(ddm, obs, act, samplers: list, batch: int, rounds: int = 9) -> list[float]:
     """Median CPU seconds (``time.process_time``: one torch thread, so waiting for a busy core is not
     counted) of one K = M = 2 ``uncertainty`` call on ``batch`` inputs (the IRL's penalty call), per
-    sampler; the samplers take turns in each round so that they see the same machine load."""
+    sampler, after one untimed warm-up call each; the samplers take turns in each round, in an order
+    rotated by one every round, so that no sampler is always first (and no position's bias lands on one)."""
     times = [[] for _ in samplers]
+    for sampler in samplers:
+        ddm.uncertainty(obs[:batch], act[:batch], K=2, M=2, generator=torch.Generator().manual_seed(0), sampler=sampler)
     for r in range(rounds):
-        for i, sampler in enumerate(samplers):
+        for j in range(len(samplers)):
+            i = (j + r) % len(samplers)
+            sampler = samplers[i]
             start = time.process_time()
             ddm.uncertainty(obs[:batch], act[:batch], K=2, M=2, generator=torch.Generator().manual_seed(r),
                             sampler=sampler)
@@ -143,7 +151,7 @@ def write_report(report: dict, path: str) -> None:
              "Ratios are a candidate's mean over the default's; Spearman is over the inputs; off/data is the mean on "
              "the off-data set over the mean on the data set (what the penalty sees after `u_scale=\"data_mean\"`). "
              f"The penalty call is one K = M = 2 `uncertainty` call on {report['batch']} inputs: median CPU seconds "
-             "of 9 rounds, the samplers taking turns (CPU time, so a busy machine's waits are not counted).", ""]
+             "of 9 rounds after a warm-up, the samplers taking turns in a rotating order (CPU time, so a busy machine's waits are not counted).", ""]
     for term in TERMS:
         lines += [f"## {term}", "",
                   "| sampler | network evaluations | data: mean ratio | data: Spearman | off-data: mean ratio | "

@@ -321,15 +321,15 @@ def _job(cell: Cell, budget: Budget, results: str, device: str, root: str) -> di
                 results=results, device=device, ledger_path=root, variant=cell.variant)
 
 
-def _commit_records(root: str) -> None:
+def _commit_records(root: str, on_branch: str) -> None:
     """Commit the ledger's new records; a failed commit is reported, not raised: the record is written
     and the cells still running must not be lost for it."""
-    from docirl.ledger_commit import LedgerCommitError, commit_new_records
+    from docirl.ledger_commit import commit_new_records
 
     try:
-        commit, bad = commit_new_records(root)
-    except LedgerCommitError as exc:
-        print(f"campaign --git-commit: {exc}; the record stays on disk, uncommitted")
+        commit, bad = commit_new_records(root, on_branch=on_branch)
+    except Exception as exc:  # noqa: BLE001 - whatever went wrong, the cells still running go on
+        print(f"campaign --git-commit: {type(exc).__name__}: {exc}; the record stays on disk, uncommitted")
         return
     for line in bad:
         print(f"campaign --git-commit: left out a record that does not read back: {line}")
@@ -354,10 +354,11 @@ def run_campaign(budget: Budget, results: str = "results", device: str = "cpu", 
     root = ledger.ledger_root(ledger_path)
     if root is None:
         raise ValueError("campaign: the ledger is off (DOCIRL_LEDGER is empty): a campaign only fills a ledger")
+    on_branch = None
     if git_commit:
-        from docirl.ledger_commit import repository
+        from docirl.ledger_commit import branch
 
-        repository(root)  # refuse at once, not after the first cell, when the ledger is not in git
+        on_branch = branch(root)  # refuse at once, not after a cell, a ledger outside git or a detached HEAD
     measured = measured_seconds(root, b.name)
     todo = missing_cells(b, results, root, tables, names)
     outcome: dict[str, list[str]] = {"recorded": [], "running elsewhere": [], "not started": [],
@@ -391,7 +392,7 @@ def run_campaign(budget: Budget, results: str = "results", device: str = "cpu", 
                                                  results_dir=results)):
                 outcome[out].append(c.label())
                 if git_commit and out == "recorded":
-                    _commit_records(root)
+                    _commit_records(root, on_branch)
                 bar.update(1)
         outcome["not started"] += [c.label() for c in todo if c.label() not in outcome["recorded"]
                                     and c.label() not in outcome["running elsewhere"]]
@@ -414,13 +415,13 @@ def run_campaign(budget: Budget, results: str = "results", device: str = "cpu", 
                 cell = running.pop(fut)
                 try:
                     out = fut.result()
-                    outcome[out].append(cell.label())
-                    if git_commit and out == "recorded":
-                        _commit_records(root)
                 except Exception as exc:
                     for other in running:
                         other.cancel()
                     raise RuntimeError(f"campaign: {cell.label()} failed: {exc}") from exc
+                outcome[out].append(cell.label())
+                if git_commit and out == "recorded":
+                    _commit_records(root, on_branch)
                 bar.update(1)
                 bar.set_postfix(recorded=len(outcome["recorded"]))
     bar.close()

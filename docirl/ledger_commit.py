@@ -8,8 +8,9 @@ so a session that ends abruptly loses at most the cells still running.
 ls-files --others --modified``), each first read back with ``docirl.ledger.read_record`` (a record
 that fails its digest is left out and named), with a message that names every record's run and the
 command and CPU of its provenance. It commits those paths only (``git commit -- <paths>``), so work
-staged by hand stays staged. Processes that commit at once (two campaign workers) take turns on a
-lock file in the repository's git directory; a commit git refuses (another ``index.lock``) is retried.
+staged by hand stays staged, and only while HEAD is on the branch the campaign started on.
+Processes that commit at once (two campaigns) take turns on a lock file in the repository's git
+directory; a commit git refuses (another ``index.lock``) is retried.
 """
 
 from __future__ import annotations
@@ -30,8 +31,9 @@ class LedgerCommitError(RuntimeError):
 
 
 def _git(repo: str, *args: str) -> subprocess.CompletedProcess:
-    try:
-        return subprocess.run(["git", "-C", repo, *args], capture_output=True, text=True)
+    try:  # --literal-pathspecs: a record's name is a path, never a glob
+        return subprocess.run(["git", "--literal-pathspecs", "-C", repo, *args], capture_output=True, text=True,
+                              errors="replace")
     except FileNotFoundError:
         raise LedgerCommitError("git is not installed (no 'git' on PATH)") from None
 
@@ -45,20 +47,33 @@ def repository(root: str) -> str:
 
 
 def new_records(root: str) -> list[str]:
-    """Paths (absolute) of the record files under ``root`` that git does not track or that differ from HEAD."""
+    """Paths (absolute) of the record files under ``root`` that HEAD lacks or holds otherwise: untracked
+    ones, and tracked ones changed in the working tree or in the index (a record left staged by a
+    commit that failed is found again)."""
     repo = repository(root)
-    out = _git(repo, "ls-files", "--others", "--modified", "--exclude-standard", "--full-name", "--",
-               os.path.relpath(os.path.abspath(root), repo))
+    where = os.path.relpath(os.path.abspath(root), repo)
+    untracked = _git(repo, "ls-files", "--others", "--exclude-standard", "--full-name", "--", where)
+    changed = _git(repo, "diff", "--name-only", "HEAD", "--", where)
+    for out in (untracked, changed):
+        if out.returncode != 0:
+            raise LedgerCommitError(f"git could not list the ledger's files in {repo!r}: {out.stderr.strip()}")
+    names = set(untracked.stdout.splitlines()) | set(changed.stdout.splitlines())
+    return sorted({os.path.join(repo, n) for n in names if n.endswith(".json") and os.path.exists(os.path.join(repo, n))})
+
+
+def branch(root: str) -> str:
+    """The branch HEAD is on in the ledger's repository; ``LedgerCommitError`` on a detached HEAD."""
+    repo = repository(root)
+    out = _git(repo, "symbolic-ref", "--quiet", "--short", "HEAD")
     if out.returncode != 0:
-        raise LedgerCommitError(f"git ls-files failed in {repo!r}: {out.stderr.strip()}")
-    return sorted({os.path.join(repo, line) for line in out.stdout.splitlines()
-                   if line.endswith(".json") and os.path.exists(os.path.join(repo, line))})
+        raise LedgerCommitError(f"HEAD is detached in {repo!r}: check out the branch the records belong on")
+    return out.stdout.strip()
 
 
 def _describe(path: str, root: str, record: dict) -> str:
-    prov = record.get("provenance", {})
+    prov = record.get("provenance") if isinstance(record.get("provenance"), dict) else {}
     where = os.path.relpath(path, root).replace(os.sep, " ").removesuffix(".json")
-    cpu = prov.get("machine", {}).get("cpu", "?")
+    cpu = prov["machine"].get("cpu", "?") if isinstance(prov.get("machine"), dict) else "?"
     wall = prov.get("wall_seconds")
     spent = f", {wall / 60:.0f} min" if isinstance(wall, (int, float)) else ""
     return f"- {where}: {prov.get('command', '?')} ({cpu}{spent})"
@@ -75,10 +90,17 @@ def _commit_lock(repo: str) -> Iterator[None]:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
-def commit_new_records(root: str, retries: int = 5, pause_seconds: float = 2.0) -> tuple[Optional[str], list[str]]:
+def commit_new_records(root: str, retries: int = 5, pause_seconds: float = 2.0,
+                       on_branch: Optional[str] = None) -> tuple[Optional[str], list[str]]:
     """Commit the ledger's new records: (the commit's hash or None when there was nothing to commit,
-    the records left out because they fail to read back, each with the reason)."""
+    the records left out because they fail to read back, each with the reason). ``on_branch``: commit
+    only while HEAD is on that branch (the campaign's branch when it started), else
+    ``LedgerCommitError``: a record committed to a branch checked out meanwhile would vanish from
+    ``ledger/`` with the next checkout."""
     repo = repository(root)
+    if on_branch is not None and branch(root) != on_branch:
+        raise LedgerCommitError(f"HEAD left branch {on_branch!r} (now {branch(root)!r}) in {repo!r}: the records "
+                                "stay on disk, uncommitted; commit them on that branch by hand")
     with _commit_lock(repo):
         good, bad, lines = [], [], []
         for path in new_records(root):

@@ -68,3 +68,29 @@ def test_a_record_that_fails_its_digest_is_left_out_and_named(repo):
 def test_a_ledger_outside_git_is_refused_by_name(tmp_path):
     with pytest.raises(LedgerCommitError, match="not inside a git repository"):
         repository(str(tmp_path))
+
+
+def test_a_record_left_staged_by_a_failed_commit_is_found_and_committed(repo):
+    root = repo / "ledger"
+    path = _record(root, 7)
+    _git(repo, "add", os.path.relpath(path, repo))  # as after `git add` succeeded and the commit did not
+    assert new_records(str(root)) == [path]
+    commit, _ = commit_new_records(str(root))
+    assert commit and _git(repo, "show", "--name-only", "--format=", "HEAD").split() == [os.path.relpath(path, repo)]
+
+
+def test_records_are_committed_only_on_the_branch_the_campaign_started_on(repo):
+    from docirl.ledger_commit import branch
+
+    root = repo / "ledger"
+    start = branch(str(root))
+    _git(repo, "checkout", "-q", "-b", "elsewhere")
+    path = _record(root, 8)
+    with pytest.raises(LedgerCommitError, match=f"HEAD left branch '{start}'"):
+        commit_new_records(str(root), on_branch=start)
+    assert new_records(str(root)) == [path]  # still on disk, uncommitted
+    _git(repo, "checkout", "-q", start)
+    assert commit_new_records(str(root), on_branch=start)[0]
+    _git(repo, "checkout", "-q", "--detach")
+    with pytest.raises(LedgerCommitError, match="detached"):
+        branch(str(root))

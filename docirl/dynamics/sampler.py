@@ -23,7 +23,8 @@ r_i = h_{i-1} / h_i,
 
 and the last step (t_N = 0) returns D(x_{N-1}; t_{N-1}): one network evaluation per level, N in
 all. It is an ODE solver (S_churn must be 0). On a Gaussian with its exact denoiser it keeps the
-spread within 10% from 12 evaluations where Heun needs 35 (``bench/variance_sampler_steps.py``).
+spread within 10% from 10-12 evaluations where Heun needs 29 (35 at the default 18 levels;
+``bench/variance_sampler_steps.py``).
 
 All randomness is pre-drawn as :class:`SamplerNoise` from an explicit generator, so the same noise
 can be reused across several weight draws of a Bayesian denoiser (common random numbers, Eq. 7).

@@ -140,6 +140,23 @@ def test_dpm_solver_steps_are_algorithm_2_of_dpm_solver_pp():
     assert torch.allclose(x, torch.full_like(x, f(t[5])))
 
 
+def test_dpm_solver_converges_at_second_order_to_the_exact_gaussian_endpoint():
+    """On y ~ N(0.7, 0.3^2) the ODE from x_0 = t_0 eps has the closed form x(t) - mu = sqrt(s^2 + t^2) /
+    sqrt(s^2 + t_0^2) (x_0 - mu); the endpoint is D(x(sigma_min); sigma_min). Doubling the levels must
+    divide DPM-Solver++(2M)'s largest error by about 4 (second order), not 2 (its first-order step alone)."""
+    mu, s, smax, smin = 0.7, 0.3, 20.0, 0.002
+    den = lambda x, sigma: mu + s ** 2 / (s ** 2 + sigma ** 2) * (x - mu)  # noqa: E731
+    errors = []
+    for n in (20, 40, 80):
+        noise = draw_sampler_noise((500, 1), n, torch.Generator().manual_seed(0))
+        noise = noise._replace(initial=noise.initial.double(), churn=noise.churn.double())
+        x = edm_sample(den, (500, 1), SamplerConfig(kind="dpm2m", steps=n, sigma_min=smin, sigma_max=smax), noise=noise)
+        x0 = noise.initial * smax
+        exact = den(mu + math.sqrt(s ** 2 + smin ** 2) / math.sqrt(s ** 2 + smax ** 2) * (x0 - mu), smin)
+        errors.append(float((x - exact).abs().max()))
+    assert errors[0] / errors[1] > 3.2 and errors[1] / errors[2] > 3.2, errors
+
+
 def test_dpm_solver_keeps_the_gaussian_spread_with_a_third_of_heuns_evaluations():
     """On y ~ N(0.7, std^2) with its exact denoiser, DPM-Solver++(2M) with 12 levels from sigma_max 10
     (12 network evaluations) returns the std within 10% at every std of the variance sampler's
