@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import json
 import os
 import sys
 import time
@@ -90,7 +91,11 @@ def main(argv=None) -> dict:
     p.add_argument("--batch", type=int, default=117, help="inputs of one timed penalty call (cpu's rollout batch)")
     p.add_argument("--results", default="results")
     p.add_argument("--out", default=os.path.join(REPO_ROOT, "reports", "bench"))
+    p.add_argument("--render", metavar="JSON", help="only rewrite the page (and a missing data source) of a saved "
+                                                    "measurement")
     a = p.parse_args(argv)
+    if a.render:
+        return render(a.render)
     torch.set_num_threads(1)
     busy = busy_cores()
     budget = get_budget(a.budget)
@@ -102,9 +107,10 @@ def main(argv=None) -> dict:
     act = torch.as_tensor(data.actions[idx.numpy()], dtype=torch.float32)
     sets = {"data": (obs, act), "off-data": (obs, torch.rand(act.shape, generator=gen) * 2 - 1)}
     base = ddm.variance_sampler_cfg
-    rows, reference = [], {}
+    rows, samplers, reference = [], [], {}
     for label, overrides, noise_offset in CANDIDATES:
         sampler = replace(base, **overrides)
+        samplers.append(sampler)
         values = {name: _terms(ddm, o, u, sampler, a.K, a.M, a.seed + 7919 * noise_offset)
                   for name, (o, u) in sets.items()}
         if not reference:
@@ -120,16 +126,15 @@ def main(argv=None) -> dict:
             data_mean = values["data"][term].mean()
             entry["off-data / data"] = float(values["off-data"][term].mean() / data_mean) if data_mean > 0 else float("nan")
             row["terms"][term] = entry
-        row["sampler_config"] = sampler
         rows.append(row)
         print(label, {t: {k: round(v, 3) for k, v in e.items()} for t, e in row["terms"].items()}, flush=True)
-    seconds = penalty_call_seconds(ddm, obs, act, [row.pop("sampler_config") for row in rows], a.batch)
+    seconds = penalty_call_seconds(ddm, obs, act, samplers, a.batch)
     for row, sec in zip(rows, seconds):
         row["penalty call (s)"], row["cost vs default"] = sec, sec / seconds[0]
     report = {"date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
               "hardware": hardware_description("cpu"), "busy_cores": busy, "budget": a.budget,
               "dataset": a.dataset, "model": f"results/{a.budget}/dynamics/{a.dataset}/ddm/seed{a.seed}",
-              "data_source": data.source if hasattr(data, "source") else None,
+              "data_source": data.meta.get("description", a.dataset),
               "inputs": a.inputs, "K": a.K, "M": a.M, "batch": a.batch, "rows": rows,
               "command": "python bench/variance_sampler_fidelity.py " + " ".join(sys.argv[1:] if argv is None else argv)}
     stem = "variance_sampler_fidelity" + ("" if a.dataset == "hopper-medium-v2" else f"-{a.dataset}")
@@ -139,12 +144,28 @@ def main(argv=None) -> dict:
     return report
 
 
+def render(json_path: str) -> dict:
+    """Rewrite the page of the measurement in ``json_path``; a measurement saved without its data
+    source gets the description of the dataset it names (``docirl.paper.data.load_dataset``)."""
+    from docirl.paper.data import load_dataset
+
+    with open(json_path) as f:
+        report = json.load(f)
+    if not report.get("data_source"):
+        data = load_dataset(report["dataset"], get_budget(report["budget"]))
+        report["data_source"] = data.meta.get("description", report["dataset"])
+        atomic_write_json(report, json_path)
+    write_report(report, json_path.removesuffix(".json") + ".md")
+    return report
+
+
 def write_report(report: dict, path: str) -> None:
     """The markdown page of one measurement (atomic)."""
     lines = [f"# Variance sampler on a trained DDM: {report['dataset']}, budget {report['budget']}", "",
              f"- {report['date']}; {report['hardware']}; cores busy with other processes before the run: "
              f"{report['busy_cores']:.2f}",
              f"- model: `{report['model']}` (Bayesian DDM; a tuning seed's model, no reported number uses it)",
+             f"- data: {report['data_source']}",
              f"- inputs: {report['inputs']} dataset pairs (s, a) and the same states with uniform random actions "
              f"(off-data); K = {report['K']} weight draws, M = {report['M']} noise draws per input",
              f"- command: `{report['command']}`", "",
