@@ -98,8 +98,9 @@ def commit_new_records(root: str, retries: int = 5, pause_seconds: float = 2.0,
     ``LedgerCommitError``: a record committed to a branch checked out meanwhile would vanish from
     ``ledger/`` with the next checkout."""
     repo = repository(root)
-    if on_branch is not None and branch(root) != on_branch:
-        raise LedgerCommitError(f"HEAD left branch {on_branch!r} (now {branch(root)!r}) in {repo!r}: the records "
+    current = branch(root) if on_branch is not None else None
+    if current != on_branch:
+        raise LedgerCommitError(f"HEAD left branch {on_branch!r} (now {current!r}) in {repo!r}: the records "
                                 "stay on disk, uncommitted; commit them on that branch by hand")
     with _commit_lock(repo):
         good, bad, lines = [], [], []
