@@ -68,8 +68,9 @@ def plan(budget: Budget) -> list[Cell]:
     and Tables I-III, seed-major (the k-th seed of every
     grid before any grid's (k+1)-th), a cell shared by two tables once (the first table that needs it).
     One exception settles the choices first: the further seeds of a measured-only tuning variant (a
-    factor that is never chosen, e.g. ``clare_critic=published``) come after every other cell of the last
-    tuning seed, since no choice waits for them."""
+    factor that is never chosen, e.g. ``clare_critic=published``, or a factor's control candidate, e.g.
+    ``penalty_share=0``) come after every other cell of the last tuning seed, since no choice waits for
+    them."""
     from docirl.measure.table1 import TABLE1_MODELS
     from docirl.tuning import plan as tuning_plan
     from docirl.tuning.choices import TUNING_SEEDS, check_tuning_seeds
@@ -82,7 +83,8 @@ def plan(budget: Budget) -> list[Cell]:
         last = len(TUNING_SEEDS) - 1
         for v, method, ds, seed in tuning_plan.cells(budget=b):
             k, cell = TUNING_SEEDS.index(seed), Cell("Tuning", "irl", ds, method, seed, v)
-            later = k > 0 and not tuning_plan.parse_variant(v)[0].selectable and not v.startswith("reference=")
+            f, candidate = tuning_plan.parse_variant(v)
+            later = k > 0 and (not f.selectable or candidate in f.controls) and not v.startswith("reference=")
             tuning.append(((last, 0, 1, k) if later else (k, 0, 0, 0), cell))
         from docirl.tuning.learnability import CELLS as LEARNABILITY, ROUND_ONE, ROUND_TWO
 
@@ -104,6 +106,22 @@ def plan(budget: Budget) -> list[Cell]:
                         seen.add((kind, ds, name, seed))
                         cells.append(((rank, TABLES.index(table), 0, 0), Cell(table, kind, ds, name, int(seed))))
     return [c for _, c in sorted(tuning + cells, key=lambda t: t[0])]
+
+
+def identical_rows(budget: Budget) -> list[str]:
+    """Every pair of Table II or III methods that are one run under two names on one of the table's
+    datasets with the adopted choices (``docirl.paper.methods.identical_methods``), as
+    ``"<table>, <dataset>: <a> = <b>"``: a choice that turns a row into its own control (ρ = 0, a BC
+    weight of 0) would spend the campaign on one configuration twice."""
+    from docirl.irl.methods import TABLE2_METHODS, TABLE3_ROWS
+    from docirl.paper.methods import identical_methods
+
+    b, out = budget, []
+    for table, names, which in (("Table II", TABLE2_METHODS.values(), "comparison"),
+                                ("Table III", TABLE3_ROWS.values(), "ablation")):
+        for ds in b.default_datasets(which):
+            out += [f"{table}, {ds}: {x} = {y}" for x, y in identical_methods(list(names), ds, b)]
+    return out
 
 
 def is_recorded(cell: Cell, budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> bool:
@@ -273,6 +291,10 @@ def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str]
         ok, why = frozen(b, results, root)
         lines.append("Tables II and III: the tuning has frozen today's settings." if ok else
                      f"Tables II and III wait for the tuning ({why}); `--force` runs them with today's settings.")
+    same = identical_rows(b) if any(c.table in REPORTED_IRL for c in missing) else []
+    if same:
+        lines.append("**The campaign refuses Tables II and III**: with the adopted choices these rows are one run "
+                     "under two names: " + "; ".join(same) + ".")
     lines += ["",
               "| # | cell | estimate (min) | basis |", "|---|---|---|---|"]
     for i, c in enumerate(missing, 1):
@@ -371,6 +393,12 @@ def run_campaign(budget: Budget, results: str = "results", device: str = "cpu", 
             outcome["waiting for tuning"] = [c.label() for c in todo if c.table in REPORTED_IRL]
             todo = [c for c in todo if c.table not in REPORTED_IRL]
             print(f"campaign: Tables II and III wait ({why}); --force runs them with today's settings")
+    if any(c.table in REPORTED_IRL for c in todo):
+        same = identical_rows(b)
+        if same:
+            raise ValueError("campaign: with the adopted choices (docirl.irl.methods.CHOICES) these Table II / III "
+                             "rows are one run under two names; drop the redundant row from the table or change the "
+                             "choice before running them: " + "; ".join(same))
     workers = default_workers(device, len(todo) or 1) if workers is None else int(workers)
 
     def fits(cell: Cell) -> bool:

@@ -28,10 +28,15 @@ def test_the_plan_is_seed_major_and_lists_each_cell_once():
     from docirl.tuning import plan as tuning_plan
 
     tuning = [c for c in cells if c.table == "Tuning"]
+    def never_chosen(variant):
+        f, candidate = tuning_plan.parse_variant(variant)
+        return not f.selectable or candidate in f.controls
+
     measured_only = [i for i, c in enumerate(tuning) if c.seed > 100 and not c.variant.startswith("reference=")
-                     and not tuning_plan.parse_variant(c.variant)[0].selectable]
+                     and never_chosen(c.variant)]
     choosable = [i for i, c in enumerate(tuning) if i not in measured_only]
     assert measured_only and min(measured_only) > max(choosable)
+    assert any(tuning[i].variant == "penalty_share=0" for i in measured_only)  # a control waits too
 
 
 def test_estimates_come_from_the_ledgers_records_else_a_stated_guess():
@@ -123,6 +128,25 @@ def test_reported_irl_tables_wait_for_the_tuning(tmp_path, monkeypatch):
     from docirl.irl.methods import TABLE2_METHODS
 
     assert len(out["waiting for tuning"]) == len(TABLE2_METHODS) and not out["recorded"] and not out["not started"]
+
+
+def test_reported_tables_whose_rows_are_one_run_under_two_names_are_refused(tmp_path, monkeypatch):
+    """A choice that makes a Table II row its own control (a BC weight of 0: ``mlirl+bc`` is ``mlirl``)
+    stops the campaign before any Table II run, naming the pair; the dry run says so."""
+    from docirl.irl import methods
+    from docirl.tuning import plan as tuning_plan
+
+    monkeypatch.setattr(tuning_plan, "frozen", lambda *a, **k: (True, ""))
+    kw = dict(ledger_path=str(tmp_path / "l"), tables=["Table II"], progress=False)
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices(ddm_bc_weight=0.0))
+    assert campaign.identical_rows(get_budget("smoke")) == ["Table II, hopper-medium-v2: mlirl = mlirl+bc",
+                                                            "Table III, hopper-medium-v2: mlirl = mlirl+bc"]
+    with pytest.raises(ValueError, match=r"one run under two names.*mlirl = mlirl\+bc"):
+        campaign.run_campaign(get_budget("smoke"), str(tmp_path / "r"), workers=1, **kw)
+    assert "refuses Tables II and III" in campaign.dry_run(get_budget("smoke"), str(tmp_path / "r"),
+                                                           str(tmp_path / "l"))
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices())
+    assert campaign.identical_rows(get_budget("smoke")) == []
 
 
 def test_the_estimate_of_a_begun_run_counts_only_what_is_left(tmp_path):

@@ -92,3 +92,33 @@ def method_config(name: str, dataset: str, budget: Budget, choices: Optional[Cho
     # model cached by notebook 02 is the model the IRL runs use.
     overrides: dict = {}
     return MethodConfig(spec, learner, overrides)
+
+
+def run_identity(mc: MethodConfig) -> str:
+    """What a run of ``mc`` computes, without the method's name: its learner and model kinds, the model's
+    overrides and the learner config, where a penalty that computes nothing (``PenaltyConfig.active``
+    false: kind ``none`` or δ = η = 0) is written as ``PenaltyConfig(kind="none")``, since its other
+    fields (coefficients, scales, orientation, reward floor) then change no number. Two methods with one
+    identity are one method under two names."""
+    learner = mc.learner
+    penalty = getattr(learner, "penalty", None)
+    if penalty is not None and not penalty.active:
+        learner = replace(learner, penalty=PenaltyConfig(kind="none"))
+    return repr((mc.spec.learner, mc.spec.model_kind, type(learner).__name__, learner,
+                 sorted(mc.dynamics_overrides.items())))
+
+
+def identical_methods(names, dataset: str, budget: Budget,
+                      choices: Optional[Choices] = None) -> list[tuple[str, str]]:
+    """Pairs of ``names`` (in order, each pair once) whose configs on ``dataset`` at ``budget`` under
+    ``choices`` (default the adopted ``CHOICES``) are the same run (``run_identity``): e.g. Ours with
+    ρ = 0 is the "no penalty" control, ``mlirl+bc`` with a BC weight of 0 is ``mlirl``."""
+    seen: dict[str, str] = {}
+    pairs = []
+    for name in dict.fromkeys(names):
+        ident = run_identity(method_config(name, dataset, budget, choices))
+        if ident in seen:
+            pairs.append((seen[ident], name))
+        else:
+            seen[ident] = name
+    return pairs

@@ -14,6 +14,13 @@ with the highest mean normalised final return over ``TUNING_DATASETS`` x ``TUNIN
 and expert returns); a candidate missing any of those runs cannot be chosen, and a factor with a
 candidate not yet run has no choice yet; an exact tie keeps the default.
 
+**Controls** (``Factor.controls``, an amendment to the rule: docs/measurement-log.md#tuning-controls).
+A candidate that switches off the component a reported method is defined by (ρ = 0: no penalty, so
+Ours would be Table II's own "ML-IRL + DDM, no penalty" row) is measured and shown, never chosen: the
+rule chooses among the other candidates, and the table says whether the control scored above the
+choice (then the component did not help on the tuning seeds, and the tuning page says so). The
+control's later seeds run after the choosing cells (``docirl.campaign.plan``): no choice waits for them.
+
 **Adoption.** "Today's defaults" are ``BASELINE`` (``docirl.irl.methods.Choices()``), fixed. A choice is
 adopted by committing it to ``docirl.irl.methods.CHOICES``, which every reported run builds from; the
 tuning runs keep being built from ``BASELINE`` (``run_overrides``), so adoption changes no tuning key.
@@ -39,7 +46,9 @@ TUNING_DATASETS: tuple[str, ...] = ("hopper-medium-v2", "halfcheetah-medium-v2")
 """Datasets every factor is tuned on (Table II's cpu datasets)."""
 SELECTION_RULE = ("highest mean normalised final return, 100 (R - R_random) / (R_expert - R_random) with the "
                   "stand-in's own random and expert returns, over every tuning dataset and seed; a candidate "
-                  "missing a run cannot be chosen; an exact tie keeps the default")
+                  "missing a run cannot be chosen; an exact tie keeps the default; a control candidate (one that "
+                  "switches off the component a reported method is defined by, e.g. ρ = 0: no penalty) is measured "
+                  "and shown, never chosen")
 
 
 def _bc_weight(value: float) -> Callable[[Any], dict]:
@@ -106,6 +115,19 @@ class Factor:
     """The ``docirl.irl.methods.Choices`` field a selectable factor's choice is adopted into."""
     value: Callable[[str], Any] = str
     """candidate -> that field's value."""
+    controls: tuple[str, ...] = ()
+    """Candidates that switch off the component a reported method is defined by (``penalty_share`` 0:
+    Ours without its penalty, which is Table II's "ML-IRL + DDM, no penalty" row): measured and shown,
+    never chosen (module docstring, "Controls")."""
+
+    def __post_init__(self) -> None:
+        if self.default in self.controls or not set(self.controls) <= set(self.candidates):
+            raise ValueError(f"factor {self.name!r}: controls {self.controls} must be candidates other than the "
+                             f"default {self.default!r}")
+
+    def adoptable(self) -> tuple[str, ...]:
+        """The candidates the rule may choose: every one but the ``controls``."""
+        return tuple(c for c in self.candidates if c not in self.controls)
 
     def adopted(self) -> Any:
         """The value of ``choice`` in the adopted ``docirl.irl.methods.CHOICES``."""
@@ -126,7 +148,8 @@ FACTORS: tuple[Factor, ...] = (
     Factor("bc_weight", "SACConfig.bc_weight of the DDM methods (methods.DDM_BC_WEIGHT)", "ours-stability", "0.25",
            ("0", "0.25"), lambda c: _bc_weight(float(c)), choice="ddm_bc_weight", value=float),
     Factor("penalty_share", "ρ of the penalty rule (methods.PENALTY_SHARE: δ = η = ρ·c)", "ours-stability", "0.1",
-           ("0", "0.1", "0.3"), lambda c: _penalty_share(float(c)), choice="penalty_share", value=float),
+           ("0", "0.1", "0.3"), lambda c: _penalty_share(float(c)), choice="penalty_share", value=float,
+           controls=("0",)),
     Factor("reward_floor", "PenaltyConfig.reward_floor of every penalised method (methods.reward_floor: 0 on "
            "terminating tasks, the survival-bias guard; none: Eq. 8 as printed)", "ours-stability", "task-rule",
            ("task-rule", "none"), lambda c: _reward_floor(c), choice="reward_floor"),
@@ -275,6 +298,15 @@ def choose(scores: dict[str, list[Optional[float]]], default: str, expected: int
     return default if means.get(default) == best else max(means, key=lambda c: (means[c], c == default))
 
 
+def _control_verdict(control: list, chosen: Optional[list], expected: int) -> str:
+    """A control candidate's cell of the ``chosen`` column: ``control`` until it and the choice have every
+    run, then whether its mean normalised return is above or below the choice's."""
+    if chosen is None or len(control) < expected or len(chosen) < expected:
+        return "control (never chosen)"
+    above = sum(control) / len(control) > sum(chosen) / len(chosen)
+    return "control (never chosen): " + ("above the choice" if above else "not above the choice")
+
+
 def tuning_dir(results: str, budget: str, variant_name: str) -> str:
     """``<results>/<budget>/tuning/<variant>``: a candidate's results root (a path; nothing made)."""
     import os
@@ -340,7 +372,8 @@ def tuning_table(budget: Budget, results: str = "results", ledger_path: Optional
                         returns[ds].append(record["result"]["summary"]["final_return_mean"])
             scores[c] = [normalised_return(r, references[ds]) for ds in datasets for r in returns[ds]]
             per_candidate[c] = returns
-        chosen = choose(scores, f.default, len(seeds) * len(datasets)) if f.selectable else None
+        expected = len(seeds) * len(datasets)
+        chosen = (choose({c: scores[c] for c in f.adoptable()}, f.default, expected) if f.selectable else None)
         for c in f.candidates:
             rows.append({"factor": f.name, "field": f.field, "method": f.method, "candidate": c,
                          "default": "yes" if c == f.default else "",
@@ -348,7 +381,8 @@ def tuning_table(budget: Budget, results: str = "results", ledger_path: Optional
                             for ds, v in per_candidate[c].items()},
                          "mean normalised return": (sum(scores[c]) / len(scores[c]) if scores[c] else float("nan")),
                          "runs": f"{len(scores[c])}/{len(seeds) * len(datasets)}",
-                         "chosen": ("" if f.selectable else "measured only") if chosen is None
+                         "chosen": _control_verdict(scores[c], scores.get(chosen), expected) if c in f.controls
+                         else ("" if f.selectable else "measured only") if chosen is None
                          else ("chosen" if c == chosen else ""),
                          "seeds": ", ".join(map(str, seeds)), "datasets": ", ".join(datasets)})
     for what, why in PENDING:
@@ -422,7 +456,10 @@ def tuning_page(budget: Budget, results: str = "results", ledger_path: Optional[
         f"Every setting chosen by measurement, re-chosen one factor at a time from today's defaults on tuning "
         f"seeds {list(TUNING_SEEDS)} (never a reported seed) on {', '.join(TUNING_DATASETS)} "
         "(`docirl.tuning.plan`). Data: docirl's stand-in (Gymnasium MuJoCo v5), not D4RL.", "",
-        f"**Selection rule** (fixed before any run): {SELECTION_RULE}.", "",
+        f"**Selection rule** (fixed before any run, but for its control clause): {SELECTION_RULE}.", "",
+        "The control clause was added while the tuning was half done, with the runs then recorded and what "
+        "they showed ([docs/measurement-log.md#tuning-controls](../../docs/measurement-log.md#tuning-controls)): "
+        "ρ = 0 is Ours without its penalty, which Table II reports as its own row.", "",
         f"Runs recorded: {done} of {len(runs)}. Frozen: " + ("yes" if ok else f"not yet ({why})") + ".", "",
         "## Choices", "", markdown_table(dashed(table.set_index("factor"))), "",
         "## Every run (final return: mean over the final evaluation's episodes; std over those episodes)", "",

@@ -135,3 +135,23 @@ def test_the_no_penalty_control_is_ours_without_u_and_z(dataset):
     same = {k: v for k, v in vars(ours.learner).items() if k not in ("penalty", "uncertainty_kwargs")}
     assert same == {k: v for k, v in vars(control.learner).items() if k not in ("penalty", "uncertainty_kwargs")}
     assert control.learner.sac.bc_weight == ours.learner.sac.bc_weight > 0
+
+
+def test_a_choice_that_turns_a_row_into_its_control_makes_two_methods_one_run():
+    """``identical_methods``: none among Tables II-III today; ρ = 0 makes Ours (and every penalised DDM
+    row) its no-penalty control, a BC weight of 0 makes ``mlirl+bc`` plain ``mlirl``; a changed setting
+    that matters (another reward output) is not mistaken for one."""
+    from docirl.irl.methods import TABLE2_METHODS, TABLE3_ROWS, Choices
+    from docirl.paper.methods import identical_methods, run_identity
+
+    b = get_budget("cpu")
+    names = list(TABLE2_METHODS.values()) + list(TABLE3_ROWS.values())
+    for ds in ("hopper-medium-v2", "halfcheetah-medium-v2"):
+        assert identical_methods(names, ds, b) == []
+        no_penalty = identical_methods(names, ds, b, Choices(penalty_share=0.0))
+        assert ("mlirl+ddm-nopenalty", "ours-stability") in no_penalty
+        assert ("clare+ddm", "clare+ddm+tsr-stability") in no_penalty
+        assert identical_methods(names, ds, b, Choices(ddm_bc_weight=0.0)) == [("mlirl", "mlirl+bc")]
+    ours = method_config("ours-stability", "hopper-medium-v2", b, Choices(penalty_share=0.0))
+    other_output = replace(ours, learner=replace(ours.learner, reward=replace(ours.learner.reward, output="clamp")))
+    assert run_identity(other_output) != run_identity(ours)

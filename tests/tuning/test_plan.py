@@ -64,6 +64,19 @@ def test_the_rule_waits_for_every_run_picks_the_best_mean_and_keeps_the_default_
     assert tuning_plan.normalised_return(50.0, {"random policy": 0.0, "expert": 200.0}) == 25.0
 
 
+def test_a_control_is_never_chosen_and_is_said_to_be_above_the_choice_only_with_every_run():
+    f = tuning_plan.factor("penalty_share")
+    assert f.controls == ("0",) and f.adoptable() == ("0.1", "0.3")
+    assert tuning_plan._control_verdict([9.0, 9.0], [1.0, 1.0], 2) == "control (never chosen): above the choice"
+    assert tuning_plan._control_verdict([1.0, 1.0], [1.0, 1.0], 2) == "control (never chosen): not above the choice"
+    assert tuning_plan._control_verdict([9.0], [1.0, 1.0], 2) == "control (never chosen)"
+    assert tuning_plan._control_verdict([9.0, 9.0], None, 2) == "control (never chosen)"
+    with pytest.raises(ValueError, match="controls"):
+        replace(f, controls=(f.default,))
+    with pytest.raises(ValueError, match="controls"):
+        replace(f, controls=("7",))
+
+
 def test_a_reported_seed_is_refused():
     with pytest.raises(ValueError, match="reported seeds"):
         tuning_plan.tuning_table(get_budget("cpu"), seeds=(0, 100))
@@ -85,9 +98,14 @@ def test_the_table_and_frozen_read_the_runs(monkeypatch):
     for f in tuning_plan.FACTORS:
         returns[tuning_plan.variant(f.name, f.default)] = 500.0
     assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
-    returns["penalty_share=0"] = 900.0
+    returns["penalty_share=0"] = 900.0  # a control ahead is shown, never chosen
+    assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
+    control = tuning_plan.tuning_table(get_budget("cpu")).set_index(["factor", "candidate"]).loc[("penalty_share", "0")]
+    assert control["chosen"] == "control (never chosen): above the choice"
+    returns["penalty_share=0"] = 100.0
+    returns["penalty_share=0.3"] = 900.0
     ok, why = tuning_plan.frozen(get_budget("cpu"))
-    assert not ok and "penalty_share=0" in why
+    assert not ok and "penalty_share=0.3" in why
     table = tuning_plan.tuning_table(get_budget("cpu"))
     assert isinstance(table, pd.DataFrame) and (table["factor"] == "(not tuned)").sum() == len(tuning_plan.PENDING)
     chosen = table[table["chosen"] == "chosen"]
@@ -97,10 +115,10 @@ def test_the_table_and_frozen_read_the_runs(monkeypatch):
                                        if not f.selectable} == {"clare_critic", "clare_reward_steps", "reference"}
     from docirl.irl import methods
 
-    monkeypatch.setattr(methods, "CHOICES", methods.Choices(penalty_share=0.0))  # the choice adopted
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices(penalty_share=0.3))  # the choice adopted
     assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
     monkeypatch.setattr(methods, "CHOICES", methods.Choices())
-    returns["penalty_share=0"] = 100.0
+    returns["penalty_share=0.3"] = 100.0
     monkeypatch.setattr(methods, "CHOICES", methods.Choices(ddm_bc_weight=0.0))  # adopted, not chosen
     ok, why = tuning_plan.frozen(get_budget("cpu"))
     assert not ok and "ddm_bc_weight=0.25" in why
