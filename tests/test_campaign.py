@@ -137,6 +137,7 @@ def test_reported_tables_whose_rows_are_one_run_under_two_names_are_refused(tmp_
     from docirl.tuning import plan as tuning_plan
 
     monkeypatch.setattr(tuning_plan, "frozen", lambda *a, **k: (True, ""))
+    monkeypatch.setattr(campaign, "is_recorded", lambda *a, **k: False)  # an empty ledger, without loading data
     kw = dict(ledger_path=str(tmp_path / "l"), tables=["Table II"], progress=False)
     monkeypatch.setattr(methods, "CHOICES", methods.Choices(ddm_bc_weight=0.0))
     assert campaign.identical_rows(get_budget("smoke")) == ["Table II, hopper-medium-v2: mlirl = mlirl+bc",
@@ -144,7 +145,7 @@ def test_reported_tables_whose_rows_are_one_run_under_two_names_are_refused(tmp_
     with pytest.raises(ValueError, match=r"one run under two names.*mlirl = mlirl\+bc"):
         campaign.run_campaign(get_budget("smoke"), str(tmp_path / "r"), workers=1, **kw)
     assert "refuses Tables II and III" in campaign.dry_run(get_budget("smoke"), str(tmp_path / "r"),
-                                                           str(tmp_path / "l"))
+                                                           str(tmp_path / "l"), tables=["Table II"])
     monkeypatch.setattr(methods, "CHOICES", methods.Choices())
     assert campaign.identical_rows(get_budget("smoke")) == []
 
