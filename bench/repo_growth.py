@@ -27,7 +27,7 @@ from collections import Counter
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from docirl.experiments.reporting import REPO_ROOT, hardware_description  # noqa: E402
-from docirl.utils import atomic_write_json  # noqa: E402
+from docirl.utils import atomic_path, atomic_write_json  # noqa: E402
 
 
 def _git(*args: str, cwd: str = REPO_ROOT, stdin: str | None = None) -> str:
@@ -111,10 +111,8 @@ def main(argv=None) -> dict:
           f"- the new objects' packed sizes add up to {sum(folders.values()) / mb:.1f} MB (a repack deltas some of "
           f"them against each other, so the clone grows by less)\n\n"
           f"| new objects under | packed MB |\n|---|---|\n{rows}\n| (the rest) | {rest / mb:.2f} |\n")
-    tmp_md = os.path.join(a.out, f"{a.stem}.md.tmp")
-    with open(tmp_md, "w") as f:
+    with atomic_path(os.path.join(a.out, f"{a.stem}.md")) as tmp_md, open(tmp_md, "w") as f:
         f.write(md)
-    os.replace(tmp_md, os.path.join(a.out, f"{a.stem}.md"))
     print(md)
     return report
 
