@@ -7,10 +7,12 @@
 commit: the growth the ledger's own size limit is counted over.
 
 For each of ``--base`` and ``--head`` a bare clone of this repository is cut to that commit's history
-(every other ref dropped) and repacked with ``git gc --prune=now``: its size is what a user's fresh
-clone of that commit holds in ``.git``. The new objects between the two (``git rev-list --objects
-base..head``) are summed by their packed size (``%(objectsize:disk)``) per top-level path, which tells
-records (``ledger/``) from re-rendered outputs (``reports/``, executed notebooks) and code. Writes
+(every other ref dropped) and repacked with ``git gc --prune=now`` (no bitmap index, which a user's
+clone does not have): its size is what a user's fresh clone of that commit holds in ``.git``. The new
+objects between the two (``git rev-list --objects base..head``) are summed by their size in the head
+clone's pack (``%(objectsize:disk)``: compressed, deltas counted as deltas) per path of up to two
+components, which tells records (``ledger/cpu``) from re-rendered outputs (``reports/``, executed
+notebooks) and code. Both commits must be reachable from a branch or tag (a clone holds nothing else). Writes
 ``reports/bench/<stem>.{json,md}`` with the commits, the machine and the date. Not part of a test:
 the sizes depend on git's delta choices, not on docirl's behaviour.
 """
@@ -35,11 +37,15 @@ def _git(*args: str, cwd: str = REPO_ROOT, stdin: str | None = None) -> str:
 
 
 def resolve(commit: str) -> str:
-    """The full hash of ``commit`` (any revision git understands), or a clear error naming it."""
+    """The full hash of ``commit`` (any revision git understands), or a clear error naming it; refused
+    too when no branch or tag reaches it (a clone would not hold it)."""
     try:
-        return _git("rev-parse", "--verify", f"{commit}^{{commit}}").strip()
+        full = _git("rev-parse", "--verify", f"{commit}^{{commit}}").strip()
     except subprocess.CalledProcessError as e:
         raise SystemExit(f"repo_growth: {commit!r} is not a commit of {REPO_ROOT}: {e.stderr.strip()}")
+    if not _git("for-each-ref", "--contains", full, "--count=1", "refs/heads", "refs/tags").strip():
+        raise SystemExit(f"repo_growth: {commit!r} ({full[:12]}) is on no branch or tag, so a clone does not hold it")
+    return full
 
 
 LEDGER_MODULE = "docirl/ledger.py"
@@ -55,22 +61,28 @@ def ledger_start() -> str:
 
 def fresh_clone_bytes(commit: str, workdir: str) -> int:
     """Bytes in ``.git`` of a gc'd bare clone whose only ref is ``commit``."""
-    repo = os.path.join(workdir, commit[:12] + ".git")
+    repo = clone_path(workdir, commit)
     _git("clone", "-q", "--bare", "--no-local", REPO_ROOT, repo)
     for ref in _git("for-each-ref", "--format=%(refname)", cwd=repo).split():
         _git("update-ref", "-d", ref, cwd=repo)
     _git("update-ref", "refs/heads/main", commit, cwd=repo)
     _git("symbolic-ref", "HEAD", "refs/heads/main", cwd=repo)
     _git("reflog", "expire", "--expire=now", "--all", cwd=repo)
-    _git("gc", "-q", "--prune=now", cwd=repo)
+    _git("-c", "repack.writeBitmaps=false", "gc", "-q", "--prune=now", cwd=repo)
     return sum(os.path.getsize(os.path.join(d, f)) for d, _, files in os.walk(repo) for f in files)
 
 
-def new_objects_by_folder(base: str, head: str, depth: int = 2) -> Counter:
-    """Packed bytes of the objects in ``head``'s history but not ``base``'s, keyed by the first
-    ``depth`` path components of the blob (trees and commits under ``(tree)`` / ``(commit)``)."""
-    objects = _git("rev-list", "--objects", f"{base}..{head}")
-    sizes = _git("cat-file", "--batch-check=%(objecttype) %(objectsize:disk) %(rest)", stdin=objects)
+def clone_path(workdir: str, commit: str) -> str:
+    """Where ``fresh_clone_bytes`` put the clone of ``commit``."""
+    return os.path.join(workdir, commit[:12] + ".git")
+
+
+def new_objects_by_folder(base: str, head: str, repo: str, depth: int = 2) -> Counter:
+    """Bytes in ``repo``'s pack of the objects in ``head``'s history but not ``base``'s, keyed by the
+    first ``depth`` path components of the blob (trees and commits under ``(tree)`` / ``(commit)``);
+    ``repo`` is the gc'd clone of ``head``, so every object is packed as a user's clone packs it."""
+    objects = _git("rev-list", "--objects", f"{base}..{head}", cwd=repo)
+    sizes = _git("cat-file", "--batch-check=%(objecttype) %(objectsize:disk) %(rest)", cwd=repo, stdin=objects)
     out: Counter = Counter()
     for line in sizes.splitlines():
         kind, size, *path = line.split(" ", 2)
@@ -91,7 +103,7 @@ def main(argv=None) -> dict:
     base, head = resolve(a.base or ledger_start()), resolve(a.head)
     with tempfile.TemporaryDirectory(prefix="repo_growth-") as tmp:
         base_bytes, head_bytes = fresh_clone_bytes(base, tmp), fresh_clone_bytes(head, tmp)
-    folders = new_objects_by_folder(base, head)
+        folders = new_objects_by_folder(base, head, clone_path(tmp, head))
     mb = 1e6
     report = {"command": command, "base": base, "head": head, "commits": int(_git("rev-list", "--count", f"{base}..{head}")),
               "fresh_clone_mb": {"base": round(base_bytes / mb, 2), "head": round(head_bytes / mb, 2)},
@@ -108,8 +120,8 @@ def main(argv=None) -> dict:
           f"- base {base[:12]}, head {head[:12]}: {report['commits']} commits; {report['date']}; {report['hardware']}\n"
           f"- `.git` of a gc'd bare clone: {report['fresh_clone_mb']['base']:.1f} MB at base, "
           f"{report['fresh_clone_mb']['head']:.1f} MB at head: **{report['growth_mb']:+.1f} MB**\n"
-          f"- the new objects' packed sizes add up to {sum(folders.values()) / mb:.1f} MB (a repack deltas some of "
-          f"them against each other, so the clone grows by less)\n\n"
+          f"- the new objects take {sum(folders.values()) / mb:.1f} MB of the head clone's pack (a delta against an "
+          f"older object counts as the delta)\n\n"
           f"| new objects under | packed MB |\n|---|---|\n{rows}\n| (the rest) | {rest / mb:.2f} |\n")
     with atomic_path(os.path.join(a.out, f"{a.stem}.md")) as tmp_md, open(tmp_md, "w") as f:
         f.write(md)

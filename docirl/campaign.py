@@ -108,11 +108,11 @@ def plan(budget: Budget) -> list[Cell]:
     return [c for _, c in sorted(tuning + cells, key=lambda t: t[0])]
 
 
-def identical_rows(budget: Budget) -> list[str]:
+def identical_rows(budget: Budget) -> list[tuple[str, str, str, str]]:
     """Every pair of Table II or III methods that are one run under two names on one of the table's
     datasets with the adopted choices (``docirl.paper.methods.identical_methods``), as
-    ``"<table>, <dataset>: <a> = <b>"``: a choice that turns a row into its own control (ρ = 0, a BC
-    weight of 0) would spend the campaign on one configuration twice."""
+    ``(table, dataset, a, b)``: a choice that turns a row into its own control (ρ = 0, a BC weight of 0)
+    would spend the campaign on one configuration twice."""
     from docirl.irl.methods import TABLE2_METHODS, TABLE3_ROWS
     from docirl.paper.methods import identical_methods
 
@@ -120,8 +120,13 @@ def identical_rows(budget: Budget) -> list[str]:
     for table, names, which in (("Table II", TABLE2_METHODS.values(), "comparison"),
                                 ("Table III", TABLE3_ROWS.values(), "ablation")):
         for ds in b.default_datasets(which):
-            out += [f"{table}, {ds}: {x} = {y}" for x, y in identical_methods(list(names), ds, b)]
+            out += [(table, ds, x, y) for x, y in identical_methods(list(names), ds, b)]
     return out
+
+
+def describe_identical(pairs: Iterable[tuple[str, str, str, str]]) -> str:
+    """``identical_rows``' pairs as ``"<table>, <dataset>: <a> = <b>"``, joined by ``"; "``."""
+    return "; ".join(f"{table}, {ds}: {x} = {y}" for table, ds, x, y in pairs)
 
 
 def is_recorded(cell: Cell, budget: Budget, results: str = "results", ledger_path: Optional[str] = None) -> bool:
@@ -293,8 +298,8 @@ def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str]
                      f"Tables II and III wait for the tuning ({why}); `--force` runs them with today's settings.")
     same = identical_rows(b) if any(c.table in REPORTED_IRL for c in missing) else []
     if same:
-        lines.append("**The campaign refuses Tables II and III**: with the adopted choices these rows are one run "
-                     "under two names: " + "; ".join(same) + ".")
+        lines.append("**The campaign holds back these rows' cells**: with the adopted choices they are one run "
+                     "under two names (" + describe_identical(same) + "); drop the redundant row or change the choice.")
     lines += ["",
               "| # | cell | estimate (min) | basis |", "|---|---|---|---|"]
     for i, c in enumerate(missing, 1):
@@ -367,9 +372,11 @@ def run_campaign(budget: Budget, results: str = "results", device: str = "cpu", 
     """Compute the missing cells (``missing_cells``) in plan order, ``workers`` at a time (default: one
     per core), starting none whose estimate would end after ``until``. Tables II and III wait until
     the tuning protocol has frozen today's settings (``tuning_plan.frozen``; ``force`` runs them
-    anyway). ``git_commit``: commit the ledger's new records to git after each recorded cell
-    (``docirl.ledger_commit``). Returns the cells by outcome (``recorded``, ``running elsewhere``,
-    ``not started`` for lack of time, ``waiting for tuning``)."""
+    anyway). The cells of two Table II / III rows that the adopted choices make one run under two names
+    (``identical_rows``) are held back, every other cell runs. ``git_commit``: commit the ledger's new
+    records to git after each recorded cell (``docirl.ledger_commit``). Returns the cells by outcome
+    (``recorded``, ``running elsewhere``, ``not started`` for lack of time, ``waiting for tuning``,
+    ``one run under two names``)."""
     from docirl.experiments.parallel import _call, default_workers, resolve_backend, worker_pool
 
     b = budget
@@ -384,7 +391,7 @@ def run_campaign(budget: Budget, results: str = "results", device: str = "cpu", 
     measured = measured_seconds(root, b.name)
     todo = missing_cells(b, results, root, tables, names)
     outcome: dict[str, list[str]] = {"recorded": [], "running elsewhere": [], "not started": [],
-                                     "waiting for tuning": []}
+                                     "waiting for tuning": [], "one run under two names": []}
     if not force and any(c.table in REPORTED_IRL for c in todo):
         from docirl.tuning.plan import frozen
 
@@ -393,12 +400,16 @@ def run_campaign(budget: Budget, results: str = "results", device: str = "cpu", 
             outcome["waiting for tuning"] = [c.label() for c in todo if c.table in REPORTED_IRL]
             todo = [c for c in todo if c.table not in REPORTED_IRL]
             print(f"campaign: Tables II and III wait ({why}); --force runs them with today's settings")
-    if any(c.table in REPORTED_IRL for c in todo):
-        same = identical_rows(b)
-        if same:
-            raise ValueError("campaign: with the adopted choices (docirl.irl.methods.CHOICES) these Table II / III "
-                             "rows are one run under two names; drop the redundant row from the table or change the "
-                             "choice before running them: " + "; ".join(same))
+    same = identical_rows(b) if any(c.table in REPORTED_IRL for c in todo) else []
+    if same:  # hold back both rows of each pair (a cell shared by two tables is listed under the first)
+        pair_cells = {(ds, n) for _, ds, x, y in same for n in (x, y)}
+        held = [c for c in todo if c.table in REPORTED_IRL and (c.dataset, c.name) in pair_cells]
+        if held:
+            outcome["one run under two names"] = [c.label() for c in held]
+            todo = [c for c in todo if c not in held]
+            print("campaign: with the adopted choices (docirl.irl.methods.CHOICES) these rows are one run under two "
+                  f"names, so their {len(held)} cells wait until the redundant row leaves its table or the choice "
+                  f"changes: {describe_identical(same)}")
     workers = default_workers(device, len(todo) or 1) if workers is None else int(workers)
 
     def fits(cell: Cell) -> bool:

@@ -70,7 +70,8 @@ def test_a_campaign_records_the_missing_cells_once_and_its_dry_run_says_so(tmp_p
     assert len(list(ledger.iter_records(root, "smoke", "dynamics"))) == 6
     assert campaign.missing_cells(get_budget("smoke"), str(tmp_path / "elsewhere"), root, ["Table I"]) == []  # a new machine
     again = campaign.run_campaign(get_budget("smoke"), results, workers=2, ledger_path=root, tables=["Table I"], progress=False)
-    assert again == {"recorded": [], "running elsewhere": [], "not started": [], "waiting for tuning": []}
+    assert again == {"recorded": [], "running elsewhere": [], "not started": [], "waiting for tuning": [],
+                     "one run under two names": []}
     text = campaign.dry_run(get_budget("smoke"), results, root, ["Table I"])
     assert "| Table I | 6 | 6 | 0 |" in text
 
@@ -130,24 +131,30 @@ def test_reported_irl_tables_wait_for_the_tuning(tmp_path, monkeypatch):
     assert len(out["waiting for tuning"]) == len(TABLE2_METHODS) and not out["recorded"] and not out["not started"]
 
 
-def test_reported_tables_whose_rows_are_one_run_under_two_names_are_refused(tmp_path, monkeypatch):
+def test_reported_rows_that_are_one_run_under_two_names_are_held_back(tmp_path, monkeypatch):
     """A choice that makes a Table II row its own control (a BC weight of 0: ``mlirl+bc`` is ``mlirl``)
-    stops the campaign before any Table II run, naming the pair; the dry run says so."""
+    holds back both rows' cells, naming the pair, and lets every other cell go on; the dry run says so."""
     from docirl.irl import methods
+    from docirl.irl.methods import TABLE2_METHODS
     from docirl.tuning import plan as tuning_plan
 
     monkeypatch.setattr(tuning_plan, "frozen", lambda *a, **k: (True, ""))
     monkeypatch.setattr(campaign, "is_recorded", lambda *a, **k: False)  # an empty ledger, without loading data
-    kw = dict(ledger_path=str(tmp_path / "l"), tables=["Table II"], progress=False)
+    b, kw = get_budget("smoke"), dict(ledger_path=str(tmp_path / "l"), tables=["Table II"], progress=False)
     monkeypatch.setattr(methods, "CHOICES", methods.Choices(ddm_bc_weight=0.0))
-    assert campaign.identical_rows(get_budget("smoke")) == ["Table II, hopper-medium-v2: mlirl = mlirl+bc",
-                                                            "Table III, hopper-medium-v2: mlirl = mlirl+bc"]
-    with pytest.raises(ValueError, match=r"one run under two names.*mlirl = mlirl\+bc"):
-        campaign.run_campaign(get_budget("smoke"), str(tmp_path / "r"), workers=1, **kw)
-    assert "refuses Tables II and III" in campaign.dry_run(get_budget("smoke"), str(tmp_path / "r"),
-                                                           str(tmp_path / "l"), tables=["Table II"])
+    assert campaign.identical_rows(b) == [("Table II", "hopper-medium-v2", "mlirl", "mlirl+bc"),
+                                          ("Table III", "hopper-medium-v2", "mlirl", "mlirl+bc")]
+    out = campaign.run_campaign(b, str(tmp_path / "r"), workers=1, until=dt.datetime.now() + dt.timedelta(seconds=1),
+                                **kw)
+    held = out["one run under two names"]
+    assert sorted(held) == sorted(f"Table II: {m} hopper-medium-v2 seed {s}" for m in ("mlirl", "mlirl+bc")
+                                  for s in b.default_seeds("irl"))
+    assert len(out["not started"]) == (len(TABLE2_METHODS) - 2) * len(b.default_seeds("irl")) and not out["recorded"]
+    page = campaign.dry_run(b, str(tmp_path / "r"), str(tmp_path / "l"), tables=["Table II"])
+    assert "holds back these rows' cells" in page and "Table II, hopper-medium-v2: mlirl = mlirl+bc" in page
     monkeypatch.setattr(methods, "CHOICES", methods.Choices())
-    assert campaign.identical_rows(get_budget("smoke")) == []
+    assert campaign.identical_rows(b) == []
+    assert "holds back" not in campaign.dry_run(b, str(tmp_path / "r"), str(tmp_path / "l"), tables=["Table II"])
 
 
 def test_the_estimate_of_a_begun_run_counts_only_what_is_left(tmp_path):

@@ -98,8 +98,10 @@ def run_identity(mc: MethodConfig) -> str:
     """What a run of ``mc`` computes, without the method's name: its learner and model kinds, the model's
     overrides and the learner config, where a penalty that computes nothing (``PenaltyConfig.active``
     false: kind ``none`` or δ = η = 0) is written as ``PenaltyConfig(kind="none")``, since its other
-    fields (coefficients, scales, orientation, reward floor) then change no number. Two methods with one
-    identity are one method under two names."""
+    fields (coefficients, scales, orientation, reward floor) then change no training step and no return.
+    They may still change an evaluation diagnostic: ``docirl.measure.diagnostics`` logs ``diag_u_*`` for a
+    penalty of kind ``ddm`` even at δ = η = 0, on a generator of its own. Two methods with one identity
+    are one method under two names."""
     learner = mc.learner
     penalty = getattr(learner, "penalty", None)
     if penalty is not None and not penalty.active:

@@ -121,6 +121,9 @@ class Factor:
     never chosen (module docstring, "Controls")."""
 
     def __post_init__(self) -> None:
+        if self.controls and not self.selectable:
+            raise ValueError(f"factor {self.name!r}: a measured-only factor has no controls (every candidate is "
+                             f"measured only), got {self.controls}")
         if self.default in self.controls or not set(self.controls) <= set(self.candidates):
             raise ValueError(f"factor {self.name!r}: controls {self.controls} must be candidates other than the "
                              f"default {self.default!r}")

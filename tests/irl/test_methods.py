@@ -148,9 +148,10 @@ def test_a_choice_that_turns_a_row_into_its_control_makes_two_methods_one_run():
     names = list(TABLE2_METHODS.values()) + list(TABLE3_ROWS.values())
     for ds in ("hopper-medium-v2", "halfcheetah-medium-v2"):
         assert identical_methods(names, ds, b) == []
-        no_penalty = identical_methods(names, ds, b, Choices(penalty_share=0.0))
-        assert ("mlirl+ddm-nopenalty", "ours-stability") in no_penalty
-        assert ("clare+ddm", "clare+ddm+tsr-stability") in no_penalty
+        assert identical_methods(names, ds, b, Choices(penalty_share=0.0)) == [
+            ("mlirl+ddm-nopenalty", "ours-stability"), ("mlirl+ddm-nopenalty", "ours-literal"),
+            ("mlirl+ddm-nopenalty", "mlirl+ddm"), ("clare+ddm", "clare+ddm+tsr-stability"),
+            ("clare+ddm", "clare+ddm+tsr-literal")]  # not Ours-E: its model is another (3 DDMs)
         assert identical_methods(names, ds, b, Choices(ddm_bc_weight=0.0)) == [("mlirl", "mlirl+bc")]
     ours = method_config("ours-stability", "hopper-medium-v2", b, Choices(penalty_share=0.0))
     other_output = replace(ours, learner=replace(ours.learner, reward=replace(ours.learner.reward, output="clamp")))

@@ -75,6 +75,8 @@ def test_a_control_is_never_chosen_and_is_said_to_be_above_the_choice_only_with_
         replace(f, controls=(f.default,))
     with pytest.raises(ValueError, match="controls"):
         replace(f, controls=("7",))
+    with pytest.raises(ValueError, match="measured-only factor has no controls"):
+        replace(f, selectable=False)
 
 
 def test_a_reported_seed_is_refused():
@@ -102,6 +104,10 @@ def test_the_table_and_frozen_read_the_runs(monkeypatch):
     assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
     control = tuning_plan.tuning_table(get_budget("cpu")).set_index(["factor", "candidate"]).loc[("penalty_share", "0")]
     assert control["chosen"] == "control (never chosen): above the choice"
+    returns["penalty_share=0"] = None  # a control's missing runs hold no choice back
+    assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
+    control = tuning_plan.tuning_table(get_budget("cpu")).set_index(["factor", "candidate"]).loc[("penalty_share", "0")]
+    assert control["chosen"] == "control (never chosen)"
     returns["penalty_share=0"] = 100.0
     returns["penalty_share=0.3"] = 900.0
     ok, why = tuning_plan.frozen(get_budget("cpu"))
