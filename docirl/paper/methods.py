@@ -106,8 +106,7 @@ def run_identity(mc: MethodConfig) -> str:
     penalty = getattr(learner, "penalty", None)
     if penalty is not None and not penalty.active:
         learner = replace(learner, penalty=PenaltyConfig(kind="none"))
-    return repr((mc.spec.learner, mc.spec.model_kind, type(learner).__name__, learner,
-                 sorted(mc.dynamics_overrides.items())))
+    return repr((mc.spec.learner, mc.spec.model_kind, learner, sorted(mc.dynamics_overrides.items())))
 
 
 def identical_methods(names, dataset: str, budget: Budget,

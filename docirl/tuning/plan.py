@@ -301,6 +301,17 @@ def choose(scores: dict[str, list[Optional[float]]], default: str, expected: int
     return default if means.get(default) == best else max(means, key=lambda c: (means[c], c == default))
 
 
+def _chosen_cell(f: Factor, candidate: str, chosen: Optional[str], scores: dict[str, list], expected: int) -> str:
+    """``tuning_table``'s ``chosen`` column for ``candidate`` of ``f``: a control's verdict
+    (``_control_verdict``), ``measured only`` for a factor never chosen, ``chosen`` for the rule's choice,
+    else empty."""
+    if candidate in f.controls:
+        return _control_verdict(scores[candidate], scores.get(chosen), expected)
+    if not f.selectable:
+        return "measured only"
+    return "chosen" if candidate == chosen else ""
+
+
 def _control_verdict(control: list, chosen: Optional[list], expected: int) -> str:
     """A control candidate's cell of the ``chosen`` column: ``control`` until it and the choice have every
     run, then whether its mean normalised return is above or below the choice's."""
@@ -376,17 +387,15 @@ def tuning_table(budget: Budget, results: str = "results", ledger_path: Optional
             scores[c] = [normalised_return(r, references[ds]) for ds in datasets for r in returns[ds]]
             per_candidate[c] = returns
         expected = len(seeds) * len(datasets)
-        chosen = (choose({c: scores[c] for c in f.adoptable()}, f.default, expected) if f.selectable else None)
+        chosen = choose({c: scores[c] for c in f.adoptable()}, f.default, expected) if f.selectable else None
         for c in f.candidates:
             rows.append({"factor": f.name, "field": f.field, "method": f.method, "candidate": c,
                          "default": "yes" if c == f.default else "",
                          **{f"{ds} mean return": (sum(v) / len(v) if v else float("nan"))
                             for ds, v in per_candidate[c].items()},
                          "mean normalised return": (sum(scores[c]) / len(scores[c]) if scores[c] else float("nan")),
-                         "runs": f"{len(scores[c])}/{len(seeds) * len(datasets)}",
-                         "chosen": _control_verdict(scores[c], scores.get(chosen), expected) if c in f.controls
-                         else ("" if f.selectable else "measured only") if chosen is None
-                         else ("chosen" if c == chosen else ""),
+                         "runs": f"{len(scores[c])}/{expected}",
+                         "chosen": _chosen_cell(f, c, chosen, scores, expected),
                          "seeds": ", ".join(map(str, seeds)), "datasets": ", ".join(datasets)})
     for what, why in PENDING:
         rows.append({"factor": "(not tuned)", "field": what, "candidate": why})
