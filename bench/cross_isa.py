@@ -80,6 +80,7 @@ def child(paths: list[str], irl_iterations: int, dynamics_steps: int, results: s
     import torch
 
     from docirl.experiments.job_grid import torch_threads
+    from docirl.provenance import cpu_label
     from docirl.verify import verify_dynamics, verify_irl
     from docirl.utils import atomic_write_json
 
@@ -91,7 +92,7 @@ def child(paths: list[str], irl_iterations: int, dynamics_steps: int, results: s
             res = (verify_irl(record, irl_iterations, results) if record["kind"] == "irl"
                    else verify_dynamics(record, dynamics_steps))
         rows.append({"record": os.path.relpath(path), "kind": record["kind"],
-                     "made on": record["provenance"].get("machine", {}).get("cpu", "?"), **res})
+                     "made on": cpu_label(record["provenance"].get("machine", {})), **res})
     atomic_write_json({"capability": torch.backends.cpu.get_cpu_capability(),
                        "variables": {k: os.environ.get(k) for k in KERNEL_VARIABLES}, "rows": rows}, out)
 

@@ -37,6 +37,7 @@ import os
 import platform
 from typing import Any, Callable, Iterable, Iterator, Optional
 
+from docirl.provenance import cpu_family_model, cpu_isa, cpu_label, cpu_model
 from docirl.utils import FileFormatError, atomic_path, json_normalised, read_json
 
 SCHEMA = 1
@@ -139,12 +140,12 @@ def record_path(root: str, kind: str, budget: str, dataset: str, name: str, seed
 
 
 def machine() -> dict:
-    """What ran it: CPU model and cores, Python and torch versions, platform."""
+    """What ran it: CPU model, family/model and the ISA ATen dispatched to (``docirl.provenance``: one
+    model name can cover CPUs with and without AVX-512), cores, Python and torch versions, platform."""
     import torch
 
-    from docirl.provenance import cpu_model
-
-    return {"cpu": cpu_model(), "cores": os.cpu_count(), "python": platform.python_version(),
+    return {"cpu": cpu_model(), "family_model": cpu_family_model(), "isa": cpu_isa(),
+            "cores": os.cpu_count(), "python": platform.python_version(),
             "torch": torch.__version__, "platform": platform.platform(terse=True)}
 
 
@@ -307,7 +308,7 @@ def display(path: str) -> str:
 def source_note(record: dict) -> str:
     """'ledger <commit>, <date>, <cpu>': where a number read from ``record`` was computed."""
     p = record.get("provenance", {})
-    return f"ledger {p.get('commit', '?')}, {p.get('date', '?')}, {p.get('machine', {}).get('cpu', '?')}"
+    return f"ledger {p.get('commit', '?')}, {p.get('date', '?')}, {cpu_label(p.get('machine', {}))}"
 
 
 def sources_phrase(provenances: list) -> str:
@@ -317,7 +318,7 @@ def sources_phrase(provenances: list) -> str:
     text = f"{len(found)} of {len(provenances)} cells from the ledger"
     if found:
         commits = sorted({str(p.get("commit", "?")) for p in found})
-        cpus = sorted({str(p.get("machine", {}).get("cpu", "?")) for p in found})
+        cpus = sorted({cpu_label(p.get("machine", {})) for p in found})
         days = sorted({str(p.get("date", "?"))[:10] for p in found})
         span = days[0] if len(days) == 1 else f"{days[0]} to {days[-1]}"
         text += f" (commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}; {'; '.join(cpus)}; {span})"

@@ -23,6 +23,7 @@ from contextlib import contextmanager
 from typing import Iterator, Optional
 
 from docirl import ledger
+from docirl.provenance import cpu_label
 from docirl.utils import FileFormatError
 
 
@@ -73,7 +74,7 @@ def branch(root: str) -> str:
 def _describe(path: str, root: str, record: dict) -> str:
     prov = record.get("provenance") if isinstance(record.get("provenance"), dict) else {}
     where = os.path.relpath(path, root).replace(os.sep, " ").removesuffix(".json")
-    cpu = prov["machine"].get("cpu", "?") if isinstance(prov.get("machine"), dict) else "?"
+    cpu = cpu_label(prov.get("machine"))
     wall = prov.get("wall_seconds")
     spent = f", {wall / 60:.0f} min" if isinstance(wall, (int, float)) else ""
     return f"- {where}: {prov.get('command', '?')} ({cpu}{spent})"

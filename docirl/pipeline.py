@@ -505,7 +505,8 @@ def _verify(args) -> int:
     for r in rows:
         print(f"| {r['record']} | {r['kind']} | {r.get('compared', '—')} | {r.get('abs', float('nan')):.3g} | "
               f"{r.get('rel', float('nan')):.3g} | {r.get('column') or r.get('why', '—')} | {r['made on']}"
-              f"{'' if r['same cpu'] else ' (another CPU)'} | {r['verdict']} |")
+              f"{'' if r['same cpu'] else ' (another CPU)' if r['same cpu'] is False else ' (not identified)'} | "
+              f"{r['verdict']} |")
     from docirl.verify import CROSS_CPU_TOLERANCE
 
     print(f"\ntolerance: relative difference <= {tol:g} for a record made on this CPU; made on another: "

@@ -56,6 +56,56 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine() or "unknown"
 
 
+def cpu_family_model(cpuinfo: str = "/proc/cpuinfo") -> Optional[str]:
+    """``"<cpu family>/<model>"`` from ``cpuinfo`` (e.g. ``"25/1"`` and ``"25/17"``: two AMD EPYCs that
+    share the model name "AMD EPYC", one without AVX-512 and one with it), or None where it is not given."""
+    fields = {}
+    try:
+        with open(cpuinfo) as f:
+            for line in f:
+                if not line.strip():
+                    break  # the first processor's block is enough
+                name, _, value = line.partition(":")
+                fields[name.strip()] = value.strip()
+    except OSError:
+        return None
+    if "cpu family" not in fields or "model" not in fields:
+        return None
+    return f"{fields['cpu family']}/{fields['model']}"
+
+
+def cpu_isa() -> str:
+    """The vector ISA ATen's kernels dispatch to in this process (``torch.backends.cpu.get_cpu_capability()``:
+    ``AVX512``, ``AVX2``, ``DEFAULT``, ...; ``ATEN_CPU_CAPABILITY`` lowers it): which kernels computed a number."""
+    import torch
+
+    return str(torch.backends.cpu.get_cpu_capability())
+
+
+def cpu_label(machine: dict) -> str:
+    """A record's ``provenance["machine"]`` as a short label: its CPU model, with the ISA where the
+    record names it (``"AMD EPYC (AVX2)"``); ``"?"`` when nothing is recorded."""
+    if not isinstance(machine, dict):
+        return "?"
+    cpu = str(machine.get("cpu", "?"))
+    return f"{cpu} ({machine['isa']})" if machine.get("isa") else cpu
+
+
+def same_cpu(made_on: dict, here: dict) -> Optional[bool]:
+    """Whether a record made on ``made_on`` (its ``provenance["machine"]``) was made on a CPU like ``here``
+    (``docirl.ledger.machine()``): False when the model names differ or the ISA or family/model that both
+    name differ, True when all three are named and equal, None (cannot tell) when the record names its
+    model only, as records made before the ISA was recorded do: one model name ("AMD EPYC") covers CPUs
+    with and without AVX-512."""
+    made_on = made_on if isinstance(made_on, dict) else {}
+    if made_on.get("cpu") != here.get("cpu"):
+        return False
+    fields = ("isa", "family_model")
+    if any(made_on.get(k) and here.get(k) and made_on[k] != here[k] for k in fields):
+        return False
+    return True if all(made_on.get(k) and here.get(k) for k in fields) else None
+
+
 def _git(*args: str, root: str = REPO_ROOT) -> Optional[str]:
     """``git -C root <args>``'s stdout, or None when git or the repository is missing or it fails."""
     try:

@@ -17,7 +17,9 @@ A record whose key is not what today's code would compute (another config or dat
 ``stale``, not compared. The verdict per record is ``ok`` when the largest relative difference is at
 most ``tolerance`` (a record made on this CPU: recomputation is bitwise equal), or, for a record made
 on another CPU, at most ``CROSS_CPU_TOLERANCE`` of its kind; an IRL record from another CPU is
-``not comparable`` (reported with its differences, not a failure) when beyond ``tolerance``.
+``not comparable`` (reported with its differences, not a failure) when beyond ``tolerance``. A CPU
+is "the same" only when its model, family/model and dispatched ISA all match
+(``docirl.provenance.same_cpu``); a record that names its model only is held to the cross-CPU rule.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from typing import Iterable, Optional
 
 from docirl import ledger
 from docirl.config import Budget, get_budget
+from docirl.provenance import cpu_label, same_cpu
 
 DEFAULT_TOLERANCE = 1e-4
 """Largest relative difference accepted between a record and its recomputation on the CPU that made it
@@ -190,8 +193,7 @@ def verify_sample(budget: str, sample: int, results: str = "results", ledger_pat
                   tolerance: float = DEFAULT_TOLERANCE, device: str = "cpu") -> list[dict]:
     """Verify ``sample`` records of ``budget`` drawn with ``seed`` from the ledger; one row per record
     (its path, kind, what was compared, the largest differences, the CPU that made it, the verdict)."""
-    from docirl.provenance import cpu_model
-
+    here = ledger.machine()
     root = ledger.ledger_root(ledger_path)
     if root is None:
         raise ValueError("verify: the ledger is off (DOCIRL_LEDGER is empty)")
@@ -208,25 +210,29 @@ def verify_sample(budget: str, sample: int, results: str = "results", ledger_pat
                 res = verify_irl(record, irl_iterations, results, device)
             else:
                 res = verify_dynamics(record, dynamics_steps, device)
-        made_on = record["provenance"].get("machine", {}).get("cpu", "?")
-        same = made_on == cpu_model()
+        made_on = record["provenance"].get("machine", {})
+        same = same_cpu(made_on, here)
         if "verdict" not in res:
             res["verdict"] = verdict(res, record["kind"], same, tolerance)
-        out.append({"record": ledger.display(path), "kind": record["kind"], **res, "made on": made_on,
+        out.append({"record": ledger.display(path), "kind": record["kind"], **res, "made on": cpu_label(made_on),
                     "same cpu": same})
     return out
 
 
-def verdict(res: dict, kind: str, same_cpu: bool, tolerance: float = DEFAULT_TOLERANCE) -> str:
+def verdict(res: dict, kind: str, same_cpu: Optional[bool], tolerance: float = DEFAULT_TOLERANCE) -> str:
     """``ok``, ``differs (> t)`` (a failure), ``not comparable (another CPU)`` or ``nothing compared`` for
-    a comparison ``res`` (``largest_difference``'s) of a ``kind`` record made on this CPU or another."""
+    a comparison ``res`` (``largest_difference``'s) of a ``kind`` record made on this CPU (``same_cpu``
+    True) or another (False). None (``docirl.provenance.same_cpu``: the record names its CPU model only,
+    and this CPU has that name) is held to the cross-CPU tolerance, labelled "CPU not identified": a
+    record is failed for a difference only where it was made on a CPU known to be this one."""
     if not res.get("compared"):
         return "nothing compared"
     if res["rel"] <= tolerance:
         return "ok"
     if same_cpu:
         return f"differs (> {tolerance:g})"
+    where = "another CPU" if same_cpu is False else "CPU not identified"
     limit = CROSS_CPU_TOLERANCE.get(kind)
     if limit is None:
-        return "not comparable (another CPU)"
-    return "ok (another CPU)" if res["rel"] <= limit else f"differs (> {limit:g}, another CPU)"
+        return f"not comparable ({where})"
+    return f"ok ({where})" if res["rel"] <= limit else f"differs (> {limit:g}, {where})"

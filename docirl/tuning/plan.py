@@ -29,13 +29,13 @@ tuning runs keep being built from ``BASELINE`` (``run_overrides``), so adoption 
 
 from __future__ import annotations
 
-from docirl.config import BUDGETS, Budget
-
 from dataclasses import dataclass, replace
 from typing import Any, Callable, Optional
 
+from docirl.config import BUDGETS, Budget
 from docirl.experiments.report import normalised_return  # noqa: F401 (the rule's score, shared with Table II)
 from docirl.irl.methods import Choices
+from docirl.provenance import cpu_label
 from docirl.tuning.choices import TUNING_SEEDS
 
 BASELINE = Choices()
@@ -444,7 +444,7 @@ def tuning_runs(budget: Budget, results: str = "results", ledger_path: Optional[
                      "recorded": "yes" if record is not None else "no",
                      "final return": ret, "episode std": s.get("final_return_std"),
                      "normalised": None if ret is None else normalised_return(ret, references[ds]),
-                     "machine": (record or {}).get("provenance", {}).get("machine", {}).get("cpu", "")})
+                     "machine": cpu_label((record or {}).get("provenance", {}).get("machine", {})) if record else ""})
     return pd.DataFrame(rows)
 
 
