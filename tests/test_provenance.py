@@ -107,3 +107,28 @@ def test_a_change_to_docstrings_or_comments_alone_leaves_outputs_up_to_date(repo
     assert provenance.code_fingerprint("def f():\n    '''doc'''\n    return 1\n") == \
         provenance.code_fingerprint("def f():\n    return 1  # why\n")
     assert provenance.code_fingerprint("def f():\n    return 1\n") != provenance.code_fingerprint("def f():\n    return 2\n")
+
+
+ZEN3 = {"cpu": "AMD EPYC", "family_model": "25/1", "isa": "AVX2"}
+ZEN4 = {"cpu": "AMD EPYC", "family_model": "25/17", "isa": "AVX512"}
+
+
+def test_two_cpus_sharing_a_model_name_are_told_apart_by_family_model_and_isa():
+    assert provenance.same_cpu(ZEN3, dict(ZEN3)) is True
+    assert provenance.same_cpu(ZEN4, ZEN3) is False  # both are "AMD EPYC"
+    assert provenance.same_cpu({**ZEN3, "isa": "AVX512"}, ZEN3) is False  # ATEN_CPU_CAPABILITY differed
+    assert provenance.same_cpu({"cpu": "Intel Xeon"}, ZEN3) is False
+    assert provenance.same_cpu({"cpu": "AMD EPYC"}, ZEN3) is None  # a record from before the ISA was recorded
+    assert provenance.same_cpu(None, ZEN3) is False
+    assert provenance.cpu_label(ZEN3) == "AMD EPYC (AVX2)" and provenance.cpu_label({"cpu": "AMD EPYC"}) == "AMD EPYC"
+
+
+def test_family_model_is_read_from_the_first_processor_block(tmp_path):
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 25\nmodel\t\t: 17\n"
+                    "model name\t: AMD EPYC\n\nprocessor\t: 1\ncpu family\t: 99\nmodel\t\t: 9\n")
+    assert provenance.cpu_family_model(str(info)) == "25/17"
+    info.write_text("processor\t: 0\nmodel name\t: Some ARM core\n")
+    assert provenance.cpu_family_model(str(info)) is None
+    assert provenance.cpu_family_model(str(tmp_path / "absent")) is None
+    assert provenance.cpu_isa() in ("DEFAULT", "AVX2", "AVX512", "ZVECTOR", "VSX", "SVE256", "SVE128", "NEON")

@@ -26,7 +26,7 @@ def test_records_recomputed_on_this_machine_agree(smoke_ledger):
     rows = verify.verify_sample("smoke", 2, results, root, irl_iterations=1, dynamics_steps=100)
     assert sorted(r["kind"] for r in rows) == ["dynamics", "irl"]
     for r in rows:
-        assert r["verdict"] == "ok" and r["compared"] > 10 and r["rel"] == 0.0 and r["same cpu"]
+        assert r["verdict"] == "ok" and r["compared"] > 10 and r["rel"] == 0.0 and r["same cpu"] is True
     (irl,) = [r for r in rows if r["kind"] == "irl"]
     assert irl["first iteration"]["rel"] == 0.0 and 0 < irl["first iteration, SAC"]["compared"] < irl["compared"]
 
@@ -73,6 +73,11 @@ def test_a_record_from_another_cpu_is_held_to_its_kinds_cross_cpu_tolerance():
     assert verify.verdict(large, "dynamics", False).startswith("differs")
     assert verify.verdict(large, "irl", False) == "not comparable (another CPU)"  # RL diverges within an iteration
     assert verify.verdict({"compared": 0, "rel": 0.0}, "irl", False) == "nothing compared"
+    # a record that names its CPU model only ("AMD EPYC" covers CPUs with and without AVX-512): never failed
+    # for a difference the cross-CPU rule allows, and said to be unidentified
+    assert verify.verdict(small, "dynamics", None) == "ok (CPU not identified)"
+    assert verify.verdict(large, "irl", None) == "not comparable (CPU not identified)"
+    assert verify.verdict(large, "dynamics", None).startswith("differs")
 
 
 def test_a_tuning_run_s_record_is_recomputed_with_its_variant(tmp_path):
