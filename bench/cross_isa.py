@@ -164,10 +164,10 @@ def main(argv=None) -> dict:
     p.add_argument("--results", default="results")
     p.add_argument("--out", default=None, help="report folder (default reports/bench)")
     p.add_argument("--records", nargs="+", default=None, help="these record files instead of a seeded draw")
-    p.add_argument("--stem", default=None, help="report file name (default cross_isa)")
+    p.add_argument("--stem", default=None, help="report file name (default cross_isa; --data appends _data)")
     p.add_argument("--quick", action="store_true", help="smoke records, the native setting, a few steps")
     p.add_argument("--data", nargs="+", default=None, metavar="DATASET",
-                   help="only the data identity of these datasets (fingerprints, reference returns): cross_isa_data.{md,json}")
+                   help="only the data identity of these datasets (fingerprints, reference returns): <stem>_data.{md,json}")
     p.add_argument("--child", default=None, help=argparse.SUPPRESS)
     p.add_argument("paths", nargs="*", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
@@ -193,9 +193,10 @@ def main(argv=None) -> dict:
                   "rows": rows}
         out = a.out or os.path.join(REPO_ROOT, "reports", "bench")
         os.makedirs(out, exist_ok=True)
-        atomic_write_json(report, os.path.join(out, "cross_isa_data.json"))
+        stem = (a.stem or "cross_isa") + "_data"
+        atomic_write_json(report, os.path.join(out, stem + ".json"))
         text = data_markdown(report)
-        with atomic_path(os.path.join(out, "cross_isa_data.md")) as tmp, open(tmp, "w") as f:
+        with atomic_path(os.path.join(out, stem + ".md")) as tmp, open(tmp, "w") as f:
             f.write(text)
         print(text)
         return report

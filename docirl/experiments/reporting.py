@@ -8,15 +8,16 @@ import datetime as _dt
 import os
 from typing import Any, Iterable, Optional
 
-from docirl.provenance import cpu_model  # noqa: F401 (offered from here as before)
+from docirl.provenance import cpu_isa, cpu_model  # cpu_model: offered from here as before
 from docirl.utils import atomic_path, atomic_write_json, read_json
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def hardware_description(device: str = "cpu") -> str:
-    """A one-line description of the machine (CPU model, cores, torch device)."""
-    text = f"{cpu_model()}, {os.cpu_count()} cores"
+    """A one-line description of the machine (CPU model with the ISA its kernels dispatch to, cores, torch
+    device)."""
+    text = f"{cpu_model()} ({cpu_isa()}), {os.cpu_count()} cores"
     if str(device).startswith("cuda"):
         import torch
 
