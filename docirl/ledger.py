@@ -141,7 +141,8 @@ def record_path(root: str, kind: str, budget: str, dataset: str, name: str, seed
 
 def machine() -> dict:
     """What ran it: CPU model, family/model and the ISA ATen dispatched to (``docirl.provenance``: one
-    model name can cover CPUs with and without AVX-512), cores, Python and torch versions, platform."""
+    model name can cover CPUs of several generations and vector widths), cores, Python and torch
+    versions, platform."""
     import torch
 
     return {"cpu": cpu_model(), "family_model": cpu_family_model(), "isa": cpu_isa(),

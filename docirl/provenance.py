@@ -57,8 +57,8 @@ def cpu_model() -> str:
 
 
 def cpu_family_model(cpuinfo: str = "/proc/cpuinfo") -> Optional[str]:
-    """``"<cpu family>/<model>"`` from ``cpuinfo`` (e.g. ``"25/1"`` and ``"25/17"``: two AMD EPYCs that
-    share the model name "AMD EPYC", one without AVX-512 and one with it), or None where it is not given."""
+    """``"<cpu family>/<model>"`` from ``cpuinfo``'s first processor block (two CPU generations sold under
+    one model name differ here), or None where it is not given."""
     fields = {}
     try:
         with open(cpuinfo) as f:
@@ -75,8 +75,8 @@ def cpu_family_model(cpuinfo: str = "/proc/cpuinfo") -> Optional[str]:
 
 
 def cpu_isa() -> str:
-    """The vector ISA ATen's kernels dispatch to in this process (``torch.backends.cpu.get_cpu_capability()``:
-    ``AVX512``, ``AVX2``, ``DEFAULT``, ...; ``ATEN_CPU_CAPABILITY`` lowers it): which kernels computed a number."""
+    """The vector ISA ATen's kernels dispatch to in this process (``torch.backends.cpu.get_cpu_capability()``;
+    the environment variable ``ATEN_CPU_CAPABILITY`` lowers it): which kernels computed a number."""
     import torch
 
     return str(torch.backends.cpu.get_cpu_capability())
@@ -84,7 +84,7 @@ def cpu_isa() -> str:
 
 def cpu_label(machine: dict) -> str:
     """A record's ``provenance["machine"]`` as a short label: its CPU model, with the ISA where the
-    record names it (``"AMD EPYC (AVX2)"``); ``"?"`` when nothing is recorded."""
+    record names it (``"<model> (<isa>)"``); ``"?"`` when nothing is recorded."""
     if not isinstance(machine, dict):
         return "?"
     cpu = str(machine.get("cpu", "?"))
@@ -95,8 +95,8 @@ def same_cpu(made_on: dict, here: dict) -> Optional[bool]:
     """Whether a record made on ``made_on`` (its ``provenance["machine"]``) was made on a CPU like ``here``
     (``docirl.ledger.machine()``): False when the model names differ or the ISA or family/model that both
     name differ, True when all three are named and equal, None (cannot tell) when the record names its
-    model only, as records made before the ISA was recorded do: one model name ("AMD EPYC") covers CPUs
-    with and without AVX-512."""
+    model only, as records made before the ISA was recorded do: one model name can cover CPUs of
+    several generations and vector widths."""
     made_on = made_on if isinstance(made_on, dict) else {}
     if made_on.get("cpu") != here.get("cpu"):
         return False

@@ -40,12 +40,11 @@ DEFAULT_TOLERANCE = 1e-4
 (verify's default; measured there: 0, bitwise equal)."""
 CROSS_CPU_TOLERANCE: dict[str, Optional[float]] = {"dynamics": 0.05, "irl": None}
 """Largest relative difference accepted for a record made on another CPU, by kind (None: not comparable
-by recomputation). Measured by recomputing records with another MKL code path on one CPU
-(``bench/cross_isa.py``, reports/bench/cross_isa.md), the difference between CPU families that MKL
-picks its kernels for: a dynamics fit's first 500 steps moved by up to about 1% (5% accepted), while
-an IRL run's first iteration already differs (SAC losses by about 1e-5 relative after 400 updates, then
-the rollouts' termination decisions, so the reward gap by about 20%): RL runs from two CPU families
-agree in distribution, not digit by digit."""
+by recomputation). Measured by recomputing records with another MKL code path on one CPU and on a
+second CPU family (``bench/cross_isa.py``; docs/ledger.md#across-cpus): a dynamics fit's first 500
+steps moved by up to about 1% (5% accepted), while an IRL run's first iteration can already differ
+(its SAC losses, after 400 updates with other GEMM kernels; then the rollouts' termination decisions
+and the reward gap): RL runs from two CPU families agree in distribution, not digit by digit."""
 
 
 def largest_difference(recorded: Iterable[dict], recomputed: Iterable[dict], align: str,
