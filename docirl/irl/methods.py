@@ -131,9 +131,11 @@ class Choices:
         return reward_floor(dataset) if self.reward_floor == "task-rule" else None
 
 
-CHOICES = Choices()
-"""The adopted choices, which every reported run uses: the tuning protocol's starting point until a
-choice of its rule is adopted here (``docirl.tuning.plan.frozen`` says which)."""
+CHOICES = Choices(penalty_share=0.3)
+"""The adopted choices, which every reported run uses: the tuning protocol's starting point, with each
+choice of its rule adopted here as soon as the rule has made it (``docirl.tuning.plan.frozen`` says
+which are still pending). A field left at its ``Choices()`` default is either the rule's choice too
+(``ddm_bc_weight``) or still waiting for its runs; the tuning page (``reports/<budget>/tuning.md``) says which."""
 
 
 @dataclass(frozen=True)

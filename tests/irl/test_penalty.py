@@ -4,6 +4,7 @@ import pytest
 import torch
 
 from docirl.irl.base import penalized_rewards
+from docirl.irl import methods
 from docirl.irl.methods import ddm_penalty_coefficients
 from docirl.paper.methods import method_config
 from docirl.irl.mlirl import MLIRL, MLIRLConfig
@@ -131,8 +132,10 @@ def test_penalty_rule_and_survival_guard_per_task():
         cheetah = method_config(name, "halfcheetah-medium-v2", get_budget("cpu")).learner.penalty
         assert hop.reward_floor == 0.0 and cheetah.reward_floor is None, name
     ours = method_config("ours", "hopper-medium-v2", get_budget("cpu")).learner
-    delta, eta = ddm_penalty_coefficients(ours.reward)
-    assert (ours.penalty.coef, ours.penalty.tsr_coef) == (delta, eta) == (1.0, 1.0)
+    assert ddm_penalty_coefficients(ours.reward) == (1.0, 1.0)  # ρ = PENALTY_SHARE (0.1) of the bound 10
+    share = methods.CHOICES.penalty_share  # the adopted ρ (the tuning rule's choice)
+    delta, eta = ddm_penalty_coefficients(ours.reward, share=share)
+    assert (ours.penalty.coef, ours.penalty.tsr_coef) == (delta, eta) == (10 * share, 10 * share)
     assert ours.penalty.u_scale == ours.penalty.z_scale == "data_mean"
     assert ddm_penalty_coefficients(ours.reward, share=0.2) == (2.0, 2.0)
     plain = method_config("mlirl+ddm", "hopper-medium-v2", get_budget("cpu")).learner.penalty

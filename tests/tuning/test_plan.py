@@ -28,10 +28,19 @@ def test_each_candidate_changes_only_its_setting(f):
         f.overrides("nope", base)
 
 
-def test_the_penalty_share_candidates_follow_the_rule():
+def test_the_penalty_share_candidates_follow_the_rule(monkeypatch):
+    from docirl.irl import methods
+
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices())  # before any adoption
     base = method_config("ours-stability", "hopper-medium-v2", get_budget("cpu")).learner
     p = tuning_plan.run_overrides("penalty_share=0.3", "hopper-medium-v2", get_budget("cpu"))["penalty"]
     assert (p.coef, p.tsr_coef) == (0.3 * base.reward.clamp, 0.3 * base.reward.clamp)
+    # once ρ = 0.3 is adopted, its tuning run is today's Ours (no overrides) and the default's run undoes it
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices(penalty_share=0.3))
+    assert tuning_plan.run_overrides("penalty_share=0.3", "hopper-medium-v2", get_budget("cpu")) is None
+    p = tuning_plan.run_overrides("penalty_share=0.1", "hopper-medium-v2", get_budget("cpu"))["penalty"]
+    assert (p.coef, p.tsr_coef) == (0.1 * base.reward.clamp, 0.1 * base.reward.clamp)
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices())
     assert tuning_plan.run_overrides("penalty_share=0", "hopper-medium-v2", get_budget("cpu"))["penalty"].coef == 0.0
     assert tuning_plan.run_overrides("bc_weight=0", "hopper-medium-v2", get_budget("cpu"))["sac"].bc_weight == 0.0
     assert tuning_plan.run_overrides("clare_critic=published", "hopper-medium-v2", get_budget("cpu"))["sac"].bootstrap == "done"
@@ -93,6 +102,9 @@ def test_the_table_and_frozen_read_the_runs(monkeypatch):
         r = returns.get(variant, 100.0)
         return None if r is None else {"result": {"summary": {"final_return_mean": r}}}
 
+    from docirl.irl import methods
+
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices())  # nothing adopted yet
     monkeypatch.setattr(tuning_plan, "run_record", fake_record)
     refs = {ds: {"random policy": 0.0, "expert": 1000.0} for ds in tuning_plan.TUNING_DATASETS}
     monkeypatch.setattr(tuning_plan, "tuning_table", lambda *a, _t=tuning_plan.tuning_table, **k: _t(*a, references=refs, **k))
@@ -119,8 +131,6 @@ def test_the_table_and_frozen_read_the_runs(monkeypatch):
     measured = table[table["chosen"] == "measured only"]
     assert set(measured["factor"]) == {f.name for f in tuning_plan.FACTORS + tuning_plan.REFERENCES
                                        if not f.selectable} == {"clare_critic", "clare_reward_steps", "reference"}
-    from docirl.irl import methods
-
     monkeypatch.setattr(methods, "CHOICES", methods.Choices(penalty_share=0.3))  # the choice adopted
     assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
     monkeypatch.setattr(methods, "CHOICES", methods.Choices())
