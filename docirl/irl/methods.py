@@ -131,7 +131,7 @@ class Choices:
         return reward_floor(dataset) if self.reward_floor == "task-rule" else None
 
 
-CHOICES = Choices(penalty_share=0.3)
+CHOICES = Choices(penalty_share=0.3, reward_floor="none")
 """The adopted choices, which every reported run uses: the tuning protocol's starting point, with each
 choice of its rule adopted here as soon as the rule has made it (``docirl.tuning.plan.frozen`` says
 which are still pending). A field left at its ``Choices()`` default is either the rule's choice too

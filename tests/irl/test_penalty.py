@@ -130,7 +130,8 @@ def test_penalty_rule_and_survival_guard_per_task():
     for name in ("ours", "mlirl+ddm", "mlirl", "clare+ddm+tsr"):
         hop = method_config(name, "hopper-medium-v2", get_budget("cpu")).learner.penalty
         cheetah = method_config(name, "halfcheetah-medium-v2", get_budget("cpu")).learner.penalty
-        assert hop.reward_floor == 0.0 and cheetah.reward_floor is None, name
+        assert hop.reward_floor == methods.CHOICES.floor("hopper-medium-v2") and cheetah.reward_floor is None, name
+        assert methods.Choices().floor("hopper-medium-v2") == 0.0  # the task rule: 0 on a terminating task
     ours = method_config("ours", "hopper-medium-v2", get_budget("cpu")).learner
     assert ddm_penalty_coefficients(ours.reward) == (1.0, 1.0)  # ρ = PENALTY_SHARE (0.1) of the bound 10
     share = methods.CHOICES.penalty_share  # the adopted ρ (the tuning rule's choice)
