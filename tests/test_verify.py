@@ -78,11 +78,15 @@ def test_a_record_from_another_cpu_is_held_to_its_kinds_cross_cpu_tolerance():
     assert verify.verdict(small, "dynamics", None) == "ok (CPU not identified)"
     assert verify.verdict(large, "irl", None) == "not comparable (CPU not identified)"
     assert verify.verdict(large, "dynamics", None).startswith("differs")
+    assert [verify.cpu_relation(s) for s in (True, False, None)] == ["", "another CPU", "CPU not identified"]
 
 
-def test_a_tuning_run_s_record_is_recomputed_with_its_variant(tmp_path):
+def test_a_tuning_run_s_record_is_recomputed_with_its_variant(tmp_path, monkeypatch):
     """A tuning run's key is its method's with the variant's overrides: verify finds those overrides
     (``irl_overrides``) and reproduces the run; without them the record would count as stale."""
+    from docirl.irl import methods
+
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices())  # nothing adopted: the variant's override alone
     root, results = str(tmp_path / "ledger"), str(tmp_path / "results")
     assert campaign.compute_cell("Tuning", "irl", "hopper-medium-v2", "mlirl", 100, "smoke", results,
                                  ledger_path=root, variant="reward_steps=5") == "recorded"
