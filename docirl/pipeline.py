@@ -486,7 +486,7 @@ def _write_top_index() -> None:
 
 def _verify(args) -> int:
     """``verify``: print one row per drawn record; exit status 1 when any record differs."""
-    from docirl.verify import DEFAULT_TOLERANCE, verify_sample
+    from docirl.verify import CROSS_CPU_TOLERANCE, DEFAULT_TOLERANCE, cpu_relation, verify_sample
 
     problem = argument_error(args.budget)
     if problem or args.sample < 1 or args.iterations < 1 or args.steps < 1:
@@ -503,11 +503,10 @@ def _verify(args) -> int:
     print(f"| record | kind | values compared | largest abs diff | largest rel diff | where | made on | verdict |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
+        relation = cpu_relation(r["same cpu"])
         print(f"| {r['record']} | {r['kind']} | {r.get('compared', '—')} | {r.get('abs', float('nan')):.3g} | "
               f"{r.get('rel', float('nan')):.3g} | {r.get('column') or r.get('why', '—')} | {r['made on']}"
-              f"{'' if r['same cpu'] else ' (another CPU)' if r['same cpu'] is False else ' (not identified)'} | "
-              f"{r['verdict']} |")
-    from docirl.verify import CROSS_CPU_TOLERANCE
+              f"{f' ({relation})' if relation else ''} | {r['verdict']} |")
 
     print(f"\ntolerance: relative difference <= {tol:g} for a record made on this CPU; made on another: "
           + ", ".join(f"{k} {'not comparable by recomputation' if v is None else f'<= {v:g}'}"

@@ -44,31 +44,30 @@ EXCLUDED_FROM_DIRTY = ("reports", "results", "behaviour_runs", "ledger")
 """Paths whose changes do not make a commit "dirty": outputs being written are not code changes."""
 
 
-def cpu_model() -> str:
-    """The CPU model name from /proc/cpuinfo (or what ``platform`` knows)."""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown"
-
-
-def cpu_family_model(cpuinfo: str = "/proc/cpuinfo") -> Optional[str]:
-    """``"<cpu family>/<model>"`` from ``cpuinfo``'s first processor block (two CPU generations sold under
-    one model name differ here), or None where it is not given."""
-    fields = {}
+def _cpuinfo_fields(cpuinfo: str = "/proc/cpuinfo") -> dict[str, str]:
+    """``{field: value}`` of ``cpuinfo``, each field's first occurrence (the first processor's), or ``{}``
+    where the file cannot be read."""
+    fields: dict[str, str] = {}
     try:
         with open(cpuinfo) as f:
             for line in f:
-                if not line.strip():
-                    break  # the first processor's block is enough
-                name, _, value = line.partition(":")
-                fields[name.strip()] = value.strip()
+                name, sep, value = line.partition(":")
+                if sep:
+                    fields.setdefault(name.strip(), value.strip())
     except OSError:
-        return None
+        pass
+    return fields
+
+
+def cpu_model() -> str:
+    """The CPU model name from /proc/cpuinfo (or what ``platform`` knows)."""
+    return _cpuinfo_fields().get("model name") or platform.processor() or platform.machine() or "unknown"
+
+
+def cpu_family_model(cpuinfo: str = "/proc/cpuinfo") -> Optional[str]:
+    """``"<cpu family>/<model>"`` of ``cpuinfo``'s first processor (two CPU generations sold under one
+    model name differ here), or None where it is not given."""
+    fields = _cpuinfo_fields(cpuinfo)
     if "cpu family" not in fields or "model" not in fields:
         return None
     return f"{fields['cpu family']}/{fields['model']}"

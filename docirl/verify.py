@@ -218,6 +218,12 @@ def verify_sample(budget: str, sample: int, results: str = "results", ledger_pat
     return out
 
 
+def cpu_relation(same_cpu: Optional[bool]) -> str:
+    """How a record's CPU stands to this one, as ``verify`` labels it: ``""`` (this CPU), ``another CPU``
+    or ``CPU not identified`` (``docirl.provenance.same_cpu``'s True, False, None)."""
+    return "" if same_cpu else "another CPU" if same_cpu is False else "CPU not identified"
+
+
 def verdict(res: dict, kind: str, same_cpu: Optional[bool], tolerance: float = DEFAULT_TOLERANCE) -> str:
     """``ok``, ``differs (> t)`` (a failure), ``not comparable (another CPU)`` or ``nothing compared`` for
     a comparison ``res`` (``largest_difference``'s) of a ``kind`` record made on this CPU (``same_cpu``
@@ -230,7 +236,7 @@ def verdict(res: dict, kind: str, same_cpu: Optional[bool], tolerance: float = D
         return "ok"
     if same_cpu:
         return f"differs (> {tolerance:g})"
-    where = "another CPU" if same_cpu is False else "CPU not identified"
+    where = cpu_relation(same_cpu)
     limit = CROSS_CPU_TOLERANCE.get(kind)
     if limit is None:
         return f"not comparable ({where})"

@@ -8,7 +8,7 @@ import datetime as _dt
 import os
 from typing import Any, Iterable, Optional
 
-from docirl.provenance import cpu_isa, cpu_model  # cpu_model: offered from here as before
+from docirl.provenance import cpu_isa, cpu_label, cpu_model  # cpu_model: offered from here as before
 from docirl.utils import atomic_path, atomic_write_json, read_json
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -17,7 +17,7 @@ REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__fi
 def hardware_description(device: str = "cpu") -> str:
     """A one-line description of the machine (CPU model with the ISA its kernels dispatch to, cores, torch
     device)."""
-    text = f"{cpu_model()} ({cpu_isa()}), {os.cpu_count()} cores"
+    text = f"{cpu_label({'cpu': cpu_model(), 'isa': cpu_isa()})}, {os.cpu_count()} cores"
     if str(device).startswith("cuda"):
         import torch
 

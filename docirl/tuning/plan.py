@@ -444,7 +444,7 @@ def tuning_runs(budget: Budget, results: str = "results", ledger_path: Optional[
                      "recorded": "yes" if record is not None else "no",
                      "final return": ret, "episode std": s.get("final_return_std"),
                      "normalised": None if ret is None else normalised_return(ret, references[ds]),
-                     "machine": cpu_label((record or {}).get("provenance", {}).get("machine", {})) if record else ""})
+                     "machine": cpu_label(record.get("provenance", {}).get("machine", {})) if record else ""})
     return pd.DataFrame(rows)
 
 
