@@ -131,11 +131,12 @@ class Choices:
         return reward_floor(dataset) if self.reward_floor == "task-rule" else None
 
 
-CHOICES = Choices(penalty_share=0.3, reward_floor="none")
+CHOICES = Choices(penalty_share=0.3, reward_floor="none", reward_output="sigmoid", clare_reward_output="clamp")
 """The adopted choices, which every reported run uses: the tuning protocol's starting point, with each
 choice of its rule adopted here as soon as the rule has made it (``docirl.tuning.plan.frozen`` says
-which are still pending). A field left at its ``Choices()`` default is either the rule's choice too
-(``ddm_bc_weight``) or still waiting for its runs; the tuning page (``reports/<budget>/tuning.md``) says which."""
+which are still pending). A field left at its ``Choices()`` default is the rule's choice too
+(``ddm_bc_weight``, ``mlirl_reward_steps``); the tuning page (``reports/<budget>/tuning.md``) lists every
+candidate, its runs and the choice."""
 
 
 @dataclass(frozen=True)
@@ -240,7 +241,9 @@ def reward_output(dataset: str) -> str:
 
     A deviation from the public ML-IRL/CLARE code, made for every method alike: with a reward that
     can be negative, ending an episode early is worth more than going on, so the policy learns to
-    fall (chosen by measurement on a reported seed: docs/measurement-log.md#reward-output).
+    fall (first chosen by measurement on a reported seed: docs/measurement-log.md#reward-output). It is
+    the ``task-rule`` candidate the tuning starts from; the reported runs use ``CHOICES.output``, the
+    rule's choice on the tuning seeds.
     """
     return "sigmoid" if dataset.split("-")[0] in TERMINATING_TASKS else "clamp"
 

@@ -33,7 +33,7 @@
 #   **ML-IRL + BC** (the ensemble ML-IRL with the same term, a docirl control) separates the term's
 #   effect from the DDM's.
 #
-# Two more docirl rows make each step from one column to the next change one thing:
+# Three more docirl rows make each step from one column to the next change one thing:
 #
 # * **BC**: behaviour cloning of the same expert demonstrations (`docirl.irl.bc`: the same actor network,
 #   as many gradient steps as ML-IRL's SAC, no reward, no model). IRL has to beat it to be worth its cost.
@@ -47,10 +47,13 @@
 # The columns appear in that order: BC, ML-IRL, ML-IRL + BC, ML-IRL + DDM no penalty, Ours, Ours-E,
 # CLARE. See `docs/deviations.md` for why each docirl addition exists.
 #
-# On tasks that terminate (Hopper, Walker2d, Ant) every method uses a non-negative reward output
-# (`sigmoid`, `docirl.irl.methods.reward_output`): with ML-IRL's clamped reward the learned reward turns
-# negative on the agent's states and the policy learns to fall (measured; `docs/deviations.md`). HalfCheetah keeps
-# ML-IRL's clamp.
+# **The reward output.** On tasks that terminate (Hopper, Walker2d, Ant) a learned reward that can be
+# negative makes falling attractive: with ML-IRL's clamped reward the policy learned to fall (measured;
+# `docs/deviations.md`). docirl's starting point was therefore a non-negative output (`sigmoid`) on those
+# tasks and ML-IRL's clamp on HalfCheetah (`docirl.irl.methods.reward_output`). The tuning re-chose it on
+# the tuning seeds: the ML-IRL family (ML-IRL, ML-IRL + BC, ML-IRL + DDM, Ours, Ours-E) uses the
+# `sigmoid` output on every task, CLARE the `clamp` (its public code's linear output, within docirl's
+# bounds) on every task (`docirl.irl.methods.CHOICES`; `reports/<budget>/tuning.md`).
 #
 # **The learner never sees the true reward**: it gets copies of the dataset and demonstrations whose
 # rewards are NaN. Evaluation alone reads the true reward: the learned policy runs ≥ 10 deterministic
@@ -97,16 +100,20 @@
 #
 # **δ and η by a rule** (the paper gives neither; `docirl.irl.methods.ddm_penalty_coefficients`): U and
 # Z are each divided by their mean over the offline data (computed once per run, `u_scale`, `z_scale`),
-# and $\delta = \eta = \rho\,c$ with $c$ the reward's output bound (10) and $\rho = 0.1$, so on data-like
-# transitions each term costs a tenth of the reward bound on average; only where U or Z exceed their
-# on-data level does the penalty grow. $\rho$ is re-chosen by the tuning protocol (`docirl.tuning.plan`:
-# tuning seeds 100-102 only, a rule stated before the runs; `reports/<budget>/tuning.md`), and so is the
-# floor below, against Eq. 8 as printed (no floor).
+# and $\delta = \eta = \rho\,c$ with $c$ the reward's output bound (10) and $\rho = 0.3$, so on data-like
+# transitions each term costs 3/10 of the reward bound on average; only where U or Z exceed their
+# on-data level does the penalty grow. $\rho$ was chosen by the tuning protocol (`docirl.tuning.plan`:
+# tuning seeds 100-102 only, a rule stated before the runs; `reports/<budget>/tuning.md`) among 0.1 (the
+# value before the tuning), 0.3 and the control $\rho = 0$ (no penalty: measured, never chosen, and
+# reported as its own row, ML-IRL + DDM without a penalty). The adopted values are
+# `docirl.irl.methods.CHOICES`.
 #
-# **No survival bias from the penalty.** On the tasks that terminate (Hopper, Walker2d, Ant) a
-# penalised reward below 0 makes ending the episode worth more than going on. Every penalised
-# method there floors it: $\tilde r = \max\big(r_\theta - \text{penalty},\ \min(r_\theta, 0)\big)$
-# (`PenaltyConfig.reward_floor`). The learner logs the share of model transitions whose penalised
+# **Survival bias and the reward floor.** On the tasks that terminate (Hopper, Walker2d, Ant) a
+# penalised reward below 0 makes ending the episode worth more than going on. docirl's default before
+# the tuning floored it there, $\tilde r = \max\big(r_\theta - \text{penalty},\ \min(r_\theta, 0)\big)$
+# (`PenaltyConfig.reward_floor`); the tuning measured that guard against Eq. 8 as printed (no floor)
+# and chose **no floor**, so the reported runs use Eq. 8 as printed. The learner logs the share of
+# model transitions whose penalised
 # reward would be negative (`penalized_negative_fraction`, from the learned reward only).
 
 # %% tags=["parameters"]

@@ -102,10 +102,25 @@ def test_every_method_runs_end_to_end_on_the_smoke_budget(method, tmp_path, hopp
     assert summary["total_time_rollout"] > 0 or METHODS[method].model_kind == "none"  # BC rolls nothing out
 
 
-def test_reward_output_is_nonnegative_only_where_episodes_terminate():
+def test_task_rule_reward_output_is_nonnegative_only_where_episodes_terminate(monkeypatch):
+    from docirl.irl import methods
+
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices())  # the tuning's starting point: the task rule
     for method in ("mlirl", "clare", "ours"):
         assert method_config(method, "hopper-medium-v2", get_budget("cpu")).learner.reward.output == "sigmoid"
         assert method_config(method, "halfcheetah-medium-v2", get_budget("cpu")).learner.reward.output == "clamp"
+
+
+def test_adopted_reward_outputs_reach_each_family_separately(monkeypatch):
+    """``Choices.reward_output`` sets the ML-IRL family's output on every task, ``clare_reward_output``
+    CLARE's, and neither leaks into the other."""
+    from docirl.irl import methods
+
+    monkeypatch.setattr(methods, "CHOICES", methods.Choices(reward_output="sigmoid", clare_reward_output="clamp"))
+    for dataset in ("hopper-medium-v2", "halfcheetah-medium-v2"):
+        for method in ("mlirl", "mlirl+bc", "mlirl+ddm-nopenalty", "ours"):
+            assert method_config(method, dataset, get_budget("cpu")).learner.reward.output == "sigmoid", (method, dataset)
+        assert method_config("clare", dataset, get_budget("cpu")).learner.reward.output == "clamp", dataset
 
 
 def test_config_dict_names_precisions_only_when_not_fp32():
