@@ -845,7 +845,7 @@ def baseline_lines(root: str) -> list[str]:
     return ["**The CLARE baseline's own floor** (docirl's check, not a claim of the paper; tuning seeds): "
             f"its learned reward correlates positively with the true reward and it is not below behaviour "
             f"cloning on hopper: {found['summary']}. The measurements and why: "
-            "[clare-diagnosis.md](clare-diagnosis.md).", ""]
+            "[clare-diagnosis.md](clare-diagnosis.md).", ""] + ([found["finding"], ""] if found.get("finding") else [])
 
 
 def _rows(claims: list) -> list[str]:

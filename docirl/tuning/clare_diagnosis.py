@@ -245,6 +245,90 @@ def floor_checks(runs, seeds: tuple[int, ...] = TUNING_SEEDS) -> list[dict]:
     return out
 
 
+SUSPECT_MEANING = {
+    "a1": ("its critic sits at the constant-reward fixed point", "Q within 25% of Q*"),
+    "a2": ("behaviour cloning steers its actor", "BC gradient above the Q gradient"),
+    "b": ("its rollouts almost never end in a terminal state, so nothing teaches survival",
+          f"terminal share at most {TERMINAL_SHARE:.0%}"),
+    "c": ("its reward does not move", f"expert-minus-model contrast below {STILL_CONTRAST}"),
+}
+"""What each suspect's rule says when a run meets it (``finding``'s sentences)."""
+
+
+def _meeting(runs, suspect: str) -> tuple[int, int]:
+    """(runs meeting ``suspect``'s rule, runs that logged what it reads) among ``runs``."""
+    test = SUSPECT_TESTS[suspect][0]
+    verdicts = [test(r) for r in runs.to_dict("records")] if len(runs) else []
+    known = [v for v in verdicts if v is not None]
+    return sum(bool(v) for v in known), len(known)
+
+
+def adopted_variant() -> str:
+    """The tuning variant whose runs are the CLARE that Table II reports: ``clare_reward_output`` at the
+    value adopted in ``docirl.irl.methods.CHOICES``."""
+    from docirl.irl import methods
+
+    return plan.variant("clare_reward_output", methods.CHOICES.clare_reward_output)
+
+
+def finding(found: dict, adopted: Optional[str] = None) -> str:
+    """What the diagnosis says about the CLARE that Table II reports (``adopted``, default
+    ``adopted_variant()``), by rules fixed before the runs were read:
+
+    - the floor: met when all of the adopted variant's checks are met, not met when any is, else waiting;
+    - each suspect a1, a2, b, c is named when *every* run of the adopted variant that logged it meets its
+      rule (``VERDICT_RULES``), and counted otherwise;
+    - the 10x-steps variant (``clare_reward_steps=50``) asks whether the reward moves when given the steps
+      (suspect c on its runs), the published-critic variant how the one-step critic compares (suspect d);
+    - the conclusion "Table II's CLARE column measures CLARE's policy learner under a reward that does not
+      move, not its reward objective" is drawn only when the floor is not met and suspect c holds in every
+      adopted run. This sentence's rule, unlike the suspects', was written after the runs had been read.
+
+    Returns Markdown prose (one paragraph); "no run recorded yet" when the adopted variant has none."""
+    runs, floor = found["runs"], found["floor"]
+    adopted = adopted or adopted_variant()
+    mine = _named(runs, adopted) if len(runs) else runs
+    if not len(mine):
+        return f"No tuning run of the reported CLARE (`{adopted}`) is recorded yet."
+    checks = [c for c in floor if c["variant"] == adopted]
+    verdicts = {c["verdict"] for c in checks}
+    state = ("waiting" if not checks or "waiting" in verdicts and "not met" not in verdicts
+             else "not met" if "not met" in verdicts else "met")
+    seeds = sorted(set(mine["seed"]))
+    parts = [f"**The reported CLARE** (`{adopted}`, the adopted output; {len(mine)} tuning runs, seeds "
+             f"{', '.join(map(str, seeds))}): its floor is **{state}**"]
+    if state == "not met":
+        parts[-1] += " (" + "; ".join(f"{c['dataset'].split('-')[0]}: {c['check']}" for c in checks
+                                      if c["verdict"] == "not met") + ")"
+    held, partly = [], []
+    for suspect in ("a1", "a2", "b", "c"):
+        met, known = _meeting(mine, suspect)
+        if known and met == known:
+            meaning, criterion = SUSPECT_MEANING[suspect]
+            held.append(f"{meaning} ({suspect}: {criterion} in all {known} runs)")
+        elif met:
+            partly.append(f"{suspect} in {met} of {known}")
+    parts.append("in every run, " + "; ".join(held) if held else "no suspect holds in every run")
+    if partly:
+        parts.append("partly: " + ", ".join(partly))
+    more = _named(runs, plan.variant("clare_reward_steps", "50")) if len(runs) else runs
+    if len(more):
+        met, known = _meeting(more, "c")
+        parts.append(f"with 10x the reward steps the reward still does not move in {met} of {known} runs"
+                     if met else f"with 10x the reward steps it moves in all {known} runs")
+    d = next((r["measured"] for r in found["suspects"] if r["suspect"] == "d" and r["measured"]), "")
+    if d:
+        parts.append(f"the published one-step critic against the corrected one, both at the tuning's starting "
+                     f"point (the task-rule output): {d}")
+    text = "; ".join(parts) + "."
+    met, known = _meeting(mine, "c")
+    if state == "not met" and known and met == known:
+        text += (" So at this budget CLARE as published (50 reward steps in a run) learns no reward that guides its"
+                 " policy: Table II's CLARE column measures CLARE's policy learner (SAC with its BC term, in the"
+                 " model) under a reward that does not move, not CLARE's reward objective.")
+    return text
+
+
 PAGE = "clare-diagnosis"
 """``reports/<budget>/clare-diagnosis.{md,json}``: the page and its verdicts (the claims page reads the json)."""
 
@@ -271,6 +355,7 @@ def diagnosis_page(budget: Budget, found: dict) -> str:
              "`python -m docirl.pipeline index` rewrites this page. Each rule was fixed before it was read.", "",
              "## The baseline's floor", "",
              markdown_table(pd.DataFrame(found["floor"]).set_index("variant")) if found["floor"] else "(no check)", "",
+             finding(found), "",
              "## The suspects", "", "Each suspect's test:", "",
              *[f"- **{k}**: {v}" for k, v in VERDICT_RULES.items()], "",
              markdown_table(pd.DataFrame(found["suspects"]).drop(columns="rule").set_index("suspect")), "",
@@ -305,7 +390,8 @@ def write_diagnosis(root: str, budget: Budget, results: str = "results", ledger_
     path = os.path.join(root, PAGE + ".md")
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(diagnosis_page(budget, found))
-    atomic_write_json({"floor": found["floor"], "suspects": found["suspects"], "summary": floor_summary(found["floor"])},
+    atomic_write_json({"floor": found["floor"], "suspects": found["suspects"], "summary": floor_summary(found["floor"]),
+                       "finding": finding(found)},
                       os.path.join(root, PAGE + ".json"))
     return path
 

@@ -420,6 +420,39 @@ def frozen(budget: Budget, results: str = "results", ledger_path: Optional[str] 
     return True, ""
 
 
+def against_cloning(table: Any) -> str:
+    """One sentence from ``tuning_table``'s rows: behaviour cloning's mean normalised return on the tuning
+    seeds (the ``reference=bc`` runs) against the best IRL candidate of any factor that has every run, and
+    how many complete IRL candidates reach it; empty until the BC reference has every run. One factor is
+    varied at a time, so no row is the adopted combination itself (Table II measures that)."""
+    import math
+
+    def complete(row) -> bool:
+        done, _, expected = str(row["runs"]).partition("/")
+        return bool(expected) and done == expected
+
+    rows = table[table["factor"] != "(not tuned)"]
+    bc = rows[(rows["factor"] == "reference") & (rows["candidate"] == "bc")]
+    if not len(bc) or not complete(bc.iloc[0]):
+        return ""
+    bc_score = float(bc.iloc[0]["mean normalised return"])
+    irl, seen = [], set()
+    for _, r in rows[rows["method"] != "bc"].iterrows():
+        score = float(r["mean normalised return"])
+        if complete(r) and not math.isnan(score) and (r["method"], score) not in seen:
+            seen.add((r["method"], score))  # a default shared by several factors: the same runs, counted once
+            irl.append(r)
+    if not irl:
+        return ""
+    best = max(irl, key=lambda r: float(r["mean normalised return"]))
+    reach = sum(float(r["mean normalised return"]) >= bc_score for r in irl)
+    return (f"Behaviour cloning (the reference, {bc.iloc[0]['runs']} runs) scores a mean normalised return of "
+            f"{bc_score:.4g} on the tuning seeds; the best IRL candidate with every run is {best['method']} with "
+            f"{best['factor']}={best['candidate']} ({float(best['mean normalised return']):.4g}), and {reach} of "
+            f"{len(irl)} distinct complete IRL candidates reach behaviour cloning's score (one factor varied at a time, so "
+            "the adopted combination is first measured by Table II).")
+
+
 def tuning_runs(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
                 references: Optional[dict] = None):
     """One row per tuning run of ``cells`` (factor=candidate, method, dataset, seed): its final return
@@ -473,6 +506,7 @@ def tuning_page(budget: Budget, results: str = "results", ledger_path: Optional[
         "they showed ([docs/measurement-log.md#tuning-controls](../../docs/measurement-log.md#tuning-controls)): "
         "ρ = 0 is Ours without its penalty, which Table II reports as its own row.", "",
         f"Runs recorded: {done} of {len(runs)}. Frozen: " + ("yes" if ok else f"not yet ({why})") + ".", "",
+        *([against_cloning(table), ""] if against_cloning(table) else []),
         "## Choices", "", markdown_table(dashed(table.set_index("factor"))), "",
         "## Every run (final return: mean over the final evaluation's episodes; std over those episodes)", "",
         markdown_table(dashed(runs.set_index("variant"))), ""])

@@ -347,6 +347,8 @@ reporting.save_figure(fig, "irl-reward-scatter", out_dir, {**meta, "seeds": seed
 # The floor docirl holds its CLARE to: a learned reward that correlates positively with the true reward on
 # the expert data and on the policy's own states, and on hopper a return at least behaviour cloning's. These
 # read the tuning seeds' ledger records only (no reported seed); a check waits until every tuning seed is in.
+# The last paragraph below is generated (`clare_diagnosis.finding`): for the CLARE that Table II reports (the
+# adopted reward output), the floor's verdict and the suspects that hold in every one of its runs.
 
 # %%
 from IPython.display import display
@@ -358,6 +360,7 @@ if clare_diagnosis.has_tuning_grid(cfg):
     display(pd.DataFrame(clare_found["floor"]).set_index("variant"))
     display(pd.DataFrame(clare_found["suspects"]).set_index("suspect"))
     display(Markdown("**Floor:** " + clare_diagnosis.floor_summary(clare_found["floor"]) + "."))
+    display(Markdown(clare_diagnosis.finding(clare_found)))
 else:
     display(Markdown(f"The {budget} budget reports the tuning seeds, so it has no tuning runs to read."))
 

@@ -105,7 +105,37 @@ def test_the_claims_page_names_the_floor_only_when_the_diagnosis_exists(tmp_path
     assert claims.baseline_lines(str(tmp_path)) == []
     (tmp_path / "clare-diagnosis.json").write_text(json.dumps({"floor": [], "suspects": [], "summary": "0 met, 1 not met"}))
     lines = claims.baseline_lines(str(tmp_path))
-    assert "0 met, 1 not met" in lines[0] and "clare-diagnosis.md" in lines[0]
+    assert "0 met, 1 not met" in lines[0] and "clare-diagnosis.md" in lines[0] and len(lines) == 2
+    (tmp_path / "clare-diagnosis.json").write_text(json.dumps({"floor": [], "suspects": [], "summary": "0 met",
+                                                               "finding": "**The reported CLARE** ..."}))
+    assert claims.baseline_lines(str(tmp_path))[2] == "**The reported CLARE** ..."
     (tmp_path / "clare-diagnosis.json").write_text("{")
     with pytest.raises(Exception, match="clare-diagnosis.json"):
         claims.baseline_lines(str(tmp_path))
+
+
+def _found(rows):
+    runs = _frame(rows)
+    return {"runs": runs, "floor": cd.floor_checks(runs), "suspects": cd.suspect_verdicts(runs)}
+
+
+def test_the_finding_names_the_suspects_every_reported_run_meets_and_concludes_only_by_its_rule():
+    hop, hc = plan.TUNING_DATASETS
+    clamp = "clare_reward_output=clamp"
+    still = [(v, ds, s, also, record(ret=ret, corr=corr, r_model=0.0, r_expert=0.01, grad_bc=5.0 if s < 102 else 0.5))
+             for s in TUNING_SEEDS
+             for v, ds, also, ret, corr in (
+                 (clamp, hop, "", 300.0, (0.1, -0.05)),
+                 ("clare_reward_output=task-rule", hc, clamp, 4000.0, (-0.8, -0.9)),
+                 (cd.BC_VARIANT, hop, "", 1000.0, (None, None)))]
+    text = cd.finding(_found(still), clamp)
+    assert "**not met**" in text and "hopper: final return >= BC's" in text
+    assert "c: expert-minus-model contrast below 0.5 in all 6 runs" in text  # the shared halfcheetah runs count
+    assert "a2 in 4 of 6" in text  # seed 102's BC gradient is below Q's: a2 is not named as holding
+    assert "measures CLARE's policy learner" in text
+    moving = [(v, ds, s, also, record(ret=ret, corr=(0.3, 0.2), r_model=0.0, r_expert=0.9))
+              for v, ds, s, also, _, ret, _ in [(*r[:4], None, 2000.0 if r[0] == clamp else 1000.0, None) for r in still]]
+    text = cd.finding(_found(moving), clamp)
+    assert "**met**" in text and "contrast below" not in text and "policy learner" not in text
+    assert cd.finding(_found(still[:1]), clamp).count("**waiting**") == 1
+    assert "No tuning run" in cd.finding({"runs": pd.DataFrame(), "floor": [], "suspects": []}, clamp)

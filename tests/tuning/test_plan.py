@@ -219,3 +219,21 @@ def test_every_setting_chosen_by_measurement_is_a_choosable_factor():
     assert sorted(chosen_by) == sorted(x.name for x in fields(Choices))
     assert all(not f.choice for f in tuning_plan.FACTORS + tuning_plan.REFERENCES + tuning_plan.CHECKS
                if not f.selectable)
+
+
+def test_against_cloning_compares_complete_distinct_candidates_with_the_bc_reference():
+    import pandas as pd
+
+    def row(factor, method, candidate, score, runs="6/6"):
+        return {"factor": factor, "method": method, "candidate": candidate, "mean normalised return": score,
+                "runs": runs}
+
+    rows = [row("bc_weight", "ours-stability", "0.25", 30.0), row("penalty_share", "ours-stability", "0.1", 30.0),
+            row("penalty_share", "ours-stability", "0.3", 55.0), row("reward_steps", "mlirl", "5", 70.0, "4/6"),
+            row("reward_output", "mlirl", "sigmoid", 40.0), row("reference", "bc", "bc", 50.0),
+            {"factor": "(not tuned)", "candidate": "why"}]
+    text = tuning_plan.against_cloning(pd.DataFrame(rows))
+    assert "ours-stability with penalty_share=0.3 (55)" in text  # the incomplete 70 is not a candidate yet
+    assert "1 of 3 distinct complete IRL candidates" in text  # the shared default (30) counted once
+    rows[5]["runs"] = "5/6"
+    assert tuning_plan.against_cloning(pd.DataFrame(rows)) == ""  # the reference incomplete: no sentence
