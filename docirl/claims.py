@@ -25,6 +25,8 @@ import re
 from dataclasses import dataclass, field
 from typing import Iterable, Optional
 
+import numpy as np
+
 from docirl.data.registry import parse_dataset_name
 from docirl.experiments.report import PAPER_TABLE2, PAPER_TABLE3
 from docirl.side_by_side import PAPER_TABLE3_LEVEL, PAPER_TABLE3_ROWS, method_of
@@ -848,6 +850,81 @@ def baseline_lines(root: str) -> list[str]:
             "[clare-diagnosis.md](clare-diagnosis.md).", ""] + ([found["finding"], ""] if found.get("finding") else [])
 
 
+TABLE2_STEPS: tuple[tuple[str, str, str], ...] = (
+    ("mlirl", "bc", "IRL adds to cloning the demonstrations"),
+    ("mlirl+bc", "mlirl", "the BC term helps the ensemble ML-IRL"),
+    ("mlirl+ddm-nopenalty", "mlirl+bc", "the DDM helps ML-IRL + BC (no penalty)"),
+    ("ours-stability", "mlirl+ddm-nopenalty", "the penalty U + TSR helps (the paper's claim, isolated)"),
+    ("ours-seeds-epistemic", "mlirl+ddm-nopenalty", "a U that tracks the model's error (Ours-E) helps"),
+    ("ours-seeds-epistemic", "ours-stability", "Ours-E above Ours"),
+    ("clare", "bc", "CLARE adds to cloning the demonstrations"),
+)
+"""docirl's one-change steps between Table II's columns: (method A, method B, what "A above B" means)."""
+
+STEP_WORDS = {REPRODUCED: "A above B", REFUTED: "A below B", INCONCLUSIVE: "inconclusive", NOT_RUN: "not run"}
+"""``VERDICT_RULE``'s verdicts read for a hypothesis "A above B" that is docirl's, not the paper's."""
+
+
+def step_rows(cells: dict, datasets: Iterable[str]) -> list[dict]:
+    """``TABLE2_STEPS`` on ``cells`` (``{(dataset, docirl method): Cell}``): per dataset and step, the means,
+    the difference and ``VERDICT_RULE``'s verdict on "A above B" (Welch's 95% interval over the seeds,
+    ``compare_seeds``; ``STEP_WORDS``)."""
+    from docirl.irl.methods import TABLE2_METHODS
+
+    label = {m: lab for lab, m in TABLE2_METHODS.items()}
+    rows = []
+    for ds in datasets:
+        for a, b, meaning in TABLE2_STEPS:
+            ca, cb = cells.get((ds, a)), cells.get((ds, b))
+            verdict, interval = compare_seeds(1.0, 0.0, ca, cb)
+            rows.append({"dataset": ds, "step": meaning, "A": label.get(a, a), "B": label.get(b, b),
+                         "A vs B": ("not run" if verdict == NOT_RUN
+                                    else f"{ca.mean:.1f} vs {cb.mean:.1f} ({ca.mean - cb.mean:+.1f})"),
+                         "verdict": STEP_WORDS[verdict], "interval": interval or "—"})
+    return rows
+
+
+def cells_from_seeds(per_seed) -> dict:
+    """``{(dataset, docirl method): Cell}`` from a long frame of final returns (dataset, method = a Table II
+    label, seed, value): mean, sample std (None with one seed) and the number of seeds."""
+    out = {}
+    for (ds, lab), g in per_seed.groupby(["dataset", "method"], sort=False):
+        method, values = method_of(lab), [float(v) for v in g["value"] if math.isfinite(float(v))]
+        if method and values:
+            std = float(np.std(values, ddof=1)) if len(values) > 1 else None
+            out[ds, method] = Cell(float(np.mean(values)), std, len(values))
+    return out
+
+
+STEP_RULE = ("Each step changes one thing between two of Table II's columns; the verdict is the rule above read "
+             "on *A above B* (it holds when the 95% interval of A − B excludes 0 above it, *A below B* when "
+             "below, *inconclusive* otherwise and with one seed)")
+"""How ``step_rows``' verdicts read (the claims page and notebook 05 print it)."""
+
+
+def step_lines(root: str, budget: str) -> list[str]:
+    """A Markdown block of ``step_rows`` on the rendered Table II (``tables/table2-irl``). These are
+    docirl's controls, not claims of the paper, so they are not counted above; empty when Table II has not
+    been rendered."""
+    out = read_output(root, "table2-irl")
+    if not out.exists:
+        return []
+    ctx = _context(out, budget, "irl")
+    cells = {}
+    for ds in out.table.index:
+        for column in out.table.columns:
+            if method_of(column):
+                cells[ds, method_of(column)] = parse_cell(out.table.loc[ds, column])
+    cols = ("dataset", "step", "A", "B", "A vs B", "verdict", "interval")
+    lines = ["## docirl's one-change steps in Table II (not claims of the paper)", "",
+             f"{STEP_RULE}. Source: [tables/{out.name}.md](tables/{out.name}.md) "
+             f"({ctx['source'] or 'numbers of unknown source'}, commit {ctx['commit']}; seeds {ctx['seeds']}; "
+             f"data {ctx['data']}).", "",
+             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(_md(str(r[c])) for c in cols) + " |" for r in step_rows(cells, out.table.index)]
+    return lines + [""]
+
+
 def _rows(claims: list) -> list[str]:
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     for c in claims:
@@ -918,7 +995,7 @@ def write_claims(root: str, budget: str) -> str:
     from docirl.utils import atomic_path
 
     path = os.path.join(root, "claims.md")
-    text = render(all_claims(root, budget), budget, ledger_lines(root), baseline_lines(root))
+    text = render(all_claims(root, budget), budget, ledger_lines(root), baseline_lines(root) + step_lines(root, budget))
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(text)
     return path

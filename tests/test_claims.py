@@ -291,3 +291,31 @@ def test_each_claim_says_where_its_number_comes_from_and_the_page_counts_the_sup
     assert "Superseded numbers" not in claims.render(rows, "smoke")
     assert claims.number_source({"ledger": "0 of 3 cells from the ledger, 3 computed here"}) == "computed at render"
     assert claims.number_source({}, "analytic") == "closed forms" and claims.number_source({}) == ""
+
+
+def test_the_one_change_steps_read_table2_by_the_same_rule_and_stay_out_of_the_counts(tmp_path):
+    assert claims.step_lines(str(tmp_path), "smoke") == []  # no Table II rendered: no block
+    df = pd.DataFrame({"BC": ["3000.0±10.0 (5 seeds)"], "Off. ML-IRL": ["1500.0±10.0 (5 seeds)"],
+                       "Off. ML-IRL+DDM, no penalty (+BC, control)": ["2000.0±500.0 (5 seeds)"],
+                       "Ours (+BC)": ["2100.0±500.0 (5 seeds)"]},
+                      index=pd.Index(["hopper-medium-v2"], name="dataset"))
+    _table(str(tmp_path), "table2-irl", df)
+    lines = claims.step_lines(str(tmp_path), "smoke")
+    rows = {line.split(" | ")[1]: line for line in lines if line.startswith("| hopper")}
+    assert len(rows) == len(claims.TABLE2_STEPS)
+    assert "| A below B |" in rows["IRL adds to cloning the demonstrations"]  # 1500 vs 3000, tight
+    assert "| inconclusive |" in rows["the penalty U + TSR helps (the paper's claim, isolated)"]  # +100 within ±500
+    assert "| not run |" in rows["CLARE adds to cloning the demonstrations"]  # no CLARE column
+    assert "commit abc1234" in lines[2] and "seeds 0, 1" in lines[2]
+    text = claims.render([], "smoke", baselines=lines)
+    assert "(0 claims)" in text and "one-change steps" in text  # shown, not counted as the paper's claims
+
+
+def test_cells_from_seeds_give_the_steps_the_same_cells_as_the_rendered_table():
+    per_seed = pd.DataFrame({"dataset": ["hopper-medium-v2"] * 3, "method": ["BC", "BC", "Ours (+BC)"],
+                             "seed": [0, 1, 0], "value": [10.0, 14.0, 7.0]})
+    cells = claims.cells_from_seeds(per_seed)
+    assert cells["hopper-medium-v2", "bc"] == claims.Cell(12.0, pytest.approx(2 ** 0.5 * 2), 2)
+    assert cells["hopper-medium-v2", "ours-stability"] == claims.Cell(7.0, None, 1)  # one seed: no std
+    rows = claims.step_rows(cells, ["hopper-medium-v2"])
+    assert {r["verdict"] for r in rows} == {"not run"}  # no step has both of its columns here

@@ -365,6 +365,19 @@ else:
     display(Markdown(f"The {budget} budget reports the tuning seeds, so it has no tuning runs to read."))
 
 # %% [markdown]
+# ## One change per step
+# Each row compares two columns that differ in one thing (`docirl.claims.TABLE2_STEPS`), by the claims
+# page's rule read on "A above B": Welch's 95% interval of A − B over the seeds. The row *the penalty U + TSR
+# helps* is the paper's claim with the penalty isolated; *a U that tracks the model's error (Ours-E) helps*
+# asks whether Ours-E beats ML-IRL + DDM without a penalty, and its verdict here is the answer.
+
+# %%
+from docirl import claims as claims_rules
+
+display(Markdown(claims_rules.STEP_RULE + "."))
+display(pd.DataFrame(claims_rules.step_rows(claims_rules.cells_from_seeds(per_seed), datasets)).set_index("dataset"))
+
+# %% [markdown]
 # ## What we see
 # Built from the per-seed final returns above (so it stays true when the numbers change): per
 # dataset, which method comes out ahead, Ours against each baseline with the paper's difference on
