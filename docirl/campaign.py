@@ -6,8 +6,10 @@
 The plan (``plan``) is every cell the budget's notebooks render: Table I (notebook 02: each dataset
 x Table I model x seed of the budget's dynamics grid), Table II (notebook 05: each dataset x Table II
 method x seed) and Table III (notebook 06: each ablation dataset x Table III row x ablation seed).
-Cells run seed-major (seed k of every cell of every table before seed k + 1), so the first seeds of
-every claim exist before any cell gets more. A cell is done when the ledger holds its record
+Cells run in two waves, each seed-major: first the tuning's datasets (``FIRST_WAVE``: hopper- and
+halfcheetah-medium, Table III's dataset among them), seed k of every cell of every table before seed
+k + 1, then the other datasets the same way. Five seeds on a dataset decide its comparisons; one or two
+seeds on each of four datasets decide none, and a session can end anywhere in the plan. A cell is done when the ledger holds its record
 (``docirl.ledger``); a dynamics cell records Table I's scores of its model
 (``docirl.experiments.model_records``), an IRL cell its run (``docirl.experiments.run_records``).
 
@@ -36,6 +38,9 @@ from docirl import ledger
 from docirl.config import Budget, get_budget
 
 TABLES = ("Tuning", "Learnability", "Table I", "Table II", "Table III")
+FIRST_WAVE = ("hopper-medium-v2", "halfcheetah-medium-v2")
+"""The datasets whose cells of Tables I-III all come before any other dataset's (``plan``): the tuning's
+datasets (``docirl.tuning.plan.TUNING_DATASETS``), which hold Table III's halfcheetah too."""
 REPORTED_IRL = ("Table II", "Table III")
 """Tables whose runs wait for the tuning protocol's frozen settings (``tuning_plan.frozen``)."""
 GUESS_SECONDS = {"dynamics": 600.0, "irl": 2400.0}
@@ -65,8 +70,9 @@ class Cell:
 def plan(budget: Budget) -> list[Cell]:
     """Every cell of ``budget``'s tuning protocol (``docirl.tuning.plan.cells``: budgets
     whose reported seeds are not tuning seeds), its learnability check (``docirl.tuning.learnability``)
-    and Tables I-III, seed-major (the k-th seed of every
-    grid before any grid's (k+1)-th), a cell shared by two tables once (the first table that needs it).
+    and Tables I-III in two waves (the ``FIRST_WAVE`` datasets' cells, then the others'), each seed-major
+    (the k-th seed of every grid before any grid's (k+1)-th), a cell shared by two tables once (the first
+    table that needs it).
     One exception settles the choices first: the further seeds of a measured-only tuning variant (a
     factor that is never chosen, e.g. ``clare_critic=published``, or a factor's control candidate, e.g.
     ``penalty_share=0``) come after every other cell of the last tuning seed, since no choice waits for
@@ -85,10 +91,10 @@ def plan(budget: Budget) -> list[Cell]:
             k, cell = TUNING_SEEDS.index(seed), Cell("Tuning", "irl", ds, method, seed, v)
             f, candidate = tuning_plan.parse_variant(v)
             later = k > 0 and (not f.selectable or candidate in f.controls) and not v.startswith("reference=")
-            tuning.append(((last, 0, 1, k) if later else (k, 0, 0, 0), cell))
+            tuning.append(((0, last, 0, 1, k) if later else (0, k, 0, 0, 0), cell))
         from docirl.tuning.learnability import CELLS as LEARNABILITY, ROUND_ONE, ROUND_TWO
 
-        tuning += [((TUNING_SEEDS.index(seed), 1, 0, 0), Cell("Learnability", "irl", ds, canonical_method(method), seed, v))
+        tuning += [((0, TUNING_SEEDS.index(seed), 1, 0, 0), Cell("Learnability", "irl", ds, canonical_method(method), seed, v))
                    for ds, method, seed in LEARNABILITY for v in (ROUND_ONE, ROUND_TWO)]
     except ValueError:  # a budget that reports the tuning seeds has no tuning grid (nor a learnability check)
         pass
@@ -104,7 +110,8 @@ def plan(budget: Budget) -> list[Cell]:
                 for name in names:
                     if (kind, ds, name, seed) not in seen:
                         seen.add((kind, ds, name, seed))
-                        cells.append(((rank, TABLES.index(table), 0, 0), Cell(table, kind, ds, name, int(seed))))
+                        wave = 0 if ds in FIRST_WAVE else 1
+                        cells.append(((wave, rank, TABLES.index(table), 0, 0), Cell(table, kind, ds, name, int(seed))))
     return [c for _, c in sorted(tuning + cells, key=lambda t: t[0])]
 
 
