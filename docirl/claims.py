@@ -36,8 +36,22 @@ REFUTED = "refuted"
 INCONCLUSIVE = "inconclusive"
 NOT_RUN = "not run"
 NOT_CHECKED = "not checked"
-VERDICTS = (REPRODUCED, REFUTED, INCONCLUSIVE, NOT_RUN, NOT_CHECKED)
-"""Verdicts of an experimental claim (``VERDICT_RULE``)."""
+OUTSIDE = "outside the budget"
+VERDICTS = (REPRODUCED, REFUTED, INCONCLUSIVE, NOT_RUN, NOT_CHECKED, OUTSIDE)
+"""Verdicts of an experimental claim (``VERDICT_RULE``). ``OUTSIDE``: the claim's dataset is not in the
+budget's plan at all (``in_budget``), as opposed to *not run*, a planned cell still missing; the claims
+page lists those once per table instead of as rows."""
+
+
+def in_budget(budget: str, kind: str, dataset: Optional[str] = None, task: Optional[str] = None) -> bool:
+    """Whether ``budget``'s plan covers ``dataset`` (or any dataset of ``task``) for ``kind``
+    (``comparison``: Table II; ``ablation``: Table III); an unknown budget name covers everything."""
+    from docirl.config import BUDGETS
+
+    if budget not in BUDGETS:
+        return True
+    planned = BUDGETS[budget].default_datasets(kind)
+    return dataset in planned if dataset else any(parse_dataset_name(d)[0] == task for d in planned)
 HOLDS = "holds"
 DOES_NOT_HOLD = "does not hold"
 MATH_VERDICTS = (HOLDS, DOES_NOT_HOLD, NOT_RUN)
@@ -547,20 +561,22 @@ def table2_claims(root: str, budget: str) -> list[Claim]:
                 p_ours, p_rival = published["ours"].mean, published[rival].mean
                 o_ours, o_rival = ours.get((ds, "ours-stability")), ours.get((ds, rival))
                 verdict, interval = compare_seeds(p_ours, p_rival, o_ours, o_rival)
+                if verdict == NOT_RUN and not in_budget(budget, "comparison", dataset=ds):
+                    verdict = OUTSIDE
                 direction = "above" if p_ours > p_rival else "below"
                 if rival == "mlirl":
                     paper_wins[0] += p_ours > p_rival
                     paper_wins[1] += 1
-                    if verdict != NOT_RUN:  # "Ours above ML-IRL" by the rule, whatever the paper's direction
+                    if verdict not in (NOT_RUN, OUTSIDE):  # "Ours above ML-IRL" by the rule, whatever the paper's direction
                         our_verdicts.append(compare_seeds(1.0, 0.0, o_ours, o_rival)[0])
-                our_diff = None if verdict == NOT_RUN else o_ours.mean - o_rival.mean
+                our_diff = None if verdict in (NOT_RUN, OUTSIDE) else o_ours.mean - o_rival.mean
                 claims.append(Claim(
                     "Table II", f"{ds}: Ours {direction} {name}",
                     f"{p_ours:.1f} vs {p_rival:.1f} ({p_ours - p_rival:+.1f})",
-                    "not run" if verdict == NOT_RUN else f"{o_ours.mean:.1f} vs {o_rival.mean:.1f} ({our_diff:+.1f})",
+                    "not run" if our_diff is None else f"{o_ours.mean:.1f} vs {o_rival.mean:.1f} ({our_diff:+.1f})",
                     _gap_difference(our_diff, p_ours - p_rival, same_data),
                     verdict, note=interval.replace("(A − B)", f"(Ours − {name})"),
-                    **(_context(out, budget, "irl") if verdict != NOT_RUN else
+                    **(_context(out, budget, "irl") if our_diff is not None else
                        dict(output=f"tables/{out.name}.md" if out.exists else "", data="—", seeds="—",
                             budget=budget_fraction(budget, "irl")))))
     claims.append(Claim(
@@ -602,13 +618,15 @@ def table3_claims(root: str, budget: str) -> list[Claim]:
             (oa, ds), (ob, _) = ours.get((task, PAPER_TABLE3_ROWS[a]), (None, None)), \
                 ours.get((task, PAPER_TABLE3_ROWS[b]), (None, None))
             verdict, interval = compare_seeds(pa, pb, oa, ob)
+            if verdict == NOT_RUN and not in_budget(budget, "ablation", task=task):
+                verdict = OUTSIDE
             extra = ""
             if ds and parse_dataset_name(ds)[1] != PAPER_TABLE3_LEVEL:
                 extra = f"ours on {ds}, the paper on {task}-{PAPER_TABLE3_LEVEL}-v2"
-            ctx = _context(out, budget, "irl", extra) if verdict != NOT_RUN else \
+            ctx = _context(out, budget, "irl", extra) if verdict not in (NOT_RUN, OUTSIDE) else \
                 dict(output=f"tables/{out.name}.md" if out.exists else "", data="—", seeds="—",
                      budget=budget_fraction(budget, "irl"))
-            diff = None if verdict == NOT_RUN else oa.mean - ob.mean
+            diff = None if verdict in (NOT_RUN, OUTSIDE) else oa.mean - ob.mean
             claims.append(Claim(
                 "Table III", f"{task}: {meaning} ({a} {'above' if pa > pb else 'below'} {b})",
                 f"{pa:.1f} vs {pb:.1f} ({pa - pb:+.1f})",
@@ -942,7 +960,7 @@ def pre_ledger_lines(claims: Iterable[Claim]) -> list[str]:
     empty when there are none."""
     sections: dict[str, int] = {}
     for c in claims:
-        if c.source == PRE_LEDGER and c.verdict != NOT_RUN:
+        if c.source == PRE_LEDGER and c.verdict not in (NOT_RUN, OUTSIDE):
             sections[c.section] = sections.get(c.section, 0) + 1
     if not sections:
         return []
@@ -951,6 +969,21 @@ def pre_ledger_lines(claims: Iterable[Claim]) -> list[str]:
         "nothing checked their runs' configurations against today's code, and for Tables II and III those "
         "runs predate the tuning protocol (`tuning.md`). They stand until the campaign's ledger records "
         "replace them (`campaign.md`).", ""]
+
+
+def outside_lines(claims: Iterable[Claim], budget: str) -> list[str]:
+    """One line per section for the claims whose data the budget does not plan (``OUTSIDE``): how many,
+    and on which datasets or tasks (each claim's text starts with its dataset or task); empty when none."""
+    per: dict[str, list[str]] = {}
+    for c in claims:
+        if c.verdict == OUTSIDE:
+            per.setdefault(c.section, []).append(c.claim.split(":", 1)[0])
+    if not per:
+        return []
+    return ([f"**Outside the `{budget}` budget** (its plan has no cells for these datasets; the `paper` budget "
+             "has them), listed once instead of as rows:", ""]
+            + [f"- {section}: {len(names)} claims, on {', '.join(dict.fromkeys(names))}" for section, names in per.items()]
+            + [""])
 
 
 def render(claims: Iterable[Claim], budget: str, sources: Iterable[str] = (), baselines: Iterable[str] = ()) -> str:
@@ -964,7 +997,7 @@ def render(claims: Iterable[Claim], budget: str, sources: Iterable[str] = (), ba
     mathematics = [c for c in claims if c.kind == "mathematics"]
     counts = {v: sum(c.verdict == v for c in experiments) for v in VERDICTS}
     math_counts = {v: sum(c.verdict == v for c in mathematics) for v in MATH_VERDICTS}
-    unrecorded = sum(c.commit == NOT_RECORDED for c in claims if c.verdict != NOT_RUN)
+    unrecorded = sum(c.commit == NOT_RECORDED for c in claims if c.verdict not in (NOT_RUN, OUTSIDE))
     lines = [f"# Claims of the paper, checked at the `{budget}` budget", "",
              "Generated by `docirl.claims` from the result files under this folder (`python -m docirl.pipeline "
              f"index --budget {budget}`, the last step of `make paper BUDGET={budget}`); nothing here is typed.", "",
@@ -985,9 +1018,16 @@ def render(claims: Iterable[Claim], budget: str, sources: Iterable[str] = (), ba
     lines += pre_ledger_lines(claims)
     lines += list(sources)
     lines += list(baselines)
-    lines += ["## Experiments", ""] + _rows(experiments)
+    lines += outside_lines(experiments, budget)
+    lines += ["## Experiments", ""] + _rows([c for c in experiments if c.verdict != OUTSIDE])
     lines += ["", "## The paper's mathematics", ""] + _rows(mathematics)
     return "\n".join(lines) + "\n"
+
+
+def page_text(root: str, budget: str) -> str:
+    """The claims page of ``root`` (``reports/<budget>``): ``render`` of every claim with the ledger,
+    baseline and one-change-step blocks."""
+    return render(all_claims(root, budget), budget, ledger_lines(root), baseline_lines(root) + step_lines(root, budget))
 
 
 def write_claims(root: str, budget: str) -> str:
@@ -995,7 +1035,7 @@ def write_claims(root: str, budget: str) -> str:
     from docirl.utils import atomic_path
 
     path = os.path.join(root, "claims.md")
-    text = render(all_claims(root, budget), budget, ledger_lines(root), baseline_lines(root) + step_lines(root, budget))
+    text = page_text(root, budget)
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(text)
     return path

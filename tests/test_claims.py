@@ -83,7 +83,7 @@ def test_table2_verdict_follows_the_interval_of_our_difference(tmp_path, ours, m
     assert row.note.startswith("95% CI of ours (Ours − Off. ML-IRL): [")
     assert row.difference == "— (stand-in: compare signs only)"  # ours − paper only on the same data
     assert _by_claim(rows, "hopper-medium-v2: Ours below CLARE").verdict == REFUTED
-    assert _by_claim(rows, "walker2d-medium-v2: Ours above Off. ML-IRL").verdict == NOT_RUN
+    assert _by_claim(rows, "walker2d-medium-v2: Ours above Off. ML-IRL").verdict == claims.OUTSIDE  # smoke: hopper only
     eq8 = _by_claim(rows, "Eq. 8")
     assert eq8.verdict == verdict  # one dataset run: its verdict is the majority
     assert "9 of 12" in eq8.paper
@@ -120,7 +120,7 @@ def test_table3_verdicts_name_the_level_substitution(tmp_path):
     assert _by_claim(rows, "halfcheetah: the DDM improves ML-IRL").verdict == REPRODUCED
     tsr = _by_claim(rows, "halfcheetah: TSR improves CLARE + DDM")
     assert tsr.verdict == REFUTED and "halfcheetah-medium-expert-v2" in tsr.data
-    assert _by_claim(rows, "ant: the DDM improves CLARE").verdict == NOT_RUN
+    assert _by_claim(rows, "ant: the DDM improves CLARE").verdict == claims.OUTSIDE  # smoke plans no ant
     assert len(rows) == 6 * 3
 
 
@@ -239,7 +239,7 @@ def test_the_page_covers_every_claim_family_even_with_nothing_rendered(tmp_path)
     page = claims.render(claims.all_claims(str(tmp_path), "smoke"), "smoke")
     for section in ("Table I", "Fig. 2", "Fig. 3", "Table II", "Table III", "Theorem 1", "Theorem 2",
                     "Theorem 3", "Theorem 4", "Eq. 6", "Eq. 7", "Eq. 8", "Eq. 9"):
-        assert f"| {section} |" in page, section
+        assert f"| {section} |" in page or f"- {section}: " in page, section  # a row, or outside the budget
     assert NOT_CHECKED not in page.split("| section |")[1]  # nothing rendered: every row is not run
     assert page.index("## Experiments") < page.index("| Table I |") < page.index("## The paper's mathematics") \
         < page.index("| Theorem 1 |")
@@ -253,8 +253,7 @@ def test_committed_claims_pages_are_what_the_code_generates_from_the_committed_r
     root = os.path.join(ROOT, "reports", budget)
     committed = os.path.join(root, "claims.md")
     assert os.path.exists(committed), f"{committed} missing: run python -m docirl.pipeline index --budget {budget}"
-    assert open(committed).read() == claims.render(claims.all_claims(root, budget), budget, claims.ledger_lines(root),
-                                                   claims.baseline_lines(root)), (
+    assert open(committed).read() == claims.page_text(root, budget), (
         f"{committed} is stale: run python -m docirl.pipeline index --budget {budget}")
 
 
@@ -319,3 +318,19 @@ def test_cells_from_seeds_give_the_steps_the_same_cells_as_the_rendered_table():
     assert cells["hopper-medium-v2", "ours-stability"] == claims.Cell(7.0, None, 1)  # one seed: no std
     rows = claims.step_rows(cells, ["hopper-medium-v2"])
     assert {r["verdict"] for r in rows} == {"not run"}  # no step has both of its columns here
+
+
+def test_claims_outside_the_budget_plan_are_listed_once_not_counted_as_not_run(tmp_path):
+    df = pd.DataFrame({"Off. ML-IRL": ["1500.0±10.0 (5 seeds)"], "CLARE": ["100.0±5.0 (5 seeds)"],
+                       "Ours (+BC)": ["2000.0±10.0 (5 seeds)"]}, index=pd.Index(["hopper-medium-v2"], name="dataset"))
+    _table(str(tmp_path), "table2-irl", df)
+    cpu = {c.claim.split(":")[0]: c.verdict for c in claims.table2_claims(str(tmp_path), "cpu") if ":" in c.claim}
+    assert cpu["walker2d-medium-v2"] == NOT_RUN  # planned at cpu, still missing
+    assert cpu["hopper-expert-v2"] == claims.OUTSIDE  # no cpu cell plans it
+    paper = {c.claim.split(":")[0]: c.verdict for c in claims.table2_claims(str(tmp_path), "paper") if ":" in c.claim}
+    assert paper["hopper-expert-v2"] == NOT_RUN  # the paper budget plans it
+    t3 = {c.claim.split(":")[0]: c.verdict for c in claims.table3_claims(str(tmp_path), "cpu")}
+    assert t3["walker2d"] == claims.OUTSIDE and t3["halfcheetah"] == NOT_RUN
+    text = claims.render(claims.table2_claims(str(tmp_path), "cpu") + claims.table3_claims(str(tmp_path), "cpu"), "cpu")
+    assert "- Table II: 16 claims, on " in text and "- Table III: 12 claims, on ant, walker2d" in text
+    assert "hopper-expert-v2: Ours" not in text.split("## Experiments")[1]  # no row of its own
