@@ -136,7 +136,7 @@ CHOICES = Choices(penalty_share=0.3, reward_floor="none", reward_output="sigmoid
 choice of its rule adopted here as soon as the rule has made it (``docirl.tuning.plan.frozen`` says
 which are still pending). A field left at its ``Choices()`` default is the rule's choice too
 (``ddm_bc_weight``, ``mlirl_reward_steps``); the tuning page (``reports/<budget>/tuning.md``) lists every
-candidate, its runs and the choice."""
+candidate, its runs and the choice (the freeze: docs/measurement-log.md#tuning-freeze)."""
 
 
 @dataclass(frozen=True)
