@@ -246,7 +246,7 @@ def floor_checks(runs, seeds: tuple[int, ...] = TUNING_SEEDS) -> list[dict]:
 
 
 SUSPECT_MEANING = {
-    "a1": ("its critic sits at the constant-reward fixed point", "Q within 25% of Q*"),
+    "a1": ("its critic sits at the constant-reward fixed point", f"Q within {FIXED_POINT_TOLERANCE:.0%} of Q*"),
     "a2": ("behaviour cloning steers its actor", "BC gradient above the Q gradient"),
     "b": ("its rollouts almost never end in a terminal state, so nothing teaches survival",
           f"terminal share at most {TERMINAL_SHARE:.0%}"),
@@ -273,7 +273,8 @@ def adopted_variant() -> str:
 
 def finding(found: dict, adopted: Optional[str] = None) -> str:
     """What the diagnosis says about the CLARE that Table II reports (``adopted``, default
-    ``adopted_variant()``), by rules fixed before the runs were read:
+    ``adopted_variant()``), by the rules below (the floor's and the suspects' were fixed before the runs were
+    read; the conclusion's was not):
 
     - the floor: met when all of the adopted variant's checks are met, not met when any is, else waiting;
     - each suspect a1, a2, b, c is named when *every* run of the adopted variant that logged it meets its
