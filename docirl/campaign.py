@@ -6,8 +6,8 @@
 The plan (``plan``) is every cell the budget's notebooks render: Table I (notebook 02: each dataset
 x Table I model x seed of the budget's dynamics grid), Table II (notebook 05: each dataset x Table II
 method x seed) and Table III (notebook 06: each ablation dataset x Table III row x ablation seed).
-Cells run in two waves, each seed-major: first the tuning's datasets (``FIRST_WAVE``: hopper- and
-halfcheetah-medium, Table III's dataset among them), seed k of every cell of every table before seed
+Cells run in two waves, each seed-major: first the tuning's datasets
+(``docirl.tuning.plan.TUNING_DATASETS``: hopper- and halfcheetah-medium, Table III's dataset among them), seed k of every cell of every table before seed
 k + 1, then the other datasets the same way. Five seeds on a dataset decide its comparisons; one or two
 seeds on each of four datasets decide none, and a session can end anywhere in the plan. A cell is done when the ledger holds its record
 (``docirl.ledger``); a dynamics cell records Table I's scores of its model
@@ -38,9 +38,6 @@ from docirl import ledger
 from docirl.config import Budget, get_budget
 
 TABLES = ("Tuning", "Learnability", "Table I", "Table II", "Table III")
-FIRST_WAVE = ("hopper-medium-v2", "halfcheetah-medium-v2")
-"""The datasets whose cells of Tables I-III all come before any other dataset's (``plan``): the tuning's
-datasets (``docirl.tuning.plan.TUNING_DATASETS``), which hold Table III's halfcheetah too."""
 REPORTED_IRL = ("Table II", "Table III")
 """Tables whose runs wait for the tuning protocol's frozen settings (``tuning_plan.frozen``)."""
 GUESS_SECONDS = {"dynamics": 600.0, "irl": 2400.0}
@@ -70,7 +67,7 @@ class Cell:
 def plan(budget: Budget) -> list[Cell]:
     """Every cell of ``budget``'s tuning protocol (``docirl.tuning.plan.cells``: budgets
     whose reported seeds are not tuning seeds), its learnability check (``docirl.tuning.learnability``)
-    and Tables I-III in two waves (the ``FIRST_WAVE`` datasets' cells, then the others'), each seed-major
+    and Tables I-III in two waves (the cells of the tuning's datasets, ``TUNING_DATASETS``, then the others'), each seed-major
     (the k-th seed of every grid before any grid's (k+1)-th), a cell shared by two tables once (the first
     table that needs it).
     One exception settles the choices first: the further seeds of a measured-only tuning variant (a
@@ -110,7 +107,7 @@ def plan(budget: Budget) -> list[Cell]:
                 for name in names:
                     if (kind, ds, name, seed) not in seen:
                         seen.add((kind, ds, name, seed))
-                        wave = 0 if ds in FIRST_WAVE else 1
+                        wave = 0 if ds in tuning_plan.TUNING_DATASETS else 1
                         cells.append(((wave, rank, TABLES.index(table), 0, 0), Cell(table, kind, ds, name, int(seed))))
     return [c for _, c in sorted(tuning + cells, key=lambda t: t[0])]
 

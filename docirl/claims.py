@@ -536,21 +536,20 @@ def _figure_meta(root: str, name: str) -> dict:
 # Table II and III
 
 
-def _ours_by_method(table) -> dict:
-    """Column label -> docirl method name (None for a column docirl does not know)."""
-    return {label: method_of(label) for label in table.columns}
+def table2_cells(out: "Output") -> dict:
+    """``{(dataset, docirl method): Cell}`` of a rendered Table II (``tables/table2-irl``); the columns
+    docirl does not know are left out, and an output that does not exist gives ``{}``."""
+    if not out.exists:
+        return {}
+    methods = {label: method_of(label) for label in out.table.columns}
+    return {(ds, method): parse_cell(out.table.loc[ds, label])
+            for ds in out.table.index for label, method in methods.items() if method}
 
 
 def table2_claims(root: str, budget: str) -> list[Claim]:
     """Per dataset of the paper's Table II: Ours vs ML-IRL and Ours vs CLARE, and the overall count."""
     out = read_output(root, "table2-irl")
-    ours = {}
-    if out.exists:
-        methods = _ours_by_method(out.table)
-        for ds in out.table.index:
-            for label, method in methods.items():
-                if method:
-                    ours[ds, method] = parse_cell(out.table.loc[ds, label])
+    ours = table2_cells(out)
     claims, paper_wins, our_verdicts = [], [0, 0], []
     same_data = data_label(out.meta).startswith("same data")
     for level in ("medium", "medium-expert", "expert"):
@@ -928,18 +927,13 @@ def step_lines(root: str, budget: str) -> list[str]:
     if not out.exists:
         return []
     ctx = _context(out, budget, "irl")
-    cells = {}
-    for ds in out.table.index:
-        for column in out.table.columns:
-            if method_of(column):
-                cells[ds, method_of(column)] = parse_cell(out.table.loc[ds, column])
     cols = ("dataset", "step", "A", "B", "A vs B", "verdict", "interval")
     lines = ["## docirl's one-change steps in Table II (not claims of the paper)", "",
              f"{STEP_RULE}. Source: [tables/{out.name}.md](tables/{out.name}.md) "
              f"({ctx['source'] or 'numbers of unknown source'}, commit {ctx['commit']}; seeds {ctx['seeds']}; "
              f"data {ctx['data']}).", "",
              "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    lines += ["| " + " | ".join(_md(str(r[c])) for c in cols) + " |" for r in step_rows(cells, out.table.index)]
+    lines += ["| " + " | ".join(_md(str(r[c])) for c in cols) + " |" for r in step_rows(table2_cells(out), out.table.index)]
     return lines + [""]
 
 

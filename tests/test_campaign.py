@@ -25,13 +25,13 @@ def test_the_plan_is_seed_major_within_two_waves_and_lists_each_cell_once():
     assert table3 and all(c.name not in ("mlirl", "mlirl+bc", "clare", "ours-stability") for c in table3)
     assert sum(c.table == "Table I" for c in cells) == 4 * 6 * 3
     # two waves: every cell of the first wave's datasets before any other dataset's cell of Tables II-III
-    reported = [c for c in cells if c.table in ("Table II", "Table III")]
-    waves = [c.dataset in campaign.FIRST_WAVE for c in reported]
-    assert any(waves) and not all(waves) and waves == sorted(waves, reverse=True)
-    first = [c for c in reported if c.dataset in campaign.FIRST_WAVE]
-    assert [c.seed for c in first] == sorted(c.seed for c in first)  # seed-major within a wave
     from docirl.tuning.plan import TUNING_DATASETS
-    assert set(campaign.FIRST_WAVE) == set(TUNING_DATASETS)
+
+    reported = [c for c in cells if c.table in ("Table II", "Table III")]
+    waves = [c.dataset in TUNING_DATASETS for c in reported]  # the first wave: the tuning's datasets
+    assert any(waves) and not all(waves) and waves == sorted(waves, reverse=True)
+    first = [c for c in reported if c.dataset in TUNING_DATASETS]
+    assert [c.seed for c in first] == sorted(c.seed for c in first)  # seed-major within a wave
     # the further seeds of a measured-only variant wait until every choosable cell of the last tuning seed
     from docirl.tuning import plan as tuning_plan
 

@@ -302,8 +302,8 @@ def finding(found: dict, adopted: Optional[str] = None) -> str:
         parts[-1] += " (" + "; ".join(f"{c['dataset'].split('-')[0]}: {c['check']}" for c in checks
                                       if c["verdict"] == "not met") + ")"
     held, partly = [], []
-    for suspect in ("a1", "a2", "b", "c"):
-        met, known = _meeting(mine, suspect)
+    counts = {suspect: _meeting(mine, suspect) for suspect in ("a1", "a2", "b", "c")}
+    for suspect, (met, known) in counts.items():
         if known and met == known:
             meaning, criterion = SUSPECT_MEANING[suspect]
             held.append(f"{meaning} ({suspect}: {criterion} in all {known} runs)")
@@ -322,7 +322,7 @@ def finding(found: dict, adopted: Optional[str] = None) -> str:
         parts.append(f"the published one-step critic against the corrected one, both at the tuning's starting "
                      f"point (the task-rule output): {d}")
     text = "; ".join(parts) + "."
-    met, known = _meeting(mine, "c")
+    met, known = counts["c"]
     if state == "not met" and known and met == known:
         text += (" So at this budget CLARE as published (50 reward steps in a run) learns no reward that guides its"
                  " policy: Table II's CLARE column measures CLARE's policy learner (SAC with its BC term, in the"
@@ -336,10 +336,11 @@ PAGE = "clare-diagnosis"
 
 def diagnosis(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
               references: Optional[dict] = None) -> dict:
-    """``{"runs": frame, "suspects": [...], "floor": [...]}`` from the ledger (``diagnosis_runs``,
-    ``suspect_verdicts``, ``floor_checks``)."""
+    """``{"runs": frame, "suspects": [...], "floor": [...], "finding": str}`` from the ledger
+    (``diagnosis_runs``, ``suspect_verdicts``, ``floor_checks``, then ``finding`` of those)."""
     runs = diagnosis_runs(budget, results, ledger_path, references)
-    return {"runs": runs, "suspects": suspect_verdicts(runs), "floor": floor_checks(runs)}
+    found = {"runs": runs, "suspects": suspect_verdicts(runs), "floor": floor_checks(runs)}
+    return {**found, "finding": finding(found)}
 
 
 def diagnosis_page(budget: Budget, found: dict) -> str:
@@ -356,7 +357,7 @@ def diagnosis_page(budget: Budget, found: dict) -> str:
              "`python -m docirl.pipeline index` rewrites this page. Each rule was fixed before it was read.", "",
              "## The baseline's floor", "",
              markdown_table(pd.DataFrame(found["floor"]).set_index("variant")) if found["floor"] else "(no check)", "",
-             finding(found), "",
+             found["finding"], "",
              "## The suspects", "", "Each suspect's test:", "",
              *[f"- **{k}**: {v}" for k, v in VERDICT_RULES.items()], "",
              markdown_table(pd.DataFrame(found["suspects"]).drop(columns="rule").set_index("suspect")), "",
@@ -392,7 +393,7 @@ def write_diagnosis(root: str, budget: Budget, results: str = "results", ledger_
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(diagnosis_page(budget, found))
     atomic_write_json({"floor": found["floor"], "suspects": found["suspects"], "summary": floor_summary(found["floor"]),
-                       "finding": finding(found)},
+                       "finding": found["finding"]},
                       os.path.join(root, PAGE + ".json"))
     return path
 

@@ -496,6 +496,7 @@ def tuning_page(budget: Budget, results: str = "results", ledger_path: Optional[
     table = tuning_table(budget, results, ledger_path, references=references or None)
     done = int((runs["recorded"] == "yes").sum())
     ok, why = frozen(budget, results, ledger_path, table)
+    cloning = against_cloning(table)
     return "\n".join([
         f"# Tuning protocol, budget `{budget.name}` (from the ledger)", "",
         f"Every setting chosen by measurement, re-chosen one factor at a time from today's defaults on tuning "
@@ -506,7 +507,7 @@ def tuning_page(budget: Budget, results: str = "results", ledger_path: Optional[
         "they showed ([docs/measurement-log.md#tuning-controls](../../docs/measurement-log.md#tuning-controls)): "
         "ρ = 0 is Ours without its penalty, which Table II reports as its own row.", "",
         f"Runs recorded: {done} of {len(runs)}. Frozen: " + ("yes" if ok else f"not yet ({why})") + ".", "",
-        *([against_cloning(table), ""] if against_cloning(table) else []),
+        *([cloning, ""] if cloning else []),
         "## Choices", "", markdown_table(dashed(table.set_index("factor"))), "",
         "## Every run (final return: mean over the final evaluation's episodes; std over those episodes)", "",
         markdown_table(dashed(runs.set_index("variant"))), ""])

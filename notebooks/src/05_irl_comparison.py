@@ -360,7 +360,7 @@ if clare_diagnosis.has_tuning_grid(cfg):
     display(pd.DataFrame(clare_found["floor"]).set_index("variant"))
     display(pd.DataFrame(clare_found["suspects"]).set_index("suspect"))
     display(Markdown("**Floor:** " + clare_diagnosis.floor_summary(clare_found["floor"]) + "."))
-    display(Markdown(clare_diagnosis.finding(clare_found)))
+    display(Markdown(clare_found["finding"]))
 else:
     display(Markdown(f"The {budget} budget reports the tuning seeds, so it has no tuning runs to read."))
 
