@@ -870,7 +870,8 @@ def baseline_lines(root: str) -> list[str]:
 TABLE2_STEPS: tuple[tuple[str, str, str], ...] = (
     ("mlirl", "bc", "IRL adds to cloning the demonstrations"),
     ("mlirl+bc", "mlirl", "the BC term helps the ensemble ML-IRL"),
-    ("mlirl+ddm-nopenalty", "mlirl+bc", "the DDM helps ML-IRL + BC (no penalty)"),
+    ("mlirl+bc", "mlirl+bc-nopenalty", "the ensemble's penalty λ u helps ML-IRL + BC"),
+    ("mlirl+ddm-nopenalty", "mlirl+bc-nopenalty", "the DDM helps ML-IRL + BC (no penalty on either model)"),
     ("ours-stability", "mlirl+ddm-nopenalty", "the penalty U + TSR helps (the paper's claim, isolated)"),
     ("ours-seeds-epistemic", "mlirl+ddm-nopenalty", "a U that tracks the model's error (Ours-E) helps"),
     ("ours-seeds-epistemic", "ours-stability", "Ours-E above Ours"),

@@ -198,6 +198,7 @@ METHOD_STYLES: dict[str, dict] = {
     "bc": {"color": "0.45", "ls": ":"},
     "mlirl": {"color": COLOURBLIND[0], "ls": "-"},
     "mlirl+bc": {"color": COLOURBLIND[9], "ls": "-"},
+    "mlirl+bc-nopenalty": {"color": COLOURBLIND[9], "ls": "--"},
     "mlirl+ddm": {"color": COLOURBLIND[4], "ls": "-"},
     "mlirl+ddm-nopenalty": {"color": COLOURBLIND[4], "ls": "--"},
     "clare": {"color": COLOURBLIND[1], "ls": "-"},

@@ -8,6 +8,8 @@ name                       learner  model     conservative terms
 ``bc``                     BC       none      none: behaviour cloning of the demonstrations (``docirl.irl.bc``)
 ``mlirl``                  ML-IRL   ensemble  λ u (u per dataset from the public configs)
 ``mlirl+bc``               ML-IRL   ensemble  λ u; BC (the control for the BC term, see below)
+``mlirl+bc-nopenalty``     ML-IRL   ensemble  none; BC (the control for the model: ``mlirl+ddm-nopenalty``
+                                              with the ensemble's rollouts)
 ``clare``                  CLARE    ensemble  CLARE's reward weights from max_k ||σ_k||
 ``mlirl+ddm``              ML-IRL   DDM       δ U, U = U_aleatoric + U_epistemic (Eq. 8, η = 0); BC
 ``mlirl+ddm-nopenalty``    ML-IRL   DDM       none; BC (the control for the penalty: Ours minus U and Z)
@@ -32,14 +34,19 @@ U and Z are each divided by their mean on the offline data (unit-free), and δ =
 the reward's output bound (ML-IRL's clamp, 10) and ρ = ``PENALTY_SHARE`` = 0.1, so on data-like
 transitions each term costs on average a tenth of the reward bound (δ = η = 1 at c = 10; the rule's
 history: docs/measurement-log.md#penalty-rule). On the terminating tasks every penalised method clips
-the penalised reward at 0 (``reward_floor``, the survival-bias guard of ``docirl.irl.penalty``). The
+the penalised reward at 0 (``reward_floor``, the survival-bias guard of ``docirl.irl.penalty``). These
+are the tuning protocol's starting point; the reported runs use ``CHOICES`` (ρ = 0.3, no floor, the
+sigmoid reward output for ML-IRL and the clamp for CLARE). The
 DDM is Bayesian (epistemic term) with a few-step Euler sampler (speed, ``docirl.dynamics.sampler``).
 
 **BC term (a docirl addition, not in the paper).** ML-IRL's SAC gets CLARE's behaviour-cloning
 term (weight ``DDM_BC_WEIGHT`` = 0.25 on -log π(a_E|s_E) of expert pairs) whenever its model is
 the DDM (``mlirl+ddm``, ``ours-*``); the ensemble ``mlirl`` keeps the public ML-IRL's SAC, and
 ``mlirl+bc`` (ensemble + the same BC term, a docirl control) makes each step of Tables II / III
-change one thing: mlirl -> mlirl+bc is the BC term, mlirl+bc -> mlirl+ddm the model. Why BC:
+change one thing: mlirl -> mlirl+bc is the BC term, mlirl+bc -> mlirl+ddm the model with its
+uncertainty (λ u of the ensemble, δ U of the DDM). Table II also takes the penalty out on both models:
+mlirl+bc -> mlirl+bc-nopenalty removes λ u, mlirl+bc-nopenalty -> mlirl+ddm-nopenalty swaps the model
+alone, and mlirl+ddm-nopenalty -> ours-* adds δ U + η Z. Why BC:
 the DDM's U does not see off-data *actions*, so without the term the SAC inside the DDM finds
 actions where the model is wrong and the policy collapses (chosen by measurement on a reported seed,
 ``docirl.tuning.choices.TUNED_VALUES``: docs/measurement-log.md#bc-term).
@@ -164,6 +171,8 @@ def _specs() -> dict[str, MethodSpec]:
         "mlirl": MethodSpec("mlirl", "mlirl", "ensemble", None, "Offline ML-IRL (ensemble)"),
         "mlirl+bc": MethodSpec("mlirl+bc", "mlirl", "ensemble", None,
                                "Offline ML-IRL (ensemble) + BC: control, docirl"),
+        "mlirl+bc-nopenalty": MethodSpec("mlirl+bc-nopenalty", "mlirl", "ensemble", None,
+                                         "Offline ML-IRL (ensemble) + BC, no penalty: control, docirl"),
         "clare": MethodSpec("clare", "clare", "ensemble", None, "CLARE (ensemble)"),
         "mlirl+ddm": MethodSpec("mlirl+ddm", "mlirl", "ddm", None, "Offline ML-IRL + DDM (δU) + BC"),
         "mlirl+ddm-nopenalty": MethodSpec("mlirl+ddm-nopenalty", "mlirl", "ddm", None,
@@ -183,13 +192,19 @@ def _specs() -> dict[str, MethodSpec]:
 
 
 METHODS: dict[str, MethodSpec] = _specs()
+NO_PENALTY_CONTROLS = ("mlirl+ddm-nopenalty", "mlirl+bc-nopenalty")
+"""The ML-IRL controls whose Bellman target subtracts nothing (``PenaltyConfig(kind="none")``)."""
+ENSEMBLE_BC_CONTROLS = ("mlirl+bc", "mlirl+bc-nopenalty")
+"""The ensemble ML-IRL controls whose SAC gets the BC term (every DDM-based ML-IRL has it)."""
 ALIASES: dict[str, str] = {"ours": "ours-stability", "clare+ddm+tsr": "clare+ddm+tsr-stability"}
 
 
 # Table II columns -> docirl method names, each differing from the one before it in one thing: cloning
-# alone, ML-IRL, its BC term, the DDM (no penalty), the penalty U + TSR (Ours), U = the seed
-# ensemble's spread (Ours-E, a labelled variant), and CLARE.
+# alone, ML-IRL, its BC term, no penalty (the ensemble's λ u removed), the DDM in place of the ensemble
+# (no penalty either side), the penalty U + TSR (Ours), U = the seed ensemble's spread (Ours-E, a
+# labelled variant), and CLARE.
 TABLE2_METHODS = {"BC": "bc", "Off. ML-IRL": "mlirl", "Off. ML-IRL+BC (control)": "mlirl+bc",
+                  "Off. ML-IRL+BC, no penalty (control)": "mlirl+bc-nopenalty",
                   "Off. ML-IRL+DDM, no penalty (+BC, control)": "mlirl+ddm-nopenalty",
                   "Ours (+BC)": "ours-stability",
                   "Ours-E (U = spread of 3 DDMs; variant, +BC)": "ours-seeds-epistemic", "CLARE": "clare"}

@@ -59,7 +59,7 @@ def method_config(name: str, dataset: str, budget: Budget, choices: Optional[Cho
     floor = ch.floor(dataset)
     if spec.learner == "mlirl":
         reward = RewardConfig(hidden=s["reward_hidden"], output=ch.output(dataset))
-        if spec.name == "mlirl+ddm-nopenalty":  # the control of the penalty: the DDM's rollouts, no U, no Z
+        if spec.name in _methods.NO_PENALTY_CONTROLS:  # the controls of the penalty: the model's rollouts, nothing subtracted
             penalty = PenaltyConfig(kind="none", coef=0.0, reward_floor=floor)
         elif ddm:
             delta, eta = ddm_penalty_coefficients(reward, ch.penalty_share)
@@ -70,7 +70,7 @@ def method_config(name: str, dataset: str, budget: Budget, choices: Optional[Cho
             penalty = PenaltyConfig(kind=kind, coef=lam, reward_floor=floor)
         learner = MLIRLConfig(**common, penalty=penalty, reward=reward, reward_updates_per_iteration=ch.mlirl_reward_steps,
                               sac=SACConfig(**sac_common, target_entropy_scale=0.5,
-                                            bc_weight=ch.ddm_bc_weight if ddm or spec.name == "mlirl+bc" else 0.0),
+                                            bc_weight=ch.ddm_bc_weight if ddm or spec.name in _methods.ENSEMBLE_BC_CONTROLS else 0.0),
                               agent_trajectory_length=b.expert_trajectory_length)
     else:
         base = CLAREConfig()

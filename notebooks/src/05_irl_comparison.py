@@ -33,25 +33,28 @@
 #   **ML-IRL + BC** (the ensemble ML-IRL with the same term, a docirl control) separates the term's
 #   effect from the DDM's.
 #
-# Three more docirl rows make each step from one column to the next change one thing:
+# Four more docirl rows make each step from one column to the next change one thing:
 #
 # * **BC**: behaviour cloning of the same expert demonstrations (`docirl.irl.bc`: the same actor network,
 #   as many gradient steps as ML-IRL's SAC, no reward, no model). IRL has to beat it to be worth its cost.
+# * **ML-IRL + BC, no penalty**: ML-IRL + BC without the ensemble's penalty λu. Against ML-IRL + BC it
+#   measures that penalty.
 # * **ML-IRL + DDM, no penalty** (+BC): Ours without U and Z. Ours against it is the paper's claim (the
-#   penalty helps); it against ML-IRL + BC is the model's contribution alone.
+#   penalty helps); against ML-IRL + BC, no penalty it is the model's contribution alone (the ensemble
+#   and the DDM, neither penalised).
 # * **Ours-E** (a labelled variant, not the paper's method): Ours with U = the spread of three plain
 #   DDMs trained from different initialisations (`ours-seeds-epistemic`, `docirl.dynamics.ddm_seeds`),
 #   the field's usual epistemic term for a learned model. Against ML-IRL + DDM, no penalty it asks
 #   whether a U that rises with the model's error helps, as opposed to a penalty that stays off.
 #
-# The columns appear in that order: BC, ML-IRL, ML-IRL + BC, ML-IRL + DDM no penalty, Ours, Ours-E,
-# CLARE. See `docs/deviations.md` for why each docirl addition exists.
+# The columns appear in that order: BC, ML-IRL, ML-IRL + BC, ML-IRL + BC no penalty, ML-IRL + DDM no
+# penalty, Ours, Ours-E, CLARE. See `docs/deviations.md` for why each docirl addition exists.
 #
 # **The reward output.** On tasks that terminate (Hopper, Walker2d, Ant) a learned reward that can be
 # negative makes falling attractive: with ML-IRL's clamped reward the policy learned to fall (measured;
 # `docs/deviations.md`). docirl's starting point was therefore a non-negative output (`sigmoid`) on those
 # tasks and ML-IRL's clamp on HalfCheetah (`docirl.irl.methods.reward_output`). The tuning re-chose it on
-# the tuning seeds: the ML-IRL family (ML-IRL, ML-IRL + BC, ML-IRL + DDM, Ours, Ours-E) uses the
+# the tuning seeds: the ML-IRL family (ML-IRL and its controls, ML-IRL + DDM, Ours, Ours-E) uses the
 # `sigmoid` output on every task, CLARE the `clamp` (its public code's linear output, within docirl's
 # bounds) on every task (`docirl.irl.methods.CHOICES`; `reports/<budget>/tuning.md`).
 #

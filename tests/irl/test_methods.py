@@ -13,7 +13,7 @@ from docirl.config import get_budget
 
 
 def test_names_aliases_and_unknown_names():
-    assert set(METHODS) == {"bc", "mlirl", "mlirl+bc", "clare", "mlirl+ddm", "mlirl+ddm-nopenalty", "clare+ddm", "ours-stability",
+    assert set(METHODS) == {"bc", "mlirl", "mlirl+bc", "mlirl+bc-nopenalty", "clare", "mlirl+ddm", "mlirl+ddm-nopenalty", "clare+ddm", "ours-stability",
                             "ours-literal", "ours-seeds", "ours-seeds-epistemic", "clare+ddm+tsr-stability", "clare+ddm+tsr-literal"}
     assert canonical_method("ours") == "ours-stability" and ALIASES["clare+ddm+tsr"] == "clare+ddm+tsr-stability"
     with pytest.raises(KeyError, match="expected one of"):
@@ -150,6 +150,20 @@ def test_the_no_penalty_control_is_ours_without_u_and_z(dataset):
     same = {k: v for k, v in vars(ours.learner).items() if k not in ("penalty", "uncertainty_kwargs")}
     assert same == {k: v for k, v in vars(control.learner).items() if k not in ("penalty", "uncertainty_kwargs")}
     assert control.learner.sac.bc_weight == ours.learner.sac.bc_weight > 0
+
+
+@pytest.mark.parametrize("dataset", ["hopper-medium-v2", "halfcheetah-medium-v2"])
+def test_the_ensemble_no_penalty_control_sits_one_change_from_each_neighbour(dataset):
+    """mlirl+bc -> mlirl+bc-nopenalty removes the ensemble's λ u and nothing else; mlirl+bc-nopenalty ->
+    mlirl+ddm-nopenalty swaps the model (and the DDM's sampler settings) and nothing else."""
+    b = get_budget("cpu")
+    with_pen, control, ddm = (method_config(m, dataset, b) for m in ("mlirl+bc", "mlirl+bc-nopenalty",
+                                                                     "mlirl+ddm-nopenalty"))
+    assert with_pen.learner.penalty.active and not control.learner.penalty.active
+    assert replace(control.learner, penalty=with_pen.learner.penalty) == with_pen.learner
+    assert (control.spec.model_kind, ddm.spec.model_kind) == ("ensemble", "ddm")
+    assert replace(ddm.learner, uncertainty_kwargs={}) == control.learner
+    assert control.learner.sac.bc_weight == ddm.learner.sac.bc_weight > 0
 
 
 def test_a_choice_that_turns_a_row_into_its_control_makes_two_methods_one_run():
