@@ -370,11 +370,13 @@ def results_page(root: str, budget: str) -> str:
 
 def write_campaign_page(root: str, budget: "Budget") -> str:
     """Write ``<root>/campaign.md``: the campaign's dry run for ``budget`` (the cells its plan still
-    lacks in the ledger, with their estimated cost; ``docirl.campaign.dry_run``)."""
+    lacks in the ledger, with their estimated cost; ``docirl.campaign.dry_run``), then the records of
+    Tables II and III so far (``docirl.campaign_records``)."""
     from docirl.campaign import dry_run
+    from docirl.campaign_records import recorded_runs, records_section
 
     path = os.path.join(root, "campaign.md")
-    text = dry_run(budget) + "\n"
+    text = dry_run(budget) + "\n\n" + records_section(recorded_runs(budget), budget.name) + "\n"
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(text)
     return path

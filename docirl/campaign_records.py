@@ -1,0 +1,110 @@
+"""What the ledger holds so far of the reported IRL tables: one line per (dataset, method), each seed's
+final return, read from the record the plan's current key finds.
+
+The campaign runs Tables II and III seed by seed over several sessions (``docirl.campaign``), and their
+notebooks (05, 06) are rendered once, when a wave of seeds is in. Until then this section of
+``reports/<budget>/campaign.md`` shows the records as they land: per-seed values only, no mean over
+seeds, interval or verdict (those belong to the notebooks and the claims page, under their stated rule).
+Each value is the mean return of the seed's final evaluation (true reward, read by the evaluation alone),
+with the number of episodes behind it.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable, Optional
+
+from docirl import ledger
+from docirl.config import Budget
+
+REPORTED_TABLES = ("Table II", "Table III")
+"""The tables whose cells are IRL runs reported with the frozen settings."""
+
+
+def table_labels(table: str) -> dict[str, str]:
+    """docirl method -> its label in ``table`` (``TABLE2_METHODS`` / ``TABLE3_ROWS``), in the table's order."""
+    from docirl.irl.methods import TABLE2_METHODS, TABLE3_ROWS, canonical_method
+
+    rows = {"Table II": TABLE2_METHODS, "Table III": TABLE3_ROWS}.get(table)
+    if rows is None:
+        raise ValueError(f"table_labels: table must be one of {REPORTED_TABLES}, got {table!r}")
+    return {canonical_method(m): label for label, m in rows.items()}
+
+
+def seed_value(record: dict) -> tuple[float, int]:
+    """(final return, episodes) of an IRL ledger record: the mean return of its final evaluation."""
+    s = record.get("result", {}).get("summary", {})
+    if "final_return_mean" not in s or "final_episodes" not in s:
+        raise KeyError(f"IRL record {record.get('key_sha256', '?')[:12]}: result.summary lacks "
+                       "'final_return_mean' or 'final_episodes'")
+    return float(s["final_return_mean"]), int(s["final_episodes"])
+
+
+def recorded_runs(budget: Budget, tables: Iterable[str] = REPORTED_TABLES, results: str = "results",
+                  ledger_path: Optional[str] = None) -> list[dict]:
+    """One dict per planned cell of ``tables``: ``table, dataset, method, seed`` and ``record`` (the
+    ledger record of the cell's current configuration, or None). Loads each dataset once (the key holds
+    its fingerprint)."""
+    from docirl.campaign import plan
+    from docirl.experiments.runs import _load_data, find_run_record
+
+    tables = list(tables)
+    cells = [c for c in plan(budget) if c.table in tables and c.kind == "irl" and not c.variant]
+    data: dict[str, tuple] = {}
+    out = []
+    for c in cells:
+        if c.dataset not in data:
+            data[c.dataset] = _load_data(c.dataset, budget, None, None)
+        rec = find_run_record(c.name, c.dataset, budget, c.seed, results, ledger_path, data=data[c.dataset])
+        out.append({"table": c.table, "dataset": c.dataset, "method": c.name, "seed": c.seed, "record": rec})
+    return out
+
+
+def provenance_phrase(records: list[dict], planned: int) -> str:
+    """'k of n planned cells recorded (commits …; machines …; dates …; data …)' for ``records``."""
+    text = f"{len(records)} of {planned} planned cells recorded"
+    if not records:
+        return text
+    prov = [r.get("provenance", {}) for r in records]
+    commits = sorted({str(p.get("commit", "?")) for p in prov})
+    cpus = sorted({ledger.cpu_label(p.get("machine", {})) for p in prov})
+    days = sorted({str(p.get("date", "?"))[:10] for p in prov})
+    data = sorted({str(r.get("key", {}).get("data", {}).get("description", "?")) for r in records})
+    span = days[0] if len(days) == 1 else f"{days[0]} to {days[-1]}"
+    return (f"{text} (commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}; {'; '.join(cpus)}; {span}; "
+            f"data: {'; '.join(data)})")
+
+
+def records_section(runs: list[dict], budget: str) -> str:
+    """The Markdown section of ``recorded_runs``: per table, one row per (dataset, method) in the table's
+    order, the recorded seeds' values (``seed_value``) and how many of the planned seeds they are."""
+    lines = ["## Recorded so far (Tables II and III, the frozen settings)", "",
+             "Each value is one seed's final return: the mean true return of its final evaluation "
+             "(episodes in brackets), read from the ledger record of the cell's current configuration. "
+             "No mean over seeds, interval or verdict here: notebooks 05 and 06 render those once a wave of "
+             "seeds is in, and the claims page reads them.", ""]
+    for table in REPORTED_TABLES:
+        rows = [r for r in runs if r["table"] == table]
+        if not rows:
+            continue
+        labels = table_labels(table)
+        found = [r["record"] for r in rows if r["record"] is not None]
+        lines += [f"### {table}", "", f"Budget `{budget}`: {provenance_phrase(found, len(rows))}.", ""]
+        if not found:
+            continue
+        lines += ["| dataset | method | seeds recorded | final return per seed |", "|---|---|---|---|"]
+        planned = {}
+        for r in rows:  # (dataset, method) -> its cells, datasets in the plan's order, methods in the table's
+            planned.setdefault((r["dataset"], r["method"]), []).append(r)
+        datasets = list(dict.fromkeys(r["dataset"] for r in rows))
+        empty = [ds for ds in datasets if not any(r["record"] for r in rows if r["dataset"] == ds)]
+        datasets = [ds for ds in datasets if ds not in empty]
+        planned = {k: v for k, v in planned.items() if k[0] in datasets}
+        for ds, m in sorted(planned, key=lambda k: (datasets.index(k[0]), list(labels).index(k[1]))):
+            cell = sorted(planned[ds, m], key=lambda r: r["seed"])
+            done = [(r["seed"], *seed_value(r["record"])) for r in cell if r["record"] is not None]
+            values = " · ".join(f"{seed}: {v:.1f} ({n})" for seed, v, n in done)
+            lines.append(f"| {ds} | {labels[m]} | {len(done)} of {len(cell)} | {values or '—'} |")
+        if empty:
+            lines += ["", f"No record yet on {', '.join(empty)}."]
+        lines.append("")
+    return "\n".join(lines)
