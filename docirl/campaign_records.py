@@ -30,13 +30,18 @@ def table_labels(table: str) -> dict[str, str]:
     return {canonical_method(m): label for label, m in rows.items()}
 
 
-def seed_value(record: dict) -> tuple[float, int]:
-    """(final return, episodes) of an IRL ledger record: the mean return of its final evaluation."""
+def seed_value(record: dict) -> tuple[float, int, Optional[float]]:
+    """(final return, episodes, mean episode length or None) of an IRL ledger record: its final evaluation."""
     s = record.get("result", {}).get("summary", {})
     if "final_return_mean" not in s or "final_episodes" not in s:
         raise KeyError(f"IRL record {record.get('key_sha256', '?')[:12]}: result.summary lacks "
                        "'final_return_mean' or 'final_episodes'")
-    return float(s["final_return_mean"]), int(s["final_episodes"])
+    length = s.get("final_length_mean")
+    return float(s["final_return_mean"]), int(s["final_episodes"]), None if length is None else float(length)
+
+
+def _value_text(seed: int, value: float, episodes: int, length: Optional[float]) -> str:
+    return f"{seed}: {value:.1f} ({episodes} ep." + ("" if length is None else f", length {length:.0f}") + ")"
 
 
 def recorded_runs(budget: Budget, tables: Iterable[str] = REPORTED_TABLES, results: str = "results",
@@ -79,7 +84,8 @@ def records_section(runs: list[dict], budget: str) -> str:
     order, the recorded seeds' values (``seed_value``) and how many of the planned seeds they are."""
     lines = ["## Recorded so far (Tables II and III, the frozen settings)", "",
              "Each value is one seed's final return: the mean true return of its final evaluation "
-             "(episodes in brackets), read from the ledger record of the cell's current configuration. "
+             "(in brackets: its episodes and their mean length, which shows a policy that falls early on the tasks that "
+             "terminate), read from the ledger record of the cell's current configuration. "
              "No mean over seeds, interval or verdict here: notebooks 05 and 06 render those once a wave of "
              "seeds is in, and the claims page reads them.", ""]
     for table in REPORTED_TABLES:
@@ -102,7 +108,7 @@ def records_section(runs: list[dict], budget: str) -> str:
         for ds, m in sorted(planned, key=lambda k: (datasets.index(k[0]), list(labels).index(k[1]))):
             cell = sorted(planned[ds, m], key=lambda r: r["seed"])
             done = [(r["seed"], *seed_value(r["record"])) for r in cell if r["record"] is not None]
-            values = " · ".join(f"{seed}: {v:.1f} ({n})" for seed, v, n in done)
+            values = " · ".join(_value_text(*d) for d in done)
             lines.append(f"| {ds} | {labels[m]} | {len(done)} of {len(cell)} | {values or '—'} |")
         if empty:
             lines += ["", f"No record yet on {', '.join(empty)}."]

@@ -7,10 +7,11 @@ from docirl.campaign_records import recorded_runs, records_section, seed_value, 
 from docirl.config import get_budget
 
 
-def _record(value, episodes=10, commit="abc1234"):
+def _record(value, episodes=10, commit="abc1234", length=None):
     return {"key": {"data": {"description": "a stand-in, not D4RL data"}},
             "provenance": {"commit": commit, "date": "2026-01-02 03:04 UTC", "machine": {"cpu": "Test CPU", "cores": 2}},
-            "result": {"summary": {"final_return_mean": value, "final_episodes": episodes}}}
+            "result": {"summary": {"final_return_mean": value, "final_episodes": episodes,
+                                   **({} if length is None else {"final_length_mean": length})}}}
 
 
 def test_the_section_lists_each_recorded_seed_in_the_table_s_order_and_names_datasets_without_records():
@@ -18,13 +19,15 @@ def test_the_section_lists_each_recorded_seed_in_the_table_s_order_and_names_dat
             for ds in ("hopper-medium-v2", "ant-medium-v2") for s in (0, 1) for m in ("clare", "bc", "mlirl")]
     for r in runs:  # hopper: BC seeds 1 and 0, CLARE seed 0; ant: nothing
         if r["dataset"] == "hopper-medium-v2" and (r["method"], r["seed"]) in (("bc", 1), ("bc", 0), ("clare", 0)):
-            r["record"] = _record({0: 900.04, 1: 950.0}[r["seed"]] if r["method"] == "bc" else 12.5)
+            r["record"] = (_record({0: 900.04, 1: 950.0}[r["seed"]], length=301.6) if r["method"] == "bc"
+                           else _record(12.5))
     text = records_section(runs, "cpu")
     rows = [line for line in text.splitlines() if line.startswith("| hopper")]
     labels = table_labels("Table II")
-    assert rows == [f"| hopper-medium-v2 | {labels['bc']} | 2 of 2 | 0: 900.0 (10) · 1: 950.0 (10) |",
+    assert rows == [f"| hopper-medium-v2 | {labels['bc']} | 2 of 2 | 0: 900.0 (10 ep., length 302) · "
+                    "1: 950.0 (10 ep., length 302) |",
                     f"| hopper-medium-v2 | {labels['mlirl']} | 0 of 2 | — |",
-                    f"| hopper-medium-v2 | {labels['clare']} | 1 of 2 | 0: 12.5 (10) |"]
+                    f"| hopper-medium-v2 | {labels['clare']} | 1 of 2 | 0: 12.5 (10 ep.) |"]
     assert "| ant-medium-v2" not in text and "No record yet on ant-medium-v2." in text
     assert "3 of 12 planned cells recorded (commit abc1234; " in text and "a stand-in, not D4RL data" in text
     assert "Table III" not in text  # no planned cell of it in these runs
