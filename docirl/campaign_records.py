@@ -50,7 +50,7 @@ def recorded_runs(budget: Budget, tables: Iterable[str] = REPORTED_TABLES, resul
     ledger record of the cell's current configuration, or None). Loads each dataset once (the key holds
     its fingerprint)."""
     from docirl.campaign import plan
-    from docirl.experiments.runs import _load_data, find_run_record
+    from docirl.experiments.runs import load_run_data, find_run_record
 
     tables = list(tables)
     cells = [c for c in plan(budget) if c.table in tables and c.kind == "irl" and not c.variant]
@@ -58,7 +58,7 @@ def recorded_runs(budget: Budget, tables: Iterable[str] = REPORTED_TABLES, resul
     out = []
     for c in cells:
         if c.dataset not in data:
-            data[c.dataset] = _load_data(c.dataset, budget, None, None)
+            data[c.dataset] = load_run_data(c.dataset, budget, None, None)
         rec = find_run_record(c.name, c.dataset, budget, c.seed, results, ledger_path, data=data[c.dataset])
         out.append({"table": c.table, "dataset": c.dataset, "method": c.name, "seed": c.seed, "record": rec})
     return out

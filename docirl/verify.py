@@ -106,10 +106,10 @@ def irl_overrides(record: dict, budget: "Budget") -> tuple[bool, Optional[dict]]
     """``(current, overrides)`` of an IRL record: whether today's code gives it its key, and the
     ``run_experiment`` overrides that do: None for the method's defaults, else those of the tuning or
     check variant (``docirl.tuning.plan.variants_of``) whose run it is."""
-    from docirl.experiments.runs import _describe_run, _load_data
+    from docirl.experiments.runs import _describe_run, load_run_data
 
     key, b = record["key"], budget
-    data, expert = _load_data(key["dataset"], b, None, None)
+    data, expert = load_run_data(key["dataset"], b, None, None)
     for overrides in [None] + _variant_overrides(key["method"], key["dataset"], b):
         today = _describe_run(key["method"], key["dataset"], b, key["seed"], "results", None, data, expert,
                               overrides, None, None, "")
@@ -158,14 +158,14 @@ def verify_irl(record: dict, iterations: int, results: str = "results", device: 
     (``largest_difference``), also over the first iteration alone and over its SAC columns alone (where
     the runs of two CPUs part: ``CROSS_CPU_TOLERANCE``)."""
     from docirl.experiments.run_records import read_metrics
-    from docirl.experiments.runs import METRICS, _load_data, run_dir, run_experiment
+    from docirl.experiments.runs import METRICS, load_run_data, run_dir, run_experiment
 
     key = record["key"]
     b = get_budget(key["budget"])
     current, overrides = irl_overrides(record, b)
     if not current:
         return {"verdict": "stale", "why": STALE_RUN}
-    data, expert = _load_data(key["dataset"], b, None, None)
+    data, expert = load_run_data(key["dataset"], b, None, None)
     scratch = tempfile.mkdtemp(prefix="docirl-verify-")
     try:
         models = os.path.join(os.path.abspath(results), b.name, "dynamics")

@@ -52,7 +52,7 @@ def test_table1_book_refuses_a_missing_record_before_fitting(tmp_path, monkeypat
 
 def test_run_experiments_leaves_out_the_runs_nothing_holds(tmp_path, monkeypatch, capsys):
     states = {("mlirl", 0): "recorded", ("mlirl", 1): "missing", ("ours-stability", 0): "complete"}
-    monkeypatch.setattr(runs_module, "_load_data", lambda *a, **k: (None, None))
+    monkeypatch.setattr(runs_module, "load_run_data", lambda *a, **k: (None, None))
     monkeypatch.setattr(runs_module, "run_state", lambda m, d, b, s, *a, **k: states[m, s])
     dispatched = []
 

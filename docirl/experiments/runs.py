@@ -89,7 +89,10 @@ def _evaluate(learner, task: str, expert_true: Transitions, episodes: int, diagn
     return out
 
 
-def _load_data(dataset: str, budget: Budget, data: Optional[Transitions], expert: Optional[Transitions]):
+def load_run_data(dataset: str, budget: Budget, data: Optional[Transitions], expert: Optional[Transitions]):
+    """(offline data, expert demonstrations) of ``dataset`` at ``budget`` as a run uses them, each loaded
+    unless given, both with their true rewards (a run's key holds their fingerprints; evaluation reads
+    the rewards, the learner gets blinded copies)."""
     if data is None or expert is None:
         from docirl.paper.data import expert_demonstrations, load_dataset
 
@@ -150,7 +153,7 @@ def find_run_record(method: str, dataset: str, budget: Budget, seed: int, result
     from docirl.experiments import run_records
 
     b = budget
-    data, expert = data if data is not None else _load_data(dataset, b, None, None)
+    data, expert = data if data is not None else load_run_data(dataset, b, None, None)
     run = _describe_run(method, dataset, b, seed, results, None, data, expert, overrides, None, None, ledger_path)
     return run_records.find_record(run.ledger, run.config)
 
@@ -193,7 +196,7 @@ def run_state(method: str, dataset: str, budget: Budget, seed: int, out_dir: str
     directory holds its summary with this config: reading it records it) or ``"missing"``. Loads the
     data (the config holds its fingerprint)."""
     b = budget
-    data, expert = _load_data(dataset, b, data, expert)
+    data, expert = load_run_data(dataset, b, data, expert)
     run = _describe_run(method, dataset, b, seed, out_dir, None, data, expert, None, None, None, ledger)
     if run_records.find_record(run.ledger, run.config) is not None:
         return "recorded"
@@ -361,7 +364,7 @@ def run_experiment(method: str, dataset: str, budget: Budget, seed: int, out_dir
     Several seeds of one method and dataset: ``run_seed_batch`` (same files, batched updates).
     """
     b = budget  # resolved by the decorator
-    data, expert = _load_data(dataset, b, data, expert)
+    data, expert = load_run_data(dataset, b, data, expert)
     run, summary = _open_run(method, dataset, b, seed, out_dir, dynamics, data, expert, overrides, eval_every,
                              eval_episodes, replace_stale, ledger)
     if summary is not None:
@@ -426,7 +429,7 @@ def run_seed_batch(method: str, dataset: str, budget: "str | Budget", seeds: Seq
                                eval_episodes=eval_episodes, checkpoint_every=checkpoint_every, save_buffer=save_buffer,
                                stop_after_iterations=stop_after_iterations, replace_stale=replace_stale,
                                diagnostics=diagnostics, ledger=ledger) for s in seeds]
-    data, expert = _load_data(dataset, b, data, expert)
+    data, expert = load_run_data(dataset, b, data, expert)
     models = dynamics if isinstance(dynamics, Mapping) else {s: dynamics for s in seeds}
     missing = [s for s in seeds if s not in models] if isinstance(dynamics, Mapping) else []
     if missing:
@@ -576,7 +579,7 @@ def run_experiments(runs: Iterable[tuple[str, str, int]], budget: "str | Budget"
     data, states = {}, {}
     for m, d, s in runs:
         if d not in data:
-            data[d] = _load_data(d, b, None, None)
+            data[d] = load_run_data(d, b, None, None)
         states[m, d, s] = run_state(m, d, b, s, out_dir, data=data[d][0], expert=data[d][1], ledger=ledger)
     if not may_compute():  # DOCIRL_COMPUTE=none: only what the ledger (or a finished run) holds
         left_out = [r for r in runs if states[r] == "missing"]

@@ -129,7 +129,7 @@ def diagnosis_runs(budget: Budget, results: str = "results", ledger_path: Option
 
     from docirl.experiments.report import normalised_return
     from docirl.experiments.report_inputs import reference_returns
-    from docirl.experiments.runs import _load_data
+    from docirl.experiments.runs import load_run_data
 
     rows, data = [], {}
     references = dict(references or {})
@@ -138,7 +138,7 @@ def diagnosis_runs(budget: Budget, results: str = "results", ledger_path: Option
     for name, method, ds, seed in [(v, m, ds, s) for s in TUNING_SEEDS for v, m in variants
                                    for ds in plan.TUNING_DATASETS]:
         if ds not in data:
-            data[ds] = _load_data(ds, budget, None, None)
+            data[ds] = load_run_data(ds, budget, None, None)
         record = plan.run_record(name, method, ds, seed, budget, results, ledger_path, data[ds])
         if record is None:
             continue

@@ -366,12 +366,12 @@ def tuning_table(budget: Budget, results: str = "results", ledger_path: Optional
     import pandas as pd
 
     from docirl.experiments.report_inputs import reference_returns
-    from docirl.experiments.runs import _load_data
+    from docirl.experiments.runs import load_run_data
     from docirl.tuning.choices import check_tuning_seeds
 
     b = budget
     seeds = check_tuning_seeds(seeds, b)
-    data = {ds: _load_data(ds, b, None, None) for ds in datasets}
+    data = {ds: load_run_data(ds, b, None, None) for ds in datasets}
     references = references or {ds: reference_returns(ds, b) for ds in datasets}
     rows = []
     for f in FACTORS + REFERENCES:
@@ -461,14 +461,14 @@ def tuning_runs(budget: Budget, results: str = "results", ledger_path: Optional[
     import pandas as pd
 
     from docirl.experiments.report_inputs import reference_returns
-    from docirl.experiments.runs import _load_data
+    from docirl.experiments.runs import load_run_data
 
     b = budget
     rows, data = [], {}
     references = dict(references or {})
     for name, method, ds, seed in cells(budget=b):
         if ds not in data:
-            data[ds] = _load_data(ds, b, None, None)
+            data[ds] = load_run_data(ds, b, None, None)
             references.setdefault(ds, reference_returns(ds, b))
         record = run_record(name, method, ds, seed, b, results, ledger_path, data[ds])
         s = record["result"]["summary"] if record is not None else {}

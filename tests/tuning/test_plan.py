@@ -108,7 +108,7 @@ def test_the_table_and_frozen_read_the_runs(monkeypatch):
     monkeypatch.setattr(tuning_plan, "run_record", fake_record)
     refs = {ds: {"random policy": 0.0, "expert": 1000.0} for ds in tuning_plan.TUNING_DATASETS}
     monkeypatch.setattr(tuning_plan, "tuning_table", lambda *a, _t=tuning_plan.tuning_table, **k: _t(*a, references=refs, **k))
-    monkeypatch.setattr("docirl.experiments.runs._load_data", lambda *a: (None, None))
+    monkeypatch.setattr("docirl.experiments.runs.load_run_data", lambda *a: (None, None))
     for f in tuning_plan.FACTORS:
         returns[tuning_plan.variant(f.name, f.default)] = 500.0
     assert tuning_plan.frozen(get_budget("cpu")) == (True, "")
@@ -160,7 +160,7 @@ def test_the_tuning_page_lists_every_run_and_only_tuning_seeds(monkeypatch):
     monkeypatch.setattr(plan, "run_record", lambda name, method, ds, seed, *a, **k: (
         {"result": {"summary": summary}, "provenance": {"machine": {"cpu": "X"}}}
         if (name, method, ds, seed) == first else None))
-    monkeypatch.setattr("docirl.experiments.runs._load_data", lambda *a, **k: (None, None))
+    monkeypatch.setattr("docirl.experiments.runs.load_run_data", lambda *a, **k: (None, None))
     refs = {ds: {"random policy": 0.0, "expert": 300.0} for ds in plan.TUNING_DATASETS}
     runs = plan.tuning_runs(b, references=refs)
     assert len(runs) == len(plan.cells(budget=b)) and set(runs["seed"]) <= set(plan.TUNING_SEEDS)
