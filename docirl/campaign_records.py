@@ -14,10 +14,11 @@ from __future__ import annotations
 from typing import Iterable, Optional
 
 from docirl import ledger
+from docirl.campaign import REPORTED_IRL, plan
 from docirl.config import Budget
 
-REPORTED_TABLES = ("Table II", "Table III")
-"""The tables whose cells are IRL runs reported with the frozen settings."""
+REPORTED_TABLES = REPORTED_IRL
+"""The tables whose cells are IRL runs reported with the frozen settings (``docirl.campaign.REPORTED_IRL``)."""
 
 
 def table_labels(table: str) -> dict[str, str]:
@@ -49,7 +50,6 @@ def recorded_runs(budget: Budget, tables: Iterable[str] = REPORTED_TABLES, resul
     """One dict per planned cell of ``tables``: ``table, dataset, method, seed`` and ``record`` (the
     ledger record of the cell's current configuration, or None). Loads each dataset once (the key holds
     its fingerprint)."""
-    from docirl.campaign import plan
     from docirl.experiments.runs import load_run_data, find_run_record
 
     tables = list(tables)
@@ -69,14 +69,8 @@ def provenance_phrase(records: list[dict], planned: int) -> str:
     text = f"{len(records)} of {planned} planned cells recorded"
     if not records:
         return text
-    prov = [r.get("provenance", {}) for r in records]
-    commits = sorted({str(p.get("commit", "?")) for p in prov})
-    cpus = sorted({ledger.cpu_label(p.get("machine", {})) for p in prov})
-    days = sorted({str(p.get("date", "?"))[:10] for p in prov})
     data = sorted({str(r.get("key", {}).get("data", {}).get("description", "?")) for r in records})
-    span = days[0] if len(days) == 1 else f"{days[0]} to {days[-1]}"
-    return (f"{text} (commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}; {'; '.join(cpus)}; {span}; "
-            f"data: {'; '.join(data)})")
+    return f"{text} ({ledger.provenance_summary([r.get('provenance', {}) for r in records])}; data: {'; '.join(data)})"
 
 
 def records_section(runs: list[dict], budget: str) -> str:
@@ -98,18 +92,18 @@ def records_section(runs: list[dict], budget: str) -> str:
         if not found:
             continue
         lines += ["| dataset | method | seeds recorded | final return per seed |", "|---|---|---|---|"]
-        planned = {}
-        for r in rows:  # (dataset, method) -> its cells, datasets in the plan's order, methods in the table's
+        planned: dict[tuple[str, str], list[dict]] = {}  # (dataset, method) -> its cells
+        for r in rows:
             planned.setdefault((r["dataset"], r["method"]), []).append(r)
-        datasets = list(dict.fromkeys(r["dataset"] for r in rows))
-        empty = [ds for ds in datasets if not any(r["record"] for r in rows if r["dataset"] == ds)]
-        datasets = [ds for ds in datasets if ds not in empty]
-        planned = {k: v for k, v in planned.items() if k[0] in datasets}
-        for ds, m in sorted(planned, key=lambda k: (datasets.index(k[0]), list(labels).index(k[1]))):
-            cell = sorted(planned[ds, m], key=lambda r: r["seed"])
-            done = [(r["seed"], *seed_value(r["record"])) for r in cell if r["record"] is not None]
-            values = " · ".join(_value_text(*d) for d in done)
-            lines.append(f"| {ds} | {labels[m]} | {len(done)} of {len(cell)} | {values or '—'} |")
+        datasets = list(dict.fromkeys(r["dataset"] for r in rows))  # the plan's order
+        recorded = {r["dataset"] for r in rows if r["record"] is not None}
+        empty = [ds for ds in datasets if ds not in recorded]
+        for ds in (ds for ds in datasets if ds in recorded):
+            for m in (m for m in labels if (ds, m) in planned):  # the table's order
+                cell = sorted(planned[ds, m], key=lambda r: r["seed"])
+                done = [(r["seed"], *seed_value(r["record"])) for r in cell if r["record"] is not None]
+                values = " · ".join(_value_text(*d) for d in done)
+                lines.append(f"| {ds} | {labels[m]} | {len(done)} of {len(cell)} | {values or '—'} |")
         if empty:
             lines += ["", f"No record yet on {', '.join(empty)}."]
         lines.append("")

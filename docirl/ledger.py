@@ -312,17 +312,22 @@ def source_note(record: dict) -> str:
     return f"ledger {p.get('commit', '?')}, {p.get('date', '?')}, {cpu_label(p.get('machine', {}))}"
 
 
+def provenance_summary(provenances: list) -> str:
+    """'commits …; machines …; dates' of a non-empty list of records' provenances."""
+    commits = sorted({str(p.get("commit", "?")) for p in provenances})
+    cpus = sorted({cpu_label(p.get("machine", {})) for p in provenances})
+    days = sorted({str(p.get("date", "?"))[:10] for p in provenances})
+    span = days[0] if len(days) == 1 else f"{days[0]} to {days[-1]}"
+    return f"commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}; {'; '.join(cpus)}; {span}"
+
+
 def sources_phrase(provenances: list) -> str:
     """'k of n cells from the ledger (commits …; machines …; dates …), m computed here' for the
     provenances of a table's cells (None: computed in this process)."""
     found = [p for p in provenances if p is not None]
     text = f"{len(found)} of {len(provenances)} cells from the ledger"
     if found:
-        commits = sorted({str(p.get("commit", "?")) for p in found})
-        cpus = sorted({cpu_label(p.get("machine", {})) for p in found})
-        days = sorted({str(p.get("date", "?"))[:10] for p in found})
-        span = days[0] if len(days) == 1 else f"{days[0]} to {days[-1]}"
-        text += f" (commit{'s' if len(commits) > 1 else ''} {', '.join(commits)}; {'; '.join(cpus)}; {span})"
+        text += f" ({provenance_summary(found)})"
     return text + f", {len(provenances) - len(found)} computed here"
 
 
