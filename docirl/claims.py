@@ -25,8 +25,6 @@ import re
 from dataclasses import dataclass, field
 from typing import Iterable, Optional
 
-import numpy as np
-
 from docirl.data.registry import parse_dataset_name
 from docirl.experiments.report import PAPER_TABLE2, PAPER_TABLE3
 from docirl.side_by_side import PAPER_TABLE3_LEVEL, PAPER_TABLE3_ROWS, method_of
@@ -905,12 +903,13 @@ def step_rows(cells: dict, datasets: Iterable[str]) -> list[dict]:
 def cells_from_seeds(per_seed) -> dict:
     """``{(dataset, docirl method): Cell}`` from a long frame of final returns (dataset, method = a Table II
     label, seed, value): mean, sample std (None with one seed) and the number of seeds."""
+    from docirl.irl.statistics import finite_values, sample_std
+
     out = {}
     for (ds, lab), g in per_seed.groupby(["dataset", "method"], sort=False):
-        method, values = method_of(lab), [float(v) for v in g["value"] if math.isfinite(float(v))]
-        if method and values:
-            std = float(np.std(values, ddof=1)) if len(values) > 1 else None
-            out[ds, method] = Cell(float(np.mean(values)), std, len(values))
+        method, values = method_of(lab), finite_values(g["value"])
+        if method and len(values):
+            out[ds, method] = Cell(float(values.mean()), sample_std(values) if len(values) > 1 else None, len(values))
     return out
 
 

@@ -102,16 +102,26 @@ def probability_of_improvement(x, y, seed: int = 0, reps: int = BOOTSTRAP_REPS,
     return point, float(np.ravel(ci["xy"])[0]), float(np.ravel(ci["xy"])[1])
 
 
+def finite_values(values: Iterable[Optional[float]]) -> np.ndarray:
+    """The finite per-seed ``values`` as a float array: missing runs (None, NaN) and infinities left out."""
+    return np.asarray([float(x) for x in values if x is not None and np.isfinite(float(x))], dtype=float)
+
+
+def sample_std(v: np.ndarray) -> float:
+    """Sample standard deviation (ddof = 1) of ``v``; nan for fewer than two values."""
+    return float(np.std(v, ddof=1)) if len(v) > 1 else float("nan")
+
+
 def seed_statistics(values: Iterable[Optional[float]], seed: int = 0) -> dict[str, float]:
     """n, mean, sample std (ddof = 1; nan for one seed), min, max, IQM and its 95% interval (from
     ``MIN_SEEDS_FOR_INTERVAL`` seeds on) of the finite per-seed ``values`` (missing runs, None, are
     left out); ``interval`` says which: "95% CI" or "range of n seeds"."""
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    v = finite_values(values)
     if len(v) == 0:
         return {"n": 0, "mean": float("nan"), "std": float("nan"), "min": float("nan"), "max": float("nan"),
                 "iqm": float("nan"), "iqm_low": float("nan"), "iqm_high": float("nan"), "interval": "no runs"}
     iqm, lo, hi = iqm_interval(v, seed=seed)
-    return {"n": len(v), "mean": float(v.mean()), "std": float(v.std(ddof=1)) if len(v) > 1 else float("nan"),
+    return {"n": len(v), "mean": float(v.mean()), "std": sample_std(v),
             "min": float(v.min()), "max": float(v.max()), "iqm": iqm, "iqm_low": lo, "iqm_high": hi,
             "interval": "95% CI" if len(v) >= MIN_SEEDS_FOR_INTERVAL else f"range of {len(v)} seed{'s' * (len(v) > 1)}"}
 
