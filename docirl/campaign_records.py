@@ -11,6 +11,7 @@ with the number of episodes behind it.
 
 from __future__ import annotations
 
+import re
 from typing import Iterable, Optional
 
 from docirl import ledger
@@ -45,6 +46,15 @@ def _value_text(seed: int, value: float, episodes: int, length: Optional[float])
     return f"{seed}: {value:.1f} ({episodes} ep." + ("" if length is None else f", length {length:.0f}") + ")"
 
 
+RECORDS_HEADING = "Recorded so far (Tables II and III, the frozen settings)"
+"""The heading of ``records_section`` on ``campaign.md`` (the front page links it: ``records_anchor``)."""
+
+
+def records_anchor() -> str:
+    """GitHub's anchor of ``RECORDS_HEADING``: lower case, punctuation other than '-' dropped, spaces as '-'."""
+    return re.sub(r"[^\w\- ]", "", RECORDS_HEADING.lower()).replace(" ", "-")
+
+
 def recorded_runs(budget: Budget, tables: Iterable[str] = REPORTED_TABLES, results: str = "results",
                   ledger_path: Optional[str] = None) -> list[dict]:
     """One dict per planned cell of ``tables``: ``table, dataset, method, seed`` and ``record`` (the
@@ -76,7 +86,7 @@ def provenance_phrase(records: list[dict], planned: int) -> str:
 def records_section(runs: list[dict], budget: str) -> str:
     """The Markdown section of ``recorded_runs``: per table, one row per (dataset, method) in the table's
     order, the recorded seeds' values (``seed_value``) and how many of the planned seeds they are."""
-    lines = ["## Recorded so far (Tables II and III, the frozen settings)", "",
+    lines = [f"## {RECORDS_HEADING}", "",
              "Each value is one seed's final return: the mean true return of its final evaluation "
              "(in brackets: its episodes and their mean length, which shows a policy that falls early on the tasks that "
              "terminate), read from the ledger record of the cell's current configuration. "

@@ -952,6 +952,8 @@ def _rows(claims: list) -> list[str]:
 def pre_ledger_lines(claims: Iterable[Claim]) -> list[str]:
     """A Markdown paragraph counting, per section, the run claims whose number comes from ``PRE_LEDGER``;
     empty when there are none."""
+    from docirl.campaign_records import records_anchor
+
     sections: dict[str, int] = {}
     for c in claims:
         if c.source == PRE_LEDGER and c.verdict not in (NOT_RUN, OUTSIDE):
@@ -961,8 +963,8 @@ def pre_ledger_lines(claims: Iterable[Claim]) -> list[str]:
     return [f"**Superseded numbers:** {sum(sections.values())} claims with a verdict (" + ", ".join(
         f"{k}: {v}" for k, v in sections.items()) + f") read outputs of {PRE_LEDGER} (column *source*): "
         "nothing checked their runs' configurations against today's code, and for Tables II and III those "
-        "runs predate the tuning protocol (`tuning.md`). They stand until the campaign's ledger records "
-        "replace them (`campaign.md`).", ""]
+        "runs predate the tuning protocol ([tuning.md](tuning.md)). They stand until the campaign's ledger "
+        f"records replace them; the records so far: [campaign.md](campaign.md#{records_anchor()}).", ""]
 
 
 def outside_lines(claims: Iterable[Claim], budget: str) -> list[str]:

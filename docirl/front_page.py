@@ -162,15 +162,20 @@ def headline_claims(claims: Iterable, selection: Optional[Iterable[tuple[str, st
 
 
 def headline_block(claims: Iterable, budget: str) -> str:
-    """Markdown: the headline claims and the verdict counts per section."""
+    """Markdown: the headline claims and the verdict counts per section. A claim whose numbers come from
+    a render made before the ledger (``claims.PRE_LEDGER``) says so and links the ledger's records so far
+    on the campaign page, which supersede it."""
+    from docirl.campaign_records import records_anchor
     from docirl.claims import MATH_VERDICTS, PRE_LEDGER, VERDICTS, _md
 
     claims = list(claims)
+    campaign_link = f"reports/{budget}/campaign.md#{records_anchor()}"
     lines = [f"At the `{budget}` budget, from [`reports/{budget}/claims.md`](reports/{budget}/claims.md) "
              "(all claims, with data, budget fraction, commit and notes):", "",
              "| section | claim | paper | ours | seeds | verdict | numbers from |", "|---|---|---|---|---|---|---|"]
     for c in headline_claims(claims):
-        source = f"{c.source} ({c.commit})" if c.source == PRE_LEDGER else c.source or "—"
+        source = (f"{c.source} ({c.commit}), superseded: the ledger's [records so far]({campaign_link})"
+                  if c.source == PRE_LEDGER else c.source or "—")
         lines.append(f"| {c.section} | {_md(c.claim)} | {_md(c.paper)} | {_md(c.ours)} | {_md(c.seeds or '—')} "
                      f"| **{c.verdict}** | {_md(source)} |")
     sections: dict[str, dict[str, int]] = {}

@@ -3,7 +3,8 @@
 import pytest
 
 from docirl import campaign
-from docirl.campaign_records import recorded_runs, records_section, seed_value, table_labels
+from docirl.campaign_records import (RECORDS_HEADING, records_anchor, recorded_runs, records_section, seed_value,
+                                     table_labels)
 from docirl.config import get_budget
 
 
@@ -32,6 +33,12 @@ def test_the_section_lists_each_recorded_seed_in_the_table_s_order_and_names_dat
     assert "3 of 12 planned cells recorded (commit abc1234; " in text and "a stand-in, not D4RL data" in text
     assert "Table III" not in text  # no planned cell of it in these runs
     assert "No mean over seeds" in text
+
+
+def test_the_section_s_heading_is_the_one_the_front_page_links():
+    text = records_section([], "cpu")
+    assert text.startswith(f"## {RECORDS_HEADING}\n")
+    assert records_anchor() == "recorded-so-far-tables-ii-and-iii-the-frozen-settings"
 
 
 def test_a_table_without_records_says_so_and_prints_no_grid():

@@ -334,3 +334,17 @@ def test_claims_outside_the_budget_plan_are_listed_once_not_counted_as_not_run(t
     text = claims.render(claims.table2_claims(str(tmp_path), "cpu") + claims.table3_claims(str(tmp_path), "cpu"), "cpu")
     assert "- Table II: 16 claims, on " in text and "- Table III: 12 claims, on ant, walker2d" in text
     assert "hopper-expert-v2: Ours" not in text.split("## Experiments")[1]  # no row of its own
+
+
+def test_superseded_numbers_are_counted_per_section_and_point_to_the_records_so_far():
+    def claim(section, verdict, source):
+        return claims.Claim(section=section, claim="c", paper="", ours="", difference="", verdict=verdict,
+                            source=source)
+
+    lines = claims.pre_ledger_lines([claim("Table II", INCONCLUSIVE, claims.PRE_LEDGER),
+                                     claim("Table II", REFUTED, claims.PRE_LEDGER),
+                                     claim("Table II", NOT_RUN, claims.PRE_LEDGER),
+                                     claim("Table III", INCONCLUSIVE, "ledger records")])
+    assert lines[0].startswith("**Superseded numbers:** 2 claims with a verdict (Table II: 2) read outputs")
+    assert "[campaign.md](campaign.md#recorded-so-far-tables-ii-and-iii-the-frozen-settings)" in lines[0]
+    assert claims.pre_ledger_lines([claim("Table I", REPRODUCED, "ledger records")]) == []

@@ -77,7 +77,8 @@ def test_headline_block_counts_verdicts_per_section(monkeypatch):
     from docirl.claims import PRE_LEDGER
 
     claims[0].source, claims[0].commit = PRE_LEDGER, "abc1234"
-    assert f"| **reproduced** | {PRE_LEDGER} (abc1234) |" in fp.headline_block(claims, "cpu")
+    assert (f"| **reproduced** | {PRE_LEDGER} (abc1234), superseded: the ledger's [records so far]"
+            "(reports/cpu/campaign.md#recorded-so-far-tables-ii-and-iii-the-frozen-settings) |") in fp.headline_block(claims, "cpu")
     assert "| Table I | 1 | 0 | 0 | 1 | 0 |" in text and "| Uncertainty, TSR, Eq. 8 | 0 | 0 | 1 | 0 | 0 |" in text
     assert "mathematics (1 claims, checked by computation): 0 holds, 1 does not hold, 0 not run." in text
 
