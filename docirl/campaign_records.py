@@ -11,12 +11,12 @@ with the number of episodes behind it.
 
 from __future__ import annotations
 
-import re
 from typing import Iterable, Optional
 
 from docirl import ledger
 from docirl.campaign import REPORTED_IRL, plan
 from docirl.config import Budget
+from docirl.utils import heading_anchor
 
 REPORTED_TABLES = REPORTED_IRL
 """The tables whose cells are IRL runs reported with the frozen settings (``docirl.campaign.REPORTED_IRL``)."""
@@ -51,8 +51,8 @@ RECORDS_HEADING = "Recorded so far (Tables II and III, the frozen settings)"
 
 
 def records_anchor() -> str:
-    """GitHub's anchor of ``RECORDS_HEADING``: lower case, punctuation other than '-' dropped, spaces as '-'."""
-    return re.sub(r"[^\w\- ]", "", RECORDS_HEADING.lower()).replace(" ", "-")
+    """GitHub's anchor of ``RECORDS_HEADING`` (``docirl.utils.heading_anchor``)."""
+    return heading_anchor(RECORDS_HEADING)
 
 
 def recorded_runs(budget: Budget, tables: Iterable[str] = REPORTED_TABLES, results: str = "results",

@@ -12,6 +12,7 @@ import contextlib
 import json
 import os
 import pickle
+import re
 import socket
 import tempfile
 from typing import Any, Iterable, Iterator, Mapping
@@ -144,6 +145,12 @@ def mean_pm_std(values: Iterable[float], digits: int = 3, ddof: int = 0) -> str:
     if len(v) == 1:
         return f"{v[0]:.{digits}f} (1 seed)"
     return f"{v.mean():.{digits}f}±{v.std(ddof=ddof):.{digits}f}"
+
+
+def heading_anchor(heading: str) -> str:
+    """GitHub's anchor of a Markdown heading: lower case, punctuation other than '-' dropped, each
+    whitespace character as '-'."""
+    return re.sub(r"\s", "-", re.sub(r"[^\w\s-]", "", heading.strip().lower()))
 
 
 def require_keys(obj: Any, keys: Iterable[str], origin: str, expected: str) -> None:

@@ -18,6 +18,8 @@ import tokenize
 
 import pytest
 
+from docirl.utils import heading_anchor
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PACKAGE = os.path.join(ROOT, "docirl")
 LOG = os.path.join(ROOT, "docs", "measurement-log.md")
@@ -68,14 +70,9 @@ def pointers(source: str, name: str) -> list[tuple[str, str]]:
     return [(f"{name}:{lineno}", m.group(1)) for lineno, _, text in _texts(source) for m in POINTER.finditer(text)]
 
 
-def _slug(heading: str) -> str:
-    """GitHub's anchor of a Markdown heading."""
-    return re.sub(r"\s", "-", re.sub(r"[^\w\s-]", "", heading.strip().lower()))
-
-
 def log_anchors() -> set[str]:
     with open(LOG, encoding="utf-8") as f:
-        return {_slug(m.group(1)) for m in re.finditer(r"^#{1,6} (.+)$", f.read(), flags=re.M)}
+        return {heading_anchor(m.group(1)) for m in re.finditer(r"^#{1,6} (.+)$", f.read(), flags=re.M)}
 
 
 def package_files() -> list[str]:
@@ -122,7 +119,7 @@ def test_the_scanner_flags_dates_machines_and_phrases_in_docstrings_and_comments
 
 def test_the_log_has_anchors():
     assert "make-paper-run-time" in log_anchors()
-    assert _slug("ddm-posterior") == "ddm-posterior" and _slug("A Heading, Too") == "a-heading-too"
+    assert heading_anchor("ddm-posterior") == "ddm-posterior" and heading_anchor("A Heading, Too") == "a-heading-too"
 
 
 @pytest.mark.parametrize("path", package_files(), ids=lambda p: os.path.relpath(p, ROOT))

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from docirl.utils import (AlreadyRunningError, FileFormatError, atomic_torch_save, atomic_write_json,
-                          directory_lock, load_torch_state, lock_path, read_json)
+                          directory_lock, heading_anchor, load_torch_state, lock_path, read_json)
 
 
 def test_two_writers_of_one_path_do_not_collide(tmp_path, monkeypatch):
@@ -242,3 +242,9 @@ def test_a_failed_torch_write_names_the_file_and_keeps_the_old_one(tmp_path, mon
     monkeypatch.undo()
     assert load_torch_state(pt, "a state") == {"step": 1}
     assert sorted(os.listdir(tmp_path)) == ["checkpoint.pt", "checkpoint.pt.sha256"]
+
+
+def test_heading_anchor_is_github_s():
+    assert heading_anchor("Recorded so far (Tables II and III, the frozen settings)") == \
+        "recorded-so-far-tables-ii-and-iii-the-frozen-settings"
+    assert heading_anchor(" ddm-posterior ") == "ddm-posterior" and heading_anchor("A  b\tc") == "a--b-c"
