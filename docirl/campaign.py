@@ -16,8 +16,9 @@ seeds on each of four datasets decide none, and a session can end anywhere in th
 Safe to kill at any moment: records are written atomically and last, IRL runs resume from their
 checkpoints, and a second campaign on the same plan skips the cells whose run lock the first one
 holds (``docirl.utils.directory_lock``), so no job runs twice. ``--until HH:MM`` (local time) starts
-no job whose estimate (``estimate_seconds``: the median wall-clock of the ledger's records of the same
-kind of cell, else ``GUESS_SECONDS``) would end after it. Jobs run in worker processes of the local
+no job whose estimate (``remaining_seconds``: the median wall-clock of the ledger's records of the same
+kind of cell, else ``GUESS_SECONDS``, plus the fit of a dynamics model the run needs and ``results/``
+lacks, as on a new machine) would end after it. Jobs run in worker processes of the local
 pool or as Ray tasks (``docirl.experiments.parallel``'s backends).
 """
 
@@ -156,14 +157,17 @@ def is_recorded(cell: Cell, budget: Budget, results: str = "results", ledger_pat
 
 def measured_seconds(root: Optional[str], budget: str) -> dict[tuple[str, str, str], list[float]]:
     """``{(kind, dataset, name): [wall-clock seconds of each record]}`` from the ledger (a dynamics
-    record's fit plus its scoring; an IRL record's run), and for each IRL record its seconds per
-    iteration under ``("irl/iteration", dataset, name)``."""
+    record's fit plus its scoring; an IRL record's run), for each IRL record its seconds per
+    iteration under ``("irl/iteration", dataset, name)`` and for each dynamics record its fit alone
+    under ``("fit", dataset, model)`` (``model_fit_seconds``)."""
     out: dict = {}
     for _, record in ledger.iter_records(root, budget):
         key, prov = record["key"], record["provenance"]
         if record["kind"] == "dynamics":
             fit = (record["result"].get("fit_time") or {}).get("seconds") or 0.0
             out.setdefault(("dynamics", key["dataset"], key["model"]), []).append(fit + (prov.get("wall_seconds") or 0.0))
+            if fit:
+                out.setdefault(("fit", key["dataset"], key["model"]), []).append(fit)
         elif record["kind"] == "irl" and prov.get("wall_seconds"):
             out.setdefault(("irl", key["dataset"], key["method"]), []).append(prov["wall_seconds"])
             iterations = (record["result"].get("summary") or {}).get("iterations")
@@ -231,13 +235,68 @@ def done_fraction(cell: Cell, budget: str, results: str = "results") -> float:
     return min(1.0, max(0.0, done / total)) if total > 0 else 0.0
 
 
-def remaining_seconds(cell: Cell, measured: dict, budget: str, results: str = "results",
-                      iterations: Optional[int] = None) -> tuple[float, str]:
+def _fit_basis(kind: str, overrides: dict, budget: Budget) -> Optional[tuple[str, int]]:
+    """(Table I cache name, how many of its fits) whose fit time stands for fitting an IRL run's model
+    of ``kind`` with ``overrides``: the Table I row of the same kind and overrides once, and a seed
+    ensemble (``ddm_seeds``) as its ``members`` plain DDMs. None when no Table I row matches."""
+    from docirl.measure.table1 import TABLE1_MODELS
+
+    if kind == "ddm_seeds":
+        from docirl.paper.model_configs import ddm_seeds_config_for
+
+        return "ddm-plain", ddm_seeds_config_for(budget, **overrides).members
+    for name, model in TABLE1_MODELS.items():
+        if model.kind == kind and model.overrides == overrides:
+            return name, 1
+    return None
+
+
+def model_fit_seconds(cell: Cell, budget: Budget, measured: dict, results: str = "results",
+                      counted: Optional[set] = None) -> tuple[float, str]:
+    """``(seconds, basis)`` of fitting the dynamics model a Table II / III cell's run loads when
+    ``results`` does not hold it yet (no ``model.json`` in its ``dynamics_dir``; an IRL record's
+    wall-clock excludes that fit, ``run_records.write_record``): the median fit time of the ledger's
+    Table I records of that model on the cell's dataset, else on any dataset, else
+    ``GUESS_SECONDS["dynamics"]``. 0 for a dynamics or tuning cell, a run without a model, or a model
+    on disk. ``counted``: model directories already charged to an earlier cell (a set this call
+    extends), so a model several cells share is counted once."""
+    if cell.kind != "irl" or cell.variant:
+        return 0.0, ""
+    from docirl.dynamics.base import MODEL_JSON
+    from docirl.experiments.runs import dynamics_job
+
+    job = dynamics_job(cell.name, cell.dataset, budget, cell.seed, results)
+    if job is None or os.path.exists(os.path.join(job["directory"], MODEL_JSON)):
+        return 0.0, ""
+    if counted is not None:
+        if job["directory"] in counted:
+            return 0.0, ""
+        counted.add(job["directory"])
+    basis = _fit_basis(job["kind"], job["overrides"], budget)
+    if basis is None:
+        return GUESS_SECONDS["dynamics"], f"+ {job['kind']} fit (guess)"
+    name, times = basis
+    for values, how in (([v for v in measured.get(("fit", cell.dataset, name), [])], "measured"),
+                        ([v for k, vs in measured.items() if k[0] == "fit" and k[2] == name for v in vs],
+                         "measured, other datasets")):
+        if values:
+            fits = f"{times} x {name}" if times > 1 else name
+            return float(statistics.median(values)) * times, f"+ {fits} fit ({how})"
+    return GUESS_SECONDS["dynamics"] * times, f"+ {name} fit (guess)"
+
+
+def remaining_seconds(cell: Cell, measured: dict, budget: "str | Budget", results: str = "results",
+                      iterations: Optional[int] = None, counted: Optional[set] = None) -> tuple[float, str]:
     """``estimate_seconds`` (with the cell's ``iterations``) scaled by the share of the cell still to
-    compute (``done_fraction``)."""
+    compute (``done_fraction``), plus the fit of a model the run needs and ``results`` lacks
+    (``model_fit_seconds``; ``counted`` as there)."""
+    b = get_budget(budget)
     seconds, basis = estimate_seconds(cell, measured, iterations)
-    done = done_fraction(cell, budget, results)
-    return (seconds * (1.0 - done), f"{basis}; {done:.0%} done") if done > 0 else (seconds, basis)
+    done = done_fraction(cell, b.name, results)
+    if done > 0:
+        seconds, basis = seconds * (1.0 - done), f"{basis}; {done:.0%} done"
+    fit, fit_basis = model_fit_seconds(cell, b, measured, results, counted)
+    return (seconds + fit, f"{basis} {fit_basis}") if fit else (seconds, basis)
 
 
 def missing_cells(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
@@ -276,7 +335,8 @@ def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str]
     tables = list(tables)
     missing = missing_cells(b, results, ledger_path, tables, names)
     cells = [c for c in cells if names is None or c.name in set(names)]
-    estimates = {c: remaining_seconds(c, measured, b.name, results, cell_iterations(c, b)) for c in missing}
+    counted: set = set()  # a model several missing cells load is fit (and counted) once
+    estimates = {c: remaining_seconds(c, measured, b, results, cell_iterations(c, b), counted) for c in missing}
     conditional = [c for c in cells if c.table in tables and is_conditional(c) and c not in missing
                    and not is_recorded(c, b, results, ledger_path)]
     cells = [c for c in cells if c not in conditional]
@@ -417,7 +477,7 @@ def run_campaign(budget: Budget, results: str = "results", device: str = "cpu", 
     workers = default_workers(device, len(todo) or 1) if workers is None else int(workers)
 
     def fits(cell: Cell) -> bool:
-        end = time.time() + remaining_seconds(cell, measured, b.name, results, cell_iterations(cell, b))[0]
+        end = time.time() + remaining_seconds(cell, measured, b, results, cell_iterations(cell, b))[0]
         return until is None or end <= until.timestamp()
 
     bar = tqdm(total=len(todo), desc=f"campaign {b.name}", disable=not progress)

@@ -288,3 +288,31 @@ def test_git_commit_commits_each_recorded_cell_and_refuses_a_ledger_outside_git(
     subjects = git("log", "--format=%s").splitlines()
     assert subjects[-1] == "start" and len(subjects) == 1 + len(outcome["recorded"])
     assert all(s == "ledger: 1 record(s)" for s in subjects[:-1])
+
+
+def test_the_estimate_adds_the_fit_of_a_model_the_run_needs_and_results_lack_once(tmp_path):
+    from docirl.dynamics.base import MODEL_JSON
+    from docirl.experiments.runs import dynamics_job
+
+    b, results = get_budget("cpu"), str(tmp_path)
+    measured = {("irl", "hopper-medium-v2", "ours-stability"): [1000.0],
+                ("irl", "hopper-medium-v2", "mlirl+ddm-nopenalty"): [500.0],
+                ("irl", "hopper-medium-v2", "ours-seeds-epistemic"): [900.0],
+                ("fit", "hopper-medium-v2", "ddm"): [600.0, 620.0, 700.0],
+                ("fit", "walker2d-medium-v2", "ddm-plain"): [200.0]}
+    ours = campaign.Cell("Table II", "irl", "hopper-medium-v2", "ours-stability", 1)
+    seconds, basis = campaign.remaining_seconds(ours, measured, b, results)
+    assert seconds == 1000.0 + 620.0 and basis == "measured + ddm fit (measured)"
+    seeds = campaign.Cell("Table II", "irl", "hopper-medium-v2", "ours-seeds-epistemic", 1)
+    seconds, basis = campaign.remaining_seconds(seeds, measured, b, results)  # three plain DDMs, another dataset's
+    assert seconds == 900.0 + 3 * 200.0 and basis == "measured + 3 x ddm-plain fit (measured, other datasets)"
+    bc = campaign.Cell("Table II", "irl", "hopper-medium-v2", "bc", 1)
+    assert campaign.model_fit_seconds(bc, b, measured, results) == (0.0, "")  # BC has no model
+    counted: set = set()  # a model two cells share is charged to the first only
+    nopenalty = campaign.Cell("Table II", "irl", "hopper-medium-v2", "mlirl+ddm-nopenalty", 1)
+    assert campaign.remaining_seconds(ours, measured, b, results, counted=counted)[0] == 1620.0
+    assert campaign.remaining_seconds(nopenalty, measured, b, results, counted=counted) == (500.0, "measured")
+    directory = dynamics_job("ours-stability", "hopper-medium-v2", b, 1, results)["directory"]
+    os.makedirs(directory)
+    open(os.path.join(directory, MODEL_JSON), "w").close()  # the model is on disk: nothing to fit
+    assert campaign.remaining_seconds(ours, measured, b, results) == (1000.0, "measured")
