@@ -228,12 +228,14 @@ def lock_path(directory: str) -> str:
 
 
 @contextlib.contextmanager
-def directory_lock(directory: str, what: str = "run") -> Iterator[str]:
+def directory_lock(directory: str, what: str = "run", wait: bool = False) -> Iterator[str]:
     """Hold ``<directory>.lock`` while the block runs: an exclusive ``fcntl.flock`` on the open file,
     which also holds ``<host> <pid>`` of the holder.
 
     A second process (or a second acquisition in this one) on the same directory gets
-    ``AlreadyRunningError`` naming the directory and the holder's pid. The kernel drops the lock when
+    ``AlreadyRunningError`` naming the directory and the holder's pid; with ``wait`` a second process
+    blocks until the holder is done instead (a second acquisition in one process would then wait
+    forever: only ``wait`` where the holder is another process's job, as a shared model's fit). The kernel drops the lock when
     its process dies, so a lock file left by a kill is simply taken. Taking the lock is atomic: the
     file is locked first and checked to still be the one at ``<directory>.lock`` afterwards (a holder
     releasing meanwhile unlinks it), so two processes never hold one directory's lock at once. The
@@ -247,7 +249,7 @@ def directory_lock(directory: str, what: str = "run") -> Iterator[str]:
     for _ in range(10):
         fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             holder = os.pread(fd, 256, 0).decode(errors="replace").split()
             os.close(fd)

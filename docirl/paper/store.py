@@ -7,7 +7,8 @@ The store owns where a model lives, ``dynamics_dir``: ``<results>/<budget>/dynam
 ``directory`` when its ``model.json`` exists with the same config, else fits one on a by-trajectory
 train / held-out split of ``data`` (``docirl.paper.data.train_heldout_split``) and saves it
 with the model class's ``save`` (``model.json`` is written last, so its presence marks a finished
-model) plus ``fit_history.json`` and ``fit_time.json`` (the fit's wall-clock, ``fit_time``). A cached model with a different config is refused.
+model) plus ``fit_history.json`` and ``fit_time.json`` (the fit's wall-clock, ``fit_time``). A cached model with a different config is refused. A fit holds a lock
+beside the directory (``fit_lock_directory``), so processes that need one model fit it once.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import torch
 from docirl.config import Budget, get_budget
 from docirl.irl.methods import MethodConfig, MethodSpec
 from docirl.data.transitions import Transitions
-from docirl.utils import atomic_write_json, json_normalised, read_json
+from docirl.utils import atomic_write_json, directory_lock, json_normalised, read_json
 
 DYNAMICS_KINDS = ("ensemble", "ddm", "score_sde", "ddm_seeds")
 FIT_TIME_FILE = "fit_time.json"
@@ -152,31 +153,65 @@ def load_or_train_dynamics(kind: str, data: Transitions, budget: Budget, seed: i
     ``data`` may be the learner's blinded copy (rewards NaN): dynamics models never read rewards.
     A cached model of another config or other data raises, unless ``replace_stale``: then it is
     moved aside (``set_aside``) and a new one is fit. ``seed`` picks the train / held-out split and,
-    unless ``overrides`` has its own ``seed``, the model's initialisation.
+    unless ``overrides`` has its own ``seed``, the model's initialisation. A fit holds
+    ``fit_lock_directory``'s lock, so two processes that need one model (two campaign workers on
+    two methods of one seed) fit it once: the second waits and loads it.
     """
-    from docirl.paper.data import train_heldout_split
-
     cls, config_for = dynamics_factory(kind)
     b = budget
     config = config_for(b, **{"seed": int(seed), **(overrides or {})})  # an override may reseed the init
-    meta_path = os.path.join(directory, "model.json")
-    data_path = os.path.join(directory, "data.json")
     fingerprint = data.fingerprint()
-    if os.path.exists(meta_path):
-        saved = read_json(meta_path, f"a saved {kind} dynamics model's model.json", keys=("config",))["config"]
-        saved_fp = None
-        if os.path.exists(data_path):
-            saved_fp = read_json(data_path, "the fingerprint of a model's training data").get("fingerprint")
-        problem = None
-        if _config_key(saved) != _config_key(asdict(config)):
-            problem = f"holds a {kind} model with a different config than requested ({config})"
-        elif saved_fp != fingerprint:
-            problem = f"holds a {kind} model fit on other data (fingerprint {saved_fp}, requested {fingerprint})"
+    problem = _cached_problem(kind, directory, config, fingerprint)
+    if problem is None:
+        return cls.load(directory, device)
+    with directory_lock(fit_lock_directory(directory), f"{kind} dynamics fit", wait=True):
+        problem = _cached_problem(kind, directory, config, fingerprint)  # another process may have fit it meanwhile
         if problem is None:
             return cls.load(directory, device)
-        if not replace_stale:
-            raise ValueError(f"{directory} {problem}; delete {directory} (or pass replace_stale=True) to retrain")
-        set_aside(directory, problem)
+        if problem != NOT_CACHED:
+            if not replace_stale:
+                raise ValueError(f"{directory} {problem}; delete {directory} (or pass replace_stale=True) to retrain")
+            set_aside(directory, problem)
+        return _fit_and_save(cls, data, b, seed, directory, config, fingerprint, device, progress)
+
+
+NOT_CACHED = "holds no model"
+"""``_cached_problem``'s answer for a directory without a finished model (no ``model.json``)."""
+
+
+def fit_lock_directory(directory: str) -> str:
+    """``<directory>-fit``, whose lock (``<directory>-fit.lock``, ``docirl.utils.directory_lock``) a
+    process holds while it fits the model of ``directory``: a second process that needs the same model
+    waits for it and loads it instead of fitting it again. Not ``directory``'s own lock, which a Table I
+    cell holds around the fit and the scoring of its model (``docirl.campaign.compute_cell``)."""
+    return os.path.normpath(directory) + "-fit"
+
+
+def _cached_problem(kind: str, directory: str, config: Any, fingerprint: str) -> Optional[str]:
+    """None when ``directory`` holds a finished ``kind`` model of ``config`` fit on data of
+    ``fingerprint``; else what is wrong (``NOT_CACHED`` when it holds none)."""
+    meta_path = os.path.join(directory, "model.json")
+    data_path = os.path.join(directory, "data.json")
+    if not os.path.exists(meta_path):
+        return NOT_CACHED
+    saved = read_json(meta_path, f"a saved {kind} dynamics model's model.json", keys=("config",))["config"]
+    saved_fp = None
+    if os.path.exists(data_path):
+        saved_fp = read_json(data_path, "the fingerprint of a model's training data").get("fingerprint")
+    if _config_key(saved) != _config_key(asdict(config)):
+        return f"holds a {kind} model with a different config than requested ({config})"
+    if saved_fp != fingerprint:
+        return f"holds a {kind} model fit on other data (fingerprint {saved_fp}, requested {fingerprint})"
+    return None
+
+
+def _fit_and_save(cls: type, data: Transitions, budget: Budget, seed: int, directory: str, config: Any,
+                  fingerprint: str, device: str, progress: bool):
+    """Fit a ``cls`` model of ``config`` on ``seed``'s train split of ``data`` and save it in ``directory``
+    with its history, fit time and data fingerprint (``model.json`` last); returns the model."""
+    from docirl.paper.data import train_heldout_split
+
+    b = budget
     model = cls(data.obs_dim, data.act_dim, config, device)
     train, heldout = train_heldout_split(data, b, seed)
     start = time.perf_counter()
@@ -188,7 +223,7 @@ def load_or_train_dynamics(kind: str, data: Transitions, budget: Budget, seed: i
                        "steps": int(getattr(model, "steps_done", 0)), "device": str(device)},
                       os.path.join(directory, FIT_TIME_FILE))
     atomic_write_json({"fingerprint": fingerprint, "n": len(data),
-                       "description": data.meta.get("description", "")}, data_path)
+                       "description": data.meta.get("description", "")}, os.path.join(directory, "data.json"))
     model.save(directory)  # model.json last: its presence marks a finished model
     return model
 

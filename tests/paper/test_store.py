@@ -124,3 +124,43 @@ def test_seed_ensemble_jobs_pass_replace_stale_on():
     jobs = seed_ensemble_jobs("hopper-medium-v2", get_budget("smoke"), 0, "results", replace_stale=True)
     assert len(jobs) == SEED_ENSEMBLE_MEMBERS and all(j["replace_stale"] for j in jobs)
     assert not any(j["replace_stale"] for j in seed_ensemble_jobs("hopper-medium-v2", get_budget("smoke"), 0, "results"))
+
+
+def test_two_processes_that_need_one_model_fit_it_once_the_second_waits_and_loads_it(tmp_path, monkeypatch):
+    """Two campaign workers on two methods of one seed load the same model: the fit lock
+    (``fit_lock_directory``) makes the second wait for the first's fit instead of fitting it again.
+    Threads stand in for the processes (``flock`` locks each open file, so two threads contend too)."""
+    import threading
+    import time
+
+    from docirl.dynamics.ensemble import EnsembleDynamics
+    from docirl.paper.store import fit_lock_directory
+    from docirl.utils import lock_path
+
+    real_fit, fits = EnsembleDynamics.fit, []
+
+    def slow_fit(self, *args, **kwargs):
+        fits.append(threading.get_ident())
+        time.sleep(0.5)  # long enough for the second thread to arrive while the first fits
+        return real_fit(self, *args, **kwargs)
+
+    monkeypatch.setattr(EnsembleDynamics, "fit", slow_fit)
+    d, data, models, errors = str(tmp_path / "dyn"), _data(), [], []
+
+    def load():
+        try:
+            models.append(load_or_train_dynamics("ensemble", data, get_budget("smoke"), 0, d, overrides=TINY,
+                                                 progress=False))
+        except Exception as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=load) for _ in range(2)]
+    for t in threads:
+        t.start()
+        time.sleep(0.1)
+    for t in threads:
+        t.join(60)
+    assert not errors and len(models) == 2
+    assert len(fits) == 1  # fit once: the second thread waited and loaded the first's model
+    assert models[0].steps_done == models[1].steps_done > 0
+    assert not os.path.exists(lock_path(fit_lock_directory(d)))  # released
