@@ -349,8 +349,13 @@ def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str]
         hours = sum(estimates[c][0] for c in todo) / 3600
         total += hours
         lines.append(f"| {table} | {len(in_table)} | {len(in_table) - len(todo)} | {len(todo)} | {hours:.1f} |")
+    counted_fits: set = set()
+    fit_hours = sum(model_fit_seconds(c, b, measured, results, counted_fits)[0] for c in missing) / 3600
     lines += ["", f"Missing: {len(missing)} cells, about {total:.1f} core-hours "
-                  f"({total / max(1, workers):.1f} h on {workers} worker(s))."]
+                  f"({total / max(1, workers):.1f} h on {workers} worker(s))"
+                  + (f", {fit_hours:.1f} of them fitting {len(counted_fits)} dynamics models that `{results}/` "
+                     "lacks (a new machine fits them again; an IRL record's time excludes the fit)" if fit_hours
+                     else "") + "."]
     if conditional:
         lines.append(f"Not counted: {len(conditional)} second round(s) of the learnability check (iterations "
                      "doubled), run only for a task whose first round does not learn (`docirl.tuning.learnability`).")

@@ -316,3 +316,16 @@ def test_the_estimate_adds_the_fit_of_a_model_the_run_needs_and_results_lack_onc
     os.makedirs(directory)
     open(os.path.join(directory, MODEL_JSON), "w").close()  # the model is on disk: nothing to fit
     assert campaign.remaining_seconds(ours, measured, b, results) == (1000.0, "measured")
+
+
+def test_the_dry_run_says_how_much_of_its_total_is_fitting_models_results_lack(tmp_path, monkeypatch):
+    from docirl.experiments.runs import dynamics_job
+
+    monkeypatch.setattr(campaign, "is_recorded", lambda *a, **k: False)  # an empty ledger, without loading data
+    b, results = get_budget("smoke"), str(tmp_path / "r")
+    cells = campaign.missing_cells(b, results, str(tmp_path / "l"), ["Table II"])
+    models = {dynamics_job(c.name, c.dataset, b, c.seed, results)["directory"] for c in cells
+              if dynamics_job(c.name, c.dataset, b, c.seed, results) is not None}
+    assert len(models) >= 3  # the ensemble, the DDM and the seed ensemble of each seed at least
+    page = campaign.dry_run(b, results, str(tmp_path / "l"), tables=["Table II"])
+    assert f"of them fitting {len(models)} dynamics models that `{results}/` lacks" in page
