@@ -276,7 +276,7 @@ def model_fit_seconds(cell: Cell, budget: Budget, measured: dict, results: str =
     if basis is None:
         return GUESS_SECONDS["dynamics"], f"+ {job['kind']} fit (guess)"
     name, times = basis
-    for values, how in (([v for v in measured.get(("fit", cell.dataset, name), [])], "measured"),
+    for values, how in ((measured.get(("fit", cell.dataset, name), []), "measured"),
                         ([v for k, vs in measured.items() if k[0] == "fit" and k[2] == name for v in vs],
                          "measured, other datasets")):
         if values:
@@ -286,17 +286,17 @@ def model_fit_seconds(cell: Cell, budget: Budget, measured: dict, results: str =
 
 
 def remaining_seconds(cell: Cell, measured: dict, budget: "str | Budget", results: str = "results",
-                      iterations: Optional[int] = None, counted: Optional[set] = None) -> tuple[float, str]:
+                      iterations: Optional[int] = None, fit: Optional[tuple[float, str]] = None) -> tuple[float, str]:
     """``estimate_seconds`` (with the cell's ``iterations``) scaled by the share of the cell still to
     compute (``done_fraction``), plus the fit of a model the run needs and ``results`` lacks
-    (``model_fit_seconds``; ``counted`` as there)."""
+    (``fit``: that ``model_fit_seconds`` answer when the caller has it already, else computed here)."""
     b = get_budget(budget)
     seconds, basis = estimate_seconds(cell, measured, iterations)
     done = done_fraction(cell, b.name, results)
     if done > 0:
         seconds, basis = seconds * (1.0 - done), f"{basis}; {done:.0%} done"
-    fit, fit_basis = model_fit_seconds(cell, b, measured, results, counted)
-    return (seconds + fit, f"{basis} {fit_basis}") if fit else (seconds, basis)
+    fit_seconds, fit_basis = fit if fit is not None else model_fit_seconds(cell, b, measured, results)
+    return (seconds + fit_seconds, f"{basis} {fit_basis}") if fit_seconds else (seconds, basis)
 
 
 def missing_cells(budget: Budget, results: str = "results", ledger_path: Optional[str] = None,
@@ -336,7 +336,8 @@ def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str]
     missing = missing_cells(b, results, ledger_path, tables, names)
     cells = [c for c in cells if names is None or c.name in set(names)]
     counted: set = set()  # a model several missing cells load is fit (and counted) once
-    estimates = {c: remaining_seconds(c, measured, b, results, cell_iterations(c, b), counted) for c in missing}
+    fits = {c: model_fit_seconds(c, b, measured, results, counted) for c in missing}
+    estimates = {c: remaining_seconds(c, measured, b, results, cell_iterations(c, b), fits[c]) for c in missing}
     conditional = [c for c in cells if c.table in tables and is_conditional(c) and c not in missing
                    and not is_recorded(c, b, results, ledger_path)]
     cells = [c for c in cells if c not in conditional]
@@ -349,11 +350,10 @@ def dry_run(budget: Budget, results: str = "results", ledger_path: Optional[str]
         hours = sum(estimates[c][0] for c in todo) / 3600
         total += hours
         lines.append(f"| {table} | {len(in_table)} | {len(in_table) - len(todo)} | {len(todo)} | {hours:.1f} |")
-    counted_fits: set = set()
-    fit_hours = sum(model_fit_seconds(c, b, measured, results, counted_fits)[0] for c in missing) / 3600
+    fit_hours = sum(seconds for seconds, _ in fits.values()) / 3600
     lines += ["", f"Missing: {len(missing)} cells, about {total:.1f} core-hours "
                   f"({total / max(1, workers):.1f} h on {workers} worker(s))"
-                  + (f", {fit_hours:.1f} of them fitting {len(counted_fits)} dynamics models that `{results}/` "
+                  + (f", {fit_hours:.1f} of them fitting {len(counted)} dynamics models that `{results}/` "
                      "lacks (a new machine fits them again; an IRL record's time excludes the fit)" if fit_hours
                      else "") + "."]
     if conditional:

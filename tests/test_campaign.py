@@ -310,8 +310,9 @@ def test_the_estimate_adds_the_fit_of_a_model_the_run_needs_and_results_lack_onc
     assert campaign.model_fit_seconds(bc, b, measured, results) == (0.0, "")  # BC has no model
     counted: set = set()  # a model two cells share is charged to the first only
     nopenalty = campaign.Cell("Table II", "irl", "hopper-medium-v2", "mlirl+ddm-nopenalty", 1)
-    assert campaign.remaining_seconds(ours, measured, b, results, counted=counted)[0] == 1620.0
-    assert campaign.remaining_seconds(nopenalty, measured, b, results, counted=counted) == (500.0, "measured")
+    assert campaign.model_fit_seconds(ours, b, measured, results, counted)[0] == 620.0
+    assert campaign.model_fit_seconds(nopenalty, b, measured, results, counted) == (0.0, "")
+    assert campaign.remaining_seconds(nopenalty, measured, b, results, fit=(0.0, "")) == (500.0, "measured")
     directory = dynamics_job("ours-stability", "hopper-medium-v2", b, 1, results)["directory"]
     os.makedirs(directory)
     open(os.path.join(directory, MODEL_JSON), "w").close()  # the model is on disk: nothing to fit
@@ -324,8 +325,8 @@ def test_the_dry_run_says_how_much_of_its_total_is_fitting_models_results_lack(t
     monkeypatch.setattr(campaign, "is_recorded", lambda *a, **k: False)  # an empty ledger, without loading data
     b, results = get_budget("smoke"), str(tmp_path / "r")
     cells = campaign.missing_cells(b, results, str(tmp_path / "l"), ["Table II"])
-    models = {dynamics_job(c.name, c.dataset, b, c.seed, results)["directory"] for c in cells
-              if dynamics_job(c.name, c.dataset, b, c.seed, results) is not None}
+    jobs = [dynamics_job(c.name, c.dataset, b, c.seed, results) for c in cells]
+    models = {job["directory"] for job in jobs if job is not None}
     assert len(models) >= 3  # the ensemble, the DDM and the seed ensemble of each seed at least
     page = campaign.dry_run(b, results, str(tmp_path / "l"), tables=["Table II"])
     assert f"of them fitting {len(models)} dynamics models that `{results}/` lacks" in page
