@@ -285,12 +285,13 @@ def model_fit_seconds(cell: Cell, budget: Budget, measured: dict, results: str =
     return GUESS_SECONDS["dynamics"] * times, f"+ {name} fit (guess)"
 
 
-def remaining_seconds(cell: Cell, measured: dict, budget: "str | Budget", results: str = "results",
+def remaining_seconds(cell: Cell, measured: dict, budget: Budget, results: str = "results",
                       iterations: Optional[int] = None, fit: Optional[tuple[float, str]] = None) -> tuple[float, str]:
     """``estimate_seconds`` (with the cell's ``iterations``) scaled by the share of the cell still to
     compute (``done_fraction``), plus the fit of a model the run needs and ``results`` lacks
-    (``fit``: that ``model_fit_seconds`` answer when the caller has it already, else computed here)."""
-    b = get_budget(budget)
+    (``fit``: that ``model_fit_seconds`` answer when the caller has it already, else computed here).
+    ``budget``: the resolved ``Budget`` (its name is resolved at the entry points)."""
+    b = budget
     seconds, basis = estimate_seconds(cell, measured, iterations)
     done = done_fraction(cell, b.name, results)
     if done > 0:

@@ -182,7 +182,7 @@ def test_the_estimate_of_a_begun_run_counts_only_what_is_left(tmp_path):
     write_metrics(os.path.join(directory, "metrics.csv"), [{"iteration": i, "x": 0.0} for i in range(1, 41)])
     assert campaign.done_fraction(cell, "cpu", str(tmp_path)) == 0.4
     measured = {("irl", "hopper-medium-v2", "mlirl"): [1000.0]}
-    seconds, basis = campaign.remaining_seconds(cell, measured, "cpu", str(tmp_path))
+    seconds, basis = campaign.remaining_seconds(cell, measured, get_budget("cpu"), str(tmp_path))
     assert seconds == 600.0 and basis == "measured; 40% done"
     dyn = campaign.Cell("Table I", "dynamics", "hopper-medium-v2", "ddm", 0)
     assert campaign.done_fraction(dyn, "cpu", str(tmp_path)) == 0.0  # a fit restarts from scratch
