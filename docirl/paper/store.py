@@ -23,6 +23,7 @@ import torch
 from docirl.config import Budget, get_budget
 from docirl.irl.methods import MethodConfig, MethodSpec
 from docirl.data.transitions import Transitions
+from docirl.dynamics.base import MODEL_JSON
 from docirl.utils import atomic_write_json, directory_lock, json_normalised, read_json
 
 DYNAMICS_KINDS = ("ensemble", "ddm", "score_sde", "ddm_seeds")
@@ -190,11 +191,11 @@ def fit_lock_directory(directory: str) -> str:
 def _cached_problem(kind: str, directory: str, config: Any, fingerprint: str) -> Optional[str]:
     """None when ``directory`` holds a finished ``kind`` model of ``config`` fit on data of
     ``fingerprint``; else what is wrong (``NOT_CACHED`` when it holds none)."""
-    meta_path = os.path.join(directory, "model.json")
+    meta_path = os.path.join(directory, MODEL_JSON)
     data_path = os.path.join(directory, "data.json")
     if not os.path.exists(meta_path):
         return NOT_CACHED
-    saved = read_json(meta_path, f"a saved {kind} dynamics model's model.json", keys=("config",))["config"]
+    saved = read_json(meta_path, f"a saved {kind} dynamics model's {MODEL_JSON}", keys=("config",))["config"]
     saved_fp = None
     if os.path.exists(data_path):
         saved_fp = read_json(data_path, "the fingerprint of a model's training data").get("fingerprint")
