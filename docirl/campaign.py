@@ -291,12 +291,11 @@ def remaining_seconds(cell: Cell, measured: dict, budget: Budget, results: str =
     compute (``done_fraction``), plus the fit of a model the run needs and ``results`` lacks
     (``fit``: that ``model_fit_seconds`` answer when the caller has it already, else computed here).
     ``budget``: the resolved ``Budget`` (its name is resolved at the entry points)."""
-    b = budget
     seconds, basis = estimate_seconds(cell, measured, iterations)
-    done = done_fraction(cell, b.name, results)
+    done = done_fraction(cell, budget.name, results)
     if done > 0:
         seconds, basis = seconds * (1.0 - done), f"{basis}; {done:.0%} done"
-    fit_seconds, fit_basis = fit if fit is not None else model_fit_seconds(cell, b, measured, results)
+    fit_seconds, fit_basis = fit if fit is not None else model_fit_seconds(cell, budget, measured, results)
     return (seconds + fit_seconds, f"{basis} {fit_basis}") if fit_seconds else (seconds, basis)
 
 

@@ -27,6 +27,8 @@ from docirl.dynamics.base import MODEL_JSON
 from docirl.utils import atomic_write_json, directory_lock, json_normalised, read_json
 
 DYNAMICS_KINDS = ("ensemble", "ddm", "score_sde", "ddm_seeds")
+DATA_JSON = "data.json"
+"""The file beside a cached model that holds the fingerprint of the data it was fit on."""
 FIT_TIME_FILE = "fit_time.json"
 """Wall-clock of the fit beside each cached model (``fit_time``)."""
 
@@ -192,7 +194,7 @@ def _cached_problem(kind: str, directory: str, config: Any, fingerprint: str) ->
     """None when ``directory`` holds a finished ``kind`` model of ``config`` fit on data of
     ``fingerprint``; else what is wrong (``NOT_CACHED`` when it holds none)."""
     meta_path = os.path.join(directory, MODEL_JSON)
-    data_path = os.path.join(directory, "data.json")
+    data_path = os.path.join(directory, DATA_JSON)
     if not os.path.exists(meta_path):
         return NOT_CACHED
     saved = read_json(meta_path, f"a saved {kind} dynamics model's {MODEL_JSON}", keys=("config",))["config"]
@@ -224,7 +226,7 @@ def _fit_and_save(cls: type, data: Transitions, budget: Budget, seed: int, direc
                        "steps": int(getattr(model, "steps_done", 0)), "device": str(device)},
                       os.path.join(directory, FIT_TIME_FILE))
     atomic_write_json({"fingerprint": fingerprint, "n": len(data),
-                       "description": data.meta.get("description", "")}, os.path.join(directory, "data.json"))
+                       "description": data.meta.get("description", "")}, os.path.join(directory, DATA_JSON))
     model.save(directory)  # model.json last: its presence marks a finished model
     return model
 
